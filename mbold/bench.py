@@ -1,0 +1,40 @@
+"""Helpers shared by the scripts in ``benchmarks/``: timing and the JSON they write."""
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+from mbold import cache
+
+
+def machine() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform()}
+
+
+def best_of(fn, repeats: int = 5, number: int = 1) -> float:
+    """Smallest mean wall time of ``number`` calls, over ``repeats`` rounds (s)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t) / number)
+    return best
+
+
+def write(path, ours: float, baseline: float, unit: str, **extra) -> dict:
+    """``ratio`` is baseline / ours: how many times faster ours is."""
+    record = {"ours": ours, "baseline": baseline, "unit": unit, "ratio": baseline / ours,
+              "machine": machine(), **extra}
+    cache.atomic_write_json(path, record)
+    return record

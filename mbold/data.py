@@ -1,0 +1,226 @@
+"""A.3: offline random-policy datasets.
+
+The random policy draws temporally correlated actions with the filtering scheme of
+Nagabandi et al. (2020, PDDM):
+
+    u_t = beta * n_t + (1 - beta) * u_{t-1},   n_t ~ N(0, diag(sigma^2)),  u_{-1} = 0,
+
+with beta = 0.5 and sigma from Table 4, clipped to [-1, 1] when executed. The
+stationary std of u is sqrt(beta / (2 - beta)) * sigma.
+
+A dataset is ``episodes`` trajectories of 30 actions and 31 frames. Episode i is
+generated from its own seed (``SeedSequence([seed, i])``), so the data do not
+depend on how many worker processes share the work. Work is done in shards that
+are written atomically, so an interrupted collection resumes from the last shard.
+The shards are then joined into one ``.npy`` file per field (memory-mappable):
+
+    images (N, 31, 64, 64, 3) uint8   actions (N, 30, 4) float32
+    ee_pos (N, 31, 3)  arm_qpos (N, 31, 7)  obj_pos (N, 31, K, 3)  state (N, 31, S)
+
+and the train/val/test split (Table 2: 0.9/0.05/0.05) is by trajectory.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mbold import cache
+from mbold.envs import SPECS, make
+
+FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
+EPISODE_STEPS = 30
+
+
+@dataclass
+class CollectConfig:
+    """Random-policy data collection (A.3)."""
+
+    task: str = "reach"  # reach, push or door
+    episodes: int = 10_000  # A.3: 1e4 episodes per task
+    seed: int = 0  # dataset seed; episode i uses SeedSequence([seed, i])
+    beta: float = 0.5  # A.3: filtering coefficient of the correlated noise
+    shard_size: int = 100  # episodes per atomically written shard
+    split: tuple = (0.9, 0.05, 0.05)  # Table 2: train/val/test fractions, by trajectory
+
+    def noise_std(self) -> np.ndarray:
+        return np.asarray(SPECS[self.task].noise_std)
+
+    def key(self) -> dict:
+        """What the dataset's content depends on (the cache key)."""
+        return {"task": self.task, "episodes": self.episodes, "seed": self.seed,
+                "beta": self.beta, "shard_size": self.shard_size, "split": list(self.split),
+                "noise_std": list(SPECS[self.task].noise_std), "version": 1}
+
+
+def filtered_noise(rng: np.random.Generator, steps: int, std, beta: float = 0.5,
+                   mean=None, shape: tuple = ()) -> np.ndarray:
+    """Correlated Gaussian action noise, shape ``shape + (steps, dim)``, unclipped.
+
+    ``mean`` (steps, dim) is added to the filtered sequence (CEM samples around it).
+    """
+    std = np.asarray(std, dtype=np.float64)
+    white = rng.normal(size=shape + (steps, std.size)) * std
+    out = np.empty_like(white)
+    u = np.zeros(shape + (std.size,))
+    for t in range(steps):
+        u = beta * white[..., t, :] + (1.0 - beta) * u
+        out[..., t, :] = u
+    return out if mean is None else out + mean
+
+
+def episode_seed(seed: int, index: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, index])
+
+
+def rollout(env, rng: np.random.Generator, actions: np.ndarray, start_seed: int,
+            render: bool = True) -> dict:
+    """Run one episode from a random start; return per-frame arrays."""
+    obs, info = env.reset(seed=start_seed)
+    frames = {k: [info[k]] for k in ("ee_pos", "arm_qpos", "obj_pos", "state")}
+    images = [obs]
+    for a in actions:
+        if render:
+            obs, _, _, _, info = env.step(a)
+            images.append(obs)
+        else:
+            info = env.simulate(a)
+        for k in frames:
+            frames[k].append(info[k])
+    out = {k: np.stack(v) for k, v in frames.items()}
+    if render:
+        out["images"] = np.stack(images)
+    return out
+
+
+def random_episode(env, cfg: CollectConfig, index: int, render: bool = True) -> dict:
+    """Episode ``index`` of the dataset: the same data in any process."""
+    ss = episode_seed(cfg.seed, index)
+    rng = np.random.default_rng(ss)
+    start_seed = int(ss.generate_state(1)[0])
+    actions = np.clip(filtered_noise(rng, EPISODE_STEPS, cfg.noise_std(), cfg.beta), -1, 1)
+    out = rollout(env, rng, actions, start_seed, render)
+    out["actions"] = actions.astype(np.float32)
+    return out
+
+
+def _collect_shard(args) -> int:
+    cfg, shard, path = args
+    env = _worker_env(cfg.task)
+    lo, hi = shard * cfg.shard_size, min((shard + 1) * cfg.shard_size, cfg.episodes)
+    eps = [random_episode(env, cfg, i) for i in range(lo, hi)]
+    arrays = {k: np.stack([e[k] for e in eps]) for k in FIELDS}
+    cache.atomic_savez(path, **arrays)
+    return hi - lo
+
+
+_ENVS: dict = {}
+
+
+def _worker_env(task: str):
+    if task not in _ENVS:
+        _ENVS[task] = make(task)
+    return _ENVS[task]
+
+
+class Dataset:
+    """A collected dataset, memory-mapped. ``ds.images[i, t]`` is frame t of
+    trajectory i; ``ds.split('train')`` the trajectory indices of a split."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+        self.meta = json.loads((self.root / "meta.json").read_text())
+        for k in FIELDS:
+            setattr(self, k, np.load(self.root / f"{k}.npy", mmap_mode="r"))
+        self.task = self.meta["config"]["task"]
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def split(self, name: str) -> np.ndarray:
+        if name not in self.meta["splits"]:
+            raise KeyError(f"unknown split {name!r}; expected train, val or test")
+        return np.asarray(self.meta["splits"][name])
+
+
+def split_indices(n: int, fractions, seed: int) -> dict:
+    """Trajectory-level split; every split gets at least one trajectory when n >= 3."""
+    order = np.random.default_rng(np.random.SeedSequence([seed, 2**31])).permutation(n)
+    n_val = max(1, int(round(fractions[1] * n))) if n >= 3 else 0
+    n_test = max(1, int(round(fractions[2] * n))) if n >= 3 else 0
+    n_train = n - n_val - n_test
+    return {"train": sorted(order[:n_train].tolist()),
+            "val": sorted(order[n_train:n_train + n_val].tolist()),
+            "test": sorted(order[n_train + n_val:].tolist())}
+
+
+def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = None,
+            progress: bool = True) -> Dataset:
+    """Collect (or resume collecting, or load) the dataset of ``cfg``."""
+    if cfg.task not in SPECS:
+        raise ValueError(f"CollectConfig.task: unknown task {cfg.task!r}; expected one of {sorted(SPECS)}")
+    if cfg.episodes < 1 or cfg.shard_size < 1:
+        raise ValueError(f"CollectConfig: episodes ({cfg.episodes}) and shard_size "
+                         f"({cfg.shard_size}) must be positive")
+    root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key())
+    if (root / "meta.json").exists():
+        return Dataset(root)
+    shards_dir = root / "shards"
+    shards_dir.mkdir(parents=True, exist_ok=True)
+    n_shards = -(-cfg.episodes // cfg.shard_size)
+    todo = [(cfg, s, shards_dir / f"{s:05d}.npz") for s in range(n_shards)
+            if not (shards_dir / f"{s:05d}.npz").exists()]
+    workers = workers or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    done = cfg.episodes - sum(min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo)
+    bar = _progress(cfg.episodes, done, f"collect {cfg.task}", progress)
+    if todo:
+        if workers > 1 and len(todo) > 1:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(min(workers, len(todo))) as pool:
+                for n in pool.imap_unordered(_collect_shard, todo):
+                    bar.update(n)
+        else:
+            for job in todo:
+                bar.update(_collect_shard(job))
+    bar.close()
+    seconds = time.perf_counter() - t0
+    _join(cfg, root, n_shards)
+    meta = {"config": asdict(cfg), "key": cfg.key(),
+            "splits": split_indices(cfg.episodes, cfg.split, cfg.seed),
+            "collect_seconds": seconds, "collected_episodes": sum(
+                min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo),
+            "workers": workers}
+    cache.atomic_write_text(root / "meta.json", json.dumps(meta))
+    shutil.rmtree(shards_dir)
+    return Dataset(root)
+
+
+def _join(cfg: CollectConfig, root: Path, n_shards: int) -> None:
+    """Concatenate the shards into one memory-mappable array per field."""
+    first = np.load(root / "shards" / "00000.npz")
+    outs = {}
+    for k in FIELDS:
+        shape = (cfg.episodes,) + first[k].shape[1:]
+        tmp = root / f".{k}.npy.tmp"
+        outs[k] = (np.lib.format.open_memmap(tmp, "w+", first[k].dtype, shape), tmp)
+    for s in range(n_shards):
+        shard = np.load(root / "shards" / f"{s:05d}.npz")
+        lo = s * cfg.shard_size
+        for k, (arr, _) in outs.items():
+            arr[lo:lo + len(shard[k])] = shard[k]
+    for k, (arr, tmp) in outs.items():
+        arr.flush()
+        os.replace(tmp, root / f"{k}.npy")
+
+
+def _progress(total: int, initial: int, desc: str, enabled: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="ep", disable=not enabled)

@@ -1,0 +1,71 @@
+"""Run a controller on a task's fixed test goals and record what happened.
+
+A controller has ``reset(env, goal)`` (``goal`` is one test goal: start state,
+goal image and the goal's true measurements, which only reference controllers may
+read) and ``act(obs, info) -> action``. Every episode starts from the goal's start
+state and lasts 30 steps; success compares the final state with the goal state on
+Table 4's quantity and threshold.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mbold.envs import goal_distance, is_success, make
+from mbold.envs.testgoals import count, goal
+
+
+def episode_outcome(task: str, final: dict, g: dict) -> dict:
+    """Final distance and success of one episode, from final and goal measurements."""
+    dist = float(goal_distance(task, final["ee_pos"], final["obj_pos"], g["goal_ee_pos"], g["goal_obj_pos"]))
+    out = {"distance": dist, "success": bool(is_success(task, dist))}
+    if task == "push":  # the release's criterion: the mean over the three boxes
+        mean = float(goal_distance(task, final["ee_pos"], final["obj_pos"], g["goal_ee_pos"],
+                                   g["goal_obj_pos"], reduce="mean"))
+        out.update(mean_object_distance=mean, success_mean_criterion=bool(is_success(task, mean)))
+    return out
+
+
+def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
+             gif_dir: Path | None = None, gifs: int = 0, progress: bool = False) -> list[dict]:
+    """Per-goal outcomes of ``controller`` on ``goals``; writes the first ``gifs``
+    episodes (real frames beside the goal image) to ``gif_dir``."""
+    env = env or make(task)
+    rows = []
+    indices = range(count(goals))
+    if progress:
+        from tqdm.auto import tqdm
+
+        indices = tqdm(indices, desc=f"evaluate {getattr(controller, 'name', 'controller')} on {task}")
+    for i in indices:
+        g = goal(goals, i)
+        obs, info = env.reset(options={"state": g["start_state"]})
+        controller.reset(env, g)
+        frames = [obs]
+        for _ in range(steps):
+            obs, _, _, _, info = env.step(controller.act(obs, info))
+            frames.append(obs)
+        rows.append({"goal": i, **episode_outcome(task, info, g)})
+        if gif_dir is not None and i < gifs:
+            write_gif(Path(gif_dir) / f"goal{i:03d}.gif", frames, g["goal_image"])
+    return rows
+
+
+def summarise(rows: list[dict]) -> dict:
+    success = np.array([r["success"] for r in rows], dtype=float)
+    dist = np.array([r["distance"] for r in rows])
+    return {"success_rate": float(success.mean()) if len(rows) else float("nan"),
+            "n_goals": len(rows), "mean_final_distance": float(dist.mean()) if len(rows) else float("nan")}
+
+
+def write_gif(path: Path, frames, goal_image, scale: int = 3) -> None:
+    """An episode as a GIF: each real frame beside the goal image, upscaled."""
+    import imageio.v3 as iio
+
+    from mbold import cache
+
+    pad = np.full((goal_image.shape[0], 2, 3), 255, np.uint8)
+    pics = [np.kron(np.concatenate([f, pad, goal_image], 1), np.ones((scale, scale, 1), np.uint8))
+            for f in frames]
+    cache.atomic_write_bytes(path, iio.imwrite("<bytes>", np.stack(pics), extension=".gif", duration=100, loop=0))

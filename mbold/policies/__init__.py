@@ -1,0 +1,1 @@
+"""Controllers that act without a model: reference controllers and learned policies."""
