@@ -57,25 +57,7 @@ class Scripted:
             return self._towards(self.goal["goal_ee_pos"])
         z = self.env.task.hand_low[2]
         if task == "push":
-            box = info["obj_pos"][self.box, :2]
-            target = self.goal["goal_obj_pos"][self.box, :2]
-            to_goal = target - box
-            dist = np.linalg.norm(to_goal)
-            if dist < 0.01:
-                return self._towards(np.array([*hand[:2], z]))
-            d = to_goal / dist
-            reach = abs(d[0]) * BOX_HALF[0] + abs(d[1]) * BOX_HALF[1] + 0.03
-            behind = box - d * reach
-            offset = hand[:2] - box
-            along, across = offset @ d, offset @ np.array([-d[1], d[0]])
-            if along > -reach + 0.02 or abs(across) > 0.02:
-                if along > -reach and abs(across) < BOX_HALF[1] + 0.05:
-                    # go around the box's side before getting behind it
-                    side = np.sign(across) or 1.0
-                    way = box + np.array([-d[1], d[0]]) * side * (BOX_HALF[1] + 0.07) - d * reach
-                    return self._towards(np.array([*way, z]))
-                return self._towards(np.array([*behind, z]))
-            return self._towards(np.array([*(target - d * (reach - 0.01)), z]))
+            return self._push(info, hand, z)
         if task == "door":
             return self._door(info, hand, z)
         raise ValueError(f"unknown task {task!r}")
@@ -100,3 +82,35 @@ class Scripted:
         if abs(hand[1] - y) < 0.025 and beside < 0.09:
             self.phase = "push"
         return self._towards(np.array([handle[0] - s * 0.06, y, z]))
+
+    # the hand's half-extent in x (finger pads) and in y (the rail between the claws)
+    HAND_HALF = (0.02, 0.06)
+
+    def _push(self, info, hand, z) -> np.ndarray:
+        box = info["obj_pos"][self.box, :2]
+        target = self.goal["goal_obj_pos"][self.box, :2]
+        to_goal = target - box
+        dist = np.linalg.norm(to_goal)
+        if dist < 0.01:
+            self.phase = "done"
+            return self._towards(np.array([*hand[:2], z]))
+        d = to_goal / dist
+        perp = np.array([-d[1], d[0]])
+        reach = sum(abs(d[i]) * (BOX_HALF[i] + self.HAND_HALF[i]) for i in range(2)) + 0.005
+        rel = hand[:2] - box
+        along, across = rel @ d, rel @ perp
+        if self.phase == "push" and along < 0 and abs(across) < 0.025:
+            return self._towards(np.array([*(target - d * reach), z]))
+        self.phase = "approach"
+        pre = box - d * reach
+        radius = reach + 0.06
+        angle = np.arctan2(rel[1], rel[0])
+        wanted = np.arctan2(-d[1], -d[0])
+        turn = (wanted - angle + np.pi) % (2 * np.pi) - np.pi
+        if abs(turn) < 0.3:  # behind the box: close in, then push
+            if np.linalg.norm(hand[:2] - pre) < 0.02:
+                self.phase = "push"
+            return self._towards(np.array([*pre, z]))
+        step = angle + np.clip(turn, -0.9, 0.9)  # walk around the box on a circle
+        way = box + radius * np.array([np.cos(step), np.sin(step)])
+        return self._towards(np.array([*way, z]))

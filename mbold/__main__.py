@@ -1,0 +1,5 @@
+import sys
+
+from mbold.study import main
+
+sys.exit(main())

@@ -1,0 +1,38 @@
+"""Result records and figures written by the notebooks.
+
+A notebook run writes one JSON record (``write_record``) with its metrics; the
+runner adds what identifies the run (notebook, task, seed, parameters, wall time).
+Figures go to ``results/<preset>/figures/<notebook>-<task>-s<seed>-<name>.png``.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mbold import cache
+
+
+def write_record(path, **metrics) -> dict:
+    cache.atomic_write_json(Path(path), metrics)
+    return metrics
+
+
+def read_records(results_dir, notebook: str | None = None) -> list[dict]:
+    folder = Path(results_dir) / "records"
+    recs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    return [r for r in recs if notebook is None or r.get("notebook") == notebook]
+
+
+class Figures:
+    """Saves a run's figures under one stem: ``Figures(results_dir, stem).save(fig, "strip")``."""
+
+    def __init__(self, results_dir, stem: str):
+        self.folder = Path(results_dir) / "figures"
+        self.stem = stem
+        self.saved: list[str] = []
+
+    def save(self, fig, name: str) -> Path:
+        path = self.folder / f"{self.stem}-{name}.png"
+        cache.atomic_save_figure(fig, path)
+        self.saved.append(str(path.name))
+        return path

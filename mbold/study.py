@@ -1,0 +1,260 @@
+"""The study's runner: presets of parameter files, executed notebooks, records.
+
+A preset is a folder ``params/<preset>/`` with one YAML file per notebook. Two
+keys of a file are the runner's: ``tasks`` and ``seeds``, the (task, seed) runs
+the notebook is executed for. Every other key overrides a variable of the
+notebook's ``parameters`` cell and must exist there with the same type.
+
+For each run the runner executes ``notebooks/<name>.py`` (a jupytext percent
+notebook) with papermill and writes
+
+    results/<preset>/notebooks/<name>-<task>-s<seed>.ipynb   the executed notebook
+    results/<preset>/records/<name>-<task>-s<seed>.json      its result record
+
+A run whose record holds the same parameters and notebook source is skipped;
+change either and it runs again. Large artifacts live in the cache
+(``mbold.cache``), so a rerun reuses what earlier runs computed.
+
+    python -m mbold run --preset cpu [--notebook NAME ...] [--tasks T ...] [--seeds S ...] [--force]
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from mbold import cache
+from mbold.envs import TASKS
+
+ROOT = Path(__file__).resolve().parents[1]
+# Execution order: a notebook may use the artifacts of the ones before it.
+NOTEBOOKS = ("a3_environments",)
+RUNNER_KEYS = ("tasks", "seeds")
+# Parameters the runner sets itself for every run.
+INJECTED = ("task", "seed", "preset", "results_dir", "record_path")
+
+
+class StudyError(ValueError):
+    """A problem with a preset, a notebook or a parameter file, found before running."""
+
+
+@dataclass
+class Run:
+    notebook: str
+    task: str
+    seed: int
+    params: dict
+    source: Path
+    params_file: Path
+    preset: str
+
+    @property
+    def stem(self) -> str:
+        return f"{self.notebook}-{self.task}-s{self.seed}"
+
+    def fingerprint(self) -> str:
+        blob = json.dumps({"params": self.params, "source": self.source.read_text()}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass
+class Study:
+    root: Path = ROOT
+    results: Path | None = None
+
+    def __post_init__(self):
+        self.root = Path(self.root)
+        self.results = Path(self.results) if self.results else self.root / "results"
+
+    # --- presets and parameter files ---------------------------------------------
+    def presets(self) -> list[str]:
+        return sorted(p.name for p in (self.root / "params").iterdir() if p.is_dir())
+
+    def notebook_defaults(self, name: str) -> dict:
+        """Names and default values of a notebook's parameters cell."""
+        source = self.root / "notebooks" / f"{name}.py"
+        if not source.exists():
+            raise StudyError(f"notebook {name!r} not found: {source}")
+        import jupytext
+
+        nb = jupytext.read(source)
+        cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+        if len(cells) != 1:
+            raise StudyError(f"{source}: expected one cell tagged 'parameters', found {len(cells)}")
+        values: dict = {}
+        exec(compile(cells[0].source, f"{source}:parameters", "exec"), {}, values)
+        return {k: v for k, v in values.items() if not k.startswith("_")}
+
+    def load_params(self, preset: str, name: str) -> tuple[Path, dict, list, list]:
+        if preset not in self.presets():
+            raise StudyError(f"unknown preset {preset!r}: expected one of {self.presets()} "
+                             f"(the folders of {self.root / 'params'})")
+        path = self.root / "params" / preset / f"{name}.yaml"
+        if not path.exists():
+            raise StudyError(f"preset {preset!r} has no parameter file for notebook {name!r}: {path}")
+        try:
+            raw = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as e:
+            raise StudyError(f"{path}: not valid YAML: {e}") from e
+        if not isinstance(raw, dict):
+            raise StudyError(f"{path}: expected a mapping of keys to values")
+        defaults = self.notebook_defaults(name)
+        tasks = raw.pop("tasks", list(TASKS))
+        seeds = raw.pop("seeds", [0])
+        if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks):
+            raise StudyError(f"{path}: key 'tasks' must be a non-empty list of {list(TASKS)}, got {tasks!r}")
+        if not isinstance(seeds, list) or not seeds or any(type(s) is not int for s in seeds):
+            raise StudyError(f"{path}: key 'seeds' must be a non-empty list of integers, got {seeds!r}")
+        for key, value in raw.items():
+            if key in INJECTED:
+                raise StudyError(f"{path}: key {key!r} is set by the runner, not by a parameter file")
+            if key not in defaults:
+                known = sorted(k for k in defaults if k not in INJECTED)
+                raise StudyError(f"{path}: unknown key {key!r}; notebook {name!r} takes {known} "
+                                 f"(and the runner's {list(RUNNER_KEYS)})")
+            _check_type(path, key, value, defaults[key])
+        return path, raw, tasks, seeds
+
+    def plan(self, preset: str, notebooks=None, tasks=None, seeds=None) -> list[Run]:
+        """Every run of the selection, checked, in execution order."""
+        names = list(notebooks or NOTEBOOKS)
+        for n in names:
+            if n not in NOTEBOOKS:
+                raise StudyError(f"unknown notebook {n!r}: expected one of {list(NOTEBOOKS)}")
+        for t in tasks or []:
+            if t not in TASKS:
+                raise StudyError(f"unknown task {t!r}: expected one of {list(TASKS)}")
+        runs = []
+        for name in sorted(names, key=NOTEBOOKS.index):
+            path, params, file_tasks, file_seeds = self.load_params(preset, name)
+            for task in file_tasks:
+                if tasks and task not in tasks:
+                    continue
+                for seed in file_seeds:
+                    if seeds is not None and seed not in seeds:
+                        continue
+                    runs.append(Run(name, task, seed, dict(params), self.root / "notebooks" / f"{name}.py",
+                                    path, preset))
+        return runs
+
+    # --- execution ------------------------------------------------------------------
+    def paths(self, run: Run) -> tuple[Path, Path]:
+        base = self.results / run.preset
+        return base / "notebooks" / f"{run.stem}.ipynb", base / "records" / f"{run.stem}.json"
+
+    def is_done(self, run: Run) -> bool:
+        nb_path, rec_path = self.paths(run)
+        if not (nb_path.exists() and rec_path.exists()):
+            return False
+        try:
+            return json.loads(rec_path.read_text()).get("fingerprint") == run.fingerprint()
+        except (json.JSONDecodeError, OSError):
+            return False
+
+    def execute(self, run: Run, progress: bool = True) -> dict:
+        import jupytext
+        import papermill as pm
+
+        nb_path, rec_path = self.paths(run)
+        nb_path.parent.mkdir(parents=True, exist_ok=True)
+        rec_path.parent.mkdir(parents=True, exist_ok=True)
+        params = {**run.params, "task": run.task, "seed": run.seed, "preset": run.preset,
+                  "results_dir": _shown(self.results / run.preset, self.root),
+                  "record_path": _shown(rec_path, self.root)}
+        rec_path.unlink(missing_ok=True)
+        start = time.time()
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp) / f"{run.notebook}.ipynb"
+            nb = jupytext.read(run.source)
+            nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+            jupytext.write(nb, src, fmt="ipynb")
+            out = Path(tmp) / "out.ipynb"
+            try:
+                pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
+                                    progress_bar=progress, cwd=str(self.root))
+            finally:
+                if out.exists():  # keep the executed notebook, failed or not, for inspection
+                    target = nb_path if rec_path.exists() else nb_path.with_suffix(".failed.ipynb")
+                    cache.atomic_write_bytes(target, out.read_bytes())
+        if not rec_path.exists():
+            raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
+        nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
+        record = json.loads(rec_path.read_text())
+        record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
+                      params=run.params, params_file=str(run.params_file.relative_to(self.root)),
+                      fingerprint=run.fingerprint(), wall_seconds=time.time() - start,
+                      finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        cache.atomic_write_json(rec_path, record)
+        return record
+
+    def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
+            progress: bool = True) -> list[dict]:
+        runs = self.plan(preset, notebooks, tasks, seeds)
+        todo = [r for r in runs if force or not self.is_done(r)]
+        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run",
+              flush=True)
+        records, spent = [], 0.0
+        for i, run in enumerate(todo, 1):
+            print(f"[{i}/{len(todo)}] {run.stem} ...", flush=True)
+            rec = self.execute(run, progress)
+            spent += rec["wall_seconds"]
+            left = spent / i * (len(todo) - i)
+            print(f"[{i}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
+                  f"about {left / 60:.0f} min left", flush=True)
+            records.append(rec)
+        return records
+
+
+def _shown(path: Path, root: Path) -> str:
+    """``path`` relative to the checkout when inside it (notebooks run from there)."""
+    try:
+        return str(path.resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _check_type(path: Path, key: str, value, default) -> None:
+    expected = type(default)
+    if default is None:
+        return
+    ok = isinstance(value, expected) and not (expected is int and isinstance(value, bool))
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        ok = True
+    if expected is list and isinstance(value, list) and default and value:
+        ok = all(isinstance(v, type(default[0])) for v in value)
+    if not ok:
+        raise StudyError(f"{path}: key {key!r} must be of type {expected.__name__} "
+                         f"(like the notebook's default {default!r}), got {type(value).__name__} {value!r}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mbold", description="Run the MBOLD study's notebooks.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="execute the notebooks of a preset")
+    r.add_argument("--preset", default="cpu", help="folder of params/ (smoke, cpu, paper)")
+    r.add_argument("--notebook", nargs="+", help=f"only these notebooks, of {list(NOTEBOOKS)}")
+    r.add_argument("--tasks", nargs="+", help=f"only these tasks, of {list(TASKS)}")
+    r.add_argument("--seeds", nargs="+", type=int, help="only these seeds")
+    r.add_argument("--force", action="store_true", help="rerun runs that are up to date")
+    r.add_argument("--results", help="results folder (default: results/ of the checkout)")
+    p = sub.add_parser("plan", help="list the runs of a preset and whether they are up to date")
+    p.add_argument("--preset", default="cpu")
+    args = ap.parse_args(argv)
+    try:
+        if args.command == "plan":
+            study = Study()
+            for run in study.plan(args.preset):
+                print(f"{'done' if study.is_done(run) else 'todo'}  {run.stem}")
+            return 0
+        Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force)
+    except StudyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
