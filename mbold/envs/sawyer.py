@@ -302,6 +302,9 @@ class SawyerTask(SawyerMocapBase):
         self.data.mocap_pos[0] = np.clip(target, self.hand_low, self.hand_high)
         self.data.mocap_quat[0] = HAND_QUAT
         self.do_simulation([action[3], -action[3]], self.frame_skip)
+        # mj_step leaves positions of bodies at the last substep's start; recompute
+        # them so that images and measurements describe the stored state exactly.
+        mujoco.mj_forward(self.model, self.data)
         self.steps += 1
         return self.measurements()
 

@@ -1,0 +1,38 @@
+# The study's entry points. `make reproduce` and `make test` build the virtual
+# environment from environment.lock on first use.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+PRESET ?= cpu
+
+.PHONY: env system reproduce smoke test benchmarks lock clean-results
+
+$(BIN)/.installed: environment.lock pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet -r environment.lock
+	$(BIN)/pip install --quiet --no-deps -e .
+	touch $@
+
+env: $(BIN)/.installed
+
+system: env
+	$(BIN)/python -m mbold.system
+
+reproduce: system
+	$(BIN)/python -m mbold run --preset $(PRESET)
+
+smoke:
+	$(MAKE) reproduce PRESET=smoke
+
+test: system
+	$(BIN)/python -m pytest -q
+
+benchmarks: system
+	$(BIN)/python benchmarks/render.py
+	$(BIN)/python benchmarks/collect.py
+
+# Regenerate environment.lock from the dependencies declared in pyproject.toml.
+lock: env
+	$(BIN)/pip install --quiet pip-tools==7.6.2
+	$(BIN)/pip-compile --quiet --extra test --strip-extras --no-emit-index-url \
+	    --no-emit-find-links -o environment.lock pyproject.toml

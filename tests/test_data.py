@@ -1,0 +1,69 @@
+"""Random-policy data: the filtered noise, determinism across workers, resume, splits."""
+import numpy as np
+import pytest
+
+from mbold import data
+from mbold.data import CollectConfig, collect, filtered_noise, split_indices
+
+
+@pytest.mark.parametrize("beta", [0.5, 0.2])
+def test_filtered_noise_stationary_std(beta):
+    sigma = np.array([0.6, 0.6, 0.3, 0.15])
+    u = filtered_noise(np.random.default_rng(0), 60, sigma, beta, shape=(20_000,))
+    late = u[:, 40:].reshape(-1, 4)  # past the start-up transient
+    np.testing.assert_allclose(late.std(0), np.sqrt(beta / (2 - beta)) * sigma, rtol=0.02)
+    np.testing.assert_allclose(late.mean(0), 0.0, atol=0.01)
+    # consecutive steps are correlated with coefficient 1 - beta
+    corr = np.corrcoef(u[:, 50, 0], u[:, 51, 0])[0, 1]
+    assert abs(corr - (1 - beta)) < 0.03
+
+
+def test_filtered_noise_recursion():
+    rng = np.random.default_rng(1)
+    u = filtered_noise(rng, 5, [1.0], 0.5)
+    n = np.random.default_rng(1).normal(size=(5, 1))
+    expect, prev = [], 0.0
+    for t in range(5):
+        prev = 0.5 * n[t, 0] + 0.5 * prev
+        expect.append(prev)
+    np.testing.assert_allclose(u[:, 0], expect)
+
+
+def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
+    cfg = CollectConfig(task="push", episodes=4, seed=5, shard_size=2)
+    one = collect(cfg, tmp_path / "one", workers=1, progress=False)
+    two = collect(cfg, tmp_path / "two", workers=2, progress=False)
+    for k in data.FIELDS:
+        a, b = np.asarray(getattr(one, k)), np.asarray(getattr(two, k))
+        assert a.tobytes() == b.tobytes(), k
+    assert one.images.shape == (4, 31, 64, 64, 3) and one.actions.shape == (4, 30, 4)
+    assert np.abs(one.actions).max() <= 1.0
+    other = collect(CollectConfig(task="push", episodes=4, seed=6, shard_size=2), tmp_path / "other",
+                    workers=1, progress=False)
+    assert not np.array_equal(other.actions, one.actions)
+
+
+def test_interrupted_collection_resumes(tmp_path):
+    cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
+    root = tmp_path / "ds"
+    (root / "shards").mkdir(parents=True)
+    data._collect_shard((cfg, 0, root / "shards" / "00000.npz"))  # as if stopped after shard 0
+    (root / "shards" / ".00001.npz.abc.tmp").write_bytes(b"half-written")  # a write cut short
+    resumed = collect(cfg, root, workers=1, progress=False)
+    assert resumed.meta["collected_episodes"] == 2
+    fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
+    assert np.asarray(resumed.images).tobytes() == np.asarray(fresh.images).tobytes()
+    assert not (root / "shards").exists()
+
+
+def test_split_is_by_trajectory():
+    s = split_indices(200, (0.9, 0.05, 0.05), seed=0)
+    assert [len(s[k]) for k in ("train", "val", "test")] == [180, 10, 10]
+    assert sorted(s["train"] + s["val"] + s["test"]) == list(range(200))
+
+
+def test_bad_config_fails_before_collecting(tmp_path):
+    with pytest.raises(ValueError, match="unknown task 'fly'"):
+        collect(CollectConfig(task="fly"), tmp_path)
+    with pytest.raises(ValueError, match="episodes"):
+        collect(CollectConfig(episodes=0), tmp_path)
