@@ -32,9 +32,12 @@ def best_of(fn, repeats: int = 5, number: int = 1) -> float:
     return best
 
 
-def write(path, ours: float, baseline: float, unit: str, **extra) -> dict:
-    """``ratio`` is baseline / ours: how many times faster ours is."""
-    record = {"ours": ours, "baseline": baseline, "unit": unit, "ratio": baseline / ours,
-              "machine": machine(), **extra}
+def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,
+          **extra) -> dict:
+    """``ratio`` says how many times better ours is: baseline / ours for costs,
+    ours / baseline for rates (``higher_is_better``)."""
+    ratio = ours / baseline if higher_is_better else baseline / ours
+    record = {"ours": ours, "baseline": baseline, "unit": unit, "ratio": ratio,
+              "higher_is_better": higher_is_better, "machine": machine(), **extra}
     cache.atomic_write_json(path, record)
     return record

@@ -33,6 +33,7 @@ import numpy as np
 
 from mbold import cache
 from mbold.envs import SPECS, make
+from mbold.envs.sawyer import ENV_VERSION
 
 FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
 EPISODE_STEPS = 30
@@ -56,7 +57,7 @@ class CollectConfig:
         """What the dataset's content depends on (the cache key)."""
         return {"task": self.task, "episodes": self.episodes, "seed": self.seed,
                 "beta": self.beta, "shard_size": self.shard_size, "split": list(self.split),
-                "noise_std": list(SPECS[self.task].noise_std), "version": 1}
+                "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}
 
 
 def filtered_noise(rng: np.random.Generator, steps: int, std, beta: float = 0.5,

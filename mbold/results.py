@@ -31,8 +31,7 @@ class Figures:
         self.stem = stem
         self.saved: list[str] = []
 
-    def save(self, fig, name: str) -> Path:
+    def save(self, fig, name: str) -> None:
         path = self.folder / f"{self.stem}-{name}.png"
         cache.atomic_save_figure(fig, path)
         self.saved.append(str(path.name))
-        return path

@@ -178,7 +178,7 @@ class Study:
             out = Path(tmp) / "out.ipynb"
             try:
                 pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
-                                    progress_bar=progress, cwd=str(self.root))
+                                    progress_bar=False, log_output=progress, cwd=str(self.root))
             finally:
                 if out.exists():  # keep the executed notebook, failed or not, for inspection
                     target = nb_path if rec_path.exists() else nb_path.with_suffix(".failed.ipynb")
@@ -247,6 +247,11 @@ def main(argv=None) -> int:
     p = sub.add_parser("plan", help="list the runs of a preset and whether they are up to date")
     p.add_argument("--preset", default="cpu")
     args = ap.parse_args(argv)
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for noisy in ("traitlets", "asyncio"):
+        logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "plan":
             study = Study()

@@ -41,6 +41,9 @@ from mbold.envs.render import Camera, decimate_meshes
 
 ASSETS = pathlib.Path(metaworld.__file__).parent / "assets"
 BASE_XML = ASSETS / "sawyer_xyz" / "sawyer_reach_v3.xml"
+# Bumped whenever the scenes, dynamics or rendering change: datasets and test goals
+# in the cache are keyed by it, so stale artifacts are never reused.
+ENV_VERSION = 2
 TABLE_CENTRE = np.array([0.0, 0.6])
 CAMERA = "oblique"
 HAND_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
@@ -65,7 +68,7 @@ class TaskSpec:
 SPECS = {
     "reach": TaskSpec("reach", 0.1, (-0.2, 0.4, 0.06), (0.2, 0.8, 0.16), 0.1,
                       (0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector"),
-    "push": TaskSpec("push", 0.1, (-0.25, 0.35, 0.06), (0.25, 0.85, 0.11), 0.07,
+    "push": TaskSpec("push", 0.1, (-0.3, 0.35, 0.06), (0.3, 0.85, 0.11), 0.07,
                      (0.6, 0.6, 0.3, 0.3), 0.05, "object", n_objects=3),
     "door": TaskSpec("door", 0.2, (-0.4, 0.4, 0.06), (0.4, 0.8, 0.12), 0.08,
                      (0.3, 0.3, 0.3, 0.15), 0.075, "slide", n_objects=1),

@@ -24,7 +24,7 @@ import numpy as np
 
 from mbold import cache
 from mbold.data import EPISODE_STEPS, filtered_noise
-from mbold.envs.sawyer import SPECS
+from mbold.envs.sawyer import ENV_VERSION, SPECS
 
 MEASURES = ("ee_pos", "arm_qpos", "obj_pos", "state")
 
@@ -39,7 +39,7 @@ class GoalConfig:
     max_tries: int = 200_000  # random episodes tried before giving up
 
     def key(self) -> dict:
-        return {**asdict(self), "version": 1}
+        return {**asdict(self), "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}
 
 
 def accepts(task: str, start: dict, goal: dict) -> bool:
