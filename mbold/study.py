@@ -35,7 +35,7 @@ from mbold.envs import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
-NOTEBOOKS = ("a3_environments",)
+NOTEBOOKS = ("a3_environments", "a1_distance")
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")

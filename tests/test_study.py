@@ -82,25 +82,46 @@ def test_selection_by_task_and_seed(root):
         Study(root).plan("smoke", tasks=["fly"])
 
 
-def test_a3_notebook_under_smoke_preset(tmp_path):
-    study = Study(results=tmp_path / "results")
-    records = study.run("smoke", ["a3_environments"], progress=False)
-    assert {r["task"] for r in records} == {"reach", "push", "door"}
-    for rec in records:
-        out = tmp_path / "results" / "smoke"
-        assert (out / "notebooks" / f"a3_environments-{rec['task']}-s0.ipynb").exists()
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """The whole smoke preset, run once through the runner, as `make smoke` does."""
+    out = tmp_path_factory.mktemp("smoke")
+    study = Study(results=out / "results")
+    records = study.run("smoke", progress=False)
+    return study, {(r["notebook"], r["task"]): r for r in records}, out / "results" / "smoke"
+
+
+def test_a3_notebook_under_smoke_preset(smoke):
+    study, records, out = smoke
+    for task in ("reach", "push", "door"):
+        rec = records["a3_environments", task]
+        assert (out / "notebooks" / f"a3_environments-{task}-s0.ipynb").exists()
         assert all((out / "figures" / f).exists() for f in rec["figures"])
-        saved = json.loads((out / "records" / f"a3_environments-{rec['task']}-s0.json").read_text())
-        assert saved["wall_seconds"] > 0 and saved["params"]["episodes"] == 12
+        saved = json.loads((out / "records" / f"a3_environments-{task}-s0.json").read_text())
+        assert saved["wall_seconds"] > 0 and saved["params"]["episodes"] == 40
         ctrl = saved["controllers"]
         assert ctrl["noop"]["success_rate"] == 0.0  # test goals need real motion
         assert len(ctrl["scripted"]["per_goal"]) == saved["test_goals"]["n_goals"] == 4
-        assert saved["dataset"]["episodes"] == 12
-    reach = next(r for r in records if r["task"] == "reach")
-    assert reach["controllers"]["scripted"]["success_rate"] == 1.0  # reaching goals are reachable
-    # up to date: nothing runs again; a changed parameter reruns just that notebook
+        assert saved["dataset"]["episodes"] == 40
+    assert records["a3_environments", "reach"]["controllers"]["scripted"]["success_rate"] == 1.0
+
+
+def test_a1_notebook_under_smoke_preset(smoke):
+    study, records, out = smoke
+    for task in ("reach", "push", "door"):
+        rec = records["a1_distance", task]
+        assert rec["iterations"] == 6 and rec["final_log"]["update"] == 6
+        assert rec["tau"] == {"reach": 3.0, "push": 3.0, "door": 10.0}[task]
+        assert -1.0 <= rec["diagnostics"]["spearman"] <= 1.0
+        assert 0.0 <= rec["diagnostics"]["auc_future_vs_negative"] <= 1.0
+        assert rec["dataset"]["episodes"] == 40  # the a3 notebook's dataset, from the cache
+        assert all((out / "figures" / f).exists() for f in rec["figures"])
+
+
+def test_up_to_date_runs_are_skipped(smoke):
+    study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []
-    assert len(study.run("smoke", ["a3_environments"], tasks=["reach"], force=True, progress=False)) == 1
+    assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], force=True, progress=False)) == 1
 
 
 def test_changed_parameters_change_the_fingerprint(root):

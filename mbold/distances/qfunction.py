@@ -1,0 +1,276 @@
+"""A.1: MBOLD's dynamical distance, a goal-conditioned Q-function learned offline.
+
+Goal-conditioned TD3 (Fujimoto et al. 2018) on image pairs, with the goals of
+``mbold.goals`` and Lagrangian CQL (Kumar et al. 2020). With the rewards of A.1,
+r = 1 on a step that does not reach the goal and r = 10 on the step that does
+(which ends the episode; a negative goal is never reached), a goal k steps away
+has
+
+    Q_k = Q_far + (r_goal - Q_far) * gamma^(k - 1),   Q_far = r_step / (1 - gamma),
+
+so Q lies in (5, 10] for gamma = 0.8 and higher means closer; ``steps`` inverts
+this. The critics' loss, for twin critics Q_1, Q_2, target networks Q'_j, pi':
+
+    y = r + gamma * (1 - done) * min_j Q'_j(s', clip(pi'(s', g) + clip(eps, -c, c), -1, 1), g),
+    eps ~ N(0, sigma^2),  sigma = 0.1, c = 0.2,
+    L_Q = sum_j mean (Q_j(s, a, g) - y)^2 + alpha * sum_j (gap_j - tau),
+    gap_j = mean_batch [log sum_i exp(Q_j(s, a_i, g) - log mu(a_i)) - Q_j(s, a, g)],
+
+with a_1..a_10 uniform in [-1, 1]^4 and mu = 2^-4 their density. Conservatism
+pushes down the Q of actions the data do not support; as higher Q means closer,
+that makes unsupported actions look farther from the goal, never closer. alpha =
+exp(log alpha) >= 0 is the Lagrange multiplier: it maximises alpha * (gap - tau),
+so it grows while the gap exceeds the slack tau (Table 2: 3.0 reaching and
+pushing, 10.0 door) and shrinks to 0 otherwise. The actor maximises Q_1(s,
+pi(s, g), g); targets follow with Polyak 0.995 after every update.
+
+The planner's cost for a predicted frame s and goal g is -min_j Q_j(s, pi(s, g), g).
+
+Defaults are Table 2's. Where A.1 is silent: the action enters the critic with the
+encoder's features (``mbold.nets.Critic``); the actor and targets are updated on
+every step (``policy_delay``); target networks and the cost run the networks in
+evaluation mode (batch-norm running statistics).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from mbold import cache, nets, train
+from mbold.goals import GoalSampler
+
+TAU = {"reach": 3.0, "push": 3.0, "door": 10.0}  # Table 2: CQL slack per task
+
+
+@dataclass
+class QConfig:
+    """Hyperparameters of the Q-distance (Table 2 unless noted)."""
+
+    gamma: float = 0.8  # discount
+    lr: float = 3e-4  # Adam, critics and actor
+    polyak: float = 0.995  # target <- polyak * target + (1 - polyak) * online
+    policy_noise: float = 0.1  # std of the target policy's smoothing noise
+    noise_clip: float = 0.2  # its clip
+    policy_delay: int = 1  # critic updates per actor and target update (A.1: not given)
+    r_step: float = 1.0  # reward on a step that does not reach the goal (ablation: 0)
+    r_goal: float = 10.0  # reward on the step that reaches it (ablation: 1)
+    cql: bool = True  # Lagrangian CQL on (ablation: off)
+    cql_actions: int = 10  # uniform random actions per state in the CQL term
+    cql_tau: float = 0.0  # slack; 0 takes the task's value from Table 2 (TAU)
+    alpha_lr: float = 1e-3  # Adam on log alpha
+    log_alpha_init: float = 0.0  # alpha starts at 1
+    # training (Table 2)
+    iterations: int = 93_750  # updates (Table 2: 300 epochs)
+    batch_size: int = 64  # half future goals, half negative goals
+    p: float = 0.3  # geometric parameter of future-goal relabeling
+    future_goals: bool = True  # draw future goals
+    negative_goals: bool = True  # draw k-NN negative goals
+    knn_frames: int = 200_000  # dataset frames in the k-NN index
+    log_every: int = 50  # updates per CSV row
+    checkpoint_every: int = 1000  # updates per checkpoint
+
+    def tau(self, task: str) -> float:
+        return self.cql_tau or TAU[task]
+
+
+def q_far(gamma: float, r_step: float) -> float:
+    """Q of a goal that is never reached."""
+    return r_step / (1.0 - gamma)
+
+
+def steps(q, gamma: float = 0.8, r_step: float = 1.0, r_goal: float = 10.0):
+    """Distance in steps k >= 1 of a Q-value (inverse of Q_k above); +inf for
+    Q <= Q_far, 1 for Q >= r_goal."""
+    far = q_far(gamma, r_step)
+    frac = np.clip((np.asarray(q, dtype=np.float64) - far) / (r_goal - far), 0.0, 1.0)
+    with np.errstate(divide="ignore"):
+        return 1.0 + np.log(frac) / np.log(gamma)
+
+
+def q_of_steps(k, gamma: float = 0.8, r_step: float = 1.0, r_goal: float = 10.0):
+    far = q_far(gamma, r_step)
+    return far + (r_goal - far) * gamma ** (np.asarray(k, dtype=np.float64) - 1.0)
+
+
+def to_tensors(batch: dict, device) -> dict:
+    return {k: torch.as_tensor(np.asarray(v), device=device) for k, v in batch.items()}
+
+
+class QDistance(nn.Module):
+    """Twin critics, actor, their targets, the CQL multiplier and the optimisers."""
+
+    def __init__(self, task: str, cfg: QConfig | None = None, device=None):
+        super().__init__()
+        self.task, self.cfg = task, cfg or QConfig()
+        self.tau = self.cfg.tau(task)
+        self.critic, self.critic_target = nets.Twin(), nets.Twin()
+        self.actor, self.actor_target = nets.Actor(), nets.Actor()
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        for m in (self.critic_target, self.actor_target):
+            m.requires_grad_(False)
+            m.eval()
+        self.log_alpha = nn.Parameter(torch.tensor(float(self.cfg.log_alpha_init)))
+        self.to(device or "cpu")
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=self.cfg.lr)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=self.cfg.lr)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr)
+        self.updates = 0
+
+    @property
+    def device(self):
+        return self.log_alpha.device
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        self.critic_target.eval()
+        self.actor_target.eval()
+        return self
+
+    # --- the losses -----------------------------------------------------------
+    def rewards(self, reached: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        c = self.cfg
+        done = reached.float()
+        return c.r_step + (c.r_goal - c.r_step) * done, done
+
+    @torch.no_grad()
+    def target(self, b: dict) -> torch.Tensor:
+        """Bellman targets y of a batch (the twin target critics' minimum)."""
+        c = self.cfg
+        xn = nets.images_to_input(b["next_obs"], b["goal"])
+        a = self.actor_target(xn)
+        noise = (torch.randn_like(a) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
+        q = self.critic_target(xn, (a + noise).clamp(-1.0, 1.0)).min(0).values
+        r, done = self.rewards(b["reached"])
+        return r + c.gamma * (1.0 - done) * q
+
+    def critic_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
+        c = self.cfg
+        y = self.target(b)
+        x = nets.images_to_input(b["obs"], b["goal"])
+        feats = self.critic.encode(x)  # once per state, for its data and random actions
+        n, a_dim = b["action"].shape
+        m = c.cql_actions if c.cql else 0
+        actions = b["action"]
+        if m:
+            rand = torch.rand(n * m, a_dim, device=x.device) * 2.0 - 1.0
+            feats = torch.cat([feats, feats.repeat_interleave(m, dim=1)], dim=1)
+            actions = torch.cat([actions, rand])
+        q_all = self.critic.head(feats, actions)  # (2, n + n * m)
+        q = q_all[:, :n]
+        bellman = ((q - y) ** 2).mean(1)
+        info = {"critic/bellman": bellman.sum().item(), "critic/q1": q[0].mean().item(),
+                "critic/q2": q[1].mean().item(), "critic/target": y.mean().item()}
+        loss = bellman.sum()
+        if m:
+            q_rand = q_all[:, n:].view(2, n, m)
+            log_mu = a_dim * math.log(0.5)
+            gap = (torch.logsumexp(q_rand - log_mu, dim=-1) - q).mean(1)  # (2,)
+            alpha = self.log_alpha.exp().clamp(max=1e6)
+            loss = loss + alpha.detach() * (gap - self.tau).sum()
+            info.update({"cql/gap1": gap[0].item(), "cql/gap2": gap[1].item(),
+                         "cql/alpha": alpha.item(), "cql/q_random": q_rand.mean().item()})
+            self._gap = gap.detach()
+        info["critic/loss"] = loss.item()
+        return loss, info
+
+    def alpha_loss(self, gap: torch.Tensor) -> torch.Tensor:
+        """The multiplier's loss: minimising it maximises alpha * (gap - tau)."""
+        return -(self.log_alpha.exp().clamp(max=1e6) * (gap - self.tau).sum())
+
+    def actor_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
+        x = nets.images_to_input(b["obs"], b["goal"])
+        a = self.actor(x)
+        with torch.no_grad():  # the features do not depend on the action
+            feats = self.critic.encode(x)
+        q1 = self.critic.head(feats, a)[0]
+        loss = -q1.mean()
+        return loss, {"actor/loss": loss.item(), "actor/action_abs": a.abs().mean().item()}
+
+    # --- one update -------------------------------------------------------------
+    def update(self, batch: dict) -> dict:
+        """One TD3 + CQL update on a batch from ``GoalSampler.batch``."""
+        b = to_tensors(batch, self.device)
+        loss, info = self.critic_loss(b)
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_opt.step()
+        if self.cfg.cql:
+            a_loss = self.alpha_loss(self._gap)
+            self.alpha_opt.zero_grad(set_to_none=True)
+            a_loss.backward()
+            self.alpha_opt.step()
+        self.updates += 1
+        if self.updates % self.cfg.policy_delay == 0:
+            p_loss, p_info = self.actor_loss(b)
+            self.actor_opt.zero_grad(set_to_none=True)
+            p_loss.backward()
+            self.actor_opt.step()
+            info.update(p_info)
+            nets.polyak(self.critic_target, self.critic, self.cfg.polyak)
+            nets.polyak(self.actor_target, self.actor, self.cfg.polyak)
+        return info
+
+    # --- checkpoints -------------------------------------------------------------
+    def checkpoint(self) -> dict:
+        return {"model": self.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                "actor_opt": self.actor_opt.state_dict(), "alpha_opt": self.alpha_opt.state_dict(),
+                "updates": self.updates}
+
+    def restore(self, ckpt: dict) -> None:
+        self.load_state_dict(ckpt["model"])
+        for name in ("critic_opt", "actor_opt", "alpha_opt"):
+            getattr(self, name).load_state_dict(ckpt[name])
+        self.updates = ckpt["updates"]
+
+    # --- as a distance ---------------------------------------------------------
+    @torch.no_grad()
+    def q_value(self, obs, goal, chunk: int = 512) -> torch.Tensor:
+        """min_j Q_j(s, pi(s, g), g) for uint8 images ``obs`` (N, 64, 64, 3) and goals
+        of the same shape or one goal (64, 64, 3); evaluation mode, on the model's device."""
+        was = self.training
+        self.eval()
+        obs = torch.as_tensor(np.asarray(obs), device=self.device)
+        goal = torch.as_tensor(np.asarray(goal), device=self.device)
+        if goal.dim() == 3:
+            goal = goal.expand(len(obs), *goal.shape)
+        out = []
+        for i in range(0, len(obs), chunk):
+            x = nets.images_to_input(obs[i:i + chunk], goal[i:i + chunk])
+            out.append(self.critic(x, self.actor(x)).min(0).values)
+        self.train(was)
+        return torch.cat(out) if out else torch.empty(0, device=self.device)
+
+    def cost(self, frames, goal) -> torch.Tensor:
+        """The planner's cost of final predicted frames for a goal image: -Q."""
+        return -self.q_value(frames, goal)
+
+    def distance(self, obs, goal) -> np.ndarray:
+        """Predicted distance in steps (float; +inf where Q says never)."""
+        c = self.cfg
+        return steps(self.q_value(obs, goal).cpu().numpy(), c.gamma, c.r_step, c.r_goal)
+
+
+def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: str = "auto",
+        progress: bool = True):
+    """The Q-distance of ``cfg`` trained on the train split of ``dataset``, from the
+    cache when it was trained before; returns (learner, training log)."""
+    cfg = cfg or QConfig()
+    if dataset.task != task:
+        raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
+    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    run_dir = cache.path("distances", f"q-{task}", key)
+    torch.manual_seed(seed)  # the networks' initialisation
+    learner = QDistance(task, cfg, train.device(device))
+    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals,
+                          negatives=cfg.negative_goals, knn_frames=cfg.knn_frames, seed=seed)
+    log = train.fit(learner, lambda rng: sampler.batch(rng, cfg.batch_size), cfg.iterations,
+                    run_dir, seed=seed, log_every=cfg.log_every,
+                    checkpoint_every=cfg.checkpoint_every, progress=progress,
+                    desc=f"Q-distance {task} s{seed}")
+    learner.eval()
+    return learner, log

@@ -1,0 +1,111 @@
+"""The training loop that every learned model of the study shares.
+
+A learner has ``update(batch) -> info`` (a flat dict of named floats),
+``checkpoint() -> dict`` and ``restore(dict)``; ``batches(rng)`` draws a batch.
+``fit`` runs the updates with a progress bar, keeps a CSV log of every info key
+(averaged over ``log_every`` updates), writes a checkpoint every
+``checkpoint_every`` updates (atomically, with the random generators' states, so a
+resumed run continues exactly where the checkpoint was taken), resumes from the
+last checkpoint of an interrupted run, and stops with a clear error as soon as a
+loss or diagnostic is not finite (the last checkpoint stays).
+
+    run_dir/checkpoint.pt   the last checkpoint
+    run_dir/log.csv         one row per log_every updates (rows match the checkpoint)
+    run_dir/model.pt        the finished learner's checkpoint
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import torch
+
+from mbold import cache
+
+log = logging.getLogger(__name__)
+
+
+def device(name: str = "auto") -> torch.device:
+    """``auto``: CUDA when there is a GPU, else the CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _save(obj, target: Path) -> None:
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, target)
+
+
+def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
+        seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
+        progress: bool = True, desc: str = "train") -> pd.DataFrame:
+    """Train ``learner`` for ``iterations`` updates in ``run_dir``; returns the log.
+
+    A finished run (``model.pt`` present) is loaded instead of trained again."""
+    if iterations < 1 or log_every < 1 or checkpoint_every < 1:
+        raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
+                         f"checkpoint_every ({checkpoint_every}) must be positive")
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    final, ckpt_path, log_path = run_dir / "model.pt", run_dir / "checkpoint.pt", run_dir / "log.csv"
+    if final.exists():
+        learner.restore(torch.load(final, map_location=learner.device, weights_only=False)["learner"])
+        return pd.read_csv(log_path)
+
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    start, rows = 0, []
+    if ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, map_location=learner.device, weights_only=False)
+        learner.restore(ckpt["learner"])
+        start, rows = ckpt["iteration"], ckpt["rows"]
+        rng.bit_generator.state = ckpt["numpy_rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+        if torch.cuda.is_available() and ckpt.get("cuda_rng") is not None:
+            torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+        log.info("%s: resuming at update %d of %d", desc, start, iterations)
+
+    def save(target: Path, iteration: int) -> None:
+        _save({"learner": learner.checkpoint(), "iteration": iteration, "rows": rows,
+               "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+               "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None},
+              target)
+        cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=iterations, initial=start, desc=desc, unit="upd", disable=not progress,
+               mininterval=5.0)
+    sums: dict = {}
+    t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
+    for it in range(start, iterations):
+        info = learner.update(batches(rng))
+        bad = [k for k, v in info.items() if not math.isfinite(v)]
+        if bad:
+            bar.close()
+            raise FloatingPointError(
+                f"{desc}: {', '.join(f'{k} = {info[k]}' for k in bad)} at update {it + 1}; "
+                f"stopped. The last checkpoint ({ckpt_path}) is kept.")
+        for k, v in info.items():
+            sums[k] = sums.get(k, 0.0) + v
+        bar.update(1)
+        done = it + 1
+        if done % log_every == 0 or done == iterations:
+            n = (done - 1) % log_every + 1
+            rows.append({"update": done, "seconds": time.perf_counter() - t0,
+                         **{k: v / n for k, v in sums.items()}})
+            sums = {}
+        if done % checkpoint_every == 0 and done < iterations:
+            save(ckpt_path, done)
+    bar.close()
+    save(final, iterations)
+    ckpt_path.unlink(missing_ok=True)
+    return pd.DataFrame(rows)

@@ -1,0 +1,223 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # A.1 The dynamical distance: offline goal-conditioned Q-learning on images
+#
+# MBOLD's cost is a Q-function learned only from the random-policy data: twin
+# critics and an actor (TD3) on pairs of 64 x 64 images, goals relabeled from the
+# same trajectory's future or taken from other trajectories where the arm was in a
+# similar pose (k-NN in joint space), and Lagrangian CQL to keep the Q of actions
+# the data do not support low. With rewards 1 per step and 10 on reaching the goal
+# and gamma = 0.8, Q = 5 + 5 * 0.8^(k - 1) for a goal k steps away: higher is
+# closer, and Q converts to a distance in steps.
+#
+# This notebook trains the distance for one task and seed and checks, on
+# validation trajectories it never saw, that it orders states by how many steps
+# separate them from the goal.
+
+# %% tags=["parameters"]
+task = "reach"  # reach, push or door
+seed = 0  # training seed (the dataset is the a3 notebook's, seed 0)
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
+dataset_seed = 0  # the dataset's seed
+iterations = 20  # updates (paper: 93,750)
+batch_size = 64  # Table 2: 32 future + 32 negative goals
+knn_frames = 200_000  # frames in the k-NN index (A.1: 200,000)
+p = 0.3  # future-goal relabeling parameter
+gamma = 0.8  # discount
+lr = 3e-4  # Adam, critics and actor
+polyak = 0.995  # target network Polyak factor
+policy_noise = 0.1  # target policy smoothing noise std
+noise_clip = 0.2  # its clip
+cql = True  # Lagrangian CQL (ablation: off)
+cql_actions = 10  # random actions per state in the CQL term
+cql_tau = {"reach": 3.0, "push": 3.0, "door": 10.0}  # CQL slack per task
+alpha_lr = 1e-3  # Adam on the CQL multiplier
+r_step = 1.0  # reward per step (ablation: 0)
+r_goal = 10.0  # reward on reaching the goal (ablation: 1)
+log_every = 5  # updates per row of the training log
+checkpoint_every = 10  # updates per checkpoint
+eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
+device = "auto"  # auto: CUDA when available
+
+# %%
+import time
+from dataclasses import asdict
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mbold import results
+from mbold.data import CollectConfig, collect
+from mbold.distances import diagnostics, qfunction
+from mbold.goals import GoalSampler, batch_arrays
+
+figs = results.Figures(results_dir, f"a1_distance-{task}-s{seed}")
+ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
+cfg = qfunction.QConfig(gamma=gamma, lr=lr, polyak=polyak, policy_noise=policy_noise, noise_clip=noise_clip,
+                        r_step=r_step, r_goal=r_goal, cql=cql, cql_actions=cql_actions,
+                        cql_tau=float(cql_tau[task]), alpha_lr=alpha_lr, iterations=iterations,
+                        batch_size=batch_size, p=p, knn_frames=knn_frames, log_every=log_every,
+                        checkpoint_every=checkpoint_every)
+pd.Series(asdict(cfg), name="value").to_frame()
+
+# %% [markdown]
+# ## The goals it learns from
+# Top row: a state and a future goal of its own trajectory. Bottom row: the same
+# state with a negative goal, the frame of another trajectory whose arm pose is
+# nearest to the future goal's: the arm agrees, the objects do not.
+
+# %%
+sampler = GoalSampler(ds, "train", p=p, knn_frames=knn_frames, seed=seed)
+rng = np.random.default_rng(seed)
+n_show = 4
+fut = sampler.future(rng, n_show)
+neg = sampler.negative_of(fut, rng)
+fig, axes = plt.subplots(2, 2 * n_show, figsize=(2 * 2 * n_show, 4.4))
+for row, s in enumerate((fut, neg)):
+    b = batch_arrays(ds, s)
+    for i in range(n_show):
+        axes[row, 2 * i].imshow(b["obs"][i]); axes[row, 2 * i].set_title(f"state t={s['t'][i]}", fontsize=8)
+        label = "future" if row == 0 else "negative"
+        axes[row, 2 * i + 1].imshow(b["goal"][i])
+        axes[row, 2 * i + 1].set_title(f"{label} goal (traj {s['goal_traj'][i]}, t={s['goal_t'][i]})", fontsize=8)
+for ax in axes.ravel():
+    ax.axis("off")
+figs.save(fig, "goal-examples")
+gaps = sampler.future(rng, 20_000)
+print(f"future goals: P(reached on this step) = {gaps['reached'].mean():.3f} (p = {p}); "
+      f"mean gap {np.mean(gaps['goal_t'] - gaps['t']):.2f} steps; k-NN index over {len(sampler.index)} frames")
+
+# %% [markdown]
+# ## Training
+# Progress, a CSV log and checkpoints live in the cache; an interrupted run resumes
+# from its last checkpoint, and a finished one is loaded.
+
+# %%
+t0 = time.perf_counter()
+learner, log = qfunction.fit(task, ds, cfg, seed=seed, device=device)
+fit_seconds = time.perf_counter() - t0
+train_seconds = float(log["seconds"].iloc[-1])
+ms_per_update = 1000 * train_seconds / iterations
+print(f"{iterations} updates in {train_seconds:.0f} s ({ms_per_update:.0f} ms per update) on {learner.device}")
+
+# %%
+cols = [("critic/bellman", "Bellman error (sum of both critics)"), ("critic/q1", "Q1 at dataset actions"),
+        ("cql/q_random", "Q at random actions"), ("actor/loss", "actor loss (-Q1)")]
+fig, axes = plt.subplots(1, 4, figsize=(16, 3))
+for ax, (col, title) in zip(axes, cols):
+    if col in log:
+        ax.plot(log["update"], log[col])
+    ax.set(title=title, xlabel="update")
+fig.tight_layout()
+figs.save(fig, "training")
+if cql:
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+    axes[0].plot(log["update"], log["cql/alpha"]); axes[0].set(title="CQL alpha", xlabel="update", yscale="log")
+    axes[1].plot(log["update"], log["cql/gap1"], label="critic 1")
+    axes[1].plot(log["update"], log["cql/gap2"], label="critic 2")
+    axes[1].axhline(learner.tau, color="k", ls="--", label="slack tau")
+    axes[1].set(title="CQL gap", xlabel="update"); axes[1].legend()
+    fig.tight_layout()
+    figs.save(fig, "cql")
+
+# %% [markdown]
+# ## Does it measure steps?
+# On validation trajectories: pairs (state, goal) of the same trajectory, 1 to 30
+# steps apart. The Spearman correlation between the predicted distance and the
+# true number of steps says whether the order is right (1: perfectly monotone).
+# Then the AUC of telling future goals from negative goals: a distance that only
+# looked at the arm would score 0.5.
+
+# %%
+cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # -Q: same order as the distance
+pairs = diagnostics.spearman_vs_steps(cost, ds, "val", n=eval_pairs, seed=seed)
+sep = diagnostics.future_vs_negative_auc(cost, ds, "val", n=eval_pairs, p=p, seed=seed)
+g = learner.cfg
+pred_steps = qfunction.steps(-pairs["predicted"], g.gamma, g.r_step, g.r_goal)
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+per = pd.DataFrame({"true": pairs["true_steps"], "pred": np.minimum(pred_steps, 40)}).groupby("true")["pred"]
+axes[0].scatter(pairs["true_steps"], np.minimum(pred_steps, 40), s=4, alpha=0.3)
+axes[0].plot(per.median().index, per.median().values, "r-", label="median")
+axes[0].plot([1, 30], [1, 30], "k--", lw=1, label="ideal")
+axes[0].set(xlabel="true steps to goal", ylabel="predicted steps (capped at 40)",
+            title=f"{task}: Spearman {pairs['spearman']:.2f}")
+axes[0].legend()
+q_future, q_negative = -sep["future"], -sep["negative"]
+bins = np.linspace(min(q_future.min(), q_negative.min()), max(q_future.max(), q_negative.max()) + 1e-6, 30)
+axes[1].hist(q_future, bins=bins, alpha=0.6, label="future goals")
+axes[1].hist(q_negative, bins=bins, alpha=0.6, label="negative goals")
+axes[1].set(xlabel="Q (higher is closer)", title=f"future vs negative: AUC {sep['auc']:.2f}")
+axes[1].legend()
+fig.tight_layout()
+figs.save(fig, "diagnostics")
+diag = {"spearman": pairs["spearman"], "auc_future_vs_negative": sep["auc"],
+        "median_predicted_steps_at_1": float(np.median(pred_steps[pairs["true_steps"] == 1]))
+        if (pairs["true_steps"] == 1).any() else None}
+diag
+
+# %% [markdown]
+# ## The distance over the workspace
+# For one goal image (a validation frame), the predicted distance of every
+# validation frame, averaged over the frames whose hand lies in each cell of a grid
+# over the table. For reaching it should form a basin around the goal's hand
+# position (the star).
+
+# %%
+val = ds.split("val")
+frames = np.asarray(ds.images[val]).reshape(-1, 64, 64, 3)
+hand = np.asarray(ds.ee_pos[val]).reshape(-1, 3)
+goal_index = int(np.argmin(np.linalg.norm(hand[:, :2] - hand[:, :2].mean(0), axis=1)))
+d = qfunction.steps(learner.q_value(frames, frames[goal_index]).cpu().numpy(), g.gamma, g.r_step, g.r_goal)
+d = np.minimum(d, 40)
+edges = (np.linspace(hand[:, 0].min(), hand[:, 0].max(), 16), np.linspace(hand[:, 1].min(), hand[:, 1].max(), 16))
+total, _, _ = np.histogram2d(hand[:, 0], hand[:, 1], bins=edges, weights=d)
+count, _, _ = np.histogram2d(hand[:, 0], hand[:, 1], bins=edges)
+fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+axes[0].imshow(frames[goal_index]); axes[0].set_title("goal image"); axes[0].axis("off")
+im = axes[1].imshow(np.where(count > 0, total / np.maximum(count, 1), np.nan).T, origin="lower",
+                    extent=(edges[0][0], edges[0][-1], edges[1][0], edges[1][-1]), aspect="auto", cmap="viridis_r")
+axes[1].plot(*hand[goal_index, :2], "r*", ms=14)
+axes[1].set(xlabel="hand x (m)", ylabel="hand y (m)", title="mean predicted steps to the goal")
+fig.colorbar(im, ax=axes[1])
+fig.tight_layout()
+figs.save(fig, "workspace")
+near = np.linalg.norm(hand[:, :2] - hand[goal_index, :2], axis=1)
+basin = {"spearman_hand_distance": float(pd.Series(near).corr(pd.Series(d), method="spearman"))}
+basin
+
+# %% [markdown]
+# ## Beside the paper
+# The paper reports no direct measure of its distance; what A.1 states is that CQL
+# changes door sliding's planning success (41% without, 58% with) and that the
+# (1, 10) and (0, 1) rewards give results within one standard deviation. Those are
+# planning outcomes, checked in the A.2 notebook and the ablations. Here we check
+# what they rest on: a distance that is monotone in the true number of steps
+# (Spearman above) and that does not mistake another trajectory's frame with the
+# same arm pose for a nearby goal (AUC above).
+
+# %%
+if record_path:
+    last = log.iloc[-1].to_dict()
+    results.write_record(
+        record_path, config=asdict(cfg), tau=learner.tau, device=str(learner.device),
+        iterations=iterations, train_seconds=train_seconds, fit_seconds=fit_seconds,
+        ms_per_update=ms_per_update, final_log={k: float(v) for k, v in last.items()},
+        diagnostics=diag, workspace=basin, dataset={"episodes": len(ds), "train": len(ds.split("train")),
+                                                    "val": len(val)},
+        figures=figs.saved)

@@ -1,0 +1,281 @@
+"""A.1: goal sampling, Bellman targets, the CQL term's direction, Q <-> steps,
+and the shared training loop (resume, NaN stop)."""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from torch import nn
+
+from mbold import train
+from mbold.distances import qfunction
+from mbold.distances.qfunction import QConfig, QDistance, q_of_steps, steps
+from mbold.goals import GoalSampler, future_goal_times
+
+
+class FakeDataset:
+    """Trajectories whose arm joint positions and images encode (trajectory, time)."""
+
+    task = "reach"
+
+    def __init__(self, n=12, steps=30, seed=0):
+        rng = np.random.default_rng(seed)
+        self.actions = rng.uniform(-1, 1, (n, steps, 4)).astype(np.float32)
+        self.arm_qpos = rng.normal(size=(n, steps + 1, 7)).astype(np.float32)
+        self.images = np.zeros((n, steps + 1, 64, 64, 3), np.uint8)
+        self.images[..., 0] = np.arange(n)[:, None, None, None]
+        self.images[..., 1] = np.arange(steps + 1)[None, :, None, None]
+        self._splits = {"train": np.arange(n - 2), "val": np.arange(n - 2, n)}
+
+    def split(self, name):
+        return self._splits[name]
+
+
+def test_future_goal_times_are_geometric_and_capped():
+    rng = np.random.default_rng(0)
+    t = np.zeros(200_000, int)
+    tg = future_goal_times(rng, t, 0.3, t_last=10_000)
+    assert tg.min() == 1
+    assert abs((tg == 1).mean() - 0.3) < 0.005  # reached on this step with probability p
+    assert abs(tg.mean() - 1 / 0.3) < 0.03  # 1 + Geometric(p) from 0 has mean 1/p
+    t = np.full(1000, 28)
+    assert future_goal_times(rng, t, 0.3).max() == 30  # capped at the episode's end
+
+
+def test_sampler_batch_halves_and_future_goals_follow_the_state():
+    ds = FakeDataset()
+    s = GoalSampler(ds, "train", seed=0).sample(np.random.default_rng(1), 64)
+    assert s["negative"].sum() == 32
+    fut = ~s["negative"]
+    assert np.all(s["goal_traj"][fut] == s["traj"][fut])
+    assert np.all(s["goal_t"][fut] > s["t"][fut]) and s["goal_t"].max() <= 30
+    assert np.array_equal(s["reached"], fut & (s["goal_t"] == s["t"] + 1))
+    assert np.all(np.isin(s["traj"], ds.split("train")))
+
+
+def test_knn_negatives_are_the_nearest_arm_pose_of_another_trajectory():
+    ds = FakeDataset()
+    sampler = GoalSampler(ds, "train", seed=0)
+    rng = np.random.default_rng(2)
+    fut = sampler.future(rng, 50)
+    neg = sampler.negative_of(fut, rng)
+    assert not neg["reached"].any() and neg["negative"].all()
+    assert np.all(neg["goal_traj"] != fut["traj"])
+    train = ds.split("train")
+    for i in range(50):
+        q = ds.arm_qpos[fut["traj"][i], fut["goal_t"][i]]
+        others = [j for j in train if j != fut["traj"][i]]
+        d = np.linalg.norm(ds.arm_qpos[others] - q, axis=-1)  # (trajectories, frames)
+        j, t = np.unravel_index(np.argmin(d), d.shape)
+        assert (neg["goal_traj"][i], neg["goal_t"][i]) == (others[j], t)
+
+
+def test_switching_a_strategy_off():
+    ds = FakeDataset()
+    rng = np.random.default_rng(0)
+    assert GoalSampler(ds, negatives=False).sample(rng, 10)["negative"].sum() == 0
+    assert GoalSampler(ds, future=False).sample(rng, 10)["negative"].all()
+    with pytest.raises(ValueError, match="at least one"):
+        GoalSampler(ds, future=False, negatives=False)
+
+
+@pytest.mark.parametrize("rewards", [(1.0, 10.0), (0.0, 1.0)])
+def test_q_to_steps_inverts_the_discounted_return(rewards):
+    r_step, r_goal = rewards
+    k = np.arange(1, 40)
+    assert np.allclose(steps(q_of_steps(k, 0.8, r_step, r_goal), 0.8, r_step, r_goal), k)
+    # the return of k - 1 steps of r_step and then r_goal, summed by hand
+    for kk in (1, 2, 5):
+        ret = sum(r_step * 0.8 ** i for i in range(kk - 1)) + r_goal * 0.8 ** (kk - 1)
+        assert math.isclose(q_of_steps(kk, 0.8, r_step, r_goal), ret)
+    assert steps(r_step / 0.2, 0.8, r_step, r_goal) == np.inf  # never reached
+    assert steps(r_goal + 1, 0.8, r_step, r_goal) == 1.0
+
+
+def test_paper_rewards_give_q_between_5_and_10():
+    assert q_of_steps(1) == 10.0 and math.isclose(q_of_steps(2), 9.0)
+    assert math.isclose(qfunction.q_far(0.8, 1.0), 5.0)
+
+
+class ConstActor(nn.Module):
+    def __init__(self, value):
+        super().__init__()
+        self.value = value
+
+    def forward(self, x):
+        return torch.full((len(x), 4), self.value)
+
+
+class RecordingTwin(nn.Module):
+    """Target critics whose values are given; remembers the actions it was asked about."""
+
+    def __init__(self, q1, q2):
+        super().__init__()
+        self.q = torch.stack([torch.as_tensor(q1), torch.as_tensor(q2)]).float()
+
+    def forward(self, x, action):
+        self.action = action
+        return self.q
+
+
+def hand_batch(reached):
+    n = len(reached)
+    img = np.zeros((n, 64, 64, 3), np.uint8)
+    return {"obs": torch.as_tensor(img), "next_obs": torch.as_tensor(img), "goal": torch.as_tensor(img),
+            "action": torch.zeros(n, 4), "reached": torch.as_tensor(reached)}
+
+
+def test_bellman_targets_on_a_hand_made_batch():
+    q = QDistance("reach")
+    q.actor_target = ConstActor(0.0)
+    q.critic_target = RecordingTwin([7.0, 6.0, 9.0], [8.0, 9.0, 2.0])
+    y = q.target(hand_batch([False, True, False]))
+    # not reached: 1 + 0.8 * min of the target critics; reached: 10 and no bootstrap
+    assert torch.allclose(y, torch.tensor([1 + 0.8 * 7.0, 10.0, 1 + 0.8 * 2.0]))
+    q01 = QDistance("reach", QConfig(r_step=0.0, r_goal=1.0))
+    q01.actor_target, q01.critic_target = q.actor_target, q.critic_target
+    assert torch.allclose(q01.target(hand_batch([False, True, False])), torch.tensor([0.8 * 7.0, 1.0, 0.8 * 2.0]))
+
+
+def test_target_policy_noise_is_clipped():
+    q = QDistance("reach", QConfig(policy_noise=10.0))
+    q.critic_target = RecordingTwin(np.zeros(500), np.zeros(500))
+    q.actor_target = ConstActor(0.0)
+    q.target(hand_batch(np.zeros(500, bool)))
+    a = q.critic_target.action
+    assert a.abs().max() <= 0.2 + 1e-6 and a.abs().max() > 0.19  # noise clipped at 0.2, and used
+    q.actor_target = ConstActor(0.95)
+    q.target(hand_batch(np.zeros(500, bool)))
+    assert q.critic_target.action.max() <= 1.0 and q.critic_target.action.min() >= 0.75
+
+
+def toy_batch(n=16, seed=0):
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (n, 64, 64, 3), dtype=np.uint8)
+    return {"obs": img, "next_obs": img, "goal": img[::-1].copy(),
+            "action": rng.uniform(-0.3, 0.3, (n, 4)).astype(np.float32), "reached": rng.random(n) < 0.3}
+
+
+def gap_after_training(cql: bool, updates: int = 80) -> float:
+    """Q at dataset actions minus mean Q at random actions, after critic updates on
+    one fixed batch with alpha held at 5."""
+    torch.manual_seed(0)
+    q = QDistance("reach", QConfig(cql=cql, alpha_lr=0.0, log_alpha_init=math.log(5.0), lr=1e-3))
+    b = qfunction.to_tensors(toy_batch(), q.device)
+    for _ in range(updates):
+        loss, _ = q.critic_loss(b)
+        q.critic_opt.zero_grad()
+        loss.backward()
+        q.critic_opt.step()
+    q.eval()
+    with torch.no_grad():
+        from mbold import nets
+
+        x = nets.images_to_input(b["obs"], b["goal"])
+        f = q.critic.encode(x)
+        data = q.critic.head(f, b["action"]).mean()
+        rand = q.critic.head(f.repeat_interleave(20, 1), torch.rand(20 * len(x), 4) * 2 - 1).mean()
+    return float(data - rand)
+
+
+def test_cql_lowers_q_of_random_actions_relative_to_dataset_actions():
+    with_cql, without = gap_after_training(True), gap_after_training(False)
+    assert with_cql > without + 0.2 and with_cql > 0.2, (with_cql, without)
+
+
+def test_cql_multiplier_grows_while_the_gap_exceeds_tau():
+    q = QDistance("reach")
+    for gap, direction in ((q.tau + 2.0, 1), (q.tau - 2.0, -1)):
+        before = q.log_alpha.item()
+        loss = q.alpha_loss(torch.tensor([gap, gap]))
+        q.alpha_opt.zero_grad()
+        loss.backward()
+        q.alpha_opt.step()
+        assert np.sign(q.log_alpha.item() - before) == direction
+
+
+def test_update_reports_finite_diagnostics_and_moves_targets():
+    torch.manual_seed(0)
+    q = QDistance("door")
+    before = [p.clone() for p in q.critic_target.parameters()]
+    info = q.update(toy_batch())
+    assert q.tau == 10.0
+    assert all(math.isfinite(v) for v in info.values())
+    assert {"critic/bellman", "cql/alpha", "cql/gap1", "actor/loss"} <= set(info)
+    assert any(not torch.equal(a, b) for a, b in zip(before, q.critic_target.parameters()))
+
+
+def test_cost_is_minus_q_and_batched():
+    torch.manual_seed(0)
+    q = QDistance("reach")
+    b = toy_batch(8)
+    c = q.cost(b["obs"], b["goal"][0])
+    assert c.shape == (8,)
+    assert torch.allclose(c, -q.q_value(b["obs"], np.repeat(b["goal"][:1], 8, 0)))
+    assert torch.allclose(q.q_value(b["obs"], b["goal"][0], chunk=3), q.q_value(b["obs"], b["goal"][0]))
+
+
+class Regression:
+    """A toy learner for the training loop: SGD on a 1-D least-squares problem."""
+
+    device = torch.device("cpu")
+
+    def __init__(self, explode_at=None):
+        self.w = torch.zeros(1, requires_grad=True)
+        self.opt = torch.optim.SGD([self.w], lr=0.1)
+        self.calls, self.explode_at = 0, explode_at
+
+    def update(self, batch):
+        self.calls += 1
+        x = torch.as_tensor(batch) + torch.randn(len(batch)) * 0.01
+        loss = ((self.w * x - 2 * x) ** 2).mean()
+        if self.calls == self.explode_at:
+            loss = loss * float("nan")
+        self.opt.zero_grad()
+        loss.backward()
+        self.opt.step()
+        return {"loss": loss.item(), "w": self.w.item()}
+
+    def checkpoint(self):
+        return {"w": self.w.detach().clone(), "opt": self.opt.state_dict()}
+
+    def restore(self, c):
+        with torch.no_grad():
+            self.w.copy_(c["w"])
+        self.opt.load_state_dict(c["opt"])
+
+
+def batches(rng):
+    return rng.normal(size=8).astype(np.float32)
+
+
+def test_fit_resumes_exactly_where_it_stopped(tmp_path):
+    whole = train.fit(Regression(), batches, 40, tmp_path / "a", seed=3, log_every=5,
+                      checkpoint_every=10, progress=False)
+    with pytest.raises(FloatingPointError):  # interrupted at update 25: checkpoint at 20 kept
+        train.fit(Regression(explode_at=25), batches, 40, tmp_path / "b", seed=3, log_every=5,
+                  checkpoint_every=10, progress=False)
+    assert (tmp_path / "b" / "checkpoint.pt").exists()
+    resumed_learner = Regression()
+    resumed = train.fit(resumed_learner, batches, 40, tmp_path / "b", seed=3, log_every=5,
+                        checkpoint_every=10, progress=False)
+    assert resumed_learner.calls == 20  # only the updates after the checkpoint
+    pd.testing.assert_frame_equal(whole.drop(columns="seconds"), resumed.drop(columns="seconds"))
+    assert list(pd.read_csv(tmp_path / "b" / "log.csv")["update"]) == list(range(5, 41, 5))
+
+
+def test_fit_stops_on_nan_naming_the_update(tmp_path):
+    with pytest.raises(FloatingPointError, match=r"loss = nan.*update 7"):
+        train.fit(Regression(explode_at=7), batches, 20, tmp_path, log_every=5, progress=False)
+
+
+def test_finished_run_is_loaded_not_retrained(tmp_path):
+    train.fit(Regression(), batches, 10, tmp_path, log_every=5, progress=False)
+    again = Regression()
+    log = train.fit(again, batches, 10, tmp_path, log_every=5, progress=False)
+    assert again.calls == 0 and again.w.item() != 0 and len(log) == 2
+
+
+def test_device_auto_is_cuda_only_when_available():
+    assert train.device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
