@@ -29,7 +29,8 @@ The planner's cost for a predicted frame s and goal g is -min_j Q_j(s, pi(s, g),
 Defaults are Table 2's. Where A.1 is silent: the action enters the critic with the
 encoder's features (``mbold.nets.Critic``); the actor and targets are updated on
 every step (``policy_delay``); target networks and the cost run the networks in
-evaluation mode (batch-norm running statistics).
+evaluation mode (batch-norm running statistics), and so does the critic in the
+actor's loss, so that the actor maximises the same function the targets use.
 """
 from __future__ import annotations
 
@@ -183,11 +184,16 @@ class QDistance(nn.Module):
         return -(self.log_alpha.exp().clamp(max=1e6) * (gap - self.tau).sum())
 
     def actor_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
+        """-Q_1(s, pi(s, g), g), the critic in evaluation mode: with batch statistics
+        its batch norm would subtract the batch's mean action effect, and the actor
+        could not learn to shift its actions."""
         x = nets.images_to_input(b["obs"], b["goal"])
         a = self.actor(x)
+        self.critic.eval()
         with torch.no_grad():  # the features do not depend on the action
             feats = self.critic.encode(x)
         q1 = self.critic.head(feats, a)[0]
+        self.critic.train(self.training)
         loss = -q1.mean()
         return loss, {"actor/loss": loss.item(), "actor/action_abs": a.abs().mean().item()}
 
