@@ -64,12 +64,14 @@ def filtered_noise(rng: np.random.Generator, steps: int, std, beta: float = 0.5,
                    mean=None, shape: tuple = ()) -> np.ndarray:
     """Correlated Gaussian action noise, shape ``shape + (steps, dim)``, unclipped.
 
-    ``mean`` (steps, dim) is added to the filtered sequence (CEM samples around it).
+    ``std`` is (dim,) or, per step, (steps, dim); ``mean`` (steps, dim) is added to
+    the filtered sequence (CEM samples around it).
     """
     std = np.asarray(std, dtype=np.float64)
-    white = rng.normal(size=shape + (steps, std.size)) * std
+    dim = std.shape[-1]
+    white = rng.normal(size=shape + (steps, dim)) * std
     out = np.empty_like(white)
-    u = np.zeros(shape + (std.size,))
+    u = np.zeros(shape + (dim,))
     for t in range(steps):
         u = beta * white[..., t, :] + (1.0 - beta) * u
         out[..., t, :] = u

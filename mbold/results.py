@@ -35,3 +35,12 @@ class Figures:
         path = self.folder / f"{self.stem}-{name}.png"
         cache.atomic_save_figure(fig, path)
         self.saved.append(str(path.name))
+
+
+def read_record(results_dir, notebook: str, task: str, seed: int) -> dict:
+    """The record of one run; a clear error naming the run to do when it is missing."""
+    path = Path(results_dir) / "records" / f"{notebook}-{task}-s{seed}.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: run notebook {notebook!r} for task {task!r}, "
+                                f"seed {seed} of this preset first (python -m mbold run --notebook {notebook})")
+    return json.loads(path.read_text())

@@ -35,7 +35,7 @@ from mbold.envs import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
-NOTEBOOKS = ("a3_environments", "a1_distance")
+NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight")
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")
@@ -59,8 +59,10 @@ class Run:
     def stem(self) -> str:
         return f"{self.notebook}-{self.task}-s{self.seed}"
 
-    def fingerprint(self) -> str:
-        blob = json.dumps({"params": self.params, "source": self.source.read_text()}, sort_keys=True)
+    def fingerprint(self, source_text: str | None = None) -> str:
+        """Hash of the parameters and of the notebook source (as executed, when given)."""
+        text = self.source.read_text() if source_text is None else source_text
+        blob = json.dumps({"params": self.params, "source": text}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -169,10 +171,11 @@ class Study:
                   "results_dir": _shown(self.results / run.preset, self.root),
                   "record_path": _shown(rec_path, self.root)}
         rec_path.unlink(missing_ok=True)
+        source_text = run.source.read_text()  # the record's fingerprint is of what ran
         start = time.time()
         with tempfile.TemporaryDirectory() as tmp:
             src = Path(tmp) / f"{run.notebook}.ipynb"
-            nb = jupytext.read(run.source)
+            nb = jupytext.reads(source_text, fmt="py:percent")
             nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
             jupytext.write(nb, src, fmt="ipynb")
             out = Path(tmp) / "out.ipynb"
@@ -189,7 +192,7 @@ class Study:
         record = json.loads(rec_path.read_text())
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
-                      fingerprint=run.fingerprint(), wall_seconds=time.time() - start,
+                      fingerprint=run.fingerprint(source_text), wall_seconds=time.time() - start,
                       finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
         cache.atomic_write_json(rec_path, record)
         return record

@@ -141,8 +141,12 @@ if cql:
 # On validation trajectories: pairs (state, goal) of the same trajectory, 1 to 30
 # steps apart. The Spearman correlation between the predicted distance and the
 # true number of steps says whether the order is right (1: perfectly monotone).
-# Then the AUC of telling future goals from negative goals: a distance that only
-# looked at the arm would score 0.5.
+# A random trajectory wanders and comes back, so the steps it took overstate the
+# true distance; for scale, the same correlation for the task's own distance
+# between the two frames (hand, box or door) and for the hand's distance is
+# printed beside: what a geometric distance scores on the same pairs. Then the AUC of
+# telling future goals from negative goals: a distance that only looked at the arm
+# would score 0.5 (for reaching, where the arm is all there is, 0.5 is right).
 
 # %%
 cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # -Q: same order as the distance
@@ -167,6 +171,8 @@ axes[1].legend()
 fig.tight_layout()
 figs.save(fig, "diagnostics")
 diag = {"spearman": pairs["spearman"], "auc_future_vs_negative": sep["auc"],
+        "spearman_task_distance": pairs["spearman_task_distance"],
+        "spearman_hand_distance": pairs["spearman_hand_distance"],
         "median_predicted_steps_at_1": float(np.median(pred_steps[pairs["true_steps"] == 1]))
         if (pairs["true_steps"] == 1).any() else None}
 diag
@@ -198,7 +204,7 @@ fig.colorbar(im, ax=axes[1])
 fig.tight_layout()
 figs.save(fig, "workspace")
 near = np.linalg.norm(hand[:, :2] - hand[goal_index, :2], axis=1)
-basin = {"spearman_hand_distance": float(pd.Series(near).corr(pd.Series(d), method="spearman"))}
+basin = {"spearman_with_hand_distance_to_goal": float(pd.Series(near).corr(pd.Series(d), method="spearman"))}
 basin
 
 # %% [markdown]

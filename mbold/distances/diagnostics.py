@@ -4,7 +4,11 @@ A distance is any ``distance(obs, goal) -> array`` (lower is closer) on uint8
 image batches. Two measures, both invariant to monotone rescaling:
 
 - Spearman rank correlation between the predicted distance and the true number of
-  steps, over pairs (t_i < t_g) within validation trajectories;
+  steps, over pairs (t_i < t_g) within validation trajectories. A random-policy
+  trajectory wanders and returns, so the number of steps it took overstates how
+  far apart two frames are; for reference the same correlation is given for the
+  task's own success quantity (hand, box or door distance) and for the hand's
+  distance between the frames: what a geometric distance scores;
 - ROC AUC of telling future goals (same trajectory) from negative goals (k-NN
   frames of other trajectories, as in training): the probability that a random
   future goal is judged closer than a random negative.
@@ -14,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from mbold.envs import goal_distance
 from mbold.goals import GoalSampler, batch_arrays
 
 
@@ -34,7 +39,13 @@ def spearman_vs_steps(distance, dataset, split: str = "val", n: int = 2000, seed
     goal = dataset.images[p["traj"], p["goal_t"]]
     pred = np.asarray(distance(obs, goal), dtype=np.float64)
     rho = stats.spearmanr(pred, p["true_steps"]).statistic
-    return {"spearman": float(rho), "true_steps": p["true_steps"], "predicted": pred}
+    # reference: the task's own success quantity between the two frames, against steps
+    task_dist = goal_distance(dataset.task, dataset.ee_pos[p["traj"], p["t"]], dataset.obj_pos[p["traj"], p["t"]],
+                              dataset.ee_pos[p["traj"], p["goal_t"]], dataset.obj_pos[p["traj"], p["goal_t"]])
+    hand_dist = np.linalg.norm(dataset.ee_pos[p["traj"], p["t"]] - dataset.ee_pos[p["traj"], p["goal_t"]], axis=-1)
+    return {"spearman": float(rho), "true_steps": p["true_steps"], "predicted": pred,
+            "spearman_task_distance": float(stats.spearmanr(task_dist, p["true_steps"]).statistic),
+            "spearman_hand_distance": float(stats.spearmanr(hand_dist, p["true_steps"]).statistic)}
 
 
 def roc_auc(positive: np.ndarray, negative: np.ndarray) -> float:

@@ -24,7 +24,8 @@ so it grows while the gap exceeds the slack tau (Table 2: 3.0 reaching and
 pushing, 10.0 door) and shrinks to 0 otherwise. The actor maximises Q_1(s,
 pi(s, g), g); targets follow with Polyak 0.995 after every update.
 
-The planner's cost for a predicted frame s and goal g is -min_j Q_j(s, pi(s, g), g).
+The planner's cost for a predicted frame s and goal g is -min_j Q_j(s, pi(s, g), g),
+evaluated with the target networks (``q_value``).
 
 Defaults are Table 2's. Where A.1 is silent: the action enters the critic with the
 encoder's features (``mbold.nets.Critic``); the actor and targets are updated on
@@ -237,9 +238,12 @@ class QDistance(nn.Module):
     @torch.no_grad()
     def q_value(self, obs, goal, chunk: int = 512) -> torch.Tensor:
         """min_j Q_j(s, pi(s, g), g) for uint8 images ``obs`` (N, 64, 64, 3) and goals
-        of the same shape or one goal (64, 64, 3); evaluation mode, on the model's device."""
-        was = self.training
-        self.eval()
+        of the same shape or one goal (64, 64, 3), on the model's device.
+
+        It uses the target networks: their Polyak-averaged weights and batch-norm
+        statistics reproduce the values the critics are trained to, whereas the online
+        networks' running statistics, averaged over the last few batches only, can
+        drift from them (on door sliding they lose the distance's order entirely)."""
         obs = torch.as_tensor(np.asarray(obs), device=self.device)
         goal = torch.as_tensor(np.asarray(goal), device=self.device)
         if goal.dim() == 3:
@@ -247,8 +251,7 @@ class QDistance(nn.Module):
         out = []
         for i in range(0, len(obs), chunk):
             x = nets.images_to_input(obs[i:i + chunk], goal[i:i + chunk])
-            out.append(self.critic(x, self.actor(x)).min(0).values)
-        self.train(was)
+            out.append(self.critic_target(x, self.actor_target(x)).min(0).values)
         return torch.cat(out) if out else torch.empty(0, device=self.device)
 
     def cost(self, frames, goal) -> torch.Tensor:

@@ -1,0 +1,105 @@
+"""A.2: model-predictive control with the cross-entropy method (CEM).
+
+Every ``execute`` steps the planner imagines, with the video model, the frames that
+``samples`` action sequences of length ``horizon`` lead to from the last two real
+frames, scores each sequence by a cost of its final imagined frame and the goal
+image, refits a Gaussian to the ``elites`` cheapest, and repeats for
+``iterations`` rounds; it then executes the first ``execute`` actions of the final
+mean. Samples are the filtered noise of Nagabandi et al. (2020) around the mean:
+
+    a_t = mu_t + e_t,  e_t = beta * n_t + (1 - beta) * e_{t-1},  n_t ~ N(0, diag(sigma_t^2)),
+
+clipped to [-1, 1]; sigma starts at the task's data-collection std (Table 4).
+Table 3: 200 samples, 3 iterations, 10 elites, horizon 13, execute 6.
+
+The cost is any callable ``cost(final_frames (N, 64, 64, 3) uint8, goal (64, 64, 3))
+-> (N,)``, lower is better: MBOLD's is minus the Q-distance, Visual Foresight's
+the pixel distance, the ablations' their own.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from mbold.data import filtered_noise
+from mbold.envs import SPECS
+
+
+@dataclass
+class CEMConfig:
+    """Table 3 of the appendix."""
+
+    samples: int = 200  # action sequences per CEM iteration
+    iterations: int = 3  # CEM iterations per replanning step
+    elites: int = 10  # sequences the Gaussian is refitted to (5% of 200)
+    horizon: int = 13  # planned (and imagined) steps
+    execute: int = 6  # actions executed before replanning
+    beta: float = 0.5  # filtered-noise coefficient (A.3)
+
+
+def cem(score: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.ndarray, cfg: CEMConfig,
+        rng: np.random.Generator) -> tuple[np.ndarray, dict]:
+    """Minimise ``score(actions (N, H, A)) -> (N,)`` by CEM from (H, A) ``mean``/``std``;
+    returns the final mean and per-iteration statistics."""
+    stats = []
+    for _ in range(cfg.iterations):
+        acts = np.clip(filtered_noise(rng, cfg.horizon, std, cfg.beta, mean=mean, shape=(cfg.samples,)),
+                       -1.0, 1.0)
+        costs = np.asarray(score(acts), dtype=np.float64)
+        elite = acts[np.argsort(costs)[:cfg.elites]]
+        mean, std = elite.mean(0), elite.std(0)
+        stats.append({"best": float(costs.min()), "mean": float(costs.mean())})
+    return mean, {"iterations": stats}
+
+
+class CEMPlanner:
+    """A controller (``reset(env, goal)``, ``act(obs, info)``) planning with a video
+    model's ``predict(context, context_actions, actions)`` and a cost."""
+
+    name = "cem"
+
+    def __init__(self, task: str, predict, cost, cfg: CEMConfig | None = None, seed: int = 0,
+                 name: str | None = None):
+        self.task, self.predict, self.cost = task, predict, cost
+        self.cfg = cfg or CEMConfig()
+        self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64)
+        self.rng = np.random.default_rng(seed)
+        if name:
+            self.name = name
+
+    def reset(self, env, goal: dict) -> None:
+        self.goal_image = goal["goal_image"]
+        self.frames, self.last_action, self.queue = [], np.zeros(len(self.std0)), []
+        self.plans, self.log = 0, []
+
+    def plan(self) -> np.ndarray:
+        context = np.stack(self.frames[-2:] if len(self.frames) > 1 else self.frames * 2)
+        context_actions = self.last_action[None]
+
+        def score(acts):
+            final = self.predict(context, context_actions, acts)[:, -1]
+            c = self.cost(final, self.goal_image)
+            return c.detach().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
+
+        h = self.cfg.horizon
+        mean, info = cem(score, np.zeros((h, len(self.std0))), np.tile(self.std0, (h, 1)), self.cfg, self.rng)
+        self.plans += 1
+        self.log.append(info)
+        return np.clip(mean, -1.0, 1.0)
+
+    def act(self, obs, info) -> np.ndarray:
+        self.frames.append(obs)
+        if not self.queue:
+            self.queue = list(self.plan()[:self.cfg.execute])
+        self.last_action = self.queue.pop(0)
+        return self.last_action
+
+
+def pixel_cost(frames, goal) -> np.ndarray:
+    """Visual Foresight's cost (B.5): l2 distance between images in [0, 1]."""
+    f = np.asarray(frames, dtype=np.float32) / 255.0
+    g = np.asarray(goal, dtype=np.float32) / 255.0
+    return np.sqrt(((f - g) ** 2).reshape(len(f), -1).sum(1))

@@ -1,0 +1,278 @@
+"""A.2: the action-conditioned video prediction model MBOLD plans with.
+
+A deterministic convolutional-LSTM encoder-decoder of the CDNA / SAVP family
+(Finn et al. 2016; Lee et al. 2018). At each step it reads the previous frame
+x_{t-1} and the action a_{t-1} and composes the next frame from candidates:
+
+    x_t = m_0 * warp(x_{t-1}, flow) + sum_k m_k * (K_k conv x_{t-1}) + m_{K+1} * x_first,
+
+where ``flow`` is a predicted per-pixel displacement, K_1..K_K are predicted
+normalised 5 x 5 CDNA kernels, x_first is the first context frame and the masks
+m are a per-pixel softmax. The recurrent state lives in two conv-LSTMs (at 16 x 16
+and at 8 x 8, where the tiled action joins); transposed convolutions with skip
+connections decode to 64 x 64. ``width`` scales every layer: the paper preset
+uses the release's size, the cpu preset a smaller one.
+
+Training (reference notes): windows of 15 frames, 2 context frames and 13
+predicted, L1 loss on the predicted frames, batch 16, Adam 1e-3, scheduled
+sampling: while training, each sample feeds its model the true previous frame
+with probability k / (k + exp(i / k)) at update i (Bengio et al. 2015's inverse
+sigmoid), its own prediction otherwise.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from mbold import cache, train
+
+WINDOW = 15  # frames per training window: 2 context + 13 predicted
+
+
+@dataclass
+class VideoConfig:
+    """The video model and its training (reference notes, A.2)."""
+
+    width: int = 32  # channels of the first layer; deeper layers have 2x and 4x
+    cdna_kernels: int = 4  # CDNA-transformed copies of the previous frame
+    kernel_size: int = 5  # CDNA kernel size
+    context: int = 2  # context frames
+    horizon: int = 13  # predicted frames (Table 3's planning horizon)
+    lr: float = 1e-3  # Adam
+    batch_size: int = 16  # training windows per update
+    iterations: int = 110_000  # updates (the release: about 110k-200k)
+    sampling_k: float = 2000.0  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
+    log_every: int = 50  # updates per CSV row
+    checkpoint_every: int = 1000  # updates per checkpoint
+
+
+class ConvLSTM(nn.Module):
+    def __init__(self, cin: int, ch: int, k: int = 3):
+        super().__init__()
+        self.ch = ch
+        self.conv = nn.Conv2d(cin + ch, 4 * ch, k, padding=k // 2)
+        self.norm = nn.GroupNorm(4, 4 * ch)
+
+    def forward(self, x, state):
+        if state is None:
+            z = x.new_zeros(x.shape[0], self.ch, *x.shape[2:])
+            state = (z, z)
+        h, c = state
+        i, f, o, g = self.norm(self.conv(torch.cat([x, h], 1))).chunk(4, 1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        h = torch.sigmoid(o) * torch.tanh(c)
+        return h, (h, c)
+
+
+def _grid(size: int, device) -> torch.Tensor:
+    r = torch.linspace(-1.0, 1.0, size, device=device)
+    yy, xx = torch.meshgrid(r, r, indexing="ij")
+    return torch.stack([xx, yy], -1)  # (H, W, 2) in grid_sample's (x, y) order
+
+
+class VideoModel(nn.Module):
+    """One step: ``step(frame, action, first, state) -> (next_frame, state)``;
+    frames are (B, 3, 64, 64) floats in [0, 1]."""
+
+    def __init__(self, cfg: VideoConfig, action_dim: int = 4):
+        super().__init__()
+        w, self.cfg = cfg.width, cfg
+        self.e1 = nn.Conv2d(3, w, 4, 2, 1)  # 32 x 32
+        self.e2 = nn.Conv2d(w, 2 * w, 4, 2, 1)  # 16 x 16
+        self.l2 = ConvLSTM(2 * w, 2 * w)
+        self.e3 = nn.Conv2d(2 * w, 4 * w, 4, 2, 1)  # 8 x 8
+        self.l3 = ConvLSTM(4 * w + action_dim, 4 * w)
+        self.d2 = nn.ConvTranspose2d(4 * w, 2 * w, 4, 2, 1)  # 16 x 16
+        self.d1 = nn.ConvTranspose2d(4 * w, w, 4, 2, 1)  # 32 x 32 (after the 16 x 16 skip)
+        self.d0 = nn.ConvTranspose2d(2 * w, w, 4, 2, 1)  # 64 x 64 (after the 32 x 32 skip)
+        k, n = cfg.kernel_size, cfg.cdna_kernels
+        self.flow = nn.Conv2d(w, 2, 3, padding=1)
+        self.masks = nn.Conv2d(w, n + 2, 3, padding=1)
+        self.kernels = nn.Linear(4 * w * 8 * 8, n * k * k)
+        nn.init.zeros_(self.flow.weight)
+        nn.init.zeros_(self.flow.bias)
+
+    def step(self, frame, action, first, state=None):
+        s2, s3 = state if state is not None else (None, None)
+        h1 = F.relu(self.e1(frame))
+        h2, s2 = self.l2(F.relu(self.e2(h1)), s2)
+        h3 = F.relu(self.e3(h2))
+        a = action[:, :, None, None].expand(-1, -1, *h3.shape[2:])
+        h3, s3 = self.l3(torch.cat([h3, a], 1), s3)
+        u2 = F.relu(self.d2(h3))
+        u1 = F.relu(self.d1(torch.cat([u2, h2], 1)))
+        u0 = F.relu(self.d0(torch.cat([u1, h1], 1)))
+        b, _, hgt, wid = frame.shape
+        # candidate 1: the previous frame warped by a predicted flow (in pixels, bounded)
+        flow = torch.tanh(self.flow(u0)) * (8.0 * 2.0 / wid)
+        grid = _grid(wid, frame.device) + flow.permute(0, 2, 3, 1)
+        warped = F.grid_sample(frame, grid, padding_mode="border", align_corners=True)
+        # candidates 2..K+1: CDNA kernels, normalised, applied to the previous frame
+        k, n = self.cfg.kernel_size, self.cfg.cdna_kernels
+        kern = F.softmax(self.kernels(h3.flatten(1)).view(b, n, k * k), -1).view(b, 1, n, k, k)
+        weight = kern.expand(b, 3, n, k, k).reshape(b * 3 * n, 1, k, k)
+        cdna = F.conv2d(frame.reshape(1, b * 3, hgt, wid), weight, padding=k // 2, groups=b * 3)
+        cdna = cdna.view(b, 3, n, hgt, wid).permute(0, 2, 1, 3, 4)
+        candidates = torch.cat([warped[:, None], cdna, first[:, None]], 1)  # (B, n + 2, 3, H, W)
+        masks = F.softmax(self.masks(u0), 1)[:, :, None]
+        return (masks * candidates).sum(1), (s2, s3)
+
+    def rollout(self, frames, actions, true_prob: float = 0.0, generator=None):
+        """Predict frames 1..T of windows ``frames`` (B, T + 1, 3, H, W) given actions
+        (B, T, A). The first ``context`` frames are always the true ones; afterwards
+        each sample sees the true previous frame with probability ``true_prob``."""
+        c = self.cfg.context
+        first, state, prev, out = frames[:, 0], None, frames[:, 0], []
+        for t in range(actions.shape[1]):
+            if t >= c and true_prob > 0:
+                keep = torch.rand(len(prev), 1, 1, 1, device=prev.device, generator=generator) < true_prob
+                prev = torch.where(keep, frames[:, t], prev)
+            elif t < c:
+                prev = frames[:, t]
+            pred, state = self.step(prev, actions[:, t], first, state)
+            out.append(pred)
+            prev = pred
+        return torch.stack(out, 1)
+
+
+def to_float(frames_uint8: torch.Tensor) -> torch.Tensor:
+    """(..., H, W, 3) uint8 -> (..., 3, H, W) float in [0, 1]."""
+    return frames_uint8.movedim(-1, -3).float().div_(255.0)
+
+
+def to_uint8(frames: torch.Tensor) -> torch.Tensor:
+    return frames.clamp(0, 1).mul(255.0).round_().to(torch.uint8).movedim(-3, -1)
+
+
+class VideoLearner:
+    """Trains a ``VideoModel`` with ``mbold.train.fit`` and predicts with it."""
+
+    def __init__(self, cfg: VideoConfig | None = None, device=None):
+        self.cfg = cfg or VideoConfig()
+        self.device = torch.device(device or "cpu")
+        self.model = VideoModel(self.cfg).to(self.device)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
+        self.updates = 0
+
+    def true_prob(self) -> float:
+        k = self.cfg.sampling_k
+        return k / (k + math.exp(min(self.updates / k, 700.0)))
+
+    def loss(self, frames, actions, true_prob: float):
+        """L1 over the predicted (post-context) frames of a window."""
+        pred = self.model.rollout(frames, actions, true_prob)
+        c = self.cfg.context
+        return (pred[:, c - 1:] - frames[:, c:]).abs().mean()
+
+    def update(self, batch: dict) -> dict:
+        frames = to_float(torch.as_tensor(batch["images"], device=self.device))
+        actions = torch.as_tensor(batch["actions"], device=self.device)
+        p = self.true_prob()
+        self.model.train()
+        loss = self.loss(frames, actions, p)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        self.updates += 1
+        return {"video/l1": loss.item(), "video/true_frame_prob": p}
+
+    def checkpoint(self) -> dict:
+        return {"model": self.model.state_dict(), "opt": self.opt.state_dict(), "updates": self.updates}
+
+    def restore(self, ckpt: dict) -> None:
+        self.model.load_state_dict(ckpt["model"])
+        self.opt.load_state_dict(ckpt["opt"])
+        self.updates = ckpt["updates"]
+
+    @torch.no_grad()
+    def predict(self, context, context_actions, actions) -> torch.Tensor:
+        """Imagine the frames that ``actions`` (N, H, A) lead to from ``context``
+        (C, 64, 64, 3) uint8, the last C real frames, shared by all N samples, with
+        the C - 1 actions between them; returns (N, H, 64, 64, 3) uint8. One batched
+        call for every sample."""
+        self.model.eval()
+        ctx = to_float(torch.as_tensor(np.asarray(context), device=self.device))
+        acts = torch.as_tensor(np.asarray(actions, dtype=np.float32), device=self.device)
+        n = len(acts)
+        ca = torch.as_tensor(np.asarray(context_actions, dtype=np.float32), device=self.device)
+        first = ctx[0].expand(n, -1, -1, -1)
+        state, prev = None, None
+        for t in range(len(ctx)):  # read the context (the last context step predicts x_{t+1})
+            prev = ctx[t].expand(n, -1, -1, -1)
+            if t + 1 < len(ctx):
+                _, state = self.model.step(prev, ca[t].expand(n, -1), first, state)
+        out = []
+        for t in range(acts.shape[1]):
+            prev, state = self.model.step(prev, acts[:, t], first, state)
+            out.append(prev)
+        return to_uint8(torch.stack(out, 1))
+
+
+def windows(dataset, split: str, rng: np.random.Generator, n: int) -> dict:
+    """``n`` random 15-frame windows (and their 14 actions) of a split's trajectories."""
+    traj = rng.choice(dataset.split(split), size=n)
+    start = rng.integers(0, dataset.images.shape[1] - WINDOW + 1, size=n)
+    idx = start[:, None] + np.arange(WINDOW)
+    return {"images": dataset.images[traj[:, None], idx],
+            "actions": np.asarray(dataset.actions[traj[:, None], idx[:, :-1]], np.float32)}
+
+
+def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "auto",
+        progress: bool = True) -> tuple[VideoLearner, object]:
+    """The video model of ``cfg`` trained on the train split (or loaded from the cache)."""
+    cfg = cfg or VideoConfig()
+    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    run_dir = cache.path("video", dataset.task, key)
+    torch.manual_seed(seed)
+    learner = VideoLearner(cfg, train.device(device))
+    log = train.fit(learner, lambda rng: windows(dataset, "train", rng, cfg.batch_size), cfg.iterations,
+                    run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
+                    progress=progress, desc=f"video {dataset.task} s{seed}")
+    learner.model.eval()
+    return learner, log
+
+
+def psnr(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
+    """Per-frame PSNR (dB) of (..., 3, H, W) images in [0, 1]."""
+    mse = ((pred - true) ** 2).flatten(-3).mean(-1)
+    return 10.0 * torch.log10(1.0 / mse.clamp_min(1e-10))
+
+
+def ssim(pred: torch.Tensor, true: torch.Tensor, size: int = 7, sigma: float = 1.5) -> torch.Tensor:
+    """Per-frame SSIM (Wang et al. 2004) of (..., 3, H, W) images in [0, 1], with a
+    Gaussian window, averaged over pixels and channels."""
+    shape = pred.shape
+    x, y = pred.reshape(-1, 1, *shape[-2:]), true.reshape(-1, 1, *shape[-2:])
+    r = torch.arange(size, dtype=x.dtype, device=x.device) - size // 2
+    g = torch.exp(-r ** 2 / (2 * sigma ** 2))
+    win = (g[:, None] * g[None, :] / g.sum() ** 2)[None, None]
+    blur = lambda z: F.conv2d(z, win)  # noqa: E731
+    mx, my = blur(x), blur(y)
+    sxx, syy, sxy = blur(x * x) - mx ** 2, blur(y * y) - my ** 2, blur(x * y) - mx * my
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+    s = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx ** 2 + my ** 2 + c1) * (sxx + syy + c2))
+    return s.flatten(1).mean(1).view(*shape[:-3], 3).mean(-1)
+
+
+@torch.no_grad()
+def evaluate_prediction(learner: VideoLearner, dataset, split: str = "val", n: int = 64,
+                        seed: int = 0) -> dict:
+    """Per predicted step, PSNR and SSIM of the model's open-loop predictions and of
+    copying the last context frame, on ``n`` windows of ``split``."""
+    w = windows(dataset, split, np.random.default_rng(seed), n)
+    frames = to_float(torch.as_tensor(w["images"], device=learner.device))
+    actions = torch.as_tensor(w["actions"], device=learner.device)
+    learner.model.eval()
+    c = learner.cfg.context
+    pred8 = to_uint8(learner.model.rollout(frames, actions)[:, c - 1:])  # 8-bit, as the planner sees
+    pred, true = to_float(pred8), frames[:, c:]
+    copy = frames[:, c - 1:c].expand_as(true)
+    return {"psnr": psnr(pred, true).mean(0).cpu().numpy(), "ssim": ssim(pred, true).mean(0).cpu().numpy(),
+            "psnr_copy": psnr(copy, true).mean(0).cpu().numpy(),
+            "ssim_copy": ssim(copy, true).mean(0).cpu().numpy(),
+            "true": w["images"][:4, c:], "predicted": pred8[:4].cpu().numpy()}

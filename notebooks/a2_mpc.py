@@ -1,0 +1,156 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # A.2 Model-predictive control with the learned distance
+#
+# MBOLD plans in image space. An action-conditioned video prediction model
+# imagines, from the last two real frames, the 13 frames that each of 200 sampled
+# action sequences would produce; CEM keeps the 10 sequences whose final imagined
+# frame the Q-distance of A.1 judges closest to the goal image, refits, repeats 3
+# times, executes 6 actions and replans (Table 3).
+#
+# This notebook trains the video model for one task (shared by every seed and
+# every cost that plans with it), measures how well it predicts, and evaluates
+# MBOLD on the task's 100 fixed test goals, with the replanning ablation of A.2.
+
+# %% tags=["parameters"]
+task = "reach"  # reach, push or door
+seed = 0  # the Q-distance's training seed (a1 notebook) and the planner's
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
+dataset_seed = 0  # the dataset's seed
+n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+goal_seed = 2021  # seed of the test goals
+video_width = 4  # channels of the video model's first layer
+cdna_kernels = 4  # CDNA-transformed candidates per frame
+video_iterations = 10  # video model updates
+video_batch_size = 16  # reference notes: batch 16
+video_lr = 1e-3  # reference notes: Adam 1e-3
+sampling_k = 2000.0  # scheduled sampling's inverse-sigmoid parameter
+video_seed = 0  # one video model per task, shared by the seeds
+video_eval_windows = 16  # validation windows for PSNR and SSIM
+samples = 200  # Table 3: CEM samples per iteration
+cem_iterations = 3  # Table 3
+elites = 10  # Table 3
+horizon = 13  # Table 3
+execute = 6  # Table 3: actions executed per plan
+replan_ablation = True  # also plan every 13 steps (A.2's ablation)
+n_gifs = 2  # episode GIFs
+device = "auto"  # auto: CUDA when available
+
+# %%
+import time
+from dataclasses import asdict
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mbold import results, video
+from mbold.data import CollectConfig, collect
+from mbold.distances import qfunction
+from mbold.envs import make
+from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold.evaluate import evaluate, summarise
+from mbold.planning import CEMConfig, CEMPlanner
+
+figs = results.Figures(results_dir, f"a2_mpc-{task}-s{seed}")
+ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
+goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
+a1 = results.read_record(results_dir, "a1_distance", task, seed)
+qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device)
+vcfg = video.VideoConfig(width=video_width, cdna_kernels=cdna_kernels, iterations=video_iterations,
+                         batch_size=video_batch_size, lr=video_lr, sampling_k=sampling_k)
+vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
+video_seconds = float(vlog["seconds"].iloc[-1])
+print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} parameters, "
+      f"{video_iterations} updates in {video_seconds:.0f} s on {vid.device}")
+
+# %% [markdown]
+# ## The video model
+# Its training loss, then per predicted step the PSNR and SSIM of its open-loop
+# predictions on validation windows, against copying the last real frame: a model
+# that learned the dynamics beats the copy, most of all where things move.
+
+# %%
+pred = video.evaluate_prediction(vid, ds, "val", n=video_eval_windows, seed=seed)
+fig, axes = plt.subplots(1, 3, figsize=(15, 3.2))
+axes[0].plot(vlog["update"], vlog["video/l1"]); axes[0].set(title="L1 training loss", xlabel="update", yscale="log")
+steps_ahead = np.arange(1, len(pred["psnr"]) + 1)
+for ax, m in zip(axes[1:], ("psnr", "ssim")):
+    ax.plot(steps_ahead, pred[m], "o-", label="video model")
+    ax.plot(steps_ahead, pred[f"{m}_copy"], "s--", label="copy last frame")
+    ax.set(title=m.upper(), xlabel="steps ahead"); ax.legend()
+fig.tight_layout()
+figs.save(fig, "video-metrics")
+fig, axes = plt.subplots(4, len(steps_ahead), figsize=(1.2 * len(steps_ahead), 5.2))
+for i in range(2):
+    for t in range(len(steps_ahead)):
+        axes[2 * i, t].imshow(pred["true"][i, t]); axes[2 * i + 1, t].imshow(pred["predicted"][i, t])
+        axes[2 * i, t].set_title(f"+{t + 1}", fontsize=7)
+    axes[2 * i, 0].set_ylabel("real", fontsize=8); axes[2 * i + 1, 0].set_ylabel("predicted", fontsize=8)
+for ax in axes.ravel():
+    ax.set_xticks([]); ax.set_yticks([])
+figs.save(fig, "video-strips")
+video_metrics = {k: [float(v) for v in pred[k]] for k in ("psnr", "ssim", "psnr_copy", "ssim_copy")}
+pd.DataFrame({k: [np.mean(v)] for k, v in video_metrics.items()}, index=["mean over steps"])
+
+# %% [markdown]
+# ## MBOLD on the test goals
+# The planner's cost is minus the Q-distance of the final imagined frame: -min(Q1,
+# Q2)(s_13, pi(s_13, g), g). Each episode lasts 30 steps from the goal's start state.
+
+# %%
+env = make(task)
+cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+runs = {f"mbold (replan every {execute})": cem_cfg}
+if replan_ablation:
+    runs["mbold (replan every 13)"] = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites,
+                                                horizon=horizon, execute=13)
+outcomes = {}
+for label, cfg in runs.items():
+    planner = CEMPlanner(task, vid.predict, qdist.cost, cfg, seed=seed, name="mbold")
+    t0 = time.perf_counter()
+    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs if cfg is cem_cfg else 0,
+                    gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
+    seconds = time.perf_counter() - t0
+    outcomes[label] = {**summarise(rows), "execute": cfg.execute, "seconds": seconds,
+                       "seconds_per_plan": seconds / max(1, len(rows) * -(-30 // cfg.execute)), "per_goal": rows}
+table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "mean_final_distance", "seconds_per_plan")}
+                      for k, v in outcomes.items()}).T
+a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
+for name, o in a3["controllers"].items():
+    table.loc[f"{name} (a3)", ["success_rate", "mean_final_distance"]] = [o["success_rate"], o["mean_final_distance"]]
+table
+
+# %% [markdown]
+# ## Beside the paper
+# A.2 reports that replanning every 6 steps is slightly better than every 13, and
+# the paper's main results have MBOLD reach most reaching goals and beat Visual
+# Foresight on pushing and door sliding (see the b5 notebook and the tables
+# notebook for the comparison across seeds).
+
+# %%
+if record_path:
+    main = outcomes[f"mbold (replan every {execute})"]
+    results.write_record(
+        record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
+        mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
+        planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
+        runs=outcomes, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
+                              "parameters": sum(p.numel() for p in vid.model.parameters()), **video_metrics},
+        distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved)
+env.close()

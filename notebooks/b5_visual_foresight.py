@@ -1,0 +1,79 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # B.5 Visual Foresight: the same planner with a pixel cost
+#
+# Visual Foresight (Finn & Levine 2017; Ebert et al. 2018) plans exactly as MBOLD
+# does, with the same video model, CEM and test goals, but scores an imagined
+# sequence by the l2 distance between its final frame and the goal image. Any
+# difference from MBOLD is the cost's.
+
+# %% tags=["parameters"]
+task = "reach"  # reach, push or door
+seed = 0  # the planner's seed
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
+dataset_seed = 0  # the dataset's seed
+n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+goal_seed = 2021  # seed of the test goals
+samples = 200  # Table 3: CEM samples per iteration
+cem_iterations = 3  # Table 3
+elites = 10  # Table 3
+horizon = 13  # Table 3
+execute = 6  # Table 3: actions executed per plan
+n_gifs = 2  # episode GIFs
+device = "auto"  # auto: CUDA when available
+
+# %%
+import time
+
+import pandas as pd
+
+from mbold import results, video
+from mbold.data import CollectConfig, collect
+from mbold.envs import make
+from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold.evaluate import evaluate, summarise
+from mbold.planning import CEMConfig, CEMPlanner, pixel_cost
+
+ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
+goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
+a2 = results.read_record(results_dir, "a2_mpc", task, seed)  # the video model MBOLD planned with
+vid, _ = video.fit(ds, video.VideoConfig(**a2["video"]["config"]), seed=a2["video"]["seed"], device=device)
+
+# %%
+env = make(task)
+cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+planner = CEMPlanner(task, vid.predict, pixel_cost, cfg, seed=seed, name="visual_foresight")
+t0 = time.perf_counter()
+rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs,
+                gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
+seconds = time.perf_counter() - t0
+vf = summarise(rows)
+pd.DataFrame({"visual foresight": vf, "mbold (a2)": {k: a2[k] for k in ("success_rate", "n_goals", "mean_final_distance")}}).T
+
+# %% [markdown]
+# ## Beside the paper
+# The paper finds the pixel cost competitive on reaching, where the arm is most of
+# what the image shows, and clearly behind MBOLD on pushing and door sliding,
+# where the goal is about small objects that a pixel distance weighs little.
+
+# %%
+if record_path:
+    results.write_record(record_path, **vf, seconds=seconds,
+                         seconds_per_plan=seconds / max(1, len(rows) * -(-30 // cfg.execute)),
+                         per_goal=rows, video_record=f"a2_mpc-{task}-s{seed}")
+env.close()

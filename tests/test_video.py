@@ -1,0 +1,61 @@
+"""A.2: the video model's shapes, the scheduled-sampling schedule, and that a
+training step lowers its loss on a fixed batch."""
+import numpy as np
+import torch
+
+from mbold.video import VideoConfig, VideoLearner, to_float, windows
+
+
+def batch(n=4, seed=0):
+    rng = np.random.default_rng(seed)
+    base = rng.integers(0, 256, (n, 1, 64, 64, 3))
+    images = np.clip(base + np.arange(15)[None, :, None, None, None] * 4, 0, 255).astype(np.uint8)
+    return {"images": images, "actions": rng.uniform(-1, 1, (n, 14, 4)).astype(np.float32)}
+
+
+def test_shapes_of_rollout_and_predict():
+    torch.manual_seed(0)
+    v = VideoLearner(VideoConfig(width=4, cdna_kernels=2))
+    b = batch()
+    pred = v.model.rollout(to_float(torch.as_tensor(b["images"])), torch.as_tensor(b["actions"]))
+    assert pred.shape == (4, 14, 3, 64, 64) and pred.min() >= 0 and pred.max() <= 1
+    out = v.predict(b["images"][0, :2], b["actions"][0, :1], np.zeros((7, 13, 4)))
+    assert out.shape == (7, 13, 64, 64, 3) and out.dtype == torch.uint8
+    assert torch.equal(out[0], out[6])  # the same actions imagine the same frames
+
+
+def test_a_training_step_lowers_the_loss_on_a_fixed_batch():
+    torch.manual_seed(0)
+    v = VideoLearner(VideoConfig(width=4, cdna_kernels=2))
+    b = batch()
+    frames, actions = to_float(torch.as_tensor(b["images"])), torch.as_tensor(b["actions"])
+    before = v.loss(frames, actions, 0.0).item()
+    for _ in range(3):
+        v.update(b)
+    assert v.loss(frames, actions, 0.0).item() < before
+
+
+def test_scheduled_sampling_decays_from_true_frames():
+    v = VideoLearner(VideoConfig(width=4, sampling_k=100.0))
+    first = v.true_prob()
+    v.updates = 2000
+    assert first > 0.99 and v.true_prob() < 0.01
+
+
+class TinyDataset:
+    def __init__(self):
+        self.images = np.arange(3 * 31, dtype=np.uint8).reshape(3, 31, 1, 1, 1) * np.ones((1, 1, 64, 64, 3), np.uint8)
+        self.actions = np.arange(3 * 30, dtype=np.float32).reshape(3, 30, 1) * np.ones((1, 1, 4), np.float32)
+
+    def split(self, name):
+        return np.array([0, 2])
+
+
+def test_windows_are_consecutive_frames_with_their_actions():
+    ds = TinyDataset()
+    w = windows(ds, "train", np.random.default_rng(0), 20)
+    assert w["images"].shape == (20, 15, 64, 64, 3) and w["actions"].shape == (20, 14, 4)
+    f = w["images"][:, :, 0, 0, 0].astype(int)
+    assert np.all(np.diff(f, axis=1) == 1)
+    assert np.all(w["actions"][:, :, 0] == f[:, :-1] - (f[:, :1] // 31) * 1)  # a_t goes with frame t
+    assert set((f[:, 0] // 31).tolist()) <= {0, 2}
