@@ -9,7 +9,14 @@ mean. Samples are the filtered noise of Nagabandi et al. (2020) around the mean:
 
     a_t = mu_t + e_t,  e_t = beta * n_t + (1 - beta) * e_{t-1},  n_t ~ N(0, diag(sigma_t^2)),
 
-clipped to [-1, 1]; sigma starts at the task's data-collection std (Table 4).
+clipped to [-1, 1]. The filter shrinks the noise: e_t's stationary std is
+sqrt(beta / (2 - beta)) * sigma. CEM's Gaussian is kept in terms of the samples'
+own spread, s = sqrt(beta / (2 - beta)) * sigma: samples draw white noise of std
+s / sqrt(beta / (2 - beta)), and the std refitted to the elites is s again.
+Without this each refit would shrink the next samples by the filter's factor on
+top of the elite selection, and CEM would stop short of the optimum. s starts at
+the data-collection value, sqrt(beta / (2 - beta)) times Table 4's std, so the
+first samples are distributed as the random policy's actions.
 Table 3: 200 samples, 3 iterations, 10 elites, horizon 13, execute 6.
 
 The cost is any callable ``cost(final_frames (N, 64, 64, 3) uint8, goal (64, 64, 3))
@@ -40,14 +47,19 @@ class CEMConfig:
     beta: float = 0.5  # filtered-noise coefficient (A.3)
 
 
+def filter_shrink(beta: float) -> float:
+    """Stationary std of the filtered noise per unit of white-noise std."""
+    return float(np.sqrt(beta / (2.0 - beta)))
+
+
 def cem(score: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.ndarray, cfg: CEMConfig,
         rng: np.random.Generator) -> tuple[np.ndarray, dict]:
     """Minimise ``score(actions (N, H, A)) -> (N,)`` by CEM from (H, A) ``mean``/``std``;
     returns the final mean and per-iteration statistics."""
-    stats = []
+    stats, shrink = [], filter_shrink(cfg.beta)
     for _ in range(cfg.iterations):
-        acts = np.clip(filtered_noise(rng, cfg.horizon, std, cfg.beta, mean=mean, shape=(cfg.samples,)),
-                       -1.0, 1.0)
+        acts = np.clip(filtered_noise(rng, cfg.horizon, std / shrink, cfg.beta, mean=mean,
+                                      shape=(cfg.samples,)), -1.0, 1.0)
         costs = np.asarray(score(acts), dtype=np.float64)
         elite = acts[np.argsort(costs)[:cfg.elites]]
         mean, std = elite.mean(0), elite.std(0)
@@ -65,7 +77,7 @@ class CEMPlanner:
                  name: str | None = None):
         self.task, self.predict, self.cost = task, predict, cost
         self.cfg = cfg or CEMConfig()
-        self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64)
+        self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
         self.rng = np.random.default_rng(seed)
         if name:
             self.name = name

@@ -10,7 +10,10 @@ where ``flow`` is a predicted per-pixel displacement, K_1..K_K are predicted
 normalised 5 x 5 CDNA kernels, x_first is the first context frame and the masks
 m are a per-pixel softmax. The recurrent state lives in two conv-LSTMs (at 16 x 16
 and at 8 x 8, where the tiled action joins); transposed convolutions with skip
-connections decode to 64 x 64. ``width`` scales every layer: the paper preset
+connections decode to 32 x 32, where one convolution predicts the flow and the
+mask logits, upsampled bilinearly to 64 x 64 (a full-resolution decoder layer
+would cost the most of any layer for little: flow and masks are smooth); the
+kernels come from the 8 x 8 state. ``width`` scales every layer: the paper preset
 uses the release's size, the cpu preset a smaller one.
 
 Training (reference notes): windows of 15 frames, 2 context frames and 13
@@ -89,13 +92,13 @@ class VideoModel(nn.Module):
         self.l3 = ConvLSTM(4 * w + action_dim, 4 * w)
         self.d2 = nn.ConvTranspose2d(4 * w, 2 * w, 4, 2, 1)  # 16 x 16
         self.d1 = nn.ConvTranspose2d(4 * w, w, 4, 2, 1)  # 32 x 32 (after the 16 x 16 skip)
-        self.d0 = nn.ConvTranspose2d(2 * w, w, 4, 2, 1)  # 64 x 64 (after the 32 x 32 skip)
         k, n = cfg.kernel_size, cfg.cdna_kernels
-        self.flow = nn.Conv2d(w, 2, 3, padding=1)
-        self.masks = nn.Conv2d(w, n + 2, 3, padding=1)
+        # flow (2) and mask logits (n + 2) at 32 x 32 (after the 32 x 32 skip), upsampled
+        self.head = nn.Conv2d(2 * w, 2 + n + 2, 3, padding=1)
         self.kernels = nn.Linear(4 * w * 8 * 8, n * k * k)
-        nn.init.zeros_(self.flow.weight)
-        nn.init.zeros_(self.flow.bias)
+        with torch.no_grad():
+            self.head.weight[:2].zero_()  # start from zero flow
+            self.head.bias[:2].zero_()
 
     def step(self, frame, action, first, state=None):
         s2, s3 = state if state is not None else (None, None)
@@ -106,10 +109,11 @@ class VideoModel(nn.Module):
         h3, s3 = self.l3(torch.cat([h3, a], 1), s3)
         u2 = F.relu(self.d2(h3))
         u1 = F.relu(self.d1(torch.cat([u2, h2], 1)))
-        u0 = F.relu(self.d0(torch.cat([u1, h1], 1)))
         b, _, hgt, wid = frame.shape
+        out = F.interpolate(self.head(torch.cat([u1, h1], 1)), size=(hgt, wid), mode="bilinear",
+                            align_corners=False)
         # candidate 1: the previous frame warped by a predicted flow (in pixels, bounded)
-        flow = torch.tanh(self.flow(u0)) * (8.0 * 2.0 / wid)
+        flow = torch.tanh(out[:, :2]) * (8.0 * 2.0 / wid)
         grid = _grid(wid, frame.device) + flow.permute(0, 2, 3, 1)
         warped = F.grid_sample(frame, grid, padding_mode="border", align_corners=True)
         # candidates 2..K+1: CDNA kernels, normalised, applied to the previous frame
@@ -119,7 +123,7 @@ class VideoModel(nn.Module):
         cdna = F.conv2d(frame.reshape(1, b * 3, hgt, wid), weight, padding=k // 2, groups=b * 3)
         cdna = cdna.view(b, 3, n, hgt, wid).permute(0, 2, 1, 3, 4)
         candidates = torch.cat([warped[:, None], cdna, first[:, None]], 1)  # (B, n + 2, 3, H, W)
-        masks = F.softmax(self.masks(u0), 1)[:, :, None]
+        masks = F.softmax(out[:, 2:], 1)[:, :, None]
         return (masks * candidates).sum(1), (s2, s3)
 
     def rollout(self, frames, actions, true_prob: float = 0.0, generator=None):

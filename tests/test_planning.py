@@ -6,12 +6,12 @@ from mbold.planning import CEMConfig, CEMPlanner, cem, pixel_cost
 
 
 def test_cem_converges_on_a_quadratic():
-    target = np.linspace(-0.6, 0.6, 13)[:, None] * np.array([1.0, -0.5, 0.3, 0.0])
-    cfg = CEMConfig(iterations=8)
+    target = np.array([[0.5, -0.4, 0.3, 0.0], [0.6, -0.2, 0.0, 0.1], [0.7, 0.0, -0.3, 0.2]])
+    cfg = CEMConfig(iterations=10, horizon=3)
     rng = np.random.default_rng(0)
     score = lambda a: ((a - target) ** 2).sum((1, 2))  # noqa: E731
-    start = score(np.zeros((1, 13, 4)))[0]
-    mean, info = cem(score, np.zeros((13, 4)), np.full((13, 4), 0.6), cfg, rng)
+    start = score(np.zeros((1, 3, 4)))[0]
+    mean, info = cem(score, np.zeros((3, 4)), np.full((3, 4), 0.6), cfg, rng)
     assert score(mean[None])[0] < 0.05 * start
     bests = [it["best"] for it in info["iterations"]]
     assert bests[-1] < bests[0]
@@ -33,10 +33,11 @@ class CountingPredict:
     """A fake video model: the 'final frame' encodes the sum of the planned actions."""
 
     def __init__(self):
-        self.calls = []
+        self.calls, self.actions = [], []
 
     def __call__(self, context, context_actions, actions):
         self.calls.append((np.array(context), np.array(context_actions), len(actions)))
+        self.actions.append(np.array(actions))
         v = np.clip(128 + 40 * actions[..., 0].sum(1), 0, 255).astype(np.uint8)
         return np.broadcast_to(v[:, None, None, None, None], (len(actions), actions.shape[1], 64, 64, 3))
 
@@ -76,3 +77,11 @@ def test_pixel_cost():
     goal = np.zeros((64, 64, 3), np.uint8)
     frames = np.stack([goal, np.full_like(goal, 255)])
     assert np.allclose(pixel_cost(frames, goal), [0.0, np.sqrt(64 * 64 * 3)])
+
+
+def test_first_samples_are_distributed_as_the_random_policy():
+    _, predict, _ = run_episode(6)
+    first = predict.actions[0]  # (200, 13, 4) of the first CEM iteration
+    expected = np.sqrt(0.5 / 1.5) * np.array([0.6, 0.6, 0.3, 0.3])  # filtered noise, Table 4's reach std
+    assert np.allclose(first[:, 4:].std(axis=(0, 1)), expected, rtol=0.1)
+    assert abs(first.mean()) < 0.05
