@@ -36,7 +36,7 @@ class KnnIndex:
                  rng: np.random.Generator):
         import faiss
 
-        n_traj, n_frames, dim = arm_qpos.shape[0], arm_qpos.shape[1], arm_qpos.shape[-1]
+        n_frames, dim = arm_qpos.shape[1], arm_qpos.shape[-1]
         frames = len(trajectories) * n_frames
         pick = np.sort(rng.choice(frames, size=min(max_frames, frames), replace=False))
         self.traj = np.asarray(trajectories)[pick // n_frames]

@@ -21,7 +21,6 @@ import math
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 ENCODER_CHANNELS = (8, 16, 32, 64)
 FEATURES = 64 * 4 * 4  # the encoder's output size for a 64 x 64 input

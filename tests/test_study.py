@@ -2,7 +2,6 @@
 runs under the smoke preset through the same runner as `make reproduce`."""
 import json
 import shutil
-from pathlib import Path
 
 import pytest
 

@@ -25,7 +25,7 @@ the fingers can push sideways.
 from __future__ import annotations
 
 import pathlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import mbold  # noqa: F401  (selects the EGL backend before mujoco loads)
