@@ -11,9 +11,9 @@ normalised 5 x 5 CDNA kernels, x_first is the first context frame and the masks
 m are a per-pixel softmax. The recurrent state lives in two conv-LSTMs (at 16 x 16
 and at 8 x 8, where the tiled action joins); transposed convolutions with skip
 connections decode to 32 x 32, where one convolution predicts the flow and the
-mask logits, upsampled bilinearly to 64 x 64 (a full-resolution decoder layer
-would cost the most of any layer for little: flow and masks are smooth); the
-kernels come from the 8 x 8 state. ``width`` scales every layer: the paper preset
+masks, upsampled bilinearly to 64 x 64 (a full-resolution decoder layer would cost
+the most of any layer for little: flow and masks are smooth); the kernels come
+from the 8 x 8 state. ``width`` scales every layer: the paper preset
 uses the release's size, the cpu preset a smaller one.
 
 Training (reference notes): windows of 15 frames, 2 context frames and 13
@@ -110,21 +110,26 @@ class VideoModel(nn.Module):
         u2 = F.relu(self.d2(h3))
         u1 = F.relu(self.d1(torch.cat([u2, h2], 1)))
         b, _, hgt, wid = frame.shape
-        out = F.interpolate(self.head(torch.cat([u1, h1], 1)), size=(hgt, wid), mode="bilinear",
-                            align_corners=False)
-        # candidate 1: the previous frame warped by a predicted flow (in pixels, bounded)
-        flow = torch.tanh(out[:, :2]) * (8.0 * 2.0 / wid)
-        grid = _grid(wid, frame.device) + flow.permute(0, 2, 3, 1)
+        # flow (bounded, in pixels) and mask weights at 32 x 32, upsampled bilinearly: an
+        # interpolation of softmax weights is still non-negative and sums to 1. Channels-last
+        # is the fast layout for the upsampling and gives the flow's (x, y) pairs contiguous.
+        h = self.head(torch.cat([u1, h1], 1))
+        low = torch.cat([torch.tanh(h[:, :2]) * (8.0 * 2.0 / wid), F.softmax(h[:, 2:], 1)], 1)
+        out = F.interpolate(low.contiguous(memory_format=torch.channels_last), size=(hgt, wid),
+                            mode="bilinear", align_corners=False)
+        masks = out[:, 2:, None]  # (B, n + 2, 1, H, W)
+        # candidate 1: the previous frame warped by the flow
+        grid = _grid(wid, frame.device) + out[:, :2].permute(0, 2, 3, 1)
         warped = F.grid_sample(frame, grid, padding_mode="border", align_corners=True)
-        # candidates 2..K+1: CDNA kernels, normalised, applied to the previous frame
+        # candidates 2..n+1: CDNA kernels, normalised, applied to the previous frame
         k, n = self.cfg.kernel_size, self.cfg.cdna_kernels
         kern = F.softmax(self.kernels(h3.flatten(1)).view(b, n, k * k), -1).view(b, 1, n, k, k)
         weight = kern.expand(b, 3, n, k, k).reshape(b * 3 * n, 1, k, k)
         cdna = F.conv2d(frame.reshape(1, b * 3, hgt, wid), weight, padding=k // 2, groups=b * 3)
         cdna = cdna.view(b, 3, n, hgt, wid).permute(0, 2, 1, 3, 4)
-        candidates = torch.cat([warped[:, None], cdna, first[:, None]], 1)  # (B, n + 2, 3, H, W)
-        masks = F.softmax(out[:, 2:], 1)[:, :, None]
-        return (masks * candidates).sum(1), (s2, s3)
+        # candidate n+2: the first context frame; the composite, without stacking the candidates
+        mixed = masks[:, 0] * warped + masks[:, -1] * first + (masks[:, 1:-1] * cdna).sum(1)
+        return mixed, (s2, s3)
 
     def rollout(self, frames, actions, true_prob: float = 0.0, generator=None):
         """Predict frames 1..T of windows ``frames`` (B, T + 1, 3, H, W) given actions
