@@ -28,12 +28,14 @@ def episode_outcome(task: str, final: dict, g: dict) -> dict:
 
 
 def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
-             gif_dir: Path | None = None, gifs: int = 0, progress: bool = False) -> list[dict]:
-    """Per-goal outcomes of ``controller`` on ``goals``; writes the first ``gifs``
-    episodes (real frames beside the goal image) to ``gif_dir``."""
+             gif_dir: Path | None = None, gifs: int = 0, progress: bool = False,
+             limit: int | None = None) -> list[dict]:
+    """Per-goal outcomes of ``controller`` on ``goals`` (the first ``limit`` of them
+    if given); writes the first ``gifs`` episodes (real frames beside the goal
+    image) to ``gif_dir``."""
     env = env or make(task)
     rows = []
-    indices = range(count(goals))
+    indices = range(count(goals) if limit is None else min(limit, count(goals)))
     if progress:
         from tqdm.auto import tqdm
 

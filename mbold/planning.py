@@ -68,14 +68,16 @@ def cem(score: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.nda
 
 
 class CEMPlanner:
-    """A controller (``reset(env, goal)``, ``act(obs, info)``) planning with a video
-    model's ``predict(context, context_actions, actions)`` and a cost."""
+    """A controller (``reset(env, goal)``, ``act(obs, info)``) planning with a model's
+    ``predict(context, context_actions, actions)`` (whose last frame per sequence is
+    the final imagined one) and a cost; ``observe(info)``, if given, sees the true
+    measurements of every step (only the simulator oracle uses it)."""
 
     name = "cem"
 
     def __init__(self, task: str, predict, cost, cfg: CEMConfig | None = None, seed: int = 0,
-                 name: str | None = None):
-        self.task, self.predict, self.cost = task, predict, cost
+                 name: str | None = None, observe=None):
+        self.task, self.predict, self.cost, self.observe = task, predict, cost, observe
         self.cfg = cfg or CEMConfig()
         self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
         self.rng = np.random.default_rng(seed)
@@ -104,10 +106,39 @@ class CEMPlanner:
 
     def act(self, obs, info) -> np.ndarray:
         self.frames.append(obs)
+        if self.observe is not None:
+            self.observe(info)
         if not self.queue:
             self.queue = list(self.plan()[:self.cfg.execute])
         self.last_action = self.queue.pop(0)
         return self.last_action
+
+
+class SimulatorModel:
+    """The true simulator in place of the video model, to tell a planning failure's
+    causes apart (model, distance or planner): each sequence is replayed from the
+    real current state and only its final frame is rendered. Use it as
+    ``CEMPlanner(task, sim.predict, cost, observe=sim.observe)``."""
+
+    def __init__(self, task: str):
+        from mbold.envs import make
+
+        self.env, self.state = make(task), None
+
+    def observe(self, info: dict) -> None:
+        self.state = info["state"]
+
+    def predict(self, context, context_actions, actions) -> np.ndarray:
+        """(N, 1, 64, 64, 3): the final frame of each of the N action sequences."""
+        if self.state is None:
+            raise RuntimeError("SimulatorModel.predict before observe: the planner must pass observe")
+        finals = []
+        for seq in np.asarray(actions):
+            self.env.set_state_vector(self.state)
+            for a in seq:
+                self.env.simulate(a)
+            finals.append(self.env.render())
+        return np.stack(finals)[:, None]
 
 
 def pixel_cost(frames, goal) -> np.ndarray:

@@ -48,6 +48,7 @@ elites = 10  # Table 3
 horizon = 13  # Table 3
 execute = 6  # Table 3: actions executed per plan
 replan_ablation = True  # also plan every 13 steps (A.2's ablation)
+oracle_goals = 1  # goals also planned with the true simulator in place of the video model
 n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
@@ -56,6 +57,7 @@ import time
 from dataclasses import asdict
 
 import matplotlib.pyplot as plt
+from IPython.display import display
 import numpy as np
 import pandas as pd
 
@@ -65,7 +67,7 @@ from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import evaluate, summarise
-from mbold.planning import CEMConfig, CEMPlanner
+from mbold.planning import CEMConfig, CEMPlanner, SimulatorModel
 
 figs = results.Figures(results_dir, f"a2_mpc-{task}-s{seed}")
 ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
@@ -137,6 +139,23 @@ for name, o in a3["controllers"].items():
 table
 
 # %% [markdown]
+# ## Which part falls short?
+# The same planner and distance with the true simulator in place of the video model,
+# on the first goals: if it succeeds where MBOLD fails, the video model is the
+# weak part; if it fails too, the distance or the planner is.
+
+# %%
+oracle = {}
+if oracle_goals:
+    sim = SimulatorModel(task)
+    planner = CEMPlanner(task, sim.predict, qdist.cost, cem_cfg, seed=seed, name="mbold_true_model",
+                         observe=sim.observe)
+    rows = evaluate(task, planner, goals, env=env, progress=True, limit=oracle_goals)
+    same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:oracle_goals]
+    oracle = {"true_model": summarise(rows), "video_model_same_goals": summarise(same), "per_goal": rows}
+    display(pd.DataFrame({k: oracle[k] for k in ("true_model", "video_model_same_goals")}).T)
+
+# %% [markdown]
 # ## Beside the paper
 # A.2 reports that replanning every 6 steps is slightly better than every 13, and
 # the paper's main results have MBOLD reach most reaching goals and beat Visual
@@ -150,7 +169,7 @@ if record_path:
         record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
         mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
         planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
-        runs=outcomes, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
+        runs=outcomes, oracle=oracle, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                               "parameters": sum(p.numel() for p in vid.model.parameters()), **video_metrics},
         distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved)
 env.close()

@@ -85,3 +85,19 @@ def test_first_samples_are_distributed_as_the_random_policy():
     expected = np.sqrt(0.5 / 1.5) * np.array([0.6, 0.6, 0.3, 0.3])  # filtered noise, Table 4's reach std
     assert np.allclose(first[:, 4:].std(axis=(0, 1)), expected, rtol=0.1)
     assert abs(first.mean()) < 0.05
+
+
+def test_simulator_model_imagines_what_the_env_does(envs):
+    from mbold.planning import SimulatorModel
+
+    env = envs["push"]
+    obs, info = env.reset(seed=3)
+    sim = SimulatorModel("push")
+    sim.observe(info)
+    acts = np.random.default_rng(0).uniform(-1, 1, (2, 13, 4))
+    finals = sim.predict(None, None, acts)
+    assert finals.shape == (2, 1, 64, 64, 3)
+    for a in acts[0]:
+        obs, _, _, _, _ = env.step(a)
+    assert np.array_equal(finals[0, -1], obs)
+    assert not np.array_equal(finals[0, -1], finals[1, -1])

@@ -117,6 +117,19 @@ def test_a1_notebook_under_smoke_preset(smoke):
         assert all((out / "figures" / f).exists() for f in rec["figures"])
 
 
+def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
+    study, records, out = smoke
+    for task in ("reach", "push", "door"):
+        a2 = records["a2_mpc", task]
+        assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
+        assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
+        assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
+        assert a2["oracle"]["true_model"]["n_goals"] == 1
+        b5 = records["b5_visual_foresight", task]
+        assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4
+        assert all((out / "figures" / f).exists() for f in a2["figures"])
+
+
 def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []

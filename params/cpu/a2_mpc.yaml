@@ -7,3 +7,4 @@ video_width: 8
 video_iterations: 6000
 video_eval_windows: 128
 n_gifs: 3
+oracle_goals: 20  # goals also planned with the true simulator (a diagnostic)

@@ -17,3 +17,4 @@ execute: 6  # Table 3: actions executed per planning step
 replan_ablation: true  # A.2: replanning every 6 against every 13 steps
 n_gifs: 5
 device: auto
+oracle_goals: 0  # the true-simulator diagnostic is not part of the paper
