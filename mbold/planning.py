@@ -25,6 +25,7 @@ the pixel distance, the ablations' their own.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -81,6 +82,7 @@ class CEMPlanner:
         self.cfg = cfg or CEMConfig()
         self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
         self.rng = np.random.default_rng(seed)
+        self.plan_seconds: list[float] = []  # wall time of every plan, over all episodes
         if name:
             self.name = name
 
@@ -98,10 +100,11 @@ class CEMPlanner:
             c = self.cost(final, self.goal_image)
             return c.detach().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
 
-        h = self.cfg.horizon
+        h, t0 = self.cfg.horizon, time.perf_counter()
         mean, info = cem(score, np.zeros((h, len(self.std0))), np.tile(self.std0, (h, 1)), self.cfg, self.rng)
         self.plans += 1
         self.log.append(info)
+        self.plan_seconds.append(time.perf_counter() - t0)
         return np.clip(mean, -1.0, 1.0)
 
     def act(self, obs, info) -> np.ndarray:

@@ -130,7 +130,7 @@ for label, cfg in runs.items():
                     gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
     seconds = time.perf_counter() - t0
     outcomes[label] = {**summarise(rows), "execute": cfg.execute, "seconds": seconds,
-                       "seconds_per_plan": seconds / max(1, len(rows) * -(-30 // cfg.execute)), "per_goal": rows}
+                       "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}
 table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
 a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)

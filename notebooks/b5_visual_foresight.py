@@ -40,6 +40,7 @@ device = "auto"  # auto: CUDA when available
 # %%
 import time
 
+import numpy as np
 import pandas as pd
 
 from mbold import results, video
@@ -74,6 +75,6 @@ pd.DataFrame({"visual foresight": vf, "mbold (a2)": {k: a2[k] for k in ("success
 # %%
 if record_path:
     results.write_record(record_path, **vf, seconds=seconds,
-                         seconds_per_plan=seconds / max(1, len(rows) * -(-30 // cfg.execute)),
+                         seconds_per_plan=float(np.mean(planner.plan_seconds)),
                          per_goal=rows, video_record=f"a2_mpc-{task}-s{seed}")
 env.close()

@@ -58,6 +58,7 @@ def test_planner_replans_every_k_steps():
     for k, plans in ((6, 5), (13, 3)):
         planner, predict, actions = run_episode(k)
         assert planner.plans == plans  # steps 0, k, 2k, ... below 30
+        assert len(planner.plan_seconds) == plans and min(planner.plan_seconds) > 0
         assert len(predict.calls) == plans * 3  # 3 CEM iterations per plan
         assert len(actions) == 30
     # the context of the second plan is the two latest real frames and the action between them
