@@ -32,7 +32,7 @@ def planner(width: int, cfg: CEMConfig) -> CEMPlanner:
     torch.manual_seed(0)
     vid = VideoLearner(VideoConfig(width=width))
     q = QDistance("reach").eval()
-    p = CEMPlanner("reach", vid.predict, q.cost, cfg)
+    p = CEMPlanner("reach", vid.imagine, q.cost, cfg)
     rng = np.random.default_rng(0)
     p.reset(None, {"goal_image": rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)})
     p.frames = list(rng.integers(0, 256, (2, 64, 64, 3), dtype=np.uint8))
@@ -50,10 +50,10 @@ def time_loop(width: int, cfg: CEMConfig, n: int) -> float:
     p = planner(width, cfg)
     context = np.stack(p.frames[-2:])
     acts = np.zeros((n, cfg.horizon, 4))
-    p.predict(context, p.last_action[None], acts[:1])  # warm up
+    p.imagine(context, p.last_action[None], acts[:1])  # warm up
     t = time.perf_counter()
     for a in acts:
-        final = p.predict(context, p.last_action[None], a[None])[:, -1]
+        final = p.imagine(context, p.last_action[None], a[None])
         p.cost(final, p.goal_image)
     return (time.perf_counter() - t) / n * cfg.samples * cfg.iterations
 

@@ -70,15 +70,16 @@ def cem(score: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.nda
 
 class CEMPlanner:
     """A controller (``reset(env, goal)``, ``act(obs, info)``) planning with a model's
-    ``predict(context, context_actions, actions)`` (whose last frame per sequence is
-    the final imagined one) and a cost; ``observe(info)``, if given, sees the true
-    measurements of every step (only the simulator oracle uses it)."""
+    ``imagine(context, context_actions, actions)``, the final imagined frame (N, 64,
+    64, 3) of each of N action sequences, and a cost of those frames and the goal
+    image; ``observe(info)``, if given, sees the true measurements of every step
+    (only the simulator oracle uses it)."""
 
     name = "cem"
 
-    def __init__(self, task: str, predict, cost, cfg: CEMConfig | None = None, seed: int = 0,
+    def __init__(self, task: str, imagine, cost, cfg: CEMConfig | None = None, seed: int = 0,
                  name: str | None = None, observe=None):
-        self.task, self.predict, self.cost, self.observe = task, predict, cost, observe
+        self.task, self.imagine, self.cost, self.observe = task, imagine, cost, observe
         self.cfg = cfg or CEMConfig()
         self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
         self.rng = np.random.default_rng(seed)
@@ -96,7 +97,7 @@ class CEMPlanner:
         context_actions = self.last_action[None]
 
         def score(acts):
-            final = self.predict(context, context_actions, acts)[:, -1]
+            final = self.imagine(context, context_actions, acts)
             c = self.cost(final, self.goal_image)
             return c.detach().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
 
@@ -121,7 +122,7 @@ class SimulatorModel:
     """The true simulator in place of the video model, to tell a planning failure's
     causes apart (model, distance or planner): each sequence is replayed from the
     real current state and only its final frame is rendered. Use it as
-    ``CEMPlanner(task, sim.predict, cost, observe=sim.observe)``."""
+    ``CEMPlanner(task, sim.imagine, cost, observe=sim.observe)``."""
 
     def __init__(self, task: str):
         from mbold.envs import make
@@ -131,17 +132,17 @@ class SimulatorModel:
     def observe(self, info: dict) -> None:
         self.state = info["state"]
 
-    def predict(self, context, context_actions, actions) -> np.ndarray:
-        """(N, 1, 64, 64, 3): the final frame of each of the N action sequences."""
+    def imagine(self, context, context_actions, actions) -> np.ndarray:
+        """(N, 64, 64, 3): the final frame of each of the N action sequences."""
         if self.state is None:
-            raise RuntimeError("SimulatorModel.predict before observe: the planner must pass observe")
+            raise RuntimeError("SimulatorModel.imagine before observe: the planner must pass observe")
         finals = []
         for seq in np.asarray(actions):
             self.env.set_state_vector(self.state)
             for a in seq:
                 self.env.simulate(a)
             finals.append(self.env.render())
-        return np.stack(finals)[:, None]
+        return np.stack(finals)
 
 
 def pixel_cost(frames, goal) -> np.ndarray:

@@ -95,7 +95,7 @@ class VideoModel(nn.Module):
         k, n = cfg.kernel_size, cfg.cdna_kernels
         # flow (2) and mask logits (n + 2) at 32 x 32 (after the 32 x 32 skip), upsampled
         self.head = nn.Conv2d(2 * w, 2 + n + 2, 3, padding=1)
-        self.kernels = nn.Linear(4 * w * 8 * 8, n * k * k)
+        self.kernels = nn.Linear(4 * w * 8 * 8, n * k * k) if n else None
         with torch.no_grad():
             self.head.weight[:2].zero_()  # start from zero flow
             self.head.bias[:2].zero_()
@@ -112,22 +112,25 @@ class VideoModel(nn.Module):
         b, _, hgt, wid = frame.shape
         # flow (bounded, in pixels) and mask weights at 32 x 32, upsampled bilinearly: an
         # interpolation of softmax weights is still non-negative and sums to 1. Channels-last
-        # is the fast layout for the upsampling and gives the flow's (x, y) pairs contiguous.
-        h = self.head(torch.cat([u1, h1], 1))
-        low = torch.cat([torch.tanh(h[:, :2]) * (8.0 * 2.0 / wid), F.softmax(h[:, 2:], 1)], 1)
+        # is the fast layout for this few-channel convolution and the upsampling, and gives
+        # the flow's (x, y) pairs contiguous.
+        h = self.head(torch.cat([u1, h1], 1).contiguous(memory_format=torch.channels_last))
+        low = torch.cat([torch.tanh(h)[:, :2] * (8.0 * 2.0 / wid), F.softmax(h[:, 2:], 1)], 1)
         out = F.interpolate(low.contiguous(memory_format=torch.channels_last), size=(hgt, wid),
                             mode="bilinear", align_corners=False)
-        masks = out[:, 2:, None]  # (B, n + 2, 1, H, W)
-        # candidate 1: the previous frame warped by the flow
         grid = _grid(wid, frame.device) + out[:, :2].permute(0, 2, 3, 1)
+        masks = out[:, 2:, None].contiguous()  # (B, n + 2, 1, H, W)
+        # candidate 1: the previous frame warped by the flow
         warped = F.grid_sample(frame, grid, padding_mode="border", align_corners=True)
-        # candidates 2..n+1: CDNA kernels, normalised, applied to the previous frame
         k, n = self.cfg.kernel_size, self.cfg.cdna_kernels
+        if not n:  # two candidates: the composite is a per-pixel interpolation between them
+            return torch.lerp(first, warped, masks[:, 0]), (s2, s3)
+        # candidates 2..n+1: CDNA kernels, normalised, applied to the previous frame; n+2: the
+        # first context frame; the composite, without stacking the candidates
         kern = F.softmax(self.kernels(h3.flatten(1)).view(b, n, k * k), -1).view(b, 1, n, k, k)
         weight = kern.expand(b, 3, n, k, k).reshape(b * 3 * n, 1, k, k)
         cdna = F.conv2d(frame.reshape(1, b * 3, hgt, wid), weight, padding=k // 2, groups=b * 3)
-        cdna = cdna.view(b, 3, n, hgt, wid).permute(0, 2, 1, 3, 4)
-        # candidate n+2: the first context frame; the composite, without stacking the candidates
+        cdna = cdna.view(b, 3, n, hgt, wid).transpose(1, 2)
         mixed = masks[:, 0] * warped + masks[:, -1] * first + (masks[:, 1:-1] * cdna).sum(1)
         return mixed, (s2, s3)
 
@@ -199,27 +202,32 @@ class VideoLearner:
         self.updates = ckpt["updates"]
 
     @torch.no_grad()
-    def predict(self, context, context_actions, actions) -> torch.Tensor:
+    def predict(self, context, context_actions, actions, final_only: bool = False) -> torch.Tensor:
         """Imagine the frames that ``actions`` (N, H, A) lead to from ``context``
         (C, 64, 64, 3) uint8, the last C real frames, shared by all N samples, with
-        the C - 1 actions between them; returns (N, H, 64, 64, 3) uint8. One batched
-        call for every sample."""
+        the C - 1 actions between them; returns (N, H, 64, 64, 3) uint8, or with
+        ``final_only`` the (N, 64, 64, 3) final frames. One batched call for every
+        sample."""
         self.model.eval()
         ctx = to_float(torch.as_tensor(np.asarray(context), device=self.device))
         acts = torch.as_tensor(np.asarray(actions, dtype=np.float32), device=self.device)
         n = len(acts)
         ca = torch.as_tensor(np.asarray(context_actions, dtype=np.float32), device=self.device)
-        first = ctx[0].expand(n, -1, -1, -1)
-        state, prev = None, None
-        for t in range(len(ctx)):  # read the context (the last context step predicts x_{t+1})
-            prev = ctx[t].expand(n, -1, -1, -1)
-            if t + 1 < len(ctx):
-                _, state = self.model.step(prev, ca[t].expand(n, -1), first, state)
+        state = None
+        for t in range(len(ctx) - 1):  # read the context once: it is the same for every sample
+            _, state = self.model.step(ctx[t:t + 1], ca[t:t + 1], ctx[:1], state)
+        if state is not None:
+            state = tuple(tuple(s.expand(n, *s.shape[1:]) for s in layer) for layer in state)
+        first, prev = ctx[0].expand(n, -1, -1, -1).contiguous(), ctx[-1].expand(n, -1, -1, -1)
         out = []
         for t in range(acts.shape[1]):
             prev, state = self.model.step(prev, acts[:, t], first, state)
             out.append(prev)
-        return to_uint8(torch.stack(out, 1))
+        return to_uint8(prev if final_only else torch.stack(out, 1))
+
+    def imagine(self, context, context_actions, actions) -> torch.Tensor:
+        """The planner's view of the model: only the final imagined frames."""
+        return self.predict(context, context_actions, actions, final_only=True)
 
 
 def windows(dataset, split: str, rng: np.random.Generator, n: int) -> dict:

@@ -22,7 +22,8 @@
 #
 # This notebook trains the video model for one task (shared by every seed and
 # every cost that plans with it), measures how well it predicts, and evaluates
-# MBOLD on the task's 100 fixed test goals, with the replanning ablation of A.2.
+# MBOLD on the task's fixed test goals (the cpu preset plans on the first 30 of
+# the 100), with the replanning ablation of A.2.
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
@@ -33,6 +34,7 @@ record_path = ""  # where the runner wants the record; empty when run by hand
 episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
 dataset_seed = 0  # the dataset's seed
 n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+eval_goals = None  # plan on the first eval_goals of them only (None: all)
 goal_seed = 2021  # seed of the test goals
 video_width = 4  # channels of the video model's first layer
 cdna_kernels = 4  # CDNA-transformed candidates per frame
@@ -124,18 +126,19 @@ if replan_ablation:
                                                 horizon=horizon, execute=13)
 outcomes = {}
 for label, cfg in runs.items():
-    planner = CEMPlanner(task, vid.predict, qdist.cost, cfg, seed=seed, name="mbold")
+    planner = CEMPlanner(task, vid.imagine, qdist.cost, cfg, seed=seed, name="mbold")
     t0 = time.perf_counter()
     rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs if cfg is cem_cfg else 0,
-                    gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
+                    limit=eval_goals, gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
     seconds = time.perf_counter() - t0
     outcomes[label] = {**summarise(rows), "execute": cfg.execute, "seconds": seconds,
                        "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}
 table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
 a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
-for name, o in a3["controllers"].items():
-    table.loc[f"{name} (a3)", ["success_rate", "mean_final_distance"]] = [o["success_rate"], o["mean_final_distance"]]
+for name, o in a3["controllers"].items():  # the a3 references on the same goals
+    ref = summarise(o["per_goal"][:len(outcomes[label]["per_goal"])])
+    table.loc[f"{name} (a3)", ["success_rate", "mean_final_distance"]] = [ref["success_rate"], ref["mean_final_distance"]]
 table
 
 # %% [markdown]
@@ -148,7 +151,7 @@ table
 oracle = {}
 if oracle_goals:
     sim = SimulatorModel(task)
-    planner = CEMPlanner(task, sim.predict, qdist.cost, cem_cfg, seed=seed, name="mbold_true_model",
+    planner = CEMPlanner(task, sim.imagine, qdist.cost, cem_cfg, seed=seed, name="mbold_true_model",
                          observe=sim.observe)
     rows = evaluate(task, planner, goals, env=env, progress=True, limit=oracle_goals)
     same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:oracle_goals]

@@ -28,6 +28,7 @@ record_path = ""  # where the runner wants the record; empty when run by hand
 episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
 dataset_seed = 0  # the dataset's seed
 n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+eval_goals = None  # plan on the first eval_goals of them only (None: all), as in a2
 goal_seed = 2021  # seed of the test goals
 samples = 200  # Table 3: CEM samples per iteration
 cem_iterations = 3  # Table 3
@@ -58,9 +59,9 @@ vid, _ = video.fit(ds, video.VideoConfig(**a2["video"]["config"]), seed=a2["vide
 # %%
 env = make(task)
 cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
-planner = CEMPlanner(task, vid.predict, pixel_cost, cfg, seed=seed, name="visual_foresight")
+planner = CEMPlanner(task, vid.imagine, pixel_cost, cfg, seed=seed, name="visual_foresight")
 t0 = time.perf_counter()
-rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs,
+rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs, limit=eval_goals,
                 gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
 seconds = time.perf_counter() - t0
 vf = summarise(rows)

@@ -29,7 +29,7 @@ def test_cem_samples_are_clipped():
     assert allx.max() <= 1.0 and allx.min() >= -1.0 and allx.shape[1:] == (13, 4)
 
 
-class CountingPredict:
+class CountingModel:
     """A fake video model: the 'final frame' encodes the sum of the planned actions."""
 
     def __init__(self):
@@ -39,34 +39,34 @@ class CountingPredict:
         self.calls.append((np.array(context), np.array(context_actions), len(actions)))
         self.actions.append(np.array(actions))
         v = np.clip(128 + 40 * actions[..., 0].sum(1), 0, 255).astype(np.uint8)
-        return np.broadcast_to(v[:, None, None, None, None], (len(actions), actions.shape[1], 64, 64, 3))
+        return np.broadcast_to(v[:, None, None, None], (len(actions), 64, 64, 3))
 
 
 def run_episode(execute, steps=30):
-    predict = CountingPredict()
+    model = CountingModel()
     goal = {"goal_image": np.full((64, 64, 3), 255, np.uint8)}
-    planner = CEMPlanner("reach", predict, pixel_cost, CEMConfig(execute=execute), seed=0)
+    planner = CEMPlanner("reach", model, pixel_cost, CEMConfig(execute=execute), seed=0)
     planner.reset(None, goal)
     actions = []
     for t in range(steps):
         obs = np.full((64, 64, 3), t, np.uint8)
         actions.append(planner.act(obs, {}))
-    return planner, predict, np.array(actions)
+    return planner, model, np.array(actions)
 
 
 def test_planner_replans_every_k_steps():
     for k, plans in ((6, 5), (13, 3)):
-        planner, predict, actions = run_episode(k)
+        planner, model, actions = run_episode(k)
         assert planner.plans == plans  # steps 0, k, 2k, ... below 30
         assert len(planner.plan_seconds) == plans and min(planner.plan_seconds) > 0
-        assert len(predict.calls) == plans * 3  # 3 CEM iterations per plan
+        assert len(model.calls) == plans * 3  # 3 CEM iterations per plan
         assert len(actions) == 30
     # the context of the second plan is the two latest real frames and the action between them
-    planner, predict, actions = run_episode(6)
-    ctx, ctx_action, n = predict.calls[3]
+    planner, model, actions = run_episode(6)
+    ctx, ctx_action, n = model.calls[3]
     assert n == 200 and ctx[0, 0, 0, 0] == 5 and ctx[1, 0, 0, 0] == 6
     assert np.allclose(ctx_action[0], actions[5])
-    assert predict.calls[0][0][0, 0, 0, 0] == predict.calls[0][0][1, 0, 0, 0] == 0  # first frame twice
+    assert model.calls[0][0][0, 0, 0, 0] == model.calls[0][0][1, 0, 0, 0] == 0  # first frame twice
 
 
 def test_planner_follows_the_cost():
@@ -81,8 +81,8 @@ def test_pixel_cost():
 
 
 def test_first_samples_are_distributed_as_the_random_policy():
-    _, predict, _ = run_episode(6)
-    first = predict.actions[0]  # (200, 13, 4) of the first CEM iteration
+    _, model, _ = run_episode(6)
+    first = model.actions[0]  # (200, 13, 4) of the first CEM iteration
     expected = np.sqrt(0.5 / 1.5) * np.array([0.6, 0.6, 0.3, 0.3])  # filtered noise, Table 4's reach std
     assert np.allclose(first[:, 4:].std(axis=(0, 1)), expected, rtol=0.1)
     assert abs(first.mean()) < 0.05
@@ -96,9 +96,9 @@ def test_simulator_model_imagines_what_the_env_does(envs):
     sim = SimulatorModel("push")
     sim.observe(info)
     acts = np.random.default_rng(0).uniform(-1, 1, (2, 13, 4))
-    finals = sim.predict(None, None, acts)
-    assert finals.shape == (2, 1, 64, 64, 3)
+    finals = sim.imagine(None, None, acts)
+    assert finals.shape == (2, 64, 64, 3)
     for a in acts[0]:
         obs, _, _, _, _ = env.step(a)
-    assert np.array_equal(finals[0, -1], obs)
-    assert not np.array_equal(finals[0, -1], finals[1, -1])
+    assert np.array_equal(finals[0], obs)
+    assert not np.array_equal(finals[0], finals[1])

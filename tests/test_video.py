@@ -3,7 +3,7 @@ training step lowers its loss on a fixed batch."""
 import numpy as np
 import torch
 
-from mbold.video import VideoConfig, VideoLearner, to_float, windows
+from mbold.video import VideoConfig, VideoLearner, to_float, to_uint8, windows
 
 
 def batch(n=4, seed=0):
@@ -22,6 +22,25 @@ def test_shapes_of_rollout_and_predict():
     out = v.predict(b["images"][0, :2], b["actions"][0, :1], np.zeros((7, 13, 4)))
     assert out.shape == (7, 13, 64, 64, 3) and out.dtype == torch.uint8
     assert torch.equal(out[0], out[6])  # the same actions imagine the same frames
+    assert torch.equal(v.imagine(b["images"][0, :2], b["actions"][0, :1], np.zeros((7, 13, 4))), out[:, -1])
+
+
+def test_predict_reads_the_context_as_the_training_rollout_does():
+    """predict reads the shared context once at batch 1; the frames it imagines are the
+    training rollout's for the same window, for both kinds of model."""
+    for kernels in (0, 2):
+        torch.manual_seed(0)
+        v = VideoLearner(VideoConfig(width=4, cdna_kernels=kernels))
+        v.model.eval()
+        b = batch(3)
+        acts = b["actions"][:, 1:]  # each sample's own 13 actions after the shared context
+        b["images"][:, :2] = b["images"][0, :2]
+        b["actions"][:, 0] = b["actions"][0, 0]
+        frames, actions = to_float(torch.as_tensor(b["images"])), torch.as_tensor(b["actions"])
+        with torch.no_grad():
+            expected = to_uint8(v.model.rollout(frames, actions)[:, 1:])
+        out = v.predict(b["images"][0, :2], b["actions"][0, :1], acts)
+        assert (out.int() - expected.int()).abs().max() <= 1
 
 
 def test_a_training_step_lowers_the_loss_on_a_fixed_batch():
