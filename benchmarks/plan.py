@@ -24,13 +24,15 @@ from mbold.study import ROOT
 from mbold.video import VideoConfig, VideoLearner
 
 
-def preset_width(preset: str) -> int:
-    return yaml.safe_load((ROOT / "params" / preset / "a2_mpc.yaml").read_text())["video_width"]
+def preset_model(preset: str) -> dict:
+    """The video model's size in a preset's a2 parameters (the notebook's defaults otherwise)."""
+    p = yaml.safe_load((ROOT / "params" / preset / "a2_mpc.yaml").read_text())
+    return {"width": p["video_width"], "cdna_kernels": p.get("cdna_kernels", VideoConfig.cdna_kernels)}
 
 
-def planner(width: int, cfg: CEMConfig) -> CEMPlanner:
+def planner(model: dict, cfg: CEMConfig) -> CEMPlanner:
     torch.manual_seed(0)
-    vid = VideoLearner(VideoConfig(width=width))
+    vid = VideoLearner(VideoConfig(**model))
     q = QDistance("reach").eval()
     p = CEMPlanner("reach", vid.imagine, q.cost, cfg)
     rng = np.random.default_rng(0)
@@ -39,15 +41,15 @@ def planner(width: int, cfg: CEMConfig) -> CEMPlanner:
     return p
 
 
-def time_plan(width: int, cfg: CEMConfig, repeats: int) -> float:
-    p = planner(width, cfg)
+def time_plan(model: dict, cfg: CEMConfig, repeats: int) -> float:
+    p = planner(model, cfg)
     p.plan()  # warm up
     return bench.best_of(p.plan, repeats)
 
 
-def time_loop(width: int, cfg: CEMConfig, n: int) -> float:
+def time_loop(model: dict, cfg: CEMConfig, n: int) -> float:
     """One replanning step with a per-sample loop, from ``n`` samples per iteration."""
-    p = planner(width, cfg)
+    p = planner(model, cfg)
     context = np.stack(p.frames[-2:])
     acts = np.zeros((n, cfg.horizon, 4))
     p.imagine(context, p.last_action[None], acts[:1])  # warm up
@@ -65,15 +67,15 @@ def main() -> None:
     ap.add_argument("--out", default="results/benchmarks/plan.json")
     args = ap.parse_args()
     cfg = CEMConfig()
-    widths = {"cpu": preset_width("cpu"), "paper": preset_width("paper")}
-    ours = {k: time_plan(w, cfg, args.repeats) for k, w in widths.items()}
-    loop = time_loop(widths["cpu"], cfg, args.loop_samples)
+    models = {"cpu": preset_model("cpu"), "paper": preset_model("paper")}
+    ours = {k: time_plan(m, cfg, args.repeats) for k, m in models.items()}
+    loop = time_loop(models["cpu"], cfg, args.loop_samples)
     rec = bench.write(Path(args.out), ours=ours["cpu"], baseline=loop,
                       unit="s per CEM replanning step (3 x 200 rollouts of 13 steps + Q cost), cpu-preset model",
-                      paper_model_s=ours["paper"], widths=widths, loop_samples=args.loop_samples,
+                      paper_model_s=ours["paper"], models=models, loop_samples=args.loop_samples,
                       torch_threads=torch.get_num_threads())
-    print(f"cpu model (width {widths['cpu']}): {ours['cpu']:.2f} s per replanning step, per-sample loop "
-          f"{loop:.2f} s (x{rec['ratio']:.1f}); paper model (width {widths['paper']}): {ours['paper']:.2f} s")
+    print(f"cpu model {models['cpu']}: {ours['cpu']:.2f} s per replanning step, per-sample loop "
+          f"{loop:.2f} s (x{rec['ratio']:.1f}); paper model {models['paper']}: {ours['paper']:.2f} s")
 
 
 if __name__ == "__main__":

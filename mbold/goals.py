@@ -122,3 +122,15 @@ def batch_arrays(dataset, s: dict) -> dict:
             "goal": images[s["goal_traj"], s["goal_t"]],
             "action": np.asarray(dataset.actions[s["traj"], s["t"]], np.float32),
             "reached": s["reached"], "negative": s["negative"]}
+
+
+def uniform_pairs(dataset, split: str, rng: np.random.Generator, n: int) -> dict:
+    """(state, goal) pairs of B.3 and C.2: t_i uniform over the steps that have an
+    action, t_g uniform over the later frames of the same trajectory. Returns the
+    images, the action a_{t_i} and the number of steps ``t_g - t_i`` (>= 1)."""
+    steps = dataset.actions.shape[1]
+    traj = rng.choice(dataset.split(split), size=n)
+    t = rng.integers(0, steps, size=n)
+    goal_t = t + 1 + (rng.random(n) * (steps - t)).astype(int)  # uniform in t + 1 .. steps
+    return {"obs": dataset.images[traj, t], "goal": dataset.images[traj, goal_t],
+            "action": np.asarray(dataset.actions[traj, t], np.float32), "steps": goal_t - t}

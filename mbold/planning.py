@@ -150,3 +150,16 @@ def pixel_cost(frames, goal) -> np.ndarray:
     f = np.asarray(frames, dtype=np.float32) / 255.0
     g = np.asarray(goal, dtype=np.float32) / 255.0
     return np.sqrt(((f - g) ** 2).reshape(len(f), -1).sum(1))
+
+
+def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: int = 0, name: str = "cem",
+                 limit: int | None = None, gifs: int = 0, gif_dir=None, env=None, observe=None) -> dict:
+    """A ``CEMPlanner`` of ``imagine`` and ``cost`` evaluated on the test goals (the
+    first ``limit``): the summary, the planner's settings and timing, per-goal rows."""
+    from mbold.evaluate import evaluate, summarise
+
+    planner = CEMPlanner(task, imagine, cost, cfg, seed=seed, name=name, observe=observe)
+    t0 = time.perf_counter()
+    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit)
+    return {**summarise(rows), "execute": cfg.execute, "seconds": time.perf_counter() - t0,
+            "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}

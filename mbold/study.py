@@ -35,7 +35,8 @@ from mbold.envs import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
-NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight")
+NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "c1_vae_distance",
+             "c2_temporal_distance", "c3_q_policy", "a1_ablations")
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")

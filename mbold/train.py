@@ -109,3 +109,37 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     save(final, iterations)
     ckpt_path.unlink(missing_ok=True)
     return pd.DataFrame(rows)
+
+
+class Learner:
+    """One network trained with Adam on one loss, in the shape ``fit`` drives:
+    subclasses define ``loss(batch) -> (loss, info)`` on a batch of tensors."""
+
+    def __init__(self, net: torch.nn.Module, lr: float, device=None):
+        self.device = torch.device(device or "cpu")
+        self.net = net.to(self.device)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=lr)
+        self.updates = 0
+
+    def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
+        raise NotImplementedError
+
+    def tensors(self, batch: dict) -> dict:
+        return {k: torch.as_tensor(np.asarray(v), device=self.device) for k, v in batch.items()}
+
+    def update(self, batch: dict) -> dict:
+        self.net.train()
+        loss, info = self.loss(self.tensors(batch))
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        self.updates += 1
+        return info
+
+    def checkpoint(self) -> dict:
+        return {"net": self.net.state_dict(), "opt": self.opt.state_dict(), "updates": self.updates}
+
+    def restore(self, ckpt: dict) -> None:
+        self.net.load_state_dict(ckpt["net"])
+        self.opt.load_state_dict(ckpt["opt"])
+        self.updates = ckpt["updates"]

@@ -293,3 +293,10 @@ def evaluate_prediction(learner: VideoLearner, dataset, split: str = "val", n: i
             "psnr_copy": psnr(copy, true).mean(0).cpu().numpy(),
             "ssim_copy": ssim(copy, true).mean(0).cpu().numpy(),
             "true": w["images"][:4, c:], "predicted": pred8[:4].cpu().numpy()}
+
+
+def from_record(dataset, record: dict, device: str = "auto") -> VideoLearner:
+    """The video model an a2 record planned with (from the cache; trained if missing)."""
+    learner, _ = fit(dataset, VideoConfig(**record["video"]["config"]), seed=record["video"]["seed"],
+                     device=device)
+    return learner

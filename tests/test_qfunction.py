@@ -13,23 +13,7 @@ from mbold.distances import qfunction
 from mbold.distances.qfunction import QConfig, QDistance, q_of_steps, steps
 from mbold.goals import GoalSampler, future_goal_times
 
-
-class FakeDataset:
-    """Trajectories whose arm joint positions and images encode (trajectory, time)."""
-
-    task = "reach"
-
-    def __init__(self, n=12, steps=30, seed=0):
-        rng = np.random.default_rng(seed)
-        self.actions = rng.uniform(-1, 1, (n, steps, 4)).astype(np.float32)
-        self.arm_qpos = rng.normal(size=(n, steps + 1, 7)).astype(np.float32)
-        self.images = np.zeros((n, steps + 1, 64, 64, 3), np.uint8)
-        self.images[..., 0] = np.arange(n)[:, None, None, None]
-        self.images[..., 1] = np.arange(steps + 1)[None, :, None, None]
-        self._splits = {"train": np.arange(n - 2), "val": np.arange(n - 2, n)}
-
-    def split(self, name):
-        return self._splits[name]
+from fakes import FakeDataset
 
 
 def test_future_goal_times_are_geometric_and_capped():

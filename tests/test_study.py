@@ -130,6 +130,25 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert all((out / "figures" / f).exists() for f in a2["figures"])
 
 
+def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
+    study, records, out = smoke
+    for task in ("reach", "push", "door"):
+        gcbc = records["b3_gcbc", task]
+        assert len(gcbc["per_goal"]) == gcbc["n_goals"] == 4 and gcbc["config"]["iterations"] == 6
+        for name in ("c1_vae_distance", "c2_temporal_distance"):
+            rec = records[name, task]
+            assert len(rec["per_goal"]) == 4 and rec["execute"] == 6 and rec["seconds_per_plan"] > 0
+            assert -1.0 <= rec["diagnostics"]["spearman"] <= 1.0
+            assert rec["video_record"] == f"a2_mpc-{task}-s0"
+        assert records["c1_vae_distance", task]["config"]["latent"] == 256
+        c3 = records["c3_q_policy", task]
+        assert set(c3["runs"]) == {"q_policy", "mbold_actor"} and c3["config"]["shooting_actions"] == 10
+        assert c3["config"]["iterations"] == records["a1_distance", task]["iterations"]  # the a1 record's
+    abl = records["a1_ablations", "door"]
+    assert set(abl["runs"]) == {"no_cql", "rewards_0_1"} and abl["n_goals"] == 4
+    assert abl["runs"]["no_cql"]["change"] == {"cql": False}
+
+
 def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []

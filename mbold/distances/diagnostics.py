@@ -66,3 +66,12 @@ def future_vs_negative_auc(distance, dataset, split: str = "val", n: int = 1000,
     d = np.asarray(distance(b["obs"], b["goal"]), dtype=np.float64)
     neg = s["negative"]
     return {"auc": roc_auc(-d[~neg], -d[neg]), "future": d[~neg], "negative": d[neg]}
+
+
+def summary(distance, dataset, split: str = "val", n: int = 2000, p: float = 0.3, seed: int = 0) -> dict:
+    """Both measures and the Spearman references, as one record-ready dict."""
+    pairs = spearman_vs_steps(distance, dataset, split, n=n, seed=seed)
+    sep = future_vs_negative_auc(distance, dataset, split, n=n, p=p, seed=seed)
+    return {"spearman": pairs["spearman"], "auc_future_vs_negative": sep["auc"],
+            "spearman_task_distance": pairs["spearman_task_distance"],
+            "spearman_hand_distance": pairs["spearman_hand_distance"]}

@@ -105,6 +105,8 @@ def to_tensors(batch: dict, device) -> dict:
 class QDistance(nn.Module):
     """Twin critics, actor, their targets, the CQL multiplier and the optimisers."""
 
+    config, cache_name, label = QConfig, "q", "Q-distance"
+
     def __init__(self, task: str, cfg: QConfig | None = None, device=None):
         super().__init__()
         self.task, self.cfg = task, cfg or QConfig()
@@ -140,15 +142,20 @@ class QDistance(nn.Module):
         return c.r_step + (c.r_goal - c.r_step) * done, done
 
     @torch.no_grad()
-    def target(self, b: dict) -> torch.Tensor:
-        """Bellman targets y of a batch (the twin target critics' minimum)."""
+    def next_value(self, xn: torch.Tensor) -> torch.Tensor:
+        """The target critics' minimum at the next state, for the target policy's
+        smoothed action (TD3)."""
         c = self.cfg
-        xn = nets.images_to_input(b["next_obs"], b["goal"])
         a = self.actor_target(xn)
         noise = (torch.randn_like(a) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
-        q = self.critic_target(xn, (a + noise).clamp(-1.0, 1.0)).min(0).values
+        return self.critic_target(xn, (a + noise).clamp(-1.0, 1.0)).min(0).values
+
+    @torch.no_grad()
+    def target(self, b: dict) -> torch.Tensor:
+        """Bellman targets y of a batch."""
         r, done = self.rewards(b["reached"])
-        return r + c.gamma * (1.0 - done) * q
+        q = self.next_value(nets.images_to_input(b["next_obs"], b["goal"]))
+        return r + self.cfg.gamma * (1.0 - done) * q
 
     def critic_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         c = self.cfg
@@ -199,9 +206,8 @@ class QDistance(nn.Module):
         return loss, {"actor/loss": loss.item(), "actor/action_abs": a.abs().mean().item()}
 
     # --- one update -------------------------------------------------------------
-    def update(self, batch: dict) -> dict:
-        """One TD3 + CQL update on a batch from ``GoalSampler.batch``."""
-        b = to_tensors(batch, self.device)
+    def critic_step(self, b: dict) -> dict:
+        """The critics' gradient step, then the CQL multiplier's."""
         loss, info = self.critic_loss(b)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -211,6 +217,12 @@ class QDistance(nn.Module):
             self.alpha_opt.zero_grad(set_to_none=True)
             a_loss.backward()
             self.alpha_opt.step()
+        return info
+
+    def update(self, batch: dict) -> dict:
+        """One TD3 + CQL update on a batch from ``GoalSampler.batch``."""
+        b = to_tensors(batch, self.device)
+        info = self.critic_step(b)
         self.updates += 1
         if self.updates % self.cfg.policy_delay == 0:
             p_loss, p_info = self.actor_loss(b)
@@ -248,11 +260,14 @@ class QDistance(nn.Module):
         goal = torch.as_tensor(np.asarray(goal), device=self.device)
         if goal.dim() == 3:
             goal = goal.expand(len(obs), *goal.shape)
-        out = []
-        for i in range(0, len(obs), chunk):
-            x = nets.images_to_input(obs[i:i + chunk], goal[i:i + chunk])
-            out.append(self.critic_target(x, self.actor_target(x)).min(0).values)
+        out = [self.value(nets.images_to_input(obs[i:i + chunk], goal[i:i + chunk]))
+               for i in range(0, len(obs), chunk)]
         return torch.cat(out) if out else torch.empty(0, device=self.device)
+
+    @torch.no_grad()
+    def value(self, x: torch.Tensor) -> torch.Tensor:
+        """V(s, g) = min_j Q'_j(s, pi'(s, g), g) of stacked image pairs."""
+        return self.critic_target(x, self.actor_target(x)).min(0).values
 
     def cost(self, frames, goal) -> torch.Tensor:
         """The planner's cost of final predicted frames for a goal image: -Q."""
@@ -265,21 +280,23 @@ class QDistance(nn.Module):
 
 
 def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True):
-    """The Q-distance of ``cfg`` trained on the train split of ``dataset``, from the
-    cache when it was trained before; returns (learner, training log)."""
-    cfg = cfg or QConfig()
+        progress: bool = True, kind: type | None = None):
+    """The Q-distance of ``cfg`` (a ``kind``, QDistance by default: subclasses such as
+    the Q-function policy's share this) trained on the train split of ``dataset``,
+    from the cache when it was trained before; returns (learner, training log)."""
+    kind = kind or QDistance
+    cfg = cfg or kind.config()
     if dataset.task != task:
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("distances", f"q-{task}", key)
+    run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key)
     torch.manual_seed(seed)  # the networks' initialisation
-    learner = QDistance(task, cfg, train.device(device))
+    learner = kind(task, cfg, train.device(device))
     sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals,
                           negatives=cfg.negative_goals, knn_frames=cfg.knn_frames, seed=seed)
     log = train.fit(learner, lambda rng: sampler.batch(rng, cfg.batch_size), cfg.iterations,
                     run_dir, seed=seed, log_every=cfg.log_every,
                     checkpoint_every=cfg.checkpoint_every, progress=progress,
-                    desc=f"Q-distance {task} s{seed}")
+                    desc=f"{kind.label} {task} s{seed}")
     learner.eval()
     return learner, log

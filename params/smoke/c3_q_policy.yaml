@@ -1,0 +1,8 @@
+# Smoke preset: seconds per task, for the tests.
+tasks: [reach, push, door]
+seeds: [0]
+episodes: 40
+n_goals: 4
+shooting_actions: 10
+eval_pairs: 50
+n_gifs: 1

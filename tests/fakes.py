@@ -1,0 +1,21 @@
+"""Small stand-ins for a collected dataset, shared by the unit tests."""
+import numpy as np
+
+
+class FakeDataset:
+    """Trajectories whose arm joint positions and images encode (trajectory, time)."""
+
+    task = "reach"
+    meta = {"key": {"fake": True}}
+
+    def __init__(self, n=12, steps=30, seed=0):
+        rng = np.random.default_rng(seed)
+        self.actions = rng.uniform(-1, 1, (n, steps, 4)).astype(np.float32)
+        self.arm_qpos = rng.normal(size=(n, steps + 1, 7)).astype(np.float32)
+        self.images = np.zeros((n, steps + 1, 64, 64, 3), np.uint8)
+        self.images[..., 0] = np.arange(n)[:, None, None, None]
+        self.images[..., 1] = np.arange(steps + 1)[None, :, None, None]
+        self._splits = {"train": np.arange(n - 2), "val": np.arange(n - 2, n)}
+
+    def split(self, name):
+        return self._splits[name]
