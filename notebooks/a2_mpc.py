@@ -159,6 +159,34 @@ if oracle_goals:
     display(pd.DataFrame({k: oracle[k] for k in ("true_model", "video_model_same_goals")}).T)
 
 # %% [markdown]
+# ## What these numbers say
+# The same comparisons in words, computed from this run.
+
+# %%
+main = outcomes[f"mbold (replan every {execute})"]
+n = main["n_goals"]
+scripted = summarise(a3["controllers"]["scripted"]["per_goal"][:n])
+gain = float(np.mean(np.subtract(video_metrics["psnr"], video_metrics["psnr_copy"])))
+said = [f"MBOLD reaches {main['success_rate']:.0%} of {n} {task} goals; the scripted controller, which reads "
+        f"the true state, {scripted['success_rate']:.0%}.",
+        f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame "
+        f"(mean over the 13 steps; {video_metrics['psnr'][-1]:.1f} against {video_metrics['psnr_copy'][-1]:.1f} dB "
+        f"at the 13th)."]
+if replan_ablation:
+    r13 = outcomes["mbold (replan every 13)"]["success_rate"]
+    said.append(f"Replanning every {execute} steps: {main['success_rate']:.0%}; every 13: {r13:.0%}.")
+if oracle:
+    t, v, k = oracle["true_model"]["success_rate"], oracle["video_model_same_goals"]["success_rate"], oracle_goals
+    if t > v:
+        said.append(f"With the true simulator in place of the video model, the same planner and distance reach "
+                    f"{t:.0%} of the first {k} goals against {v:.0%}: the video model is the part that falls short.")
+    else:
+        said.append(f"With the true simulator the same planner and distance reach {t:.0%} of the first {k} goals, "
+                    f"against {v:.0%} with the video model: a better model would not help here; the distance or "
+                    f"the planner limits success.")
+print("\n".join(said))
+
+# %% [markdown]
 # ## Beside the paper
 # A.2 reports that replanning every 6 steps is slightly better than every 13, and
 # the paper's main results have MBOLD reach most reaching goals and beat Visual
@@ -167,12 +195,11 @@ if oracle_goals:
 
 # %%
 if record_path:
-    main = outcomes[f"mbold (replan every {execute})"]
     results.write_record(
         record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
         mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
         planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
         runs=outcomes, oracle=oracle, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                               "parameters": sum(p.numel() for p in vid.model.parameters()), **video_metrics},
-        distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved)
+        distance_record=f"a1_distance-{task}-s{seed}", summary=said, figures=figs.saved)
 env.close()

@@ -65,7 +65,12 @@ rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs, limit
                 gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
 seconds = time.perf_counter() - t0
 vf = summarise(rows)
-pd.DataFrame({"visual foresight": vf, "mbold (a2)": {k: a2[k] for k in ("success_rate", "n_goals", "mean_final_distance")}}).T
+mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:vf["n_goals"]])  # the same goals
+verdict = ("beats" if mbold["success_rate"] > vf["success_rate"] else
+           "ties with" if mbold["success_rate"] == vf["success_rate"] else "falls behind")
+print(f"On the same {vf['n_goals']} {task} goals MBOLD ({mbold['success_rate']:.0%}) {verdict} Visual Foresight "
+      f"({vf['success_rate']:.0%}): the same video model and planner, the Q-distance against the pixel distance.")
+pd.DataFrame({"visual foresight": vf, "mbold (a2, same goals)": mbold}).T
 
 # %% [markdown]
 # ## Beside the paper
