@@ -1,0 +1,96 @@
+"""The study's tables, built from the records of one preset.
+
+Every record says how a method did on one task and seed. ``outcomes`` turns the
+records into one row per (method, task, seed) with the success rate and the
+number of goals; ``success_table`` gives per method and task the mean and
+standard deviation over seeds, with the number of seeds and goals. A method
+without a record for a task is missing there (NaN), never 0.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+# the groups a method belongs to, in the order the tables list them
+MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagnostic"
+
+
+def _summary(d: dict) -> dict:
+    return {"success_rate": d["success_rate"], "n_goals": d["n_goals"]}
+
+
+def record_outcomes(rec: dict) -> list[dict]:
+    """(method, group, success_rate, n_goals) of every controller a record evaluated."""
+    nb, out = rec.get("notebook"), []
+
+    def add(method, group, d):
+        if d is not None:
+            out.append({"method": method, "group": group, **_summary(d)})
+
+    if nb == "a3_environments":
+        add("no-op", REFERENCE, rec["controllers"]["noop"])
+        add("scripted (true state)", REFERENCE, rec["controllers"]["scripted"])
+    elif nb == "a2_mpc":
+        for name, run in rec["runs"].items():
+            main = run["execute"] == rec["planner"]["execute"]
+            add("MBOLD" if main else f"MBOLD, replan every {run['execute']}", MAIN if main else ABLATION, run)
+        if rec.get("oracle"):
+            add("MBOLD, true simulator as model", DIAGNOSTIC, rec["oracle"]["true_model"])
+    elif nb == "b5_visual_foresight":
+        add("Visual Foresight", MAIN, rec)
+    elif nb == "b3_gcbc":
+        add("GCBC", MAIN, rec)
+    elif nb == "c1_vae_distance":
+        add("VAE distance", ABLATION, rec)
+    elif nb == "c2_temporal_distance":
+        add("temporal distance regression", ABLATION, rec)
+    elif nb == "c3_q_policy":
+        add("Q-function policy", ABLATION, rec["runs"]["q_policy"])
+        add("MBOLD's actor as policy", ABLATION, rec["runs"]["mbold_actor"])
+    elif nb == "a1_ablations":
+        names = {"no_cql": "MBOLD without CQL", "rewards_0_1": "MBOLD, rewards (0, 1)"}
+        for k, run in rec["runs"].items():
+            add(names.get(k, f"MBOLD, {k}"), ABLATION, run)
+    return out
+
+
+def outcomes(records: list[dict]) -> pd.DataFrame:
+    """One row per (method, task, seed) of every record."""
+    rows = [{**o, "task": r["task"], "seed": r["seed"], "notebook": r["notebook"]}
+            for r in records for o in record_outcomes(r)]
+    cols = ["method", "group", "task", "seed", "success_rate", "n_goals", "notebook"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def success_table(df: pd.DataFrame, tasks=("reach", "push", "door")) -> pd.DataFrame:
+    """Per method (rows) and task: mean and std over seeds of the success rate, the
+    number of seeds and of goals per seed (columns ``(task, stat)``). The std of a
+    single seed is NaN."""
+    g = df.groupby(["method", "task"])
+    stats = pd.DataFrame({"mean": g["success_rate"].mean(), "std": g["success_rate"].std(ddof=1),
+                          "seeds": g["seed"].nunique(), "goals": g["n_goals"].min()})
+    wide = stats.unstack("task")
+    wide.columns = wide.columns.swaplevel(0, 1)
+    order = [(t, s) for t in tasks for s in ("mean", "std", "seeds", "goals")]
+    wide = wide.reindex(columns=pd.MultiIndex.from_tuples(order))
+    groups = df.drop_duplicates("method").set_index("method")["group"]
+    rank = {MAIN: 0, REFERENCE: 1, ABLATION: 2, DIAGNOSTIC: 3}
+    return wide.loc[sorted(wide.index, key=lambda m: (rank.get(groups[m], 9), m))]
+
+
+def cell(mean: float, std: float, seeds, goals) -> str:
+    """'0.57 ± 0.05 (3 x 100)', '0.57 (1 x 30)' for one seed, '—' when missing."""
+    if mean is None or np.isnan(mean):
+        return "—"
+    spread = "" if std is None or np.isnan(std) else f" ± {std:.2f}"
+    return f"{mean:.2f}{spread} ({int(seeds)} x {int(goals)})"
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """A success table as Markdown: one column per task, cells from ``cell``."""
+    tasks = list(dict.fromkeys(t for t, _ in table.columns))
+    lines = ["| method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
+    for method, row in table.iterrows():
+        cells = [cell(row[(t, "mean")], row[(t, "std")], row[(t, "seeds")], row[(t, "goals")]) for t in tasks]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,62 @@
+"""The tables on hand-made records: missing is missing, means and stds are right."""
+import numpy as np
+import pytest
+
+from mbold import tables
+
+
+def rec(notebook, task, seed, **fields):
+    return {"notebook": notebook, "task": task, "seed": seed, **fields}
+
+
+def vf(task, seed, rate, n=30):
+    return rec("b5_visual_foresight", task, seed, success_rate=rate, n_goals=n)
+
+
+def a2(task, seed, rate, rate13, n=30):
+    return rec("a2_mpc", task, seed, planner={"execute": 6},
+               runs={"mbold (replan every 6)": {"execute": 6, "success_rate": rate, "n_goals": n},
+                     "mbold (replan every 13)": {"execute": 13, "success_rate": rate13, "n_goals": n}},
+               oracle={})
+
+
+def test_means_and_stds_over_seeds():
+    recs = [a2("reach", 0, 0.5, 0.4), a2("reach", 1, 0.7, 0.4), a2("reach", 2, 0.9, 0.4), vf("reach", 0, 0.2)]
+    t = tables.success_table(tables.outcomes(recs))
+    assert t.loc["MBOLD", ("reach", "mean")] == pytest.approx(0.7)
+    assert t.loc["MBOLD", ("reach", "std")] == pytest.approx(0.2)  # sample std of 0.5, 0.7, 0.9
+    assert t.loc["MBOLD", ("reach", "seeds")] == 3 and t.loc["MBOLD", ("reach", "goals")] == 30
+    assert t.loc["MBOLD, replan every 13", ("reach", "std")] == 0.0
+    assert np.isnan(t.loc["Visual Foresight", ("reach", "std")])  # one seed: no spread
+    assert list(t.index[:2]) == ["MBOLD", "Visual Foresight"]  # main methods first
+
+
+def test_a_method_missing_a_task_is_missing_not_zero():
+    recs = [a2("reach", 0, 0.5, 0.4), a2("push", 0, 0.0, 0.0), vf("reach", 0, 0.2)]
+    t = tables.success_table(tables.outcomes(recs))
+    assert np.isnan(t.loc["Visual Foresight", ("push", "mean")])
+    assert t.loc["MBOLD", ("push", "mean")] == 0.0  # a real 0 stays 0
+    assert np.isnan(t.loc["MBOLD", ("door", "mean")])  # no task run at all
+    md = tables.markdown(t)
+    row = next(line for line in md.splitlines() if line.startswith("| Visual Foresight"))
+    assert row == "| Visual Foresight | 0.20 (1 x 30) | — | — |"
+    assert "| MBOLD | 0.50 (1 x 30) | 0.00 (1 x 30) | — |" in md
+
+
+def test_every_notebook_record_kind_is_read():
+    recs = [
+        rec("a3_environments", "door", 0, controllers={"noop": {"success_rate": 0.0, "n_goals": 100},
+                                                       "scripted": {"success_rate": 0.93, "n_goals": 100}}),
+        rec("b3_gcbc", "door", 0, success_rate=0.1, n_goals=100),
+        rec("c1_vae_distance", "door", 0, success_rate=0.2, n_goals=30),
+        rec("c2_temporal_distance", "door", 0, success_rate=0.3, n_goals=30),
+        rec("c3_q_policy", "door", 0, runs={"q_policy": {"success_rate": 0.05, "n_goals": 100},
+                                            "mbold_actor": {"success_rate": 0.0, "n_goals": 100}}),
+        rec("a1_ablations", "door", 0, runs={"no_cql": {"success_rate": 0.4, "n_goals": 30},
+                                             "rewards_0_1": {"success_rate": 0.5, "n_goals": 30}}),
+    ]
+    df = tables.outcomes(recs)
+    assert set(df["method"]) == {"no-op", "scripted (true state)", "GCBC", "VAE distance",
+                                 "temporal distance regression", "Q-function policy", "MBOLD's actor as policy",
+                                 "MBOLD without CQL", "MBOLD, rewards (0, 1)"}
+    assert df.set_index("method").loc["MBOLD without CQL", "success_rate"] == 0.4
