@@ -36,7 +36,10 @@ from mbold.envs import TASKS
 ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
 NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "c1_vae_distance",
-             "c2_temporal_distance", "c3_q_policy", "a1_ablations")
+             "c2_temporal_distance", "c3_q_policy", "a1_ablations", "tables")
+# Run once per preset, not per (task, seed), after the others; always rerun (it takes
+# seconds and reads every record).
+STUDY_WIDE = ("tables",)
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")
@@ -49,8 +52,8 @@ class StudyError(ValueError):
 @dataclass
 class Run:
     notebook: str
-    task: str
-    seed: int
+    task: str | None  # None for a study-wide notebook
+    seed: int | None
     params: dict
     source: Path
     params_file: Path
@@ -58,7 +61,7 @@ class Run:
 
     @property
     def stem(self) -> str:
-        return f"{self.notebook}-{self.task}-s{self.seed}"
+        return self.notebook if self.task is None else f"{self.notebook}-{self.task}-s{self.seed}"
 
     def fingerprint(self, source_text: str | None = None) -> str:
         """Hash of the parameters and of the notebook source (as executed, when given)."""
@@ -137,6 +140,9 @@ class Study:
         runs = []
         for name in sorted(names, key=NOTEBOOKS.index):
             path, params, file_tasks, file_seeds = self.load_params(preset, name)
+            if name in STUDY_WIDE:
+                runs.append(Run(name, None, None, dict(params), self.root / "notebooks" / f"{name}.py", path, preset))
+                continue
             for task in file_tasks:
                 if tasks and task not in tasks:
                     continue
@@ -153,6 +159,8 @@ class Study:
         return base / "notebooks" / f"{run.stem}.ipynb", base / "records" / f"{run.stem}.json"
 
     def is_done(self, run: Run) -> bool:
+        if run.notebook in STUDY_WIDE:
+            return False
         nb_path, rec_path = self.paths(run)
         if not (nb_path.exists() and rec_path.exists()):
             return False
@@ -168,9 +176,10 @@ class Study:
         nb_path, rec_path = self.paths(run)
         nb_path.parent.mkdir(parents=True, exist_ok=True)
         rec_path.parent.mkdir(parents=True, exist_ok=True)
-        params = {**run.params, "task": run.task, "seed": run.seed, "preset": run.preset,
-                  "results_dir": _shown(self.results / run.preset, self.root),
+        params = {**run.params, "preset": run.preset, "results_dir": _shown(self.results / run.preset, self.root),
                   "record_path": _shown(rec_path, self.root)}
+        if run.task is not None:
+            params.update(task=run.task, seed=run.seed)
         rec_path.unlink(missing_ok=True)
         source_text = run.source.read_text()  # the record's fingerprint is of what ran
         start = time.time()

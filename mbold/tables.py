@@ -94,3 +94,46 @@ def markdown(table: pd.DataFrame) -> str:
         cells = [cell(row[(t, "mean")], row[(t, "std")], row[(t, "seeds")], row[(t, "goals")]) for t in tasks]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def diagnostics_table(records: list[dict]) -> pd.DataFrame:
+    """Per (cost, task, seed): the distance diagnostics (Spearman against steps, AUC
+    of future against negative goals) of every learned cost, and per (task, seed)
+    the video model's mean PSNR against the copy baseline and the planner's time."""
+    rows = []
+    for r in records:
+        nb, base = r.get("notebook"), {"task": r.get("task"), "seed": r.get("seed")}
+        diags = []
+        if nb == "a1_distance":
+            diags = [("MBOLD Q-distance", r["diagnostics"])]
+        elif nb in ("c1_vae_distance", "c2_temporal_distance", "c3_q_policy"):
+            name = {"c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
+                    "c3_q_policy": "random-shooting Q"}[nb]
+            diags = [(name, r["diagnostics"])]
+        elif nb == "a1_ablations":
+            diags = [(f"Q-distance, {k}", run["diagnostics"]) for k, run in r["runs"].items()]
+        for name, d in diags:
+            rows.append({**base, "cost": name, "spearman": d["spearman"], "auc": d["auc_future_vs_negative"],
+                         "spearman_hand_distance": d.get("spearman_hand_distance")})
+        if nb == "a2_mpc":
+            v = r["video"]
+            rows.append({**base, "cost": "video model", "psnr": float(np.mean(v["psnr"])),
+                         "psnr_copy": float(np.mean(v["psnr_copy"])), "psnr_step13": v["psnr"][-1],
+                         "psnr_copy_step13": v["psnr_copy"][-1], "seconds_per_plan": r["seconds_per_plan"]})
+    return pd.DataFrame(rows)
+
+
+def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> str:
+    """Any small DataFrame as a Markdown table (floats rounded to ``digits``)."""
+    def fmt(v):
+        if isinstance(v, float):
+            return "—" if np.isnan(v) else f"{v:.{digits}f}"
+        return str(v)
+
+    names = [str(n) for n in (frame.index.names if index else [])]
+    head = [n if n != "None" else "" for n in names] + [str(c) for c in frame.columns]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for key, row in frame.iterrows():
+        keys = (list(key) if isinstance(key, tuple) else [key]) if index else []
+        lines.append("| " + " | ".join([fmt(k) for k in keys] + [fmt(v) for v in row]) + " |")
+    return "\n".join(lines) + "\n"

@@ -149,6 +149,17 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
     assert abl["runs"]["no_cql"]["change"] == {"cql": False}
 
 
+def test_tables_notebook_gathers_the_smoke_records(smoke):
+    study, records, out = smoke
+    rec = records["tables", None]
+    assert rec["records"] == len(records) - 1
+    for name in ("main", "ablations", "diagnostics", "paper"):
+        assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
+    main = (out / "tables" / "main.md").read_text()
+    assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
+    assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
+
+
 def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []

@@ -60,3 +60,10 @@ def test_every_notebook_record_kind_is_read():
                                  "temporal distance regression", "Q-function policy", "MBOLD's actor as policy",
                                  "MBOLD without CQL", "MBOLD, rewards (0, 1)"}
     assert df.set_index("method").loc["MBOLD without CQL", "success_rate"] == 0.4
+
+
+def test_frame_markdown():
+    import pandas as pd
+
+    f = pd.DataFrame({"a": [0.12345, float("nan")], "b": ["x", "y"]}, index=pd.Index(["r1", "r2"], name="row"))
+    assert tables.frame_markdown(f) == "| row | a | b |\n|---|---|---|\n| r1 | 0.123 | x |\n| r2 | — | y |\n"

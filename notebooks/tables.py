@@ -1,0 +1,153 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # The study's tables
+#
+# Every record of a preset, gathered: the main comparison of methods per task
+# (mean and standard deviation over seeds, with the number of seeds and goals),
+# the ablations, and the diagnostics that explain them, beside the paper's own
+# statements where the appendix gives them. Written to
+# `results/<preset>/tables/` as CSV and Markdown. The runner executes this
+# notebook last; run by hand it shows whatever records exist.
+
+# %% tags=["parameters"]
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+
+# %%
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mbold import cache, results, tables
+
+records = [r for r in results.read_records(results_dir) if r.get("notebook") != "tables"]
+out_dir = Path(results_dir) / "tables"
+figs = results.Figures(results_dir, "tables")
+df = tables.outcomes(records)
+written = []
+
+
+def save(name: str, frame: pd.DataFrame, md: str) -> None:
+    cache.atomic_write_text(out_dir / f"{name}.csv", frame.to_csv())
+    cache.atomic_write_text(out_dir / f"{name}.md", md)
+    written.extend([f"{name}.csv", f"{name}.md"])
+
+
+print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(df['task'].unique())}")
+
+# %% [markdown]
+# ## Main comparison
+# Success rate on the fixed test goals: mean ± std over seeds (seeds x goals per
+# seed). "—" is a method that has no record for a task. The planners (MBOLD, Visual
+# Foresight) plan on a prefix of the 100 test goals on the cpu preset; the no-op
+# and scripted references are given on all of them.
+
+# %%
+main = tables.success_table(df[df["group"].isin([tables.MAIN, tables.REFERENCE])])
+save("main", main, tables.markdown(main))
+print(tables.markdown(main))
+
+# %%
+fig, ax = plt.subplots(figsize=(9, 3.6))
+task_names = list(dict.fromkeys(t for t, _ in main.columns))
+width = 0.8 / max(len(main), 1)
+for i, (method, row) in enumerate(main.iterrows()):
+    means = [row[(t, "mean")] for t in task_names]
+    stds = [0 if np.isnan(row[(t, "std")]) else row[(t, "std")] for t in task_names]
+    ax.bar(np.arange(len(task_names)) + i * width, np.nan_to_num(means), width, yerr=stds, label=method)
+ax.set_xticks(np.arange(len(task_names)) + 0.4 - width / 2, task_names)
+ax.set(ylabel="success rate", ylim=(0, 1), title=f"{preset} preset"); ax.legend(fontsize=7, ncol=2)
+fig.tight_layout()
+figs.save(fig, "main")
+
+# %% [markdown]
+# ## Ablations
+# Other costs with MBOLD's video model and planner (VAE latent distance, temporal
+# distance regression), MBOLD's distance trained without CQL or with (0, 1)
+# rewards, replanning every 13 steps, acting with a Q-function instead of
+# planning, and the planner with the true simulator in place of the video model.
+
+# %%
+abl = tables.success_table(df[df["group"].isin([tables.MAIN, tables.ABLATION, tables.DIAGNOSTIC])])
+save("ablations", abl, tables.markdown(abl))
+print(tables.markdown(abl))
+
+# %% [markdown]
+# ## Diagnostics
+# For each learned cost, A.1's diagnostics on validation trajectories: Spearman
+# correlation with the true number of steps and the AUC of future against k-NN
+# negative goals. For the video model, the open-loop PSNR (mean over 13 steps,
+# and at the 13th) against copying the last frame, and the planner's seconds per
+# replanning step.
+
+# %%
+diag = tables.diagnostics_table(records)
+if len(diag):
+    diag = diag.groupby(["cost", "task"]).mean(numeric_only=True).drop(columns="seed").round(3)
+save("diagnostics", diag, tables.frame_markdown(diag) if len(diag) else "no diagnostics yet\n")
+diag
+
+# %% [markdown]
+# ## Beside the paper
+# The appendix states three outcomes in numbers or words; each is checked against
+# ours where the records allow.
+
+# %%
+def rate(method, task):
+    m = df[(df["method"] == method) & (df["task"] == task)]["success_rate"]
+    return (float(m.mean()), float(m.std(ddof=1)) if len(m) > 1 else float("nan"), len(m)) if len(m) else None
+
+
+def verdict(ours: float, theirs: float) -> str:
+    """Whether the first success rate is above the second, as the paper says it is."""
+    return "holds" if ours > theirs else "tie" if ours == theirs else "does not hold"
+
+
+claims = []
+with_cql, without = rate("MBOLD", "door"), rate("MBOLD without CQL", "door")
+if with_cql and without:
+    claims.append(("CQL raises door-sliding success (paper: 41% without, 58% with)",
+                   f"{without[0]:.0%} without, {with_cql[0]:.0%} with ({with_cql[2]} seed(s))",
+                   verdict(with_cql[0], without[0])))
+for task in ("reach", "push", "door"):
+    a, b = rate("MBOLD", task), rate("MBOLD, rewards (0, 1)", task)
+    if a and b:
+        spread = np.nanmax([a[1], b[1], 0.0])
+        same = abs(a[0] - b[0]) <= spread if spread > 0 else None
+        claims.append((f"{task}: rewards (1, 10) and (0, 1) within one std",
+                       f"{a[0]:.0%} and {b[0]:.0%}", "one seed: no std" if same is None else
+                       ("holds" if same else "does not hold")))
+    a, b = rate("MBOLD", task), rate("MBOLD, replan every 13", task)
+    if a and b:
+        claims.append((f"{task}: replanning every 6 steps slightly better than every 13",
+                       f"{a[0]:.0%} against {b[0]:.0%}", verdict(a[0], b[0])))
+    a, b = rate("MBOLD", task), rate("Visual Foresight", task)
+    if a and b and task in ("push", "door"):
+        claims.append((f"{task}: MBOLD beats Visual Foresight", f"{a[0]:.0%} against {b[0]:.0%}", verdict(a[0], b[0])))
+    a, b = rate("MBOLD", task), rate("Q-function policy", task)
+    if a and b:
+        claims.append((f"{task}: the Q-function policy does far worse than planning",
+                       f"{b[0]:.0%} against MBOLD's {a[0]:.0%}", verdict(a[0], b[0])))
+paper = pd.DataFrame(claims, columns=["the paper says", "ours", "verdict"])
+save("paper", paper, tables.frame_markdown(paper, index=False) if len(paper) else "no comparable records yet\n")
+paper
+
+# %%
+if record_path:
+    results.write_record(record_path, records=len(records), tables=written, figures=figs.saved,
+                         claims=paper.to_dict(orient="records"))

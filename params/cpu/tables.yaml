@@ -1,0 +1,1 @@
+# Every preset's tables notebook reads that preset's records; nothing to set.
