@@ -73,8 +73,7 @@ print(f"{iterations} updates in {train_seconds:.0f} s on {policy.device}")
 # %%
 val = uniform_pairs(ds, "val", np.random.default_rng(seed), eval_pairs)
 pred = policy.policy(val["obs"], val["goal"])
-err = {"val_mse": float(((pred - val["action"]) ** 2).sum(-1).mean()),
-       "zero_action_mse": float((val["action"] ** 2).sum(-1).mean())}
+err = {"val_mse": float(((pred - val["action"]) ** 2).mean()), "zero_action_mse": float((val["action"] ** 2).mean())}
 fig, ax = plt.subplots(figsize=(5, 3))
 ax.plot(log["update"], log["gcbc/mse"], label="train")
 ax.axhline(err["val_mse"], color="C1", ls="--", label="validation (final)")

@@ -3,7 +3,8 @@
 A policy pi(s, g) regresses the dataset's action from the state and a goal that
 the same trajectory reaches later:
 
-    L = mean || pi(s_{t_i}, s_{t_g}) - a_{t_i} ||^2,   t_i ~ U{0..29},  t_g ~ U{t_i + 1..30},
+    L = mean over the batch and action dimensions of (pi(s_{t_i}, s_{t_g}) - a_{t_i})^2,
+    t_i ~ U{0..29},  t_g ~ U{t_i + 1..30},
 
 with A.1's actor architecture (``mbold.nets.Actor``), batch 32 and the Q-distance's
 Adam at 3e-4 (B.3; 1,000 epochs, 3,125,000 updates, in the paper). At test time
@@ -42,7 +43,7 @@ class GCBC(train.Learner):
 
     def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         pred = self.net(nets.images_to_input(b["obs"], b["goal"]))
-        loss = ((pred - b["action"]) ** 2).sum(-1).mean()
+        loss = ((pred - b["action"]) ** 2).mean()
         return loss, {"gcbc/mse": loss.item(), "gcbc/action_abs": pred.abs().mean().item()}
 
     @torch.no_grad()
