@@ -140,8 +140,10 @@ class Study:
         runs = []
         for name in sorted(names, key=NOTEBOOKS.index):
             path, params, file_tasks, file_seeds = self.load_params(preset, name)
-            if name in STUDY_WIDE:
-                runs.append(Run(name, None, None, dict(params), self.root / "notebooks" / f"{name}.py", path, preset))
+            if name in STUDY_WIDE:  # with a task or seed selection, only when named
+                if notebooks or not (tasks or seeds is not None):
+                    runs.append(Run(name, None, None, dict(params), self.root / "notebooks" / f"{name}.py", path,
+                                    preset))
                 continue
             for task in file_tasks:
                 if tasks and task not in tasks:
