@@ -222,7 +222,8 @@ class VideoLearner:
         out = []
         for t in range(acts.shape[1]):
             prev, state = self.model.step(prev, acts[:, t], first, state)
-            out.append(prev)
+            if not final_only:
+                out.append(prev)
         return to_uint8(prev if final_only else torch.stack(out, 1))
 
     def imagine(self, context, context_actions, actions) -> torch.Tensor:
