@@ -143,3 +143,21 @@ class Learner:
         self.net.load_state_dict(ckpt["net"])
         self.opt.load_state_dict(ckpt["opt"])
         self.updates = ckpt["updates"]
+
+
+def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0, device_name: str = "auto",
+                progress: bool = True, desc: str = "train"):
+    """A ``Learner`` built by ``make(device)`` after seeding torch, trained by ``fit``
+    on ``batches`` in the cache folder of (``cfg``, the dataset, ``seed``) under
+    ``kind/name-<task>``, or loaded from there; ``cfg`` carries ``iterations``,
+    ``log_every`` and ``checkpoint_every``. Returns (learner in eval mode, log)."""
+    from dataclasses import asdict
+
+    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    run_dir = cache.path(kind, f"{name}-{dataset.task}", key)
+    torch.manual_seed(seed)  # the networks' initialisation
+    learner = make(device(device_name))
+    log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
+              checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}")
+    learner.net.eval()
+    return learner, log

@@ -13,13 +13,13 @@ imagined frame and the goal image.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, nets, train
+from mbold import nets, train
 from mbold.goals import uniform_pairs
 
 
@@ -81,12 +81,5 @@ def fit(dataset, cfg: TemporalConfig | None = None, seed: int = 0, device: str =
         progress: bool = True) -> tuple[TemporalDistance, object]:
     """The regression of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or TemporalConfig()
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("distances", f"temporal-{dataset.task}", key)
-    torch.manual_seed(seed)
-    learner = TemporalDistance(cfg, train.device(device))
-    log = train.fit(learner, lambda rng: batch(dataset, "train", rng, cfg), cfg.iterations,
-                    run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
-                    progress=progress, desc=f"temporal distance {dataset.task} s{seed}")
-    learner.net.eval()
-    return learner, log
+    return train.fit_learner(lambda dev: TemporalDistance(cfg, dev), lambda rng: batch(dataset, "train", rng, cfg),
+                             cfg, dataset, "distances", "temporal", seed, device, progress, "temporal distance")

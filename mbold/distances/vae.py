@@ -18,13 +18,13 @@ and of the goal image.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, nets, train
+from mbold import nets, train
 
 
 @dataclass
@@ -130,12 +130,5 @@ def fit(dataset, cfg: VAEConfig | None = None, seed: int = 0, device: str = "aut
         progress: bool = True) -> tuple[VAE, object]:
     """The VAE of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or VAEConfig()
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("distances", f"vae-{dataset.task}", key)
-    torch.manual_seed(seed)
-    learner = VAE(cfg, train.device(device))
-    log = train.fit(learner, lambda rng: frames(dataset, "train", rng, cfg.batch_size), cfg.iterations,
-                    run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
-                    progress=progress, desc=f"VAE {dataset.task} s{seed}")
-    learner.net.eval()
-    return learner, log
+    return train.fit_learner(lambda dev: VAE(cfg, dev), lambda rng: frames(dataset, "train", rng, cfg.batch_size), cfg, dataset,
+                             "distances", "vae", seed, device, progress, "VAE")

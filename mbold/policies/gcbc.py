@@ -12,12 +12,12 @@ it acts with pi(s_t, goal image).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from mbold import cache, nets, train
+from mbold import nets, train
 from mbold.goals import uniform_pairs
 
 
@@ -66,12 +66,5 @@ def fit(dataset, cfg: GCBCConfig | None = None, seed: int = 0, device: str = "au
         progress: bool = True) -> tuple[GCBC, object]:
     """The GCBC policy of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or GCBCConfig()
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("policies", f"gcbc-{dataset.task}", key)
-    torch.manual_seed(seed)
-    learner = GCBC(cfg, train.device(device))
-    log = train.fit(learner, lambda rng: uniform_pairs(dataset, "train", rng, cfg.batch_size), cfg.iterations,
-                    run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
-                    progress=progress, desc=f"GCBC {dataset.task} s{seed}")
-    learner.net.eval()
-    return learner, log
+    return train.fit_learner(lambda dev: GCBC(cfg, dev), lambda rng: uniform_pairs(dataset, "train", rng, cfg.batch_size), cfg, dataset,
+                             "policies", "gcbc", seed, device, progress, "GCBC")
