@@ -3,9 +3,13 @@
 final frame), for the cpu-preset video model and the paper-size one.
 
 Ours: ``CEMPlanner.plan``, all 200 samples of an iteration imagined in one batched
-call and scored in one batched call. Baseline, measured in the same run: the same
-CEM with a straightforward per-sample loop (one model call and one cost call per
-sequence), timed on ``--loop-samples`` sequences and scaled to 200.
+call and scored in one batched call, the video network in the dtype the planner uses
+(bfloat16 where the hardware has it; ``mbold.video.fast_dtype``). Baseline, measured
+in the same run: the same CEM in float32 with a straightforward per-sample loop (one
+model call and one cost call per sequence), timed on ``--loop-samples`` sequences and
+scaled to 200. Also reported: the batched planner in float32, and how far the
+bfloat16 imagination is from the float32 one (mean and largest difference in 8-bit
+levels, over 200 random sequences).
 
     python benchmarks/plan.py   ->   results/benchmarks/plan.json
 """
@@ -30,9 +34,9 @@ def preset_model(preset: str) -> dict:
     return {"width": p["video_width"], "cdna_kernels": p.get("cdna_kernels", VideoConfig.cdna_kernels)}
 
 
-def planner(model: dict, cfg: CEMConfig) -> CEMPlanner:
+def planner(model: dict, cfg: CEMConfig, dtype=None) -> CEMPlanner:
     torch.manual_seed(0)
-    vid = VideoLearner(VideoConfig(**model))
+    vid = VideoLearner(VideoConfig(**model), inference_dtype=dtype)
     q = QDistance("reach").eval()
     p = CEMPlanner("reach", vid.imagine, q.cost, cfg)
     rng = np.random.default_rng(0)
@@ -41,15 +45,15 @@ def planner(model: dict, cfg: CEMConfig) -> CEMPlanner:
     return p
 
 
-def time_plan(model: dict, cfg: CEMConfig, repeats: int) -> float:
-    p = planner(model, cfg)
+def time_plan(model: dict, cfg: CEMConfig, repeats: int, dtype=None) -> float:
+    p = planner(model, cfg, dtype)
     p.plan()  # warm up
     return bench.best_of(p.plan, repeats)
 
 
 def time_loop(model: dict, cfg: CEMConfig, n: int) -> float:
     """One replanning step with a per-sample loop, from ``n`` samples per iteration."""
-    p = planner(model, cfg)
+    p = planner(model, cfg, torch.float32)
     context = np.stack(p.frames[-2:])
     acts = np.zeros((n, cfg.horizon, 4))
     p.imagine(context, p.last_action[None], acts[:1])  # warm up
@@ -60,6 +64,17 @@ def time_loop(model: dict, cfg: CEMConfig, n: int) -> float:
     return (time.perf_counter() - t) / n * cfg.samples * cfg.iterations
 
 
+def fidelity(model: dict, cfg: CEMConfig) -> dict:
+    """8-bit differences between the planner's imagination and the float32 one."""
+    p = planner(model, cfg)
+    acts = np.random.default_rng(1).uniform(-1, 1, (cfg.samples, cfg.horizon, 4))
+    fast = p.imagine.__self__.predict(np.stack(p.frames), p.last_action[None], acts).int()
+    p.imagine.__self__.inference_dtype = torch.float32
+    exact = p.imagine.__self__.predict(np.stack(p.frames), p.last_action[None], acts).int()
+    diff = (fast - exact).abs().float()
+    return {"mean_levels": float(diff.mean()), "max_levels": float(diff.max())}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3)
@@ -68,14 +83,19 @@ def main() -> None:
     args = ap.parse_args()
     cfg = CEMConfig()
     models = {"cpu": preset_model("cpu"), "paper": preset_model("paper")}
+    dtype = VideoLearner(VideoConfig(width=1, cdna_kernels=0)).inference_dtype
     ours = {k: time_plan(m, cfg, args.repeats) for k, m in models.items()}
+    float32 = time_plan(models["cpu"], cfg, args.repeats, torch.float32)
     loop = time_loop(models["cpu"], cfg, args.loop_samples)
     rec = bench.write(Path(args.out), ours=ours["cpu"], baseline=loop,
                       unit="s per CEM replanning step (3 x 200 rollouts of 13 steps + Q cost), cpu-preset model",
+                      inference_dtype=str(dtype).removeprefix("torch."), float32_batched_s=float32,
                       paper_model_s=ours["paper"], models=models, loop_samples=args.loop_samples,
-                      torch_threads=torch.get_num_threads())
-    print(f"cpu model {models['cpu']}: {ours['cpu']:.2f} s per replanning step, per-sample loop "
-          f"{loop:.2f} s (x{rec['ratio']:.1f}); paper model {models['paper']}: {ours['paper']:.2f} s")
+                      fidelity=fidelity(models["cpu"], cfg), torch_threads=torch.get_num_threads())
+    print(f"cpu model {models['cpu']}: {ours['cpu']:.2f} s per replanning step ({rec['inference_dtype']}), "
+          f"batched float32 {float32:.2f} s, per-sample loop {loop:.2f} s (x{rec['ratio']:.1f}); "
+          f"paper model {models['paper']}: {ours['paper']:.2f} s; {rec['inference_dtype']} against float32: "
+          f"{rec['fidelity']}")
 
 
 if __name__ == "__main__":

@@ -99,7 +99,7 @@ class CEMPlanner:
         def score(acts):
             final = self.imagine(context, context_actions, acts)
             c = self.cost(final, self.goal_image)
-            return c.detach().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
+            return c.detach().float().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
 
         h, t0 = self.cfg.horizon, time.perf_counter()
         mean, info = cem(score, np.zeros((h, len(self.std0))), np.tile(self.std0, (h, 1)), self.cfg, self.rng)

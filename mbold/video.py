@@ -24,6 +24,7 @@ sigmoid), its own prediction otherwise.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import asdict, dataclass
 
@@ -102,10 +103,11 @@ class VideoModel(nn.Module):
 
     def step(self, frame, action, first, state=None):
         s2, s3 = state if state is not None else (None, None)
-        h1 = F.relu(self.e1(frame))
+        dt = self.e1.weight.dtype  # the network's dtype; the frames stay float32
+        h1 = F.relu(self.e1(frame.to(dt)))
         h2, s2 = self.l2(F.relu(self.e2(h1)), s2)
         h3 = F.relu(self.e3(h2))
-        a = action[:, :, None, None].expand(-1, -1, *h3.shape[2:])
+        a = action.to(dt)[:, :, None, None].expand(-1, -1, *h3.shape[2:])
         h3, s3 = self.l3(torch.cat([h3, a], 1), s3)
         u2 = F.relu(self.d2(h3))
         u1 = F.relu(self.d1(torch.cat([u2, h2], 1)))
@@ -114,7 +116,7 @@ class VideoModel(nn.Module):
         # interpolation of softmax weights is still non-negative and sums to 1. Channels-last
         # is the fast layout for this few-channel convolution and the upsampling, and gives
         # the flow's (x, y) pairs contiguous.
-        h = self.head(torch.cat([u1, h1], 1).contiguous(memory_format=torch.channels_last))
+        h = self.head(torch.cat([u1, h1], 1).contiguous(memory_format=torch.channels_last)).float()
         low = torch.cat([torch.tanh(h)[:, :2] * (8.0 * 2.0 / wid), F.softmax(h[:, 2:], 1)], 1)
         out = F.interpolate(low.contiguous(memory_format=torch.channels_last), size=(hgt, wid),
                             mode="bilinear", align_corners=False)
@@ -127,7 +129,7 @@ class VideoModel(nn.Module):
             return torch.lerp(first, warped, masks[:, 0]), (s2, s3)
         # candidates 2..n+1: CDNA kernels, normalised, applied to the previous frame; n+2: the
         # first context frame; the composite, without stacking the candidates
-        kern = F.softmax(self.kernels(h3.flatten(1)).view(b, n, k * k), -1).view(b, 1, n, k, k)
+        kern = F.softmax(self.kernels(h3.flatten(1)).float().view(b, n, k * k), -1).view(b, 1, n, k, k)
         weight = kern.expand(b, 3, n, k, k).reshape(b * 3 * n, 1, k, k)
         cdna = F.conv2d(frame.reshape(1, b * 3, hgt, wid), weight, padding=k // 2, groups=b * 3)
         cdna = cdna.view(b, 3, n, hgt, wid).transpose(1, 2)
@@ -161,15 +163,39 @@ def to_uint8(frames: torch.Tensor) -> torch.Tensor:
     return frames.clamp(0, 1).mul(255.0).round_().to(torch.uint8).movedim(-3, -1)
 
 
-class VideoLearner:
-    """Trains a ``VideoModel`` with ``mbold.train.fit`` and predicts with it."""
+def fast_dtype(device: torch.device) -> torch.dtype:
+    """bfloat16 where the hardware computes it natively (CUDA GPUs with bf16, CPUs with
+    AVX-512 BF16 or AMX), float32 elsewhere."""
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
+    native = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    return torch.bfloat16 if native else torch.float32
 
-    def __init__(self, cfg: VideoConfig | None = None, device=None):
+
+class VideoLearner:
+    """Trains a ``VideoModel`` with ``mbold.train.fit`` and predicts with it.
+
+    Training and ``evaluate_prediction`` run in float32. ``predict`` (the planner's
+    imagination) runs a copy of the network in ``inference_dtype``, bfloat16 by default
+    where the hardware has it: the frames are composed in float32 and returned as 8-bit
+    images, and on the cpu models bfloat16 changes them by about 0.04 of a level on
+    average (``benchmarks/plan.py`` measures it)."""
+
+    def __init__(self, cfg: VideoConfig | None = None, device=None, inference_dtype=None):
         self.cfg = cfg or VideoConfig()
         self.device = torch.device(device or "cpu")
         self.model = VideoModel(self.cfg).to(self.device)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         self.updates = 0
+        self.inference_dtype = inference_dtype or fast_dtype(self.device)
+        self._inference_model = None  # the copy predict runs, made when first needed
+
+    def inference_model(self) -> VideoModel:
+        if self.inference_dtype == torch.float32:
+            return self.model.eval()
+        if self._inference_model is None:
+            self._inference_model = copy.deepcopy(self.model).to(self.inference_dtype).eval()
+        return self._inference_model
 
     def true_prob(self) -> float:
         k = self.cfg.sampling_k
@@ -191,6 +217,7 @@ class VideoLearner:
         loss.backward()
         self.opt.step()
         self.updates += 1
+        self._inference_model = None
         return {"video/l1": loss.item(), "video/true_frame_prob": p}
 
     def checkpoint(self) -> dict:
@@ -200,6 +227,7 @@ class VideoLearner:
         self.model.load_state_dict(ckpt["model"])
         self.opt.load_state_dict(ckpt["opt"])
         self.updates = ckpt["updates"]
+        self._inference_model = None
 
     @torch.no_grad()
     def predict(self, context, context_actions, actions, final_only: bool = False) -> torch.Tensor:
@@ -208,20 +236,20 @@ class VideoLearner:
         the C - 1 actions between them; returns (N, H, 64, 64, 3) uint8, or with
         ``final_only`` the (N, 64, 64, 3) final frames. One batched call for every
         sample."""
-        self.model.eval()
+        model = self.inference_model()
         ctx = to_float(torch.as_tensor(np.asarray(context), device=self.device))
         acts = torch.as_tensor(np.asarray(actions, dtype=np.float32), device=self.device)
         n = len(acts)
         ca = torch.as_tensor(np.asarray(context_actions, dtype=np.float32), device=self.device)
         state = None
         for t in range(len(ctx) - 1):  # read the context once: it is the same for every sample
-            _, state = self.model.step(ctx[t:t + 1], ca[t:t + 1], ctx[:1], state)
+            _, state = model.step(ctx[t:t + 1], ca[t:t + 1], ctx[:1], state)
         if state is not None:
             state = tuple(tuple(s.expand(n, *s.shape[1:]) for s in layer) for layer in state)
         first, prev = ctx[0].expand(n, -1, -1, -1).contiguous(), ctx[-1].expand(n, -1, -1, -1)
         out = []
         for t in range(acts.shape[1]):
-            prev, state = self.model.step(prev, acts[:, t], first, state)
+            prev, state = model.step(prev, acts[:, t], first, state)
             if not final_only:
                 out.append(prev)
         return to_uint8(prev if final_only else torch.stack(out, 1))

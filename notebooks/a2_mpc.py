@@ -55,7 +55,6 @@ n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
 # %%
-import time
 from dataclasses import asdict
 
 import matplotlib.pyplot as plt
@@ -68,8 +67,8 @@ from mbold.data import CollectConfig, collect
 from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.envs.testgoals import GoalConfig, load_or_make
-from mbold.evaluate import evaluate, summarise
-from mbold.planning import CEMConfig, CEMPlanner, SimulatorModel
+from mbold.evaluate import summarise
+from mbold.planning import CEMConfig, SimulatorModel, run_on_goals
 
 figs = results.Figures(results_dir, f"a2_mpc-{task}-s{seed}")
 ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
@@ -80,8 +79,9 @@ vcfg = video.VideoConfig(width=video_width, cdna_kernels=cdna_kernels, iteration
                          batch_size=video_batch_size, lr=video_lr, sampling_k=sampling_k)
 vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
 video_seconds = float(vlog["seconds"].iloc[-1])
+inference_dtype = str(vid.inference_dtype).removeprefix("torch.")  # what the planner imagines in
 print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} parameters, "
-      f"{video_iterations} updates in {video_seconds:.0f} s on {vid.device}")
+      f"{video_iterations} updates in {video_seconds:.0f} s on {vid.device}; the planner imagines in {inference_dtype}")
 
 # %% [markdown]
 # ## The video model
@@ -124,21 +124,17 @@ runs = {f"mbold (replan every {execute})": cem_cfg}
 if replan_ablation:
     runs["mbold (replan every 13)"] = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites,
                                                 horizon=horizon, execute=13)
-outcomes = {}
-for label, cfg in runs.items():
-    planner = CEMPlanner(task, vid.imagine, qdist.cost, cfg, seed=seed, name="mbold")
-    t0 = time.perf_counter()
-    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs if cfg is cem_cfg else 0,
-                    limit=eval_goals, gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
-    seconds = time.perf_counter() - t0
-    outcomes[label] = {**summarise(rows), "execute": cfg.execute, "seconds": seconds,
-                       "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}
-table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "mean_final_distance", "seconds_per_plan")}
+outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
+                                limit=eval_goals, gifs=n_gifs if cfg is cem_cfg else 0,
+                                gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
+            for label, cfg in runs.items()}
+table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
 a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
 for name, o in a3["controllers"].items():  # the a3 references on the same goals
-    ref = summarise(o["per_goal"][:len(outcomes[label]["per_goal"])])
-    table.loc[f"{name} (a3)", ["success_rate", "mean_final_distance"]] = [ref["success_rate"], ref["mean_final_distance"]]
+    ref = summarise(o["per_goal"][:int(table["n_goals"].iloc[0])])
+    table.loc[f"{name} (a3)", ["success_rate", "n_goals", "mean_final_distance"]] = [
+        ref["success_rate"], ref["n_goals"], ref["mean_final_distance"]]
 table
 
 # %% [markdown]
@@ -151,11 +147,11 @@ table
 oracle = {}
 if oracle_goals:
     sim = SimulatorModel(task)
-    planner = CEMPlanner(task, sim.imagine, qdist.cost, cem_cfg, seed=seed, name="mbold_true_model",
-                         observe=sim.observe)
-    rows = evaluate(task, planner, goals, env=env, progress=True, limit=oracle_goals)
+    true_model = run_on_goals(task, sim.imagine, qdist.cost, goals, cem_cfg, seed=seed, name="mbold_true_model",
+                              env=env, limit=oracle_goals, observe=sim.observe)
     same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:oracle_goals]
-    oracle = {"true_model": summarise(rows), "video_model_same_goals": summarise(same), "per_goal": rows}
+    oracle = {"true_model": summarise(true_model["per_goal"]), "video_model_same_goals": summarise(same),
+              "per_goal": true_model["per_goal"], "seconds": true_model["seconds"]}
     display(pd.DataFrame({k: oracle[k] for k in ("true_model", "video_model_same_goals")}).T)
 
 # %% [markdown]
@@ -200,6 +196,7 @@ if record_path:
         mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
         planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
         runs=outcomes, oracle=oracle, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
-                              "parameters": sum(p.numel() for p in vid.model.parameters()), **video_metrics},
+                              "parameters": sum(p.numel() for p in vid.model.parameters()),
+                              "inference_dtype": inference_dtype, **video_metrics},
         distance_record=f"a1_distance-{task}-s{seed}", summary=said, figures=figs.saved)
 env.close()

@@ -39,17 +39,14 @@ n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
 # %%
-import time
-
-import numpy as np
 import pandas as pd
 
 from mbold import results, video
 from mbold.data import CollectConfig, collect
 from mbold.envs import make
 from mbold.envs.testgoals import GoalConfig, load_or_make
-from mbold.evaluate import evaluate, summarise
-from mbold.planning import CEMConfig, CEMPlanner, pixel_cost
+from mbold.evaluate import summarise
+from mbold.planning import CEMConfig, pixel_cost, run_on_goals
 
 ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
 goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
@@ -59,12 +56,9 @@ vid, _ = video.fit(ds, video.VideoConfig(**a2["video"]["config"]), seed=a2["vide
 # %%
 env = make(task)
 cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
-planner = CEMPlanner(task, vid.imagine, pixel_cost, cfg, seed=seed, name="visual_foresight")
-t0 = time.perf_counter()
-rows = evaluate(task, planner, goals, env=env, progress=True, gifs=n_gifs, limit=eval_goals,
-                gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
-seconds = time.perf_counter() - t0
-vf = summarise(rows)
+out = run_on_goals(task, vid.imagine, pixel_cost, goals, cfg, seed=seed, name="visual_foresight", env=env,
+                   limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
+vf = summarise(out["per_goal"])
 mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:vf["n_goals"]])  # the same goals
 verdict = ("beats" if mbold["success_rate"] > vf["success_rate"] else
            "ties with" if mbold["success_rate"] == vf["success_rate"] else "falls behind")
@@ -80,7 +74,6 @@ pd.DataFrame({"visual foresight": vf, "mbold (a2, same goals)": mbold}).T
 
 # %%
 if record_path:
-    results.write_record(record_path, **vf, seconds=seconds,
-                         seconds_per_plan=float(np.mean(planner.plan_seconds)),
-                         per_goal=rows, video_record=f"a2_mpc-{task}-s{seed}")
+    results.write_record(record_path, **out, video_record=f"a2_mpc-{task}-s{seed}",
+                         inference_dtype=str(vid.inference_dtype).removeprefix("torch."))
 env.close()

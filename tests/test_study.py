@@ -125,8 +125,9 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
         assert a2["oracle"]["true_model"]["n_goals"] == 1
+        assert a2["video"]["inference_dtype"] in ("bfloat16", "float32")
         b5 = records["b5_visual_foresight", task]
-        assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4
+        assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4 and b5["seconds_per_plan"] > 0
         assert all((out / "figures" / f).exists() for f in a2["figures"])
 
 

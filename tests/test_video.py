@@ -30,7 +30,7 @@ def test_predict_reads_the_context_as_the_training_rollout_does():
     training rollout's for the same window, for both kinds of model."""
     for kernels in (0, 2):
         torch.manual_seed(0)
-        v = VideoLearner(VideoConfig(width=4, cdna_kernels=kernels))
+        v = VideoLearner(VideoConfig(width=4, cdna_kernels=kernels), inference_dtype=torch.float32)
         v.model.eval()
         b = batch(3)
         acts = b["actions"][:, 1:]  # each sample's own 13 actions after the shared context
@@ -41,6 +41,23 @@ def test_predict_reads_the_context_as_the_training_rollout_does():
             expected = to_uint8(v.model.rollout(frames, actions)[:, 1:])
         out = v.predict(b["images"][0, :2], b["actions"][0, :1], acts)
         assert (out.int() - expected.int()).abs().max() <= 1
+
+
+def test_bfloat16_imagination_stays_within_a_few_levels_of_float32():
+    for kernels in (0, 2):
+        torch.manual_seed(0)
+        v = VideoLearner(VideoConfig(width=8, cdna_kernels=kernels), inference_dtype=torch.bfloat16)
+        b = batch(1)
+        acts = np.random.default_rng(1).uniform(-1, 1, (16, 13, 4))
+        fast = v.predict(b["images"][0, :2], b["actions"][0, :1], acts).int()
+        v.inference_dtype = torch.float32
+        exact = v.predict(b["images"][0, :2], b["actions"][0, :1], acts).int()
+        diff = (fast - exact).abs().float()
+        assert diff.mean() < 0.1 and diff.max() <= 4, (kernels, diff.mean(), diff.max())
+        v.update(batch())  # an update retires the bfloat16 copy: it must follow the new weights
+        v.inference_dtype = torch.bfloat16
+        after = v.predict(b["images"][0, :2], b["actions"][0, :1], acts).int()
+        assert not torch.equal(after, fast)
 
 
 def test_a_training_step_lowers_the_loss_on_a_fixed_batch():
