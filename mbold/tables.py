@@ -137,3 +137,48 @@ def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> 
         keys = (list(key) if isinstance(key, tuple) else [key]) if index else []
         lines.append("| " + " | ".join([fmt(k) for k in keys] + [fmt(v) for v in row]) + " |")
     return "\n".join(lines) + "\n"
+
+
+# the learned model whose training curve a notebook's record keeps
+_CURVES = {"a1_distance": "MBOLD Q-distance", "a2_mpc": "video model", "b3_gcbc": "GCBC",
+           "c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
+           "c3_q_policy": "random-shooting Q"}
+
+
+def learning_curves(records: list[dict]) -> pd.DataFrame:
+    """One row per point of every learning curve the records keep (``train.curve``):
+    model, task, seed, metric, update, value."""
+    rows = []
+    for r in records:
+        nb = r.get("notebook")
+        if nb == "a2_mpc":
+            curves = [(_CURVES[nb], r["video"].get("learning_curve"))]
+        elif nb == "a1_ablations":
+            curves = [(f"Q-distance, {k}", run.get("learning_curve")) for k, run in r["runs"].items()]
+        elif nb in _CURVES:
+            curves = [(_CURVES[nb], r.get("learning_curve"))]
+        else:
+            curves = []
+        for model, c in curves:
+            if c:
+                rows += [{"model": model, "task": r["task"], "seed": r["seed"], "metric": c["metric"],
+                          "update": u, "value": v} for u, v in zip(c["update"], c["value"])]
+    return pd.DataFrame(rows, columns=["model", "task", "seed", "metric", "update", "value"])
+
+
+def wall_times(records: list[dict], order=None) -> pd.DataFrame:
+    """Minutes of wall time per notebook (rows, in ``order`` when given) and task
+    (columns; study-wide notebooks under "all"), summed over seeds, with totals."""
+    rows = [{"notebook": r["notebook"], "task": r.get("task") or "all", "minutes": r["wall_seconds"] / 60.0}
+            for r in records if "wall_seconds" in r]
+    if not rows:
+        return pd.DataFrame()
+    t = pd.DataFrame(rows).pivot_table(index="notebook", columns="task", values="minutes", aggfunc="sum")
+    cols = [c for c in ("reach", "push", "door") if c in t.columns] + [c for c in t.columns
+                                                                     if c not in ("reach", "push", "door")]
+    t = t[cols]
+    if order:
+        t = t.loc[[n for n in order if n in t.index] + [n for n in t.index if n not in order]]
+    t["total"] = t.sum(axis=1)
+    t.loc["total"] = t.sum(axis=0)
+    return t

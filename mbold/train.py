@@ -111,6 +111,16 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     return pd.DataFrame(rows)
 
 
+def curve(log: pd.DataFrame, column: str, points: int = 100) -> dict:
+    """A training log's ``column`` against the update, averaged into at most ``points``
+    consecutive bins: the learning curve a record keeps for the tables' figure."""
+    if column not in log:
+        raise KeyError(f"curve: the training log has no column {column!r}; it has {list(log.columns)}")
+    bins = np.array_split(np.arange(len(log)), min(points, len(log)))
+    return {"metric": column, "update": [int(log["update"].iloc[b[-1]]) for b in bins],
+            "value": [float(log[column].iloc[b].mean()) for b in bins]}
+
+
 class Learner:
     """One network trained with Adam on one loss, in the shape ``fit`` drives:
     subclasses define ``loss(batch) -> (loss, info)`` on a batch of tensors."""

@@ -46,7 +46,7 @@ device = "auto"  # auto: CUDA when available
 # %%
 import pandas as pd
 
-from mbold import results, video
+from mbold import results, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, qfunction
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -76,7 +76,7 @@ for name in variants:
     out = run_on_goals(task, vid.imagine, q.cost, goals, cem_cfg, seed=seed, name=f"mbold_{name}", limit=eval_goals,
                        gifs=n_gifs, gif_dir=f"{results_dir}/gifs/a1_ablations-{task}-s{seed}-{name}")
     runs[name] = {**out, "change": CHANGES[name], "diagnostics": diag,
-                  "train_seconds": float(log["seconds"].iloc[-1])}
+                  "train_seconds": float(log["seconds"].iloc[-1]), "learning_curve": train.curve(log, "critic/bellman")}
 
 # %%
 n = runs[variants[0]]["n_goals"]  # every variant plans on the same goals

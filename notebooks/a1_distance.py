@@ -62,7 +62,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results
+from mbold import results, train
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, qfunction
 from mbold.goals import GoalSampler, batch_arrays
@@ -224,6 +224,7 @@ if record_path:
         record_path, config=asdict(cfg), tau=learner.tau, device=str(learner.device),
         iterations=iterations, train_seconds=train_seconds, fit_seconds=fit_seconds,
         ms_per_update=ms_per_update, final_log={k: float(v) for k, v in last.items()},
+        learning_curve=train.curve(log, "critic/bellman"),
         diagnostics=diag, workspace=basin, dataset={"episodes": len(ds), "train": len(ds.split("train")),
                                                     "val": len(val)},
         figures=figs.saved)

@@ -62,7 +62,7 @@ from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold import results, video
+from mbold import results, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import qfunction
 from mbold.envs import make
@@ -197,6 +197,7 @@ if record_path:
         planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
         runs=outcomes, oracle=oracle, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                               "parameters": sum(p.numel() for p in vid.model.parameters()),
-                              "inference_dtype": inference_dtype, **video_metrics},
+                              "inference_dtype": inference_dtype, "learning_curve": train.curve(vlog, "video/l1"),
+                              **video_metrics},
         distance_record=f"a1_distance-{task}-s{seed}", summary=said, figures=figs.saved)
 env.close()

@@ -47,7 +47,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results
+from mbold import results, train
 from mbold.data import CollectConfig, collect
 from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import evaluate, summarise
@@ -107,4 +107,5 @@ table
 # %%
 if record_path:
     results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds,
-                         eval_seconds=eval_seconds, action_error=err, figures=figs.saved)
+                         eval_seconds=eval_seconds, action_error=err, figures=figs.saved,
+                         learning_curve=train.curve(log, "gcbc/mse"))

@@ -56,7 +56,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, video
+from mbold import results, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, vae
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -129,4 +129,5 @@ pd.DataFrame({"vae distance": summarise(out["per_goal"]), "mbold (a2, same goals
 if record_path:
     results.write_record(record_path, **out,
                          config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+                         learning_curve=train.curve(log, "vae/loss"),
                          video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved)

@@ -55,7 +55,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, video
+from mbold import results, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, temporal
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -121,4 +121,5 @@ pd.DataFrame({"temporal distance": summarise(out["per_goal"]), "mbold (a2, same 
 if record_path:
     results.write_record(record_path, **out,
                          config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+                         learning_curve=train.curve(log, "temporal/mse"),
                          video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved)

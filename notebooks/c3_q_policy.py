@@ -44,7 +44,7 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from mbold import results
+from mbold import results, train
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, qfunction
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -109,4 +109,5 @@ table
 # %%
 if record_path:
     results.write_record(record_path, **runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds,
-                         diagnostics=diag, distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved)
+                         diagnostics=diag, distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved,
+                         learning_curve=train.curve(log, "critic/bellman"))

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from mbold import cache, results, tables
+from mbold.study import NOTEBOOKS
 
 records = [r for r in results.read_records(results_dir) if r.get("notebook") != "tables"]
 out_dir = Path(results_dir) / "tables"
@@ -75,6 +76,29 @@ ax.set(ylabel="success rate", ylim=(0, 1), title=f"{preset} preset"); ax.legend(
 fig.tight_layout()
 figs.save(fig, "main")
 
+# %%
+def ran(table, task, methods):
+    """The methods of ``methods`` with a record for ``task``, and their mean success."""
+    means = {m: table.loc[m, (task, "mean")] for m in methods if m in table.index}
+    return {m: v for m, v in means.items() if not np.isnan(v)}
+
+
+main_methods = list(df.loc[df["group"] == tables.MAIN, "method"].unique())
+said = []
+for task in task_names:
+    means = ran(main, task, main_methods)
+    if len(means) > 1:
+        order = sorted(means, key=means.get, reverse=True)
+        said.append(f"{task}: " + " > ".join(f"{m} ({means[m]:.0%})" for m in order) +
+                    (" (the paper has MBOLD ahead of Visual Foresight here)" if task in ("push", "door") else ""))
+    elif means:
+        (m, v), = means.items()
+        said.append(f"{task}: only {m} has a record ({v:.0%})")
+if "MBOLD" in main.index and "reach" in task_names and not np.isnan(main.loc["MBOLD", ("reach", "mean")]):
+    said.append(f"MBOLD reaches {main.loc['MBOLD', ('reach', 'mean')]:.0%} of the reaching goals; the paper's "
+                "reaches most of them.")
+print("\n".join(said) or "no main-method records yet")
+
 # %% [markdown]
 # ## Ablations
 # Other costs with MBOLD's video model and planner (VAE latent distance, temporal
@@ -101,6 +125,43 @@ if len(diag):
     diag = diag.groupby(["cost", "task"]).mean(numeric_only=True).drop(columns="seed").round(3)
 save("diagnostics", diag, tables.frame_markdown(diag) if len(diag) else "no diagnostics yet\n")
 diag
+
+# %% [markdown]
+# ## Learning curves
+# The training loss of every learned model the records keep, per task (the Q-
+# functions' Bellman error, the video model's L1, the VAE's loss, the regressions'
+# squared errors), against the update.
+
+# %%
+curves = tables.learning_curves(records)
+if len(curves):
+    models = list(dict.fromkeys(curves["model"]))
+    ncol = min(4, len(models))
+    nrow = -(-len(models) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.8 * nrow), squeeze=False)
+    for ax, model in zip(axes.ravel(), models):
+        m = curves[curves["model"] == model]
+        for (task, seed), c in m.groupby(["task", "seed"]):
+            ax.plot(c["update"], c["value"], label=f"{task} s{seed}")
+        ax.set(title=model, xlabel="update", ylabel=m["metric"].iloc[0], yscale="log")
+        ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(models):]:
+        ax.axis("off")
+    fig.tight_layout()
+    figs.save(fig, "learning-curves")
+else:
+    print("no learning curves in these records")
+
+# %% [markdown]
+# ## Wall time
+# Minutes each stage took on this preset (the record's wall time: a run's whole
+# notebook, training included unless its models came from the cache), summed over
+# seeds.
+
+# %%
+wall = tables.wall_times(records, order=NOTEBOOKS).round(1)
+save("wall_times", wall, tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n")
+wall
 
 # %% [markdown]
 # ## Beside the paper
@@ -144,10 +205,13 @@ for task in ("reach", "push", "door"):
         claims.append((f"{task}: the Q-function policy does far worse than planning",
                        f"{b[0]:.0%} against MBOLD's {a[0]:.0%}", verdict(a[0], b[0])))
 paper = pd.DataFrame(claims, columns=["the paper says", "ours", "verdict"])
+if len(paper):
+    holds = int((paper["verdict"] == "holds").sum())
+    print(f"{holds} of the {len(paper)} statements that these records can test hold.")
 save("paper", paper, tables.frame_markdown(paper, index=False) if len(paper) else "no comparable records yet\n")
 paper
 
 # %%
 if record_path:
     results.write_record(record_path, records=len(records), tables=written, figures=figs.saved,
-                         claims=paper.to_dict(orient="records"))
+                         claims=paper.to_dict(orient="records"), summary=said)

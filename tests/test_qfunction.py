@@ -263,3 +263,14 @@ def test_finished_run_is_loaded_not_retrained(tmp_path):
 
 def test_device_auto_is_cuda_only_when_available():
     assert train.device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def test_curve_averages_the_log_into_bins_and_names_a_missing_column():
+    log = pd.DataFrame({"update": np.arange(1, 11) * 5, "critic/bellman": np.arange(10.0)})
+    c = train.curve(log, "critic/bellman", points=4)
+    assert c["metric"] == "critic/bellman"
+    assert c["update"] == [15, 30, 40, 50]  # the last update of each bin
+    assert c["value"] == [1.0, 4.0, 6.5, 8.5]  # bins of 3, 3, 2, 2 rows
+    assert train.curve(log, "critic/bellman", points=100)["value"] == list(np.arange(10.0))
+    with pytest.raises(KeyError, match="no column 'actor/loss'"):
+        train.curve(log, "actor/loss")

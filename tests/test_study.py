@@ -154,8 +154,11 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     study, records, out = smoke
     rec = records["tables", None]
     assert rec["records"] == len(records) - 1
-    for name in ("main", "ablations", "diagnostics", "paper"):
+    for name in ("main", "ablations", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
+    assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
+    wall = (out / "tables" / "wall_times.md").read_text()
+    assert "| a2_mpc |" in wall and "| total |" in wall
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])

@@ -67,3 +67,24 @@ def test_frame_markdown():
 
     f = pd.DataFrame({"a": [0.12345, float("nan")], "b": ["x", "y"]}, index=pd.Index(["r1", "r2"], name="row"))
     assert tables.frame_markdown(f) == "| row | a | b |\n|---|---|---|\n| r1 | 0.123 | x |\n| r2 | — | y |\n"
+
+
+def test_learning_curves_of_every_kind_of_record():
+    c = {"metric": "critic/bellman", "update": [50, 100], "value": [2.0, 1.0]}
+    recs = [rec("a1_distance", "door", 0, learning_curve=c),
+            rec("a2_mpc", "door", 0, video={"learning_curve": {**c, "metric": "video/l1"}}),
+            rec("a1_ablations", "door", 0, runs={"no_cql": {"learning_curve": c}}),
+            rec("b5_visual_foresight", "door", 0, success_rate=0.1, n_goals=30)]
+    lc = tables.learning_curves(recs)
+    assert set(lc["model"]) == {"MBOLD Q-distance", "video model", "Q-distance, no_cql"}
+    assert len(lc) == 6 and lc[lc["model"] == "video model"]["metric"].tolist() == ["video/l1"] * 2
+
+
+def test_wall_times_sum_seeds_and_total_rows_and_columns():
+    recs = [rec("a2_mpc", "reach", 0, wall_seconds=600), rec("a2_mpc", "reach", 1, wall_seconds=300),
+            rec("a1_distance", "push", 0, wall_seconds=120), {"notebook": "tables", "wall_seconds": 6}]
+    t = tables.wall_times(recs, order=["a1_distance", "a2_mpc", "tables"])
+    assert list(t.index) == ["a1_distance", "a2_mpc", "tables", "total"]
+    assert list(t.columns) == ["reach", "push", "all", "total"]
+    assert t.loc["a2_mpc", "reach"] == 15.0 and np.isnan(t.loc["a2_mpc", "push"])
+    assert t.loc["total", "total"] == pytest.approx(17.1)
