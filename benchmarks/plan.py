@@ -9,9 +9,13 @@ in the same run: the same CEM in float32 with a straightforward per-sample loop 
 model call and one cost call per sequence), timed on ``--loop-samples`` sequences and
 scaled to 200. Also reported: the batched planner in float32, and how far the
 bfloat16 imagination is from the float32 one (mean and largest difference in 8-bit
-levels, over 200 random sequences).
+levels, over 200 random sequences). With ``--trained``, the same comparison on the
+cpu preset's trained video model and Q-distance of each task (their records must
+exist; the dataset and models come from the cache, or are rebuilt): from validation
+frames, per replanning step the 8-bit differences, the Spearman correlation of the
+200 costs and how many of the 10 elites the two dtypes share.
 
-    python benchmarks/plan.py   ->   results/benchmarks/plan.json
+    python benchmarks/plan.py [--trained]   ->   results/benchmarks/plan.json
 """
 import argparse
 import time
@@ -75,10 +79,45 @@ def fidelity(model: dict, cfg: CEMConfig) -> dict:
     return {"mean_levels": float(diff.mean()), "max_levels": float(diff.max())}
 
 
+def trained_fidelity(task: str, steps: int = 5) -> dict:
+    """bfloat16 against float32 on the cpu preset's trained models of ``task``."""
+    from scipy.stats import spearmanr
+
+    from mbold import results, video
+    from mbold.data import CollectConfig, collect
+    from mbold.distances import qfunction
+
+    a2 = results.read_record(ROOT / "results" / "cpu", "a2_mpc", task, 0)
+    a1 = results.read_record(ROOT / "results" / "cpu", "a1_distance", task, 0)
+    ds = collect(CollectConfig(task=task, episodes=a2["params"]["episodes"], seed=0))
+    vid = video.from_record(ds, a2)
+    q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=0)
+    rng, val, fast_dtype = np.random.default_rng(0), ds.split("val"), vid.inference_dtype
+    out = {"mean_levels": [], "max_levels": [], "cost_spearman": [], "shared_elites": []}
+    for _ in range(steps):
+        traj, t = rng.choice(val), int(rng.integers(0, ds.images.shape[1] - 2))
+        ctx, ca = ds.images[traj, t:t + 2], np.asarray(ds.actions[traj, t:t + 1], np.float32)
+        goal = ds.images[rng.choice(val), int(rng.integers(0, ds.images.shape[1]))]
+        acts = np.clip(rng.normal(0, 1, (200, 13, 4)), -1, 1)
+        finals, costs = [], []
+        for dtype in (fast_dtype, torch.float32):
+            vid.inference_dtype = dtype
+            finals.append(vid.imagine(ctx, ca, acts).int())
+            costs.append(q.cost(finals[-1].to(torch.uint8), goal).float().numpy())
+        diff = (finals[0] - finals[1]).abs().float()
+        out["mean_levels"].append(float(diff.mean()))
+        out["max_levels"].append(float(diff.max()))
+        out["cost_spearman"].append(float(spearmanr(costs[0], costs[1])[0]))
+        out["shared_elites"].append(len(set(np.argsort(costs[0])[:10]) & set(np.argsort(costs[1])[:10])))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--loop-samples", type=int, default=20)
+    ap.add_argument("--trained", action="store_true",
+                    help="also compare the dtypes on the cpu preset's trained models of every task")
     ap.add_argument("--out", default="results/benchmarks/plan.json")
     args = ap.parse_args()
     cfg = CEMConfig()
@@ -91,11 +130,17 @@ def main() -> None:
                       unit="s per CEM replanning step (3 x 200 rollouts of 13 steps + Q cost), cpu-preset model",
                       inference_dtype=str(dtype).removeprefix("torch."), float32_batched_s=float32,
                       paper_model_s=ours["paper"], models=models, loop_samples=args.loop_samples,
-                      fidelity=fidelity(models["cpu"], cfg), torch_threads=torch.get_num_threads())
+                      fidelity=fidelity(models["cpu"], cfg), torch_threads=torch.get_num_threads(),
+                      trained_fidelity={t: trained_fidelity(t) for t in ("reach", "push", "door")}
+                      if args.trained else None)
     print(f"cpu model {models['cpu']}: {ours['cpu']:.2f} s per replanning step ({rec['inference_dtype']}), "
           f"batched float32 {float32:.2f} s, per-sample loop {loop:.2f} s (x{rec['ratio']:.1f}); "
           f"paper model {models['paper']}: {ours['paper']:.2f} s; {rec['inference_dtype']} against float32: "
           f"{rec['fidelity']}")
+    for task, f in (rec["trained_fidelity"] or {}).items():
+        print(f"trained {task} models: {np.mean(f['mean_levels']):.3f} levels on average (largest "
+              f"{max(f['max_levels']):.0f}), cost Spearman {min(f['cost_spearman']):.4f} or more, "
+              f"{min(f['shared_elites'])} to {max(f['shared_elites'])} of 10 elites shared")
 
 
 if __name__ == "__main__":

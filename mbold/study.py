@@ -215,16 +215,31 @@ class Study:
         todo = [r for r in runs if force or not self.is_done(r)]
         print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run",
               flush=True)
-        records, spent = [], 0.0
+        expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
+        records, spent = [], []
         for i, run in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] {run.stem} ...", flush=True)
             rec = self.execute(run, progress)
-            spent += rec["wall_seconds"]
-            left = spent / i * (len(todo) - i)
+            spent.append(rec["wall_seconds"])
+            left = remaining(todo[i:], expected, spent)
             print(f"[{i}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
                   f"about {left / 60:.0f} min left", flush=True)
             records.append(rec)
         return records
+
+    def previous_wall_seconds(self, run: Run) -> float | None:
+        """How long the run took when it last ran (its record, even if out of date)."""
+        try:
+            return float(json.loads(self.paths(run)[1].read_text())["wall_seconds"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+
+def remaining(todo: list, expected: dict, spent: list) -> float:
+    """Seconds the runs ``todo`` should take: each its previous wall time where it has
+    one, else the mean of the runs done so far."""
+    mean = sum(spent) / len(spent) if spent else 0.0
+    return sum(expected.get(r.stem) or mean for r in todo)
 
 
 def _shown(path: Path, root: Path) -> str:

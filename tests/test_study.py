@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from mbold.study import NOTEBOOKS, ROOT, Study, StudyError, main
+from mbold.study import NOTEBOOKS, ROOT, Study, StudyError, main, remaining
 
 
 @pytest.fixture
@@ -175,3 +175,10 @@ def test_changed_parameters_change_the_fingerprint(root):
     write(root, "smoke", "a3_environments", "tasks: [reach]\nepisodes: 13\nn_goals: 4\n")
     after = Study(root).plan("smoke", tasks=["reach"])[0].fingerprint()
     assert before != after
+
+
+def test_time_left_uses_each_runs_previous_wall_time_else_the_mean_so_far(root):
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    expected = {runs[0].stem: 100.0, runs[2].stem: 40.0}
+    assert remaining(runs[1:], expected, spent=[30.0, 10.0]) == 20.0 + 40.0 + 20.0
+    assert remaining([], expected, spent=[5.0]) == 0.0
