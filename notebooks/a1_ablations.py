@@ -44,6 +44,7 @@ n_gifs = 1  # episode GIFs per variant
 device = "auto"  # auto: CUDA when available
 
 # %%
+import numpy as np
 import pandas as pd
 
 from mbold import results, train, video
@@ -84,7 +85,21 @@ keys = ("spearman", "auc_future_vs_negative")
 mbold = a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:n]
 rows = {"mbold (a1, a2)": {**summarise(mbold), **{k: a1["diagnostics"][k] for k in keys}}}
 rows.update({name: {**summarise(r["per_goal"]), **{k: r["diagnostics"][k] for k in keys}} for name, r in runs.items()})
-pd.DataFrame(rows).T
+table = pd.DataFrame(rows).T
+base = rows["mbold (a1, a2)"]["success_rate"]
+se = float(np.sqrt(max(base * (1 - base), 1.0 / n) / n))  # a rate's binomial standard error on n goals
+said = []
+if "no_cql" in runs:
+    off = rows["no_cql"]["success_rate"]
+    said.append(f"Without CQL {off:.0%}, with it {base:.0%} on {n} {task} goals (paper, door sliding: 41% without, "
+                f"58% with): CQL " + ("helps here." if base > off else "does not help here."))
+if "rewards_0_1" in runs:
+    r01 = rows["rewards_0_1"]["success_rate"]
+    said.append(f"Rewards (0, 1) {r01:.0%} against (1, 10) {base:.0%} (paper: within one std over seeds); with one "
+                f"seed the yardstick is a rate's standard error on {n} goals, {se:.2f}: the difference is "
+                + ("within it." if abs(r01 - base) <= se else "larger."))
+print("\n".join(said))
+table
 
 # %% [markdown]
 # ## Beside the paper
@@ -94,5 +109,5 @@ pd.DataFrame(rows).T
 
 # %%
 if record_path:
-    results.write_record(record_path, runs=runs, n_goals=n,
+    results.write_record(record_path, runs=runs, n_goals=n, summary=said,
                          video_record=f"a2_mpc-{task}-s{seed}", distance_record=f"a1_distance-{task}-s{seed}")

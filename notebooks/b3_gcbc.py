@@ -96,16 +96,26 @@ table = pd.DataFrame({"gcbc": out}).T
 a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
 for ctrl, o in a3["controllers"].items():
     table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
+a2 = results.read_record(results_dir, "a2_mpc", task, seed)
+mbold = summarise(next(iter(a2["runs"].values()))["per_goal"])
+same = summarise(rows[:mbold["n_goals"]])
+table.loc["gcbc (MBOLD's goals)"] = pd.Series(same)
+table.loc["mbold (a2)"] = pd.Series(mbold)
+verdict = (f"GCBC reaches {out['success_rate']:.0%} of {out['n_goals']} {task} goals; on the {mbold['n_goals']} "
+           f"MBOLD planned for, {same['success_rate']:.0%} against MBOLD's {mbold['success_rate']:.0%}. MBOLD ahead, as "
+           f"in the paper: " + ("yes." if mbold["success_rate"] > same["success_rate"] else "no: a tie." if mbold["success_rate"] == same["success_rate"] else "no."))
+print(verdict)
 table
 
 # %% [markdown]
 # ## Beside the paper
-# The paper's GCBC is a weak baseline on every task: random actions carry little
-# information about the way to a goal. The tables notebook sets its success beside
-# MBOLD's over the seeds.
+# The appendix gives B.3's settings, not its outcome; the paper's comparison (in
+# its main text) has GCBC a weak baseline on every task: random actions carry
+# little information about the way to a goal. The sentence above sets ours beside
+# MBOLD's; the tables notebook gathers the seeds.
 
 # %%
 if record_path:
     results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds,
                          eval_seconds=eval_seconds, action_error=err, figures=figs.saved,
-                         learning_curve=train.curve(log, "gcbc/mse"))
+                         learning_curve=train.curve(log, "gcbc/mse"), summary=verdict)

@@ -117,17 +117,26 @@ cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, h
 out = run_on_goals(task, vid.imagine, model.cost, goals, cem_cfg, seed=seed, name="vae_distance",
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c1_vae_distance-{task}-s{seed}")
 mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:out["n_goals"]])
-pd.DataFrame({"vae distance": summarise(out["per_goal"]), "mbold (a2, same goals)": mbold}).T
+ours = summarise(out["per_goal"])
+verdict = (f"On the same {ours['n_goals']} {task} goals the VAE latent distance plans to {ours['success_rate']:.0%}, MBOLD's "
+           f"Q-distance to {mbold['success_rate']:.0%}; Spearman {diag['spearman']:.2f} against "
+           f"{a1['diagnostics']['spearman']:.2f}, AUC against negatives {diag['auc_future_vs_negative']:.2f} against "
+           f"{a1['diagnostics']['auc_future_vs_negative']:.2f}. MBOLD ahead, as in the paper: "
+           + ("yes." if mbold["success_rate"] > ours["success_rate"] else "no: a tie." if mbold["success_rate"] == ours["success_rate"] else "no."))
+print(verdict)
+pd.DataFrame({"vae distance": ours, "mbold (a2, same goals)": mbold}).T
 
 # %% [markdown]
 # ## Beside the paper
-# C.1 reports the VAE distance well below MBOLD on every task: pixels that look
-# alike are not states that are near in steps, and the latent space weighs the
-# arm, which covers most pixels, far above a small object or the door.
+# The appendix gives C.1's settings, not its outcome; the paper's comparison of
+# costs (in its main text) has this distance behind MBOLD's. A reason to expect it:
+# pixels that look alike are not states that are near in steps, and the latent
+# space weighs the arm, which covers most pixels, far above a small object or the
+# door. The sentence above sets ours beside that.
 
 # %%
 if record_path:
     results.write_record(record_path, **out,
                          config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
                          learning_curve=train.curve(log, "vae/loss"),
-                         video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved)
+                         video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved, summary=verdict)

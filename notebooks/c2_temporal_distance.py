@@ -109,17 +109,26 @@ cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, h
 out = run_on_goals(task, vid.imagine, model.cost, goals, cem_cfg, seed=seed, name="temporal_distance",
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c2_temporal_distance-{task}-s{seed}")
 mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:out["n_goals"]])
-pd.DataFrame({"temporal distance": summarise(out["per_goal"]), "mbold (a2, same goals)": mbold}).T
+ours = summarise(out["per_goal"])
+verdict = (f"On the same {ours['n_goals']} {task} goals the temporal regression plans to {ours['success_rate']:.0%}, MBOLD's "
+           f"Q-distance to {mbold['success_rate']:.0%}; Spearman {diag['spearman']:.2f} against "
+           f"{a1['diagnostics']['spearman']:.2f}, AUC against negatives {diag['auc_future_vs_negative']:.2f} against "
+           f"{a1['diagnostics']['auc_future_vs_negative']:.2f}. MBOLD ahead, as in the paper: "
+           + ("yes." if mbold["success_rate"] > ours["success_rate"] else "no: a tie." if mbold["success_rate"] == ours["success_rate"] else "no."))
+print(verdict)
+pd.DataFrame({"temporal distance": ours, "mbold (a2, same goals)": mbold}).T
 
 # %% [markdown]
 # ## Beside the paper
-# C.2 finds the regressed distance behind MBOLD: the random policy's step counts
-# overstate how far states are, and without negative goals the regression can
-# ignore the objects when the arm pose agrees.
+# The appendix gives C.2's settings, not its outcome; the paper's comparison of
+# costs (in its main text) has this distance behind MBOLD's. Reasons to expect it:
+# the random policy's step counts overstate how far states are, and without
+# negative goals the regression can ignore the objects when the arm pose agrees.
+# The sentence above sets ours beside that.
 
 # %%
 if record_path:
     results.write_record(record_path, **out,
                          config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
                          learning_curve=train.curve(log, "temporal/mse"),
-                         video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved)
+                         video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved, summary=verdict)

@@ -98,16 +98,23 @@ n = main["n_goals"]
 table = pd.DataFrame({k: summarise(v["per_goal"][:n]) for k, v in runs.items()}).T
 table.loc["mbold planner (a2)"] = pd.Series(summarise(main["per_goal"]))
 table.loc["q_policy (all goals)"] = pd.Series(summarise(runs["q_policy"]["per_goal"]))
+planner, qp, actor = (table.loc[k, "success_rate"] for k in ("mbold planner (a2)", "q_policy", "mbold_actor"))
+order = "holds" if planner > qp > actor else "does not hold"
+verdict = (f"On the same {n} {task} goals: MBOLD's planner {planner:.0%}, the random-shooting Q-policy {qp:.0%}, "
+           f"MBOLD's actor {actor:.0%}. The paper's order (planner far ahead, then the Q-policy, the actor last) "
+           f"{order} here.")
+print(verdict)
 table
 
 # %% [markdown]
 # ## Beside the paper
 # C.3: the actor of MBOLD's Q-learning "performs extremely poorly"; the
 # random-shooting Q-policy does much better but far worse than planning with the
-# video model. The table above shows ours on the same goals.
+# video model. The table and the sentence above set ours beside that order, on the
+# same goals.
 
 # %%
 if record_path:
     results.write_record(record_path, **runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds,
                          diagnostics=diag, distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved,
-                         learning_curve=train.curve(log, "critic/bellman"))
+                         learning_curve=train.curve(log, "critic/bellman"), summary=verdict)
