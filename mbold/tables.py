@@ -183,3 +183,18 @@ def wall_times(records: list[dict], order=None) -> pd.DataFrame:
     t["total"] = t.sum(axis=1)
     t.loc["total"] = t.sum(axis=0)
     return t
+
+
+def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | None = None,
+                 mbold_diag: dict | None = None, paper_has_mbold_ahead: bool = True) -> str:
+    """One sentence setting a method's success (``evaluate.summarise`` of the goals
+    MBOLD planned for) beside MBOLD's, and, for a learned cost, its A.1 diagnostics
+    beside the Q-distance's; it ends with whether MBOLD is ahead (as in the paper,
+    where the paper has it so)."""
+    m, o = mbold["success_rate"], ours["success_rate"]
+    said = f"On the same {ours['n_goals']} {task} goals {label} reaches {o:.0%}, MBOLD {m:.0%}"
+    if diag is not None and mbold_diag is not None:
+        said += (f"; Spearman {diag['spearman']:.2f} against {mbold_diag['spearman']:.2f}, AUC against negatives "
+                 f"{diag['auc_future_vs_negative']:.2f} against {mbold_diag['auc_future_vs_negative']:.2f}")
+    ahead = ". MBOLD ahead, as in the paper: " if paper_has_mbold_ahead else ". MBOLD ahead: "
+    return said + ahead + ("yes." if m > o else "no: a tie." if m == o else "no.")

@@ -47,7 +47,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, train
+from mbold import results, tables, train
 from mbold.data import CollectConfig, collect
 from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import evaluate, summarise
@@ -101,9 +101,8 @@ mbold = summarise(next(iter(a2["runs"].values()))["per_goal"])
 same = summarise(rows[:mbold["n_goals"]])
 table.loc["gcbc (MBOLD's goals)"] = pd.Series(same)
 table.loc["mbold (a2)"] = pd.Series(mbold)
-verdict = (f"GCBC reaches {out['success_rate']:.0%} of {out['n_goals']} {task} goals; on the {mbold['n_goals']} "
-           f"MBOLD planned for, {same['success_rate']:.0%} against MBOLD's {mbold['success_rate']:.0%}. MBOLD ahead, as "
-           f"in the paper: " + ("yes." if mbold["success_rate"] > same["success_rate"] else "no: a tie." if mbold["success_rate"] == same["success_rate"] else "no."))
+verdict = (f"GCBC reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals. "
+           + tables.beside_mbold("GCBC", task, same, mbold))
 print(verdict)
 table
 

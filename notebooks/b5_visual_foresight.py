@@ -41,7 +41,7 @@ device = "auto"  # auto: CUDA when available
 # %%
 import pandas as pd
 
-from mbold import results, video
+from mbold import results, tables, video
 from mbold.data import CollectConfig, collect
 from mbold.envs import make
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -60,10 +60,8 @@ out = run_on_goals(task, vid.imagine, pixel_cost, goals, cfg, seed=seed, name="v
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
 vf = summarise(out["per_goal"])
 mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:vf["n_goals"]])  # the same goals
-verdict = ("beats" if mbold["success_rate"] > vf["success_rate"] else
-           "ties with" if mbold["success_rate"] == vf["success_rate"] else "falls behind")
-print(f"On the same {vf['n_goals']} {task} goals MBOLD ({mbold['success_rate']:.0%}) {verdict} Visual Foresight "
-      f"({vf['success_rate']:.0%}): the same video model and planner, the Q-distance against the pixel distance.")
+verdict = tables.beside_mbold("Visual Foresight", task, vf, mbold, paper_has_mbold_ahead=task != "reach")
+print(verdict + " The same video model and planner: the Q-distance against the pixel distance.")
 pd.DataFrame({"visual foresight": vf, "mbold (a2, same goals)": mbold}).T
 
 # %% [markdown]
@@ -75,5 +73,5 @@ pd.DataFrame({"visual foresight": vf, "mbold (a2, same goals)": mbold}).T
 # %%
 if record_path:
     results.write_record(record_path, **out, video_record=f"a2_mpc-{task}-s{seed}",
-                         inference_dtype=str(vid.inference_dtype).removeprefix("torch."))
+                         inference_dtype=str(vid.inference_dtype).removeprefix("torch."), summary=verdict)
 env.close()

@@ -55,7 +55,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, train, video
+from mbold import results, tables, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, temporal
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -110,11 +110,7 @@ out = run_on_goals(task, vid.imagine, model.cost, goals, cem_cfg, seed=seed, nam
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c2_temporal_distance-{task}-s{seed}")
 mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:out["n_goals"]])
 ours = summarise(out["per_goal"])
-verdict = (f"On the same {ours['n_goals']} {task} goals the temporal regression plans to {ours['success_rate']:.0%}, MBOLD's "
-           f"Q-distance to {mbold['success_rate']:.0%}; Spearman {diag['spearman']:.2f} against "
-           f"{a1['diagnostics']['spearman']:.2f}, AUC against negatives {diag['auc_future_vs_negative']:.2f} against "
-           f"{a1['diagnostics']['auc_future_vs_negative']:.2f}. MBOLD ahead, as in the paper: "
-           + ("yes." if mbold["success_rate"] > ours["success_rate"] else "no: a tie." if mbold["success_rate"] == ours["success_rate"] else "no."))
+verdict = tables.beside_mbold("the temporal regression", task, ours, mbold, diag, a1["diagnostics"])
 print(verdict)
 pd.DataFrame({"temporal distance": ours, "mbold (a2, same goals)": mbold}).T
 

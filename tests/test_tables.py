@@ -88,3 +88,16 @@ def test_wall_times_sum_seeds_and_total_rows_and_columns():
     assert list(t.columns) == ["reach", "push", "all", "total"]
     assert t.loc["a2_mpc", "reach"] == 15.0 and np.isnan(t.loc["a2_mpc", "push"])
     assert t.loc["total", "total"] == pytest.approx(17.1)
+
+
+def test_beside_mbold_says_who_is_ahead():
+    d = {"spearman": 0.5, "auc_future_vs_negative": 0.9}
+    s = tables.beside_mbold("the VAE distance", "door", {"success_rate": 0.1, "n_goals": 30},
+                            {"success_rate": 0.2, "n_goals": 30}, d, {"spearman": 0.6, "auc_future_vs_negative": 0.95})
+    assert s == ("On the same 30 door goals the VAE distance reaches 10%, MBOLD 20%; Spearman 0.50 against 0.60, "
+                 "AUC against negatives 0.90 against 0.95. MBOLD ahead, as in the paper: yes.")
+    tie = tables.beside_mbold("GCBC", "push", {"success_rate": 0.0, "n_goals": 30}, {"success_rate": 0.0})
+    assert tie.endswith("reaches 0%, MBOLD 0%. MBOLD ahead, as in the paper: no: a tie.")
+    close = tables.beside_mbold("VF", "reach", {"success_rate": 0.5, "n_goals": 30}, {"success_rate": 0.3},
+                                paper_has_mbold_ahead=False)
+    assert close.endswith("MBOLD 30%. MBOLD ahead: no.")
