@@ -178,8 +178,7 @@ class VideoLearner:
     Training and ``evaluate_prediction`` run in float32. ``predict`` (the planner's
     imagination) runs a copy of the network in ``inference_dtype``, bfloat16 by default
     where the hardware has it: the frames are composed in float32 and returned as 8-bit
-    images, and on the cpu models bfloat16 changes them by about 0.04 of a level on
-    average (``benchmarks/plan.py`` measures it)."""
+    images (``benchmarks/plan.py`` measures how far they are from float32's)."""
 
     def __init__(self, cfg: VideoConfig | None = None, device=None, inference_dtype=None):
         self.cfg = cfg or VideoConfig()
