@@ -19,6 +19,12 @@ def _summary(d: dict) -> dict:
     return {"success_rate": d["success_rate"], "n_goals": d["n_goals"]}
 
 
+def mbold_run(a2_record: dict) -> dict:
+    """MBOLD's own run in an a2 record: the one that replans as the planner's settings
+    say (the others are the replanning ablation)."""
+    return next(run for run in a2_record["runs"].values() if run["execute"] == a2_record["planner"]["execute"])
+
+
 def record_outcomes(rec: dict) -> list[dict]:
     """(method, group, success_rate, n_goals) of every controller a record evaluated."""
     nb, out = rec.get("notebook"), []
@@ -31,8 +37,8 @@ def record_outcomes(rec: dict) -> list[dict]:
         add("no-op", REFERENCE, rec["controllers"]["noop"])
         add("scripted (true state)", REFERENCE, rec["controllers"]["scripted"])
     elif nb == "a2_mpc":
-        for name, run in rec["runs"].items():
-            main = run["execute"] == rec["planner"]["execute"]
+        for run in rec["runs"].values():
+            main = run is mbold_run(rec)
             add("MBOLD" if main else f"MBOLD, replan every {run['execute']}", MAIN if main else ABLATION, run)
         if rec.get("oracle"):
             add("MBOLD, true simulator as model", DIAGNOSTIC, rec["oracle"]["true_model"])

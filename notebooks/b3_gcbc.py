@@ -97,7 +97,7 @@ a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
 for ctrl, o in a3["controllers"].items():
     table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
 a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-mbold = summarise(next(iter(a2["runs"].values()))["per_goal"])
+mbold = summarise(tables.mbold_run(a2)["per_goal"])
 same = summarise(rows[:mbold["n_goals"]])
 table.loc["gcbc (MBOLD's goals)"] = pd.Series(same)
 table.loc["mbold (a2)"] = pd.Series(mbold)

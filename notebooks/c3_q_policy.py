@@ -44,7 +44,7 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from mbold import results, train
+from mbold import results, tables, train
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, qfunction
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -93,7 +93,7 @@ for name, ctrl in (("q_policy", qpolicy.QPolicy(q.eval(), seed=seed)), ("mbold_a
     rows = evaluate(task, ctrl, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c3_q_policy-{task}-s{seed}-{name}")
     runs[name] = {**summarise(rows), "per_goal": rows}
 a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-main = next(iter(a2["runs"].values()))
+main = tables.mbold_run(a2)
 n = main["n_goals"]
 table = pd.DataFrame({k: summarise(v["per_goal"][:n]) for k, v in runs.items()}).T
 table.loc["mbold planner (a2)"] = pd.Series(summarise(main["per_goal"]))

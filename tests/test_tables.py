@@ -101,3 +101,11 @@ def test_beside_mbold_says_who_is_ahead():
     close = tables.beside_mbold("VF", "reach", {"success_rate": 0.5, "n_goals": 30}, {"success_rate": 0.3},
                                 paper_has_mbold_ahead=False)
     assert close.endswith("MBOLD 30%. MBOLD ahead: no.")
+
+
+def test_mbold_run_is_the_one_that_replans_as_the_planner_says_whatever_the_key_order():
+    r = a2("push", 0, 0.1, 0.3)
+    r["runs"] = dict(reversed(list(r["runs"].items())))  # records keep their keys sorted: 13 before 6
+    assert tables.mbold_run(r)["success_rate"] == 0.1
+    df = tables.outcomes([r])
+    assert df.set_index("method").loc["MBOLD", "success_rate"] == 0.1
