@@ -148,7 +148,7 @@ class VideoModel(nn.Module):
                 prev = torch.where(keep, frames[:, t], prev)
             elif t < c:
                 prev = frames[:, t]
-            pred, state = self.step(prev.contiguous(memory_format=torch.channels_last), actions[:, t], first, state)
+            pred, state = self.step(prev, actions[:, t], first, state)
             out.append(pred)
             prev = pred
         return torch.stack(out, 1)
@@ -183,9 +183,7 @@ class VideoLearner:
     def __init__(self, cfg: VideoConfig | None = None, device=None, inference_dtype=None):
         self.cfg = cfg or VideoConfig()
         self.device = torch.device(device or "cpu")
-        # channels-last is the faster layout for training these small convolutions (about
-        # a fifth less time per update on a CPU); predict's copy goes back to the default
-        self.model = VideoModel(self.cfg).to(self.device, memory_format=torch.channels_last)
+        self.model = VideoModel(self.cfg).to(self.device)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
         self.updates = 0
         self.inference_dtype = inference_dtype or fast_dtype(self.device)
@@ -193,10 +191,9 @@ class VideoLearner:
 
     def inference_model(self) -> VideoModel:
         if self.inference_dtype == torch.float32:
-            return self.model.eval()  # channels-last, as trained
+            return self.model.eval()
         if self._inference_model is None:
-            self._inference_model = copy.deepcopy(self.model).to(
-                self.inference_dtype, memory_format=torch.contiguous_format).eval()
+            self._inference_model = copy.deepcopy(self.model).to(self.inference_dtype).eval()
         return self._inference_model
 
     def true_prob(self) -> float:
