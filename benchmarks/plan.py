@@ -13,7 +13,8 @@ levels, over 200 random sequences). With ``--trained``, the same comparison on t
 cpu preset's trained video model and Q-distance of each task (their records must
 exist; the dataset and models come from the cache, or are rebuilt): from validation
 frames, per replanning step the 8-bit differences, the Spearman correlation of the
-200 costs and how many of the 10 elites the two dtypes share.
+200 costs, how many of the 10 elites the two dtypes share, and the seconds per
+replanning step with these models and real frames.
 
     python benchmarks/plan.py [--trained]   ->   results/benchmarks/plan.json
 """
@@ -109,6 +110,12 @@ def trained_fidelity(task: str, steps: int = 5) -> dict:
         out["max_levels"].append(float(diff.max()))
         out["cost_spearman"].append(float(spearmanr(costs[0], costs[1])[0]))
         out["shared_elites"].append(len(set(np.argsort(costs[0])[:10]) & set(np.argsort(costs[1])[:10])))
+    vid.inference_dtype = fast_dtype
+    p = CEMPlanner(task, vid.imagine, q.cost, CEMConfig())  # the trained models on real frames
+    p.reset(None, {"goal_image": goal})
+    p.frames = list(ctx)
+    p.plan()
+    out["plan_s"] = bench.best_of(p.plan, 3)
     return out
 
 
@@ -140,7 +147,8 @@ def main() -> None:
     for task, f in (rec["trained_fidelity"] or {}).items():
         print(f"trained {task} models: {np.mean(f['mean_levels']):.3f} levels on average (largest "
               f"{max(f['max_levels']):.0f}), cost Spearman {min(f['cost_spearman']):.4f} or more, "
-              f"{min(f['shared_elites'])} to {max(f['shared_elites'])} of 10 elites shared")
+              f"{min(f['shared_elites'])} to {max(f['shared_elites'])} of 10 elites shared; "
+              f"{f['plan_s']:.2f} s per replanning step")
 
 
 if __name__ == "__main__":
