@@ -149,6 +149,7 @@ def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> 
 _CURVES = {"a1_distance": "MBOLD Q-distance", "a2_mpc": "video model", "b3_gcbc": "GCBC",
            "c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
            "c3_q_policy": "random-shooting Q"}
+CURVE_MODELS = list(_CURVES.values())  # the order the figure shows them in
 
 
 def learning_curves(records: list[dict]) -> pd.DataFrame:

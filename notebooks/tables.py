@@ -135,14 +135,15 @@ diag
 # %%
 curves = tables.learning_curves(records)
 if len(curves):
-    models = list(dict.fromkeys(curves["model"]))
+    present = set(curves["model"])
+    models = [m for m in tables.CURVE_MODELS if m in present] + sorted(present - set(tables.CURVE_MODELS))
     ncol = min(4, len(models))
     nrow = -(-len(models) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.8 * nrow), squeeze=False)
     for ax, model in zip(axes.ravel(), models):
         m = curves[curves["model"] == model]
         for (task, seed), c in m.groupby(["task", "seed"]):
-            ax.plot(c["update"], c["value"], label=f"{task} s{seed}")
+            ax.plot(c["update"], c["value"], ".-" if len(c) < 20 else "-", label=f"{task} s{seed}")
         ax.set(title=model, xlabel="update", ylabel=m["metric"].iloc[0], yscale="log")
         ax.legend(fontsize=7)
     for ax in axes.ravel()[len(models):]:
