@@ -30,7 +30,7 @@ from mbold import bench
 from mbold.distances.qfunction import QDistance
 from mbold.planning import CEMConfig, CEMPlanner
 from mbold.study import ROOT
-from mbold.video import VideoConfig, VideoLearner
+from mbold.video import VideoConfig, VideoLearner, fast_dtype
 
 
 def preset_model(preset: str) -> dict:
@@ -69,15 +69,28 @@ def time_loop(model: dict, cfg: CEMConfig, n: int) -> float:
     return (time.perf_counter() - t) / n * cfg.samples * cfg.iterations
 
 
-def fidelity(model: dict, cfg: CEMConfig) -> dict:
-    """8-bit differences between the planner's imagination and the float32 one."""
-    p = planner(model, cfg)
-    acts = np.random.default_rng(1).uniform(-1, 1, (cfg.samples, cfg.horizon, 4))
-    fast = p.imagine.__self__.predict(np.stack(p.frames), p.last_action[None], acts).int()
-    p.imagine.__self__.inference_dtype = torch.float32
-    exact = p.imagine.__self__.predict(np.stack(p.frames), p.last_action[None], acts).int()
+def both_dtypes(vid: VideoLearner, ctx, ctx_actions, acts, final_only: bool = True):
+    """The frames ``vid`` imagines (the final ones, or all 13) in its inference dtype
+    and in float32, as int tensors."""
+    fast_dtype = vid.inference_dtype
+    fast = vid.predict(ctx, ctx_actions, acts, final_only=final_only).int()
+    vid.inference_dtype = torch.float32
+    exact = vid.predict(ctx, ctx_actions, acts, final_only=final_only).int()
+    vid.inference_dtype = fast_dtype
+    return fast, exact
+
+
+def levels(fast: torch.Tensor, exact: torch.Tensor) -> dict:
     diff = (fast - exact).abs().float()
     return {"mean_levels": float(diff.mean()), "max_levels": float(diff.max())}
+
+
+def fidelity(model: dict, cfg: CEMConfig) -> dict:
+    """8-bit differences between the planner's imagination and the float32 one, over
+    all 13 imagined frames."""
+    p = planner(model, cfg)
+    acts = np.random.default_rng(1).uniform(-1, 1, (cfg.samples, cfg.horizon, 4))
+    return levels(*both_dtypes(p.imagine.__self__, np.stack(p.frames), p.last_action[None], acts, final_only=False))
 
 
 def trained_fidelity(task: str, steps: int = 5) -> dict:
@@ -93,24 +106,19 @@ def trained_fidelity(task: str, steps: int = 5) -> dict:
     ds = collect(CollectConfig(task=task, episodes=a2["params"]["episodes"], seed=0))
     vid = video.from_record(ds, a2)
     q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=0)
-    rng, val, fast_dtype = np.random.default_rng(0), ds.split("val"), vid.inference_dtype
+    rng, val = np.random.default_rng(0), ds.split("val")
     out = {"mean_levels": [], "max_levels": [], "cost_spearman": [], "shared_elites": []}
     for _ in range(steps):
         traj, t = rng.choice(val), int(rng.integers(0, ds.images.shape[1] - 2))
         ctx, ca = ds.images[traj, t:t + 2], np.asarray(ds.actions[traj, t:t + 1], np.float32)
         goal = ds.images[rng.choice(val), int(rng.integers(0, ds.images.shape[1]))]
         acts = np.clip(rng.normal(0, 1, (200, 13, 4)), -1, 1)
-        finals, costs = [], []
-        for dtype in (fast_dtype, torch.float32):
-            vid.inference_dtype = dtype
-            finals.append(vid.imagine(ctx, ca, acts).int())
-            costs.append(q.cost(finals[-1].to(torch.uint8), goal).float().numpy())
-        diff = (finals[0] - finals[1]).abs().float()
-        out["mean_levels"].append(float(diff.mean()))
-        out["max_levels"].append(float(diff.max()))
+        finals = both_dtypes(vid, ctx, ca, acts)
+        costs = [q.cost(f.to(torch.uint8), goal).float().numpy() for f in finals]
+        for k, v in levels(*finals).items():
+            out[k].append(v)
         out["cost_spearman"].append(float(spearmanr(costs[0], costs[1])[0]))
         out["shared_elites"].append(len(set(np.argsort(costs[0])[:10]) & set(np.argsort(costs[1])[:10])))
-    vid.inference_dtype = fast_dtype
     p = CEMPlanner(task, vid.imagine, q.cost, CEMConfig())  # the trained models on real frames
     p.reset(None, {"goal_image": goal})
     p.frames = list(ctx)
@@ -129,7 +137,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = CEMConfig()
     models = {"cpu": preset_model("cpu"), "paper": preset_model("paper")}
-    dtype = VideoLearner(VideoConfig(width=1, cdna_kernels=0)).inference_dtype
+    dtype = fast_dtype(torch.device("cpu"))
     ours = {k: time_plan(m, cfg, args.repeats) for k, m in models.items()}
     float32 = time_plan(models["cpu"], cfg, args.repeats, torch.float32)
     loop = time_loop(models["cpu"], cfg, args.loop_samples)
