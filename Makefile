@@ -4,6 +4,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PRESET ?= cpu
+JOBS   ?= 2  # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 
 .PHONY: env system reproduce smoke test benchmarks lock clean-results
 
@@ -19,7 +20,7 @@ system: env
 	$(BIN)/python -m mbold.system
 
 reproduce: system
-	$(BIN)/python -m mbold run --preset $(PRESET)
+	$(BIN)/python -m mbold run --preset $(PRESET) --jobs $(JOBS)
 
 smoke:
 	$(MAKE) reproduce PRESET=smoke

@@ -179,7 +179,8 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     n_shards = -(-cfg.episodes // cfg.shard_size)
     todo = [(cfg, s, shards_dir / f"{s:05d}.npz") for s in range(n_shards)
             if not (shards_dir / f"{s:05d}.npz").exists()]
-    workers = workers or os.cpu_count() or 1
+    # one per core this process is given (the runner's parallel jobs share them out)
+    workers = workers or int(os.environ.get("OMP_NUM_THREADS") or os.cpu_count() or 1)
     t0 = time.perf_counter()
     done = cfg.episodes - sum(min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo)
     bar = _progress(cfg.episodes, done, f"collect {cfg.task}", progress)

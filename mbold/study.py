@@ -22,8 +22,11 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
+import queue
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -210,21 +213,68 @@ class Study:
         return record
 
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
-            progress: bool = True) -> list[dict]:
+            progress: bool = True, jobs: int = 1) -> list[dict]:
+        """Execute the selection's runs that are not up to date, ``jobs`` at a time.
+
+        A run starts once every earlier notebook's run of its task and seed has
+        finished (a study-wide run, once all others have); among the runs ready, the
+        one with the most work left on its task and seed goes first. Each of ``jobs``
+        parallel runs computes with ``cores // jobs`` threads. After a failure no new
+        run starts; the ones running finish, then the error is raised.
+        """
+        if type(jobs) is not int or jobs < 1:
+            raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
         runs = self.plan(preset, notebooks, tasks, seeds)
         todo = [r for r in runs if force or not self.is_done(r)]
-        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run",
-              flush=True)
+        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
+              + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
+        if not todo:
+            return []
+        if jobs > 1 and "OMP_NUM_THREADS" not in os.environ:  # read by each notebook's kernel at start
+            os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
         expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
-        records, spent = [], []
-        for i, run in enumerate(todo, 1):
-            print(f"[{i}/{len(todo)}] {run.stem} ...", flush=True)
-            rec = self.execute(run, progress)
-            spent.append(rec["wall_seconds"])
-            left = remaining(todo[i:], expected, spent)
-            print(f"[{i}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
-                  f"about {left / 60:.0f} min left", flush=True)
-            records.append(rec)
+        log = RunnerLog(self.results / preset / "runner.json", jobs)
+        pending, running = list(todo), {}
+        finished: queue.Queue = queue.Queue()
+        records, spent, errors = [], [], []
+
+        def work(run: Run) -> None:
+            try:
+                finished.put((run, self.execute(run, progress and jobs == 1), None))
+            except BaseException as e:  # handed to the main thread, which raises it
+                finished.put((run, None, e))
+
+        try:
+            while running or (pending and not errors):
+                while not errors and len(running) < jobs and (run := _next_ready(pending, running, expected)):
+                    pending.remove(run)
+                    running[run.stem] = run
+                    print(f"[{len(records) + len(running)}/{len(todo)}] {run.stem} ...", flush=True)
+                    threading.Thread(target=work, args=(run,), name=run.stem, daemon=True).start()
+                if not running:
+                    raise RuntimeError(f"no run can start: {[r.stem for r in pending]}")
+                try:
+                    run, rec, error = finished.get(timeout=60)
+                except queue.Empty:
+                    log.beat()
+                    continue
+                del running[run.stem]
+                if error is not None:
+                    errors.append(error)
+                    print(f"{run.stem} failed: {error}" + (f"; waiting for {sorted(running)}" if running else ""),
+                          file=sys.stderr, flush=True)
+                    continue
+                records.append(rec)
+                spent.append(rec["wall_seconds"])
+                log.done(run.stem, rec["wall_seconds"])
+                active = len(pending) + len(running)
+                left = remaining(pending + list(running.values()), expected, spent) / max(1, min(jobs, active))
+                print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
+                      f"about {left / 60:.0f} min left", flush=True)
+        finally:
+            log.beat()
+        if errors:
+            raise errors[0]
         return records
 
     def previous_wall_seconds(self, run: Run) -> float | None:
@@ -233,6 +283,53 @@ class Study:
             return float(json.loads(self.paths(run)[1].read_text())["wall_seconds"])
         except (OSError, ValueError, KeyError, TypeError):
             return None
+
+
+def _next_ready(pending: list, running: dict, expected: dict) -> Run | None:
+    """The pending run to start next: its chain (task, seed) has nothing earlier
+    pending or running, and of the ready ones its chain has the most work left."""
+    busy = [*pending, *running.values()]
+
+    def ready(run: Run) -> bool:
+        if run.task is None:
+            return not running and pending[0] is run
+        return not any(
+            o.task == run.task and o.seed == run.seed and o is not run
+            and NOTEBOOKS.index(o.notebook) < NOTEBOOKS.index(run.notebook) for o in busy)
+
+    def work_left(run: Run) -> float:
+        chain = [o for o in pending if o.task == run.task and o.seed == run.seed]
+        return sum(expected.get(o.stem) or 1.0 for o in chain)
+
+    candidates = [r for r in pending if ready(r)]
+    return max(candidates, key=work_left) if candidates else None
+
+
+class RunnerLog:
+    """``results/<preset>/runner.json``: each invocation of the runner, its number of
+    parallel jobs, when it started, how long it has been running (updated every
+    minute and after each run, so an interrupted invocation keeps its time) and the
+    runs it finished. A study resumed over several invocations took the sum."""
+
+    def __init__(self, path: Path, jobs: int):
+        self.path = path
+        try:
+            self.data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            self.data = {"invocations": []}
+        self.t0 = time.time()
+        self.entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "jobs": jobs, "cores": os.cpu_count(),
+                      "seconds": 0.0, "runs": {}}
+        self.data["invocations"].append(self.entry)
+
+    def beat(self) -> None:
+        self.entry["seconds"] = time.time() - self.t0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        cache.atomic_write_json(self.path, self.data)
+
+    def done(self, stem: str, seconds: float) -> None:
+        self.entry["runs"][stem] = round(seconds, 1)
+        self.beat()
 
 
 def remaining(todo: list, expected: dict, spent: list) -> float:
@@ -274,6 +371,8 @@ def main(argv=None) -> int:
     r.add_argument("--seeds", nargs="+", type=int, help="only these seeds")
     r.add_argument("--force", action="store_true", help="rerun runs that are up to date")
     r.add_argument("--results", help="results folder (default: results/ of the checkout)")
+    r.add_argument("--jobs", type=int, default=1,
+                   help="runs in parallel, each with cores/jobs threads (default 1; the cpu preset is timed with 2)")
     p = sub.add_parser("plan", help="list the runs of a preset and whether they are up to date")
     p.add_argument("--preset", default="cpu")
     args = ap.parse_args(argv)
@@ -288,7 +387,8 @@ def main(argv=None) -> int:
             for run in study.plan(args.preset):
                 print(f"{'done' if study.is_done(run) else 'todo'}  {run.stem}")
             return 0
-        Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force)
+        Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
+                                        jobs=args.jobs)
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

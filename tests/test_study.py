@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from mbold.study import NOTEBOOKS, ROOT, Study, StudyError, main, remaining
+from mbold.study import NOTEBOOKS, ROOT, RunnerLog, Study, StudyError, _next_ready, main, remaining
 
 
 @pytest.fixture
@@ -83,10 +83,11 @@ def test_selection_by_task_and_seed(root):
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """The whole smoke preset, run once through the runner, as `make smoke` does."""
+    """The whole smoke preset, run once through the runner, two runs at a time as
+    `make smoke` does."""
     out = tmp_path_factory.mktemp("smoke")
     study = Study(results=out / "results")
-    records = study.run("smoke", progress=False)
+    records = study.run("smoke", progress=False, jobs=2)
     return study, {(r["notebook"], r["task"]): r for r in records}, out / "results" / "smoke"
 
 
@@ -182,3 +183,53 @@ def test_time_left_uses_each_runs_previous_wall_time_else_the_mean_so_far(root):
     expected = {runs[0].stem: 100.0, runs[2].stem: 40.0}
     assert remaining(runs[1:], expected, spent=[30.0, 10.0]) == 20.0 + 40.0 + 20.0
     assert remaining([], expected, spent=[5.0]) == 0.0
+
+
+def test_a_run_waits_for_the_earlier_notebooks_of_its_task_and_seed(root):
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "tables"], tasks=["reach", "push"])
+    stem = {r.stem: r for r in runs}
+    pending = list(runs)
+    first = _next_ready(pending, {}, {})
+    assert first.notebook == "a3_environments"
+    pending.remove(first)  # running: the other task's a3 may start beside it, not this task's a1
+    second = _next_ready(pending, {first.stem: first}, {})
+    assert second.notebook == "a3_environments" and second.task != first.task
+    pending.remove(second)
+    assert _next_ready(pending, {first.stem: first, second.stem: second}, {}) is None
+    # with reach's a3 done, reach's a1 is ready; a2 and the study-wide tables are not
+    assert _next_ready(pending, {stem["a3_environments-push-s0"].stem: stem["a3_environments-push-s0"]}, {}) \
+        is stem["a1_distance-reach-s0"]
+    only_tables = [r for r in runs if r.task is None]
+    assert _next_ready(only_tables, {first.stem: first}, {}) is None
+    assert _next_ready(only_tables, {}, {}) is only_tables[0]
+
+
+def test_the_chain_with_most_work_left_starts_first(root):
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    expected = {"a1_distance-push-s0": 500.0}
+    assert _next_ready(list(runs), {}, expected).stem == "a3_environments-push-s0"
+    assert _next_ready(list(runs), {}, {"a1_distance-reach-s0": 500.0}).stem == "a3_environments-reach-s0"
+
+
+def test_jobs_must_be_a_positive_integer(root):
+    with pytest.raises(StudyError, match="jobs must be a positive integer, got 0"):
+        Study(root).run("smoke", jobs=0)
+
+
+def test_runner_log_keeps_every_invocation(tmp_path):
+    path = tmp_path / "runner.json"
+    log = RunnerLog(path, jobs=2)
+    log.done("a3_environments-reach-s0", 12.3)
+    RunnerLog(path, jobs=1).beat()
+    data = json.loads(path.read_text())
+    assert [i["jobs"] for i in data["invocations"]] == [2, 1]
+    assert data["invocations"][0]["runs"] == {"a3_environments-reach-s0": 12.3}
+    assert all(i["seconds"] >= 0 for i in data["invocations"])
+
+
+def test_the_smoke_run_logged_its_wall_time(smoke):
+    study, records, out = smoke
+    first = json.loads((out / "runner.json").read_text())["invocations"][0]
+    stems = {n if t is None else f"{n}-{t}-s{r['seed']}" for (n, t), r in records.items()}
+    assert first["jobs"] == 2 and set(first["runs"]) == stems
+    assert first["seconds"] >= max(r["wall_seconds"] for r in records.values())
