@@ -22,7 +22,7 @@
 #
 # This notebook trains the video model for one task (shared by every seed and
 # every cost that plans with it), measures how well it predicts, and evaluates
-# MBOLD on the task's fixed test goals (the cpu preset plans on the first 30 of
+# MBOLD on the task's fixed test goals (the cpu preset plans on the first `eval_goals` of
 # the 100), with the replanning ablation of A.2.
 
 # %% tags=["parameters"]
