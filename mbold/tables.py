@@ -191,6 +191,16 @@ def wall_times(records: list[dict], order=None) -> pd.DataFrame:
     return t
 
 
+def runner_time(log: dict) -> dict:
+    """The study's own wall time from the runner's log (``runner.json``): minutes
+    summed over its invocations (a study resumed after an interruption took all of
+    them, the interrupted ones included), the runs they finished, their numbers of
+    parallel jobs."""
+    used = log.get("invocations", [])
+    return {"minutes": sum(i["seconds"] for i in used) / 60.0, "invocations": len(used),
+            "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used)}
+
+
 def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | None = None,
                  mbold_diag: dict | None = None, paper_has_mbold_ahead: bool = True) -> str:
     """One sentence setting a method's success (``evaluate.summarise`` of the goals

@@ -27,6 +27,7 @@ results_dir = "results/smoke"
 record_path = ""  # where the runner wants the record; empty when run by hand
 
 # %%
+import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -157,11 +158,22 @@ else:
 # ## Wall time
 # Minutes each stage took on this preset (the record's wall time: a run's whole
 # notebook, training included unless its models came from the cache), summed over
-# seeds.
+# seeds. With parallel jobs the stages overlap, so the study's own wall time, from
+# the runner's log, is less than their sum.
 
 # %%
 wall = tables.wall_times(records, order=NOTEBOOKS).round(1)
-save("wall_times", wall, tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n")
+runner_log = Path(results_dir) / "runner.json"
+study_time = tables.runner_time(json.loads(runner_log.read_text())) if runner_log.exists() else None
+text = tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n"
+if study_time:
+    spent = (f"The runner took {study_time['minutes']:.0f} min of wall time for {study_time['runs']} runs "
+             f"over {study_time['invocations']} invocation(s), "
+             f"{' or '.join(map(str, study_time['jobs']))} job(s) at a time.")
+    said.append(spent)
+    print(spent)
+    text += "\n" + spent + "\n"
+save("wall_times", wall, text)
 wall
 
 # %% [markdown]
@@ -215,4 +227,5 @@ paper
 # %%
 if record_path:
     results.write_record(record_path, records=len(records), tables=written, figures=figs.saved,
-                         claims=paper.to_dict(orient="records"), summary=said)
+                         claims=paper.to_dict(orient="records"), summary=said,
+                         study_time=study_time)

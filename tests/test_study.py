@@ -159,7 +159,8 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
     assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
     wall = (out / "tables" / "wall_times.md").read_text()
-    assert "| a2_mpc |" in wall and "| total |" in wall
+    assert "| a2_mpc |" in wall and "| total |" in wall and "The runner took" in wall
+    assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= len(records) - 1
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])

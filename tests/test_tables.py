@@ -90,6 +90,13 @@ def test_wall_times_sum_seeds_and_total_rows_and_columns():
     assert t.loc["total", "total"] == pytest.approx(17.1)
 
 
+def test_runner_time_sums_every_invocation_interrupted_ones_included():
+    log = {"invocations": [{"jobs": 2, "seconds": 3000.0, "runs": {"a": 10.0, "b": 20.0}},
+                           {"jobs": 2, "seconds": 600.0, "runs": {}},  # interrupted before a run finished
+                           {"jobs": 1, "seconds": 1200.0, "runs": {"c": 5.0}}]}
+    assert tables.runner_time(log) == {"minutes": 80.0, "invocations": 3, "jobs": [1, 2], "runs": 3}
+
+
 def test_beside_mbold_says_who_is_ahead():
     d = {"spearman": 0.5, "auc_future_vs_negative": 0.9}
     s = tables.beside_mbold("the VAE distance", "door", {"success_rate": 0.1, "n_goals": 30},
