@@ -46,6 +46,7 @@ STUDY_WIDE = ("tables",)
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")
+STATUS_EVERY = 600  # seconds between the parallel runner's lines on what is running
 
 
 class StudyError(ValueError):
@@ -234,7 +235,8 @@ class Study:
             os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
         expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
         log = RunnerLog(self.results / preset / "runner.json", jobs)
-        pending, running = list(todo), {}
+        pending, running, started = list(todo), {}, {}
+        shown = time.time()
         finished: queue.Queue = queue.Queue()
         records, spent, errors = [], [], []
 
@@ -248,7 +250,7 @@ class Study:
             while running or (pending and not errors):
                 while not errors and len(running) < jobs and (run := _next_ready(pending, running, expected)):
                     pending.remove(run)
-                    running[run.stem] = run
+                    running[run.stem], started[run.stem] = run, time.time()
                     print(f"[{len(records) + len(running)}/{len(todo)}] {run.stem} ...", flush=True)
                     threading.Thread(target=work, args=(run,), name=run.stem, daemon=True).start()
                 if not running:
@@ -257,6 +259,10 @@ class Study:
                     run, rec, error = finished.get(timeout=60)
                 except queue.Empty:
                     log.beat()
+                    if jobs > 1 and time.time() - shown >= STATUS_EVERY:  # no notebook output to show
+                        shown = time.time()
+                        print("running: " + ", ".join(f"{stem} ({(shown - started[stem]) / 60:.0f} min)"
+                                                      for stem in running), flush=True)
                     continue
                 del running[run.stem]
                 if error is not None:
