@@ -231,7 +231,8 @@ class Study:
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         if not todo:
             return []
-        if jobs > 1 and "OMP_NUM_THREADS" not in os.environ:  # read by each notebook's kernel at start
+        threads = os.environ.get("OMP_NUM_THREADS")  # read by each notebook's kernel at start
+        if jobs > 1 and threads is None:
             os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
         expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
         log = RunnerLog(self.results / preset / "runner.json", jobs)
@@ -252,7 +253,10 @@ class Study:
                     pending.remove(run)
                     running[run.stem], started[run.stem] = run, time.time()
                     print(f"[{len(records) + len(running)}/{len(todo)}] {run.stem} ...", flush=True)
-                    threading.Thread(target=work, args=(run,), name=run.stem, daemon=True).start()
+                    if jobs == 1:  # in this thread, so that an interrupt stops the notebook
+                        work(run)
+                    else:
+                        threading.Thread(target=work, args=(run,), name=run.stem, daemon=True).start()
                 if not running:
                     raise RuntimeError(f"no run can start: {[r.stem for r in pending]}")
                 try:
@@ -279,6 +283,8 @@ class Study:
                       f"about {left / 60:.0f} min left", flush=True)
         finally:
             log.beat()
+            if threads is None:
+                os.environ.pop("OMP_NUM_THREADS", None)
         if errors:
             raise errors[0]
         return records
