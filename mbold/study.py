@@ -239,7 +239,8 @@ class Study:
         pending, running, started = list(todo), {}, {}
         shown = time.time()
         finished: queue.Queue = queue.Queue()
-        records, spent, errors = [], [], []
+        records, errors = [], []
+        done: dict[str, list[float]] = {}  # wall seconds of the runs finished, per notebook
 
         def work(run: Run) -> None:
             try:
@@ -249,7 +250,7 @@ class Study:
 
         try:
             while running or (pending and not errors):
-                while not errors and len(running) < jobs and (run := _next_ready(pending, running, expected)):
+                while not errors and len(running) < jobs and (run := _next_ready(pending, running, expected, done)):
                     pending.remove(run)
                     running[run.stem], started[run.stem] = run, time.time()
                     print(f"[{len(records) + len(running)}/{len(todo)}] {run.stem} ...", flush=True)
@@ -275,10 +276,10 @@ class Study:
                           file=sys.stderr, flush=True)
                     continue
                 records.append(rec)
-                spent.append(rec["wall_seconds"])
+                done.setdefault(run.notebook, []).append(rec["wall_seconds"])
                 log.done(run.stem, rec["wall_seconds"])
                 active = len(pending) + len(running)
-                left = remaining(pending + list(running.values()), expected, spent) / max(1, min(jobs, active))
+                left = remaining(pending + list(running.values()), expected, done) / max(1, min(jobs, active))
                 print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
                       f"about {left / 60:.0f} min left", flush=True)
         finally:
@@ -297,7 +298,7 @@ class Study:
             return None
 
 
-def _next_ready(pending: list, running: dict, expected: dict) -> Run | None:
+def _next_ready(pending: list, running: dict, expected: dict, done: dict) -> Run | None:
     """The pending run to start next: its chain (task, seed) has nothing earlier
     pending or running, and of the ready ones its chain has the most work left."""
     busy = [*pending, *running.values()]
@@ -311,7 +312,7 @@ def _next_ready(pending: list, running: dict, expected: dict) -> Run | None:
 
     def work_left(run: Run) -> float:
         chain = [o for o in pending if o.task == run.task and o.seed == run.seed]
-        return sum(expected.get(o.stem) or 1.0 for o in chain)
+        return sum(estimate(o, expected, done) or 1.0 for o in chain)
 
     candidates = [r for r in pending if ready(r)]
     return max(candidates, key=work_left) if candidates else None
@@ -344,11 +345,20 @@ class RunnerLog:
         self.beat()
 
 
-def remaining(todo: list, expected: dict, spent: list) -> float:
-    """Seconds the runs ``todo`` should take: each its previous wall time where it has
-    one, else the mean of the runs done so far."""
-    mean = sum(spent) / len(spent) if spent else 0.0
-    return sum(expected.get(r.stem) or mean for r in todo)
+def estimate(run: Run, expected: dict, done: dict) -> float:
+    """Seconds ``run`` should take: its previous wall time (``expected``, by stem)
+    where its record has one, else the mean of its notebook's runs finished so far
+    (``done``: wall seconds per notebook), else the mean of every run finished so far
+    (0 before any)."""
+    if expected.get(run.stem):
+        return expected[run.stem]
+    same = done.get(run.notebook) or [s for seconds in done.values() for s in seconds]
+    return sum(same) / len(same) if same else 0.0
+
+
+def remaining(todo: list, expected: dict, done: dict) -> float:
+    """Seconds the runs ``todo`` should take, each as ``estimate`` says."""
+    return sum(estimate(r, expected, done) for r in todo)
 
 
 def _shown(path: Path, root: Path) -> str:

@@ -179,37 +179,49 @@ def test_changed_parameters_change_the_fingerprint(root):
     assert before != after
 
 
-def test_time_left_uses_each_runs_previous_wall_time_else_the_mean_so_far(root):
+def test_time_left_uses_each_runs_previous_wall_time_else_the_means_so_far(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
-    expected = {runs[0].stem: 100.0, runs[2].stem: 40.0}
-    assert remaining(runs[1:], expected, spent=[30.0, 10.0]) == 20.0 + 40.0 + 20.0
-    assert remaining([], expected, spent=[5.0]) == 0.0
+    expected = {runs[0].stem: 100.0, runs[2].stem: 40.0}  # a3 reach, a1 reach
+    done = {"a3_environments": [30.0, 10.0]}
+    # a3 push: its notebook's mean; a1 reach: its record; a1 push: the mean of every run
+    assert remaining(runs[1:], expected, done) == 20.0 + 40.0 + 20.0
+    assert remaining(runs[1:], expected, {**done, "a1_distance": [50.0]}) == 20.0 + 40.0 + 50.0
+    assert remaining(runs[1:], {}, {}) == 0.0
+    assert remaining([], expected, {"a3_environments": [5.0]}) == 0.0
 
 
 def test_a_run_waits_for_the_earlier_notebooks_of_its_task_and_seed(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "tables"], tasks=["reach", "push"])
     stem = {r.stem: r for r in runs}
     pending = list(runs)
-    first = _next_ready(pending, {}, {})
+    first = _next_ready(pending, {}, {}, {})
     assert first.notebook == "a3_environments"
     pending.remove(first)  # running: the other task's a3 may start beside it, not this task's a1
-    second = _next_ready(pending, {first.stem: first}, {})
+    second = _next_ready(pending, {first.stem: first}, {}, {})
     assert second.notebook == "a3_environments" and second.task != first.task
     pending.remove(second)
-    assert _next_ready(pending, {first.stem: first, second.stem: second}, {}) is None
+    assert _next_ready(pending, {first.stem: first, second.stem: second}, {}, {}) is None
     # with reach's a3 done, reach's a1 is ready; a2 and the study-wide tables are not
-    assert _next_ready(pending, {stem["a3_environments-push-s0"].stem: stem["a3_environments-push-s0"]}, {}) \
+    assert _next_ready(pending, {stem["a3_environments-push-s0"].stem: stem["a3_environments-push-s0"]}, {}, {}) \
         is stem["a1_distance-reach-s0"]
     only_tables = [r for r in runs if r.task is None]
-    assert _next_ready(only_tables, {first.stem: first}, {}) is None
-    assert _next_ready(only_tables, {}, {}) is only_tables[0]
+    assert _next_ready(only_tables, {first.stem: first}, {}, {}) is None
+    assert _next_ready(only_tables, {}, {}, {}) is only_tables[0]
 
 
 def test_the_chain_with_most_work_left_starts_first(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
     expected = {"a1_distance-push-s0": 500.0}
-    assert _next_ready(list(runs), {}, expected).stem == "a3_environments-push-s0"
-    assert _next_ready(list(runs), {}, {"a1_distance-reach-s0": 500.0}).stem == "a3_environments-reach-s0"
+    assert _next_ready(list(runs), {}, expected, {}).stem == "a3_environments-push-s0"
+    assert _next_ready(list(runs), {}, {"a1_distance-reach-s0": 500.0}, {}).stem == "a3_environments-reach-s0"
+    # without records, the runs finished so far stand for the others: door, with the
+    # ablations still to come, goes before reach although both have three runs left
+    later = Study(root).plan("smoke", ["c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations"],
+                             tasks=["reach", "door"])
+    pending = [r for r in later if r.stem != "c1_vae_distance-door-s0"]
+    assert _next_ready(pending, {}, {}, {}).stem == "c1_vae_distance-reach-s0"  # a tie: the plan's order
+    done = {"c1_vae_distance": [100.0], "a2_mpc": [900.0]}
+    assert _next_ready(pending, {}, {}, done).stem == "c2_temporal_distance-door-s0"
 
 
 def test_jobs_must_be_a_positive_integer(root):
