@@ -322,7 +322,9 @@ class RunnerLog:
     """``results/<preset>/runner.json``: each invocation of the runner, its number of
     parallel jobs, when it started, how long it has been running (updated every
     minute and after each run, so an interrupted invocation keeps its time) and the
-    runs it finished. A study resumed over several invocations took the sum."""
+    runs it finished. A study resumed over several invocations took the sum. The
+    invocation is on file from the start, so that a notebook it runs (the tables)
+    counts it."""
 
     def __init__(self, path: Path, jobs: int):
         self.path = path
@@ -334,6 +336,7 @@ class RunnerLog:
         self.entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "jobs": jobs, "cores": os.cpu_count(),
                       "seconds": 0.0, "runs": {}}
         self.data["invocations"].append(self.entry)
+        self.beat()
 
     def beat(self) -> None:
         self.entry["seconds"] = time.time() - self.t0

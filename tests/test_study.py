@@ -233,7 +233,7 @@ def test_runner_log_keeps_every_invocation(tmp_path):
     path = tmp_path / "runner.json"
     log = RunnerLog(path, jobs=2)
     log.done("a3_environments-reach-s0", 12.3)
-    RunnerLog(path, jobs=1).beat()
+    RunnerLog(path, jobs=1)  # on file as soon as it starts
     data = json.loads(path.read_text())
     assert [i["jobs"] for i in data["invocations"]] == [2, 1]
     assert data["invocations"][0]["runs"] == {"a3_environments-reach-s0": 12.3}
