@@ -4,7 +4,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PRESET ?= cpu
-JOBS   ?= 2  # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
+# runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
+JOBS   ?= 2
 
 .PHONY: env system reproduce smoke test benchmarks lock clean-results
 
