@@ -17,13 +17,15 @@ from mbold.envs.testgoals import count, goal
 
 
 def episode_outcome(task: str, final: dict, g: dict) -> dict:
-    """Final distance and success of one episode, from final and goal measurements."""
+    """Final distance and success of one episode, from final and goal measurements.
+    For pushing, ``success`` is the headline criterion (the mean over the boxes) and
+    ``success_every_box`` the stricter one (the largest box distance)."""
     dist = float(goal_distance(task, final["ee_pos"], final["obj_pos"], g["goal_ee_pos"], g["goal_obj_pos"]))
     out = {"distance": dist, "success": bool(is_success(task, dist))}
-    if task == "push":  # the release's criterion: the mean over the three boxes
-        mean = float(goal_distance(task, final["ee_pos"], final["obj_pos"], g["goal_ee_pos"],
-                                   g["goal_obj_pos"], reduce="mean"))
-        out.update(mean_object_distance=mean, success_mean_criterion=bool(is_success(task, mean)))
+    if task == "push":
+        worst = float(goal_distance(task, final["ee_pos"], final["obj_pos"], g["goal_ee_pos"],
+                                    g["goal_obj_pos"], reduce="max"))
+        out.update(max_object_distance=worst, success_every_box=bool(is_success(task, worst)))
     return out
 
 
@@ -55,10 +57,15 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
 
 
 def summarise(rows: list[dict]) -> dict:
+    """Success rate, goal count and mean final distance of per-goal rows (and, for
+    pushing, the success rate by the every-box criterion)."""
     success = np.array([r["success"] for r in rows], dtype=float)
     dist = np.array([r["distance"] for r in rows])
-    return {"success_rate": float(success.mean()) if len(rows) else float("nan"),
-            "n_goals": len(rows), "mean_final_distance": float(dist.mean()) if len(rows) else float("nan")}
+    out = {"success_rate": float(success.mean()) if len(rows) else float("nan"),
+           "n_goals": len(rows), "mean_final_distance": float(dist.mean()) if len(rows) else float("nan")}
+    if rows and "success_every_box" in rows[0]:
+        out["success_rate_every_box"] = float(np.mean([r["success_every_box"] for r in rows]))
+    return out
 
 
 def write_gif(path: Path, frames, goal_image, scale: int = 3) -> None:

@@ -15,7 +15,10 @@ and a goal image g, drawn by one of two strategies:
   the split (A.1).
 
 A batch holds equal numbers of both (Table 2's 64: 32 + 32); either strategy can
-be switched off, and the batch is then all of the other.
+be switched off, and the batch is then all of the other. With ``shared`` (the
+authors' release; A.1 does not say) the negatives are the future half's own
+transitions with only the goal swapped, so each state is seen with one real and
+one negative goal; otherwise they are drawn independently.
 """
 from __future__ import annotations
 
@@ -71,12 +74,13 @@ class GoalSampler:
     the booleans ``reached`` (the transition reaches the goal) and ``negative``."""
 
     def __init__(self, dataset, split: str = "train", p: float = 0.3, future: bool = True,
-                 negatives: bool = True, knn_frames: int = 200_000, seed: int = 0):
+                 negatives: bool = True, knn_frames: int = 200_000, seed: int = 0, shared: bool = True):
         if not (future or negatives):
             raise ValueError("GoalSampler: at least one of future and negatives must be on")
         if not 0 < p <= 1:
             raise ValueError(f"GoalSampler: p must be in (0, 1], got {p}")
         self.dataset, self.p, self.use_future, self.use_negatives = dataset, p, future, negatives
+        self.shared = shared
         self.trajectories = dataset.split(split)
         if len(self.trajectories) < 2 and negatives:
             raise ValueError(f"GoalSampler: negative goals need 2 or more trajectories in split {split!r}")
@@ -105,7 +109,12 @@ class GoalSampler:
 
     def sample(self, rng: np.random.Generator, n: int) -> dict:
         if self.use_future and self.use_negatives:
-            parts = [self.future(rng, n - n // 2), self.negative(rng, n // 2)]
+            fut = self.future(rng, n - n // 2)
+            if self.shared:
+                neg = self.negative_of({k: v[:n // 2] for k, v in fut.items()}, rng)
+            else:
+                neg = self.negative(rng, n // 2)
+            parts = [fut, neg]
             return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         return self.future(rng, n) if self.use_future else self.negative(rng, n)
 

@@ -8,6 +8,14 @@ Leaky ReLU slope (we use 0.2) nor the padding: we pad by 1, so the spatial size
 halves exactly (64, 32, 16, 8, 4) and the flattened output has 64 * 4 * 4 = 1024
 features.
 
+The authors' release differs where A.1 is silent and in two places where it is
+not; both are options here (``encoder(variant="release")``): its fourth
+convolution has stride 1 and no padding (64 x 5 x 5 = 1,600 features; A.1 says
+stride 2 throughout), batch norm comes before every activation (A.1: after the
+second and third), and the convolutions have no biases. The critic's action
+enters after its first linear layer in the release (``Twin(join="fc1")``);
+images are scaled to [-1, 1] there (``images_to_input(scale="symmetric")``).
+
 MLP stacks: ``n_layers`` linear layers, every one but the last followed by ReLU
 then batch norm (A.1's order), the last one linear.
 
@@ -24,17 +32,25 @@ from torch import nn
 
 ENCODER_CHANNELS = (8, 16, 32, 64)
 FEATURES = 64 * 4 * 4  # the encoder's output size for a 64 x 64 input
+ENCODERS = {"appendix": FEATURES, "release": 64 * 5 * 5}  # variant -> flattened features
 
 
-def encoder(in_channels: int = 6) -> nn.Sequential:
-    """A.1's convolutional encoder."""
-    layers, c = [], in_channels
+def encoder(in_channels: int = 6, variant: str = "appendix") -> nn.Sequential:
+    """A.1's convolutional encoder, or the release's variant (module docstring)."""
+    if variant not in ENCODERS:
+        raise ValueError(f"encoder: variant must be one of {sorted(ENCODERS)}, got {variant!r}")
+    layers, c, last = [], in_channels, len(ENCODER_CHANNELS) - 1
     for i, out in enumerate(ENCODER_CHANNELS):
-        layers.append(nn.Conv2d(c, out, 4, 2, 1))
-        if i < len(ENCODER_CHANNELS) - 1:
-            layers.append(nn.LeakyReLU(0.2))
-            if i in (1, 2):
-                layers.append(nn.BatchNorm2d(out))
+        if variant == "appendix":
+            layers.append(nn.Conv2d(c, out, 4, 2, 1))
+            if i < last:
+                layers.append(nn.LeakyReLU(0.2))
+                if i in (1, 2):
+                    layers.append(nn.BatchNorm2d(out))
+        else:
+            layers.append(nn.Conv2d(c, out, 4, 1 if i == last else 2, 0 if i == last else 1, bias=False))
+            if i < last:
+                layers += [nn.BatchNorm2d(out), nn.LeakyReLU(0.2)]
         c = out
     layers.append(nn.Flatten())
     return nn.Sequential(*layers)
@@ -50,10 +66,15 @@ def mlp(in_features: int, out_features: int, n_layers: int, width: int = 128) ->
     return nn.Sequential(*layers)
 
 
-def images_to_input(obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-    """(B, 64, 64, 3) uint8 image and goal -> (B, 6, 64, 64) float in [0, 1]."""
-    x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2)
-    return x.float().div_(255.0)
+def images_to_input(obs: torch.Tensor, goal: torch.Tensor, scale: str = "unit") -> torch.Tensor:
+    """(B, 64, 64, 3) uint8 image and goal -> (B, 6, 64, 64) float in [0, 1]
+    (``scale="unit"``) or [-1, 1] (``"symmetric"``, the release's)."""
+    x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2).float().div_(255.0)
+    if scale == "symmetric":
+        return x.mul_(2.0).sub_(1.0)
+    if scale != "unit":
+        raise ValueError(f"images_to_input: scale must be 'unit' or 'symmetric', got {scale!r}")
+    return x
 
 
 class Critic(nn.Module):
@@ -82,10 +103,11 @@ class Critic(nn.Module):
 class Actor(nn.Module):
     """pi(s, g) of A.1: the encoder, a 10-layer MLP of 128 units, tanh on 4 outputs."""
 
-    def __init__(self, action_dim: int = 4, n_layers: int = 10, width: int = 128):
+    def __init__(self, action_dim: int = 4, n_layers: int = 10, width: int = 128,
+                 encoder_variant: str = "appendix"):
         super().__init__()
-        self.encoder = encoder()
-        self.mlp = mlp(FEATURES, action_dim, n_layers, width)
+        self.encoder = encoder(variant=encoder_variant)
+        self.mlp = mlp(ENCODERS[encoder_variant], action_dim, n_layers, width)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.mlp(self.encoder(x)))
@@ -124,13 +146,23 @@ class Twin(nn.Module):
     encoders one after the other (a grouped convolution is slower on a CPU), the
     MLP heads as one batched stack.
 
-    ``encode(x)`` returns (2, B, 1024) features, ``head(features, actions)`` takes
-    actions of shape (B, A) or (2, B, A) and returns (2, B) Q-values."""
+    ``encode(x)`` returns (2, B, F) features, ``head(features, actions)`` takes
+    actions of shape (B, A) or (2, B, A) and returns (2, B) Q-values. ``join``
+    says where the action enters: with the encoder's ``"features"``, or after the
+    first linear layer (``"fc1"``, joined to its 128 features, as in the release)."""
 
-    def __init__(self, action_dim: int = 4, n_layers: int = 6, width: int = 128):
+    def __init__(self, action_dim: int = 4, n_layers: int = 6, width: int = 128, join: str = "features",
+                 encoder_variant: str = "appendix"):
         super().__init__()
-        self.encoders = nn.ModuleList([encoder(), encoder()])
-        layers, f = [], FEATURES + action_dim
+        if join not in ("features", "fc1"):
+            raise ValueError(f"Twin: join must be 'features' or 'fc1', got {join!r}")
+        self.join = join
+        self.encoders = nn.ModuleList([encoder(variant=encoder_variant), encoder(variant=encoder_variant)])
+        layers, f = [], ENCODERS[encoder_variant]
+        if join == "fc1":
+            self.first = nn.Sequential(TwinLinear(f, width), nn.ReLU(), TwinBatchNorm(width))
+            f, n_layers = width, n_layers - 1
+        f += action_dim
         for _ in range(n_layers - 1):
             layers += [TwinLinear(f, width), nn.ReLU(), TwinBatchNorm(width)]
             f = width
@@ -138,7 +170,10 @@ class Twin(nn.Module):
         self.head_net = nn.Sequential(*layers)
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.stack([e(x) for e in self.encoders])
+        """(2, B, F) features of both critics: the encoders' output, and with
+        ``join="fc1"`` the first linear layer's too (it does not see the action)."""
+        feats = torch.stack([e(x) for e in self.encoders])
+        return self.first(feats) if self.join == "fc1" else feats
 
     def head(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         if action.dim() == 2:
@@ -150,7 +185,9 @@ class Twin(nn.Module):
 
     @torch.no_grad()
     def load_critics(self, critics) -> None:
-        """Copy the weights of two ``Critic`` networks into this stack."""
+        """Copy the weights of two ``Critic`` networks into this stack (``join="features"``)."""
+        if self.join != "features":
+            raise ValueError("Twin.load_critics: Critic networks join the action with the features")
         for k, c in enumerate(critics):
             self.encoders[k].load_state_dict(c.encoder.state_dict())
             lins = [m for m in self.head_net if isinstance(m, TwinLinear)]

@@ -19,6 +19,16 @@ the data-collection value, sqrt(beta / (2 - beta)) times Table 4's std, so the
 first samples are distributed as the random policy's actions.
 Table 3: 200 samples, 3 iterations, 10 elites, horizon 13, execute 6.
 
+The cost scores the frame the episode ends on when fewer than ``horizon`` steps
+remain: a plan made at step t of a 30-step episode imagines min(13, 30 - t)
+steps (the authors' release does the same; scoring a frame past the episode's end
+lets the hand pass through the goal). Where A.2 is silent the release made other
+choices, each an option of ``CEMConfig`` (measured in the README): it executes the
+single cheapest sample of the last iteration rather than the mean, keeps the
+initial std instead of refitting it, weights the elites by exp(-(cost - min cost))
+for the new mean, and executes a zero action at t = 0 so that planning starts
+with two real context frames.
+
 The cost is any callable ``cost(final_frames (N, 64, 64, 3) uint8, goal (64, 64, 3))
 -> (N,)``, lower is better: MBOLD's is minus the Q-distance, Visual Foresight's
 the pixel distance, the ablations' their own.
@@ -26,7 +36,7 @@ the pixel distance, the ablations' their own.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Callable
 
 import numpy as np
@@ -46,6 +56,28 @@ class CEMConfig:
     horizon: int = 13  # planned (and imagined) steps
     execute: int = 6  # actions executed before replanning
     beta: float = 0.5  # filtered-noise coefficient (A.3)
+    # where A.2 is silent (the release's choice in brackets)
+    episode_steps: int = 30  # the episode's length: no plan imagines past its last step (release: the same)
+    clip_to_episode: bool = True  # False: always imagine ``horizon`` steps, even past the episode's end
+    executed: str = "mean"  # what is executed: the final "mean", or the "best" sample of the last iteration (best)
+    refit_std: bool = True  # refit the std to the elites (False: keep the initial std)
+    elite_weights: str = "uniform"  # the new mean: "uniform" over the elites or "exp" of minus the cost (exp)
+    zero_first_action: bool = False  # execute a zero action at t = 0 and plan from two real frames (True)
+
+    def __post_init__(self):
+        if self.executed not in ("mean", "best"):
+            raise ValueError(f"CEMConfig.executed must be 'mean' or 'best', got {self.executed!r}")
+        if self.elite_weights not in ("uniform", "exp"):
+            raise ValueError(f"CEMConfig.elite_weights must be 'uniform' or 'exp', got {self.elite_weights!r}")
+        for name in ("samples", "iterations", "elites", "horizon", "execute", "episode_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"CEMConfig.{name} must be at least 1, got {getattr(self, name)}")
+        if self.elites > self.samples:
+            raise ValueError(f"CEMConfig.elites ({self.elites}) exceeds samples ({self.samples})")
+
+
+RELEASE = {"executed": "best", "refit_std": False, "elite_weights": "exp", "zero_first_action": True}
+"""The authors' release's CEM choices where A.2 is silent (``CEMConfig(**RELEASE)``)."""
 
 
 def filter_shrink(beta: float) -> float:
@@ -56,16 +88,24 @@ def filter_shrink(beta: float) -> float:
 def cem(score: Callable[[np.ndarray], np.ndarray], mean: np.ndarray, std: np.ndarray, cfg: CEMConfig,
         rng: np.random.Generator) -> tuple[np.ndarray, dict]:
     """Minimise ``score(actions (N, H, A)) -> (N,)`` by CEM from (H, A) ``mean``/``std``;
-    returns the final mean and per-iteration statistics."""
-    stats, shrink = [], filter_shrink(cfg.beta)
+    returns the plan (the final mean, or the cheapest sample of the last iteration,
+    as ``cfg.executed`` says) and per-iteration statistics."""
+    stats, shrink, std0 = [], filter_shrink(cfg.beta), std
     for _ in range(cfg.iterations):
-        acts = np.clip(filtered_noise(rng, cfg.horizon, std / shrink, cfg.beta, mean=mean,
+        acts = np.clip(filtered_noise(rng, len(mean), std / shrink, cfg.beta, mean=mean,
                                       shape=(cfg.samples,)), -1.0, 1.0)
         costs = np.asarray(score(acts), dtype=np.float64)
-        elite = acts[np.argsort(costs)[:cfg.elites]]
-        mean, std = elite.mean(0), elite.std(0)
-        stats.append({"best": float(costs.min()), "mean": float(costs.mean())})
-    return mean, {"iterations": stats}
+        order = np.argsort(costs)[:cfg.elites]
+        elite = acts[order]
+        if cfg.elite_weights == "exp":
+            w = np.exp(-(costs[order] - costs[order[0]]))
+            mean = np.tensordot(w / w.sum(), elite, axes=1)
+        else:
+            mean = elite.mean(0)
+        std = elite.std(0) if cfg.refit_std else std0
+        best = acts[order[0]]
+        stats.append({"best": float(costs[order[0]]), "mean": float(costs.mean())})
+    return (best if cfg.executed == "best" else mean), {"iterations": stats, "horizon": len(mean)}
 
 
 class CEMPlanner:
@@ -89,20 +129,26 @@ class CEMPlanner:
 
     def reset(self, env, goal: dict) -> None:
         self.goal_image = goal["goal_image"]
+        if hasattr(self.cost, "reset"):  # a cost of the true state reads the goal's measurements
+            self.cost.reset(goal)
         self.frames, self.last_action, self.queue = [], np.zeros(len(self.std0)), []
         self.plans, self.log = 0, []
 
     def plan(self) -> np.ndarray:
+        """Actions from the current step on: ``horizon`` of them, or as many as the
+        episode has steps left."""
         context = np.stack(self.frames[-2:] if len(self.frames) > 1 else self.frames * 2)
         context_actions = self.last_action[None]
+        c, t = self.cfg, len(self.frames) - 1  # steps taken so far
+        h = min(c.horizon, max(1, c.episode_steps - t)) if c.clip_to_episode else c.horizon
 
         def score(acts):
             final = self.imagine(context, context_actions, acts)
             c = self.cost(final, self.goal_image)
             return c.detach().float().cpu().numpy() if isinstance(c, torch.Tensor) else np.asarray(c)
 
-        h, t0 = self.cfg.horizon, time.perf_counter()
-        mean, info = cem(score, np.zeros((h, len(self.std0))), np.tile(self.std0, (h, 1)), self.cfg, self.rng)
+        t0 = time.perf_counter()
+        mean, info = cem(score, np.zeros((h, len(self.std0))), np.tile(self.std0, (h, 1)), c, self.rng)
         self.plans += 1
         self.log.append(info)
         self.plan_seconds.append(time.perf_counter() - t0)
@@ -112,6 +158,9 @@ class CEMPlanner:
         self.frames.append(obs)
         if self.observe is not None:
             self.observe(info)
+        if self.cfg.zero_first_action and len(self.frames) == 1:
+            self.last_action = np.zeros(len(self.std0))
+            return self.last_action
         if not self.queue:
             self.queue = list(self.plan()[:self.cfg.execute])
         self.last_action = self.queue.pop(0)
@@ -121,28 +170,50 @@ class CEMPlanner:
 class SimulatorModel:
     """The true simulator in place of the video model, to tell a planning failure's
     causes apart (model, distance or planner): each sequence is replayed from the
-    real current state and only its final frame is rendered. Use it as
-    ``CEMPlanner(task, sim.imagine, cost, observe=sim.observe)``."""
+    real current state and only its final frame is rendered, or with
+    ``render=False`` its final measurements are returned (for ``TrueCost``). Use it
+    as ``CEMPlanner(task, sim.imagine, cost, observe=sim.observe)``."""
 
-    def __init__(self, task: str):
+    def __init__(self, task: str, render: bool = True):
         from mbold.envs import make
 
-        self.env, self.state = make(task), None
+        self.env, self.state, self.render = make(task), None, render
 
     def observe(self, info: dict) -> None:
         self.state = info["state"]
 
-    def imagine(self, context, context_actions, actions) -> np.ndarray:
-        """(N, 64, 64, 3): the final frame of each of the N action sequences."""
+    def imagine(self, context, context_actions, actions):
+        """(N, 64, 64, 3): the final frame of each of the N action sequences; without
+        rendering, a dict of their final ``ee_pos`` (N, 3) and ``obj_pos`` (N, K, 3)."""
         if self.state is None:
             raise RuntimeError("SimulatorModel.imagine before observe: the planner must pass observe")
         finals = []
         for seq in np.asarray(actions):
             self.env.set_state_vector(self.state)
             for a in seq:
-                self.env.simulate(a)
-            finals.append(self.env.render())
-        return np.stack(finals)
+                info = self.env.simulate(a)
+            finals.append(self.env.render() if self.render else info)
+        if self.render:
+            return np.stack(finals)
+        return {k: np.stack([f[k] for f in finals]) for k in ("ee_pos", "obj_pos")}
+
+
+class TrueCost:
+    """The success check's own distance (Table 4) between the final true state and
+    the goal's: with ``SimulatorModel(render=False)`` it gives the planner's ceiling,
+    what CEM achieves with a perfect model and a perfect cost."""
+
+    def __init__(self, task: str):
+        self.task, self.goal = task, None
+
+    def reset(self, goal: dict) -> None:
+        self.goal = goal
+
+    def __call__(self, finals: dict, goal_image=None) -> np.ndarray:
+        from mbold.envs import goal_distance
+
+        return goal_distance(self.task, finals["ee_pos"], finals["obj_pos"], self.goal["goal_ee_pos"],
+                             self.goal["goal_obj_pos"])
 
 
 def pixel_cost(frames, goal) -> np.ndarray:
@@ -161,5 +232,5 @@ def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: in
     planner = CEMPlanner(task, imagine, cost, cfg, seed=seed, name=name, observe=observe)
     t0 = time.perf_counter()
     rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit)
-    return {**summarise(rows), "execute": cfg.execute, "seconds": time.perf_counter() - t0,
+    return {**summarise(rows), "execute": cfg.execute, "planner": asdict(cfg), "seconds": time.perf_counter() - t0,
             "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}

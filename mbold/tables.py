@@ -40,8 +40,10 @@ def record_outcomes(rec: dict) -> list[dict]:
         for run in rec["runs"].values():
             main = run is mbold_run(rec)
             add("MBOLD" if main else f"MBOLD, replan every {run['execute']}", MAIN if main else ABLATION, run)
-        if rec.get("oracle"):
-            add("MBOLD, true simulator as model", DIAGNOSTIC, rec["oracle"]["true_model"])
+        if rec.get("ladder"):
+            add("true simulator, true-state cost (the planner's ceiling)", DIAGNOSTIC,
+                rec["ladder"]["simulator_true_cost"])
+            add("MBOLD, true simulator as model", DIAGNOSTIC, rec["ladder"]["simulator_learned_distance"])
     elif nb == "b5_visual_foresight":
         add("Visual Foresight", MAIN, rec)
     elif nb == "b3_gcbc":
@@ -129,6 +131,45 @@ def diagnostics_table(records: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+LADDER = ("(i) true simulator, true-state cost", "(ii) true simulator, learned distance",
+          "(iii) video model, learned distance (MBOLD)", "(iv) video model, pixel cost (Visual Foresight)")
+
+
+def ladder_table(records: list[dict]) -> pd.DataFrame:
+    """Per task and seed, the planning ladder on the a2 record's ladder goals: the
+    success rate of each rung (rows of ``LADDER``; (iv) from the b5 record's runs on
+    the same goals). A rung without a record is NaN."""
+    b5 = {(r["task"], r["seed"]): r for r in records if r.get("notebook") == "b5_visual_foresight"}
+    rows = []
+    for r in records:
+        if r.get("notebook") != "a2_mpc" or not r.get("ladder"):
+            continue
+        lad, n = r["ladder"], r["ladder"]["goals"]
+        vf = b5.get((r["task"], r["seed"]))
+        rates = [lad["simulator_true_cost"]["success_rate"], lad["simulator_learned_distance"]["success_rate"],
+                 float(np.mean([g["success"] for g in mbold_run(r)["per_goal"][:n]])),
+                 float(np.mean([g["success"] for g in vf["per_goal"][:n]])) if vf and len(vf["per_goal"]) >= n
+                 else float("nan")]
+        rows += [{"task": r["task"], "seed": r["seed"], "goals": n, "rung": rung, "success_rate": v}
+                 for rung, v in zip(LADDER, rates)]
+    if not rows:
+        return pd.DataFrame()
+    t = pd.DataFrame(rows).pivot_table(index="rung", columns="task", values="success_rate", aggfunc="mean")
+    return t.reindex([x for x in LADDER if x in t.index])[[c for c in ("reach", "push", "door") if c in t.columns]]
+
+
+def ladder_sentence(task: str, ladder: dict) -> str:
+    """Which rung of an a2 record's ladder (i)-(iii) loses the most goals, in words."""
+    n = ladder["goals"]
+    i, ii, iii = (ladder[k]["success_rate"] for k in ("simulator_true_cost", "simulator_learned_distance",
+                                                        "video_learned_distance"))
+    said = (f"On the first {n} {task} goals the planner's ceiling (true simulator, true-state cost) reaches {i:.0%}, "
+            f"the true simulator with the learned distance {ii:.0%}, MBOLD (video model, learned distance) {iii:.0%}")
+    losses = {"the planner itself": 1.0 - i, "the learned distance": i - ii, "the video model": ii - iii}
+    stage, lost = max(losses.items(), key=lambda kv: kv[1])
+    return said + (f": {stage} loses the most ({lost:.0%} of the goals)." if lost > 0 else ": no stage loses goals.")
+
+
 def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> str:
     """Any small DataFrame as a Markdown table (floats rounded to ``digits``)."""
     def fmt(v):
@@ -166,6 +207,8 @@ def learning_curves(records: list[dict]) -> pd.DataFrame:
             curves = [(_CURVES[nb], r.get("learning_curve"))]
         else:
             curves = []
+        if nb == "a1_distance" and r.get("diagnostics_curve"):  # validation Spearman along training
+            curves.append((f"{_CURVES[nb]}, validation", r["diagnostics_curve"]["spearman"]))
         for model, c in curves:
             if c:
                 rows += [{"model": model, "task": r["task"], "seed": r["seed"], "metric": c["metric"],

@@ -7,7 +7,9 @@ A learner has ``update(batch) -> info`` (a flat dict of named floats),
 ``checkpoint_every`` updates (atomically, with the random generators' states, so a
 resumed run continues exactly where the checkpoint was taken), resumes from the
 last checkpoint of an interrupted run, and stops with a clear error as soon as a
-loss or diagnostic is not finite (the last checkpoint stays).
+loss or diagnostic is not finite (the last checkpoint stays). An ``evaluate()``
+callback, if given, is called every ``evaluate_every`` updates and its named
+scalars join that update's log row (validation diagnostics along training).
 
     run_dir/checkpoint.pt   the last checkpoint
     run_dir/log.csv         one row per log_every updates (rows match the checkpoint)
@@ -46,13 +48,17 @@ def _save(obj, target: Path) -> None:
 
 def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
-        progress: bool = True, desc: str = "train") -> pd.DataFrame:
+        progress: bool = True, desc: str = "train", evaluate: Callable[[], dict] | None = None,
+        evaluate_every: int = 0) -> pd.DataFrame:
     """Train ``learner`` for ``iterations`` updates in ``run_dir``; returns the log.
 
     A finished run (``model.pt`` present) is loaded instead of trained again."""
     if iterations < 1 or log_every < 1 or checkpoint_every < 1:
         raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
                          f"checkpoint_every ({checkpoint_every}) must be positive")
+    if evaluate_every and (evaluate_every < 0 or evaluate_every % log_every):
+        raise ValueError(f"fit: evaluate_every ({evaluate_every}) must be a positive multiple of "
+                         f"log_every ({log_every})")
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt_path, log_path = run_dir / "model.pt", run_dir / "checkpoint.pt", run_dir / "log.csv"
@@ -103,6 +109,10 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
             rows.append({"update": done, "seconds": time.perf_counter() - t0,
                          **{k: v / n for k, v in sums.items()}})
             sums = {}
+            if evaluate is not None and evaluate_every and (done % evaluate_every == 0 or done == iterations):
+                t_eval = time.perf_counter()
+                rows[-1].update(evaluate())
+                t0 += time.perf_counter() - t_eval  # the log's seconds count training only
         if done % checkpoint_every == 0 and done < iterations:
             save(ckpt_path, done)
     bar.close()
@@ -113,9 +123,11 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
 
 def curve(log: pd.DataFrame, column: str, points: int = 100) -> dict:
     """A training log's ``column`` against the update, averaged into at most ``points``
-    consecutive bins: the learning curve a record keeps for the tables' figure."""
+    consecutive bins: the learning curve a record keeps for the tables' figure.
+    Rows where the column is empty (a diagnostic logged now and then) are left out."""
     if column not in log:
         raise KeyError(f"curve: the training log has no column {column!r}; it has {list(log.columns)}")
+    log = log[log[column].notna()]
     bins = np.array_split(np.arange(len(log)), min(points, len(log)))
     return {"metric": column, "update": [int(log["update"].iloc[b[-1]]) for b in bins],
             "value": [float(log[column].iloc[b].mean()) for b in bins]}

@@ -35,11 +35,6 @@ eval_goals = None  # plan on the first eval_goals of them only (None: all), as i
 goal_seed = 2021  # seed of the test goals
 variants = ["no_cql", "rewards_0_1"]  # which ablations to run
 eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
-samples = 200  # Table 3: CEM samples per iteration
-cem_iterations = 3  # Table 3
-elites = 10  # Table 3
-horizon = 13  # Table 3
-execute = 6  # Table 3: actions executed per plan
 n_gifs = 1  # episode GIFs per variant
 device = "auto"  # auto: CUDA when available
 
@@ -47,7 +42,7 @@ device = "auto"  # auto: CUDA when available
 import numpy as np
 import pandas as pd
 
-from mbold import results, train, video
+from mbold import results, tables, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import diagnostics, qfunction
 from mbold.envs.testgoals import GoalConfig, load_or_make
@@ -63,7 +58,7 @@ goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
 a1 = results.read_record(results_dir, "a1_distance", task, seed)
 a2 = results.read_record(results_dir, "a2_mpc", task, seed)
 vid = video.from_record(ds, a2, device=device)
-cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+cem_cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
 
 # %% [markdown]
 # ## Train, check and plan with each variant
@@ -82,7 +77,7 @@ for name in variants:
 # %%
 n = runs[variants[0]]["n_goals"]  # every variant plans on the same goals
 keys = ("spearman", "auc_future_vs_negative")
-mbold = a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:n]
+mbold = tables.mbold_run(a2)["per_goal"][:n]
 rows = {"mbold (a1, a2)": {**summarise(mbold), **{k: a1["diagnostics"][k] for k in keys}}}
 rows.update({name: {**summarise(r["per_goal"]), **{k: r["diagnostics"][k] for k in keys}} for name, r in runs.items()})
 table = pd.DataFrame(rows).T

@@ -47,11 +47,19 @@ cql = True  # Lagrangian CQL (ablation: off)
 cql_actions = 10  # random actions per state in the CQL term
 cql_tau = {"reach": 3.0, "push": 3.0, "door": 10.0}  # CQL slack per task
 alpha_lr = 1e-3  # Adam on the CQL multiplier
+cql_gap = "release"  # "release": logsumexp - log N, averaged over the critics; "density": CQL(H)'s, per critic
+negative_goals = {"reach": False, "push": True, "door": True}  # k-NN negatives per task (release: none for reaching)
+negatives_share_transitions = True  # negatives reuse the future half's transitions, goal swapped (release)
+action_join = "fc1"  # the action enters after the critic's first linear layer (release) or with the "features"
+encoder = "appendix"  # A.1's encoder, or the "release" variant (4th conv stride 1)
+image_range = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
 r_step = 1.0  # reward per step (ablation: 0)
 r_goal = 10.0  # reward on reaching the goal (ablation: 1)
 log_every = 5  # updates per row of the training log
 checkpoint_every = 10  # updates per checkpoint
 eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
+diagnostics_every = 10  # updates between the diagnostics logged along training (0: never)
+diagnostics_pairs = 100  # validation pairs for each of those
 device = "auto"  # auto: CUDA when available
 
 # %%
@@ -71,16 +79,22 @@ figs = results.Figures(results_dir, f"a1_distance-{task}-s{seed}")
 ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
 cfg = qfunction.QConfig(gamma=gamma, lr=lr, polyak=polyak, policy_noise=policy_noise, noise_clip=noise_clip,
                         r_step=r_step, r_goal=r_goal, cql=cql, cql_actions=cql_actions,
-                        cql_tau=float(cql_tau[task]), alpha_lr=alpha_lr, iterations=iterations,
-                        batch_size=batch_size, p=p, knn_frames=knn_frames, log_every=log_every,
-                        checkpoint_every=checkpoint_every)
+                        cql_tau=float(cql_tau[task]), cql_gap=cql_gap, alpha_lr=alpha_lr, iterations=iterations,
+                        batch_size=batch_size, p=p, negative_goals=bool(negative_goals[task]),
+                        negatives_share_transitions=negatives_share_transitions, knn_frames=knn_frames,
+                        action_join=action_join, encoder=encoder, image_range=image_range, log_every=log_every,
+                        checkpoint_every=checkpoint_every, diagnostics_every=diagnostics_every,
+                        diagnostics_pairs=diagnostics_pairs)
 pd.Series(asdict(cfg), name="value").to_frame()
 
 # %% [markdown]
 # ## The goals it learns from
 # Top row: a state and a future goal of its own trajectory. Bottom row: the same
 # state with a negative goal, the frame of another trajectory whose arm pose is
-# nearest to the future goal's: the arm agrees, the objects do not.
+# nearest to the future goal's: the arm agrees, the objects do not. (Whether the
+# learner is trained with negatives is the task's `negative_goals`; the release
+# trains reaching without them, since in a scene with nothing but the arm a frame
+# with the goal's arm pose is the goal.)
 
 # %%
 sampler = GoalSampler(ds, "train", p=p, knn_frames=knn_frames, seed=seed)
@@ -126,6 +140,14 @@ for ax, (col, title) in zip(axes, cols):
     ax.set(title=title, xlabel="update")
 fig.tight_layout()
 figs.save(fig, "training")
+along = log[log["diag/spearman"].notna()] if "diag/spearman" in log else log.iloc[:0]
+if len(along):  # A.1's diagnostics on validation pairs along training
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.plot(along["update"], along["diag/spearman"], "o-", label="Spearman vs steps")
+    ax.plot(along["update"], along["diag/auc"], "s-", label="AUC future vs negatives")
+    ax.set(xlabel="update", title="validation diagnostics along training", ylim=(0, 1)); ax.legend()
+    fig.tight_layout()
+    figs.save(fig, "diagnostics-along-training")
 if cql:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3))
     axes[0].plot(log["update"], log["cql/alpha"]); axes[0].set(title="CQL alpha", xlabel="update", yscale="log")
@@ -225,6 +247,7 @@ if record_path:
         iterations=iterations, train_seconds=train_seconds, fit_seconds=fit_seconds,
         ms_per_update=ms_per_update, final_log={k: float(v) for k, v in last.items()},
         learning_curve=train.curve(log, "critic/bellman"),
+        diagnostics_curve=({m: train.curve(log, f"diag/{m}") for m in ("spearman", "auc")} if len(along) else None),
         diagnostics=diag, workspace=basin, dataset={"episodes": len(ds), "train": len(ds.split("train")),
                                                     "val": len(val)},
         figures=figs.saved)

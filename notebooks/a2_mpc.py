@@ -23,7 +23,8 @@
 # This notebook trains the video model for one task (shared by every seed and
 # every cost that plans with it), measures how well it predicts, and evaluates
 # MBOLD on the task's fixed test goals (the cpu preset plans on the first `eval_goals` of
-# the 100), with the replanning ablation of A.2.
+# the 100), with the replanning ablation of A.2 and a ladder of planners that
+# tells which stage loses the goals.
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
@@ -49,26 +50,31 @@ cem_iterations = 3  # Table 3
 elites = 10  # Table 3
 horizon = 13  # Table 3
 execute = 6  # Table 3: actions executed per plan
+cem_clip_to_episode = True  # no plan imagines past the episode's last step (the release's rule)
+cem_executed = "mean"  # execute the final "mean" or the "best" sample of the last iteration (release: best)
+cem_refit_std = True  # refit the std to the elites (release: False)
+cem_elite_weights = "uniform"  # the elites' mean: "uniform" or "exp" of minus the cost (release: exp)
+cem_zero_first_action = False  # a zero action at t = 0, then plans from two real frames (release: True)
 replan_ablation = True  # also plan every 13 steps (A.2's ablation)
-oracle_goals = 1  # goals also planned with the true simulator in place of the video model
+ladder_goals = 1  # first goals also planned with the true simulator (the ladder's first two rungs)
 n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
 # %%
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import matplotlib.pyplot as plt
 from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold import results, train, video
+from mbold import results, tables, train, video
 from mbold.data import CollectConfig, collect
 from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import summarise
-from mbold.planning import CEMConfig, SimulatorModel, run_on_goals
+from mbold.planning import CEMConfig, SimulatorModel, TrueCost, run_on_goals
 
 figs = results.Figures(results_dir, f"a2_mpc-{task}-s{seed}")
 ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
@@ -119,11 +125,12 @@ pd.DataFrame({k: [np.mean(v)] for k, v in video_metrics.items()}, index=["mean o
 
 # %%
 env = make(task)
-cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute,
+                    clip_to_episode=cem_clip_to_episode, executed=cem_executed, refit_std=cem_refit_std,
+                    elite_weights=cem_elite_weights, zero_first_action=cem_zero_first_action)
 runs = {f"mbold (replan every {execute})": cem_cfg}
 if replan_ablation:
-    runs["mbold (replan every 13)"] = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites,
-                                                horizon=horizon, execute=13)
+    runs["mbold (replan every 13)"] = replace(cem_cfg, execute=13)
 outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
                                 limit=eval_goals, gifs=n_gifs if cfg is cem_cfg else 0,
                                 gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
@@ -138,21 +145,32 @@ for name, o in a3["controllers"].items():  # the a3 references on the same goals
 table
 
 # %% [markdown]
-# ## Which part falls short?
-# The same planner and distance with the true simulator in place of the video model,
-# on the first goals: if it succeeds where MBOLD fails, the video model is the
-# weak part; if it fails too, the distance or the planner is.
+# ## Which stage loses the goals? The planning ladder
+# The same CEM on the first `ladder_goals` goals, from the strongest to the weakest
+# combination: (i) the true simulator and the true-state cost (the success check's
+# own distance): the planner's ceiling; (ii) the true simulator and the learned
+# distance: what the distance costs; (iii) the video model and the learned
+# distance: MBOLD; (iv) the video model and the pixel cost, Visual Foresight, which
+# the b5 notebook runs on the same goals (the tables notebook puts the four side
+# by side). A drop from (i) to (ii) is the distance's, from (ii) to (iii) the
+# video model's.
 
 # %%
-oracle = {}
-if oracle_goals:
+ladder = {}
+if ladder_goals:
+    true_sim = SimulatorModel(task, render=False)
+    ceiling = run_on_goals(task, true_sim.imagine, TrueCost(task), goals, cem_cfg, seed=seed, name="ceiling",
+                           env=env, limit=ladder_goals, observe=true_sim.observe)
     sim = SimulatorModel(task)
-    true_model = run_on_goals(task, sim.imagine, qdist.cost, goals, cem_cfg, seed=seed, name="mbold_true_model",
-                              env=env, limit=oracle_goals, observe=sim.observe)
-    same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:oracle_goals]
-    oracle = {"true_model": summarise(true_model["per_goal"]), "video_model_same_goals": summarise(same),
-              "per_goal": true_model["per_goal"], "seconds": true_model["seconds"]}
-    display(pd.DataFrame({k: oracle[k] for k in ("true_model", "video_model_same_goals")}).T)
+    sim_q = run_on_goals(task, sim.imagine, qdist.cost, goals, cem_cfg, seed=seed, name="mbold_true_model",
+                         env=env, limit=ladder_goals, observe=sim.observe)
+    same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:ladder_goals]
+    ladder = {"goals": ladder_goals,
+              "simulator_true_cost": {**summarise(ceiling["per_goal"]), "per_goal": ceiling["per_goal"]},
+              "simulator_learned_distance": {**summarise(sim_q["per_goal"]), "per_goal": sim_q["per_goal"]},
+              "video_learned_distance": summarise(same)}
+    display(pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance")}
+                          for k, v in ladder.items() if k != "goals"}).T)
 
 # %% [markdown]
 # ## What these numbers say
@@ -171,15 +189,8 @@ said = [f"MBOLD reaches {main['success_rate']:.0%} of {n} {task} goals; the scri
 if replan_ablation:
     r13 = outcomes["mbold (replan every 13)"]["success_rate"]
     said.append(f"Replanning every {execute} steps: {main['success_rate']:.0%}; every 13: {r13:.0%}.")
-if oracle:
-    t, v, k = oracle["true_model"]["success_rate"], oracle["video_model_same_goals"]["success_rate"], oracle_goals
-    if t > v:
-        said.append(f"With the true simulator in place of the video model, the same planner and distance reach "
-                    f"{t:.0%} of the first {k} goals against {v:.0%}: the video model is the part that falls short.")
-    else:
-        said.append(f"With the true simulator the same planner and distance reach {t:.0%} of the first {k} goals, "
-                    f"against {v:.0%} with the video model: a better model would not help here; the distance or "
-                    f"the planner limits success.")
+if ladder:
+    said.append(tables.ladder_sentence(task, ladder))
 print("\n".join(said))
 
 # %% [markdown]
@@ -194,8 +205,7 @@ if record_path:
     results.write_record(
         record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
         mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
-        planner={k: getattr(cem_cfg, k) for k in ("samples", "iterations", "elites", "horizon", "execute")},
-        runs=outcomes, oracle=oracle, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
+        planner=asdict(cem_cfg), runs=outcomes, ladder=ladder, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                               "parameters": sum(p.numel() for p in vid.model.parameters()),
                               "inference_dtype": inference_dtype, "learning_curve": train.curve(vlog, "video/l1"),
                               **video_metrics},

@@ -179,9 +179,18 @@ for controller in (NoOp(), Scripted()):
     rows = evaluate(task, controller, goals, env=env, gifs=n_gifs,
                     gif_dir=f"{results_dir}/gifs/a3_environments-{task}-s{seed}-{controller.name}")
     outcomes[controller.name] = {**summarise(rows), "per_goal": rows}
-table = pd.DataFrame({name: {"success rate": o["success_rate"], "mean final distance (m)": o["mean_final_distance"]}
+table = pd.DataFrame({name: {"success rate": o["success_rate"], "mean final distance (m)": o["mean_final_distance"],
+                             **({"success, every box within 5 cm": o["success_rate_every_box"]}
+                                if "success_rate_every_box" in o else {})}
                       for name, o in outcomes.items()}).T
 table
+
+# %% [markdown]
+# For pushing, success is the paper's criterion as its release computes it: the
+# mean over the three boxes of the final xy distance to the goal within 0.05 m.
+# The stricter criterion, every box within 0.05 m, is in the last column. The
+# test goals move one box at least 0.15 m, so a controller that leaves the
+# boxes where they are cannot meet the mean criterion.
 
 # %%
 fig, ax = plt.subplots(figsize=(5, 3))

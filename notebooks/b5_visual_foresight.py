@@ -30,11 +30,6 @@ dataset_seed = 0  # the dataset's seed
 n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
 eval_goals = None  # plan on the first eval_goals of them only (None: all), as in a2
 goal_seed = 2021  # seed of the test goals
-samples = 200  # Table 3: CEM samples per iteration
-cem_iterations = 3  # Table 3
-elites = 10  # Table 3
-horizon = 13  # Table 3
-execute = 6  # Table 3: actions executed per plan
 n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
@@ -55,11 +50,11 @@ vid, _ = video.fit(ds, video.VideoConfig(**a2["video"]["config"]), seed=a2["vide
 
 # %%
 env = make(task)
-cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
 out = run_on_goals(task, vid.imagine, pixel_cost, goals, cfg, seed=seed, name="visual_foresight", env=env,
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b5_visual_foresight-{task}-s{seed}")
 vf = summarise(out["per_goal"])
-mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:vf["n_goals"]])  # the same goals
+mbold = summarise(tables.mbold_run(a2)["per_goal"][:vf["n_goals"]])  # the same goals
 verdict = tables.beside_mbold("Visual Foresight", task, vf, mbold, paper_has_mbold_ahead=task != "reach")
 print(verdict + " The same video model and planner: the Q-distance against the pixel distance.")
 pd.DataFrame({"visual foresight": vf, "mbold (a2, same goals)": mbold}).T

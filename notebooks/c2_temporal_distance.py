@@ -40,11 +40,6 @@ log_every = 5  # updates per row of the training log
 checkpoint_every = 10  # updates per checkpoint
 eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
 p = 0.3  # future-goal parameter of the AUC's positives (as A.1)
-samples = 200  # Table 3: CEM samples per iteration
-cem_iterations = 3  # Table 3
-elites = 10  # Table 3
-horizon = 13  # Table 3
-execute = 6  # Table 3: actions executed per plan
 n_gifs = 2  # episode GIFs
 device = "auto"  # auto: CUDA when available
 
@@ -105,10 +100,10 @@ pd.DataFrame({"temporal regression": diag, "mbold Q-distance (a1)": {k: a1["diag
 # %%
 a2 = results.read_record(results_dir, "a2_mpc", task, seed)
 vid = video.from_record(ds, a2, device=device)
-cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute)
+cem_cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
 out = run_on_goals(task, vid.imagine, model.cost, goals, cem_cfg, seed=seed, name="temporal_distance",
                    limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c2_temporal_distance-{task}-s{seed}")
-mbold = summarise(a2["runs"][f"mbold (replan every {execute})"]["per_goal"][:out["n_goals"]])
+mbold = summarise(tables.mbold_run(a2)["per_goal"][:out["n_goals"]])
 ours = summarise(out["per_goal"])
 verdict = tables.beside_mbold("the temporal regression", task, ours, mbold, diag, a1["diagnostics"])
 print(verdict)

@@ -113,6 +113,19 @@ save("ablations", abl, tables.markdown(abl))
 print(tables.markdown(abl))
 
 # %% [markdown]
+# ## The planning ladder
+# Per task, the same CEM on the a2 notebook's ladder goals with, from the top: the
+# true simulator and the true-state cost (the planner's ceiling), the true
+# simulator and the learned distance, the video model and the learned distance
+# (MBOLD), the video model and the pixel cost (Visual Foresight). The rung where
+# success drops most is the stage that loses the goals.
+
+# %%
+ladder = tables.ladder_table(records)
+save("ladder", ladder, tables.frame_markdown(ladder, digits=2) if len(ladder) else "no ladder yet\n")
+ladder
+
+# %% [markdown]
 # ## Diagnostics
 # For each learned cost, A.1's diagnostics on validation trajectories: Spearman
 # correlation with the true number of steps and the AUC of future against k-NN
@@ -131,7 +144,9 @@ diag
 # ## Learning curves
 # The training loss of every learned model the records keep, per task (the Q-
 # functions' Bellman error, the video model's L1, the VAE's loss, the regressions'
-# squared errors), against the update.
+# squared errors), against the update; for the Q-distance also its Spearman
+# correlation with the true steps on validation pairs along training, which shows
+# whether the final networks are a good or a bad moment of training.
 
 # %%
 curves = tables.learning_curves(records)
@@ -145,7 +160,8 @@ if len(curves):
         m = curves[curves["model"] == model]
         for (task, seed), c in m.groupby(["task", "seed"]):
             ax.plot(c["update"], c["value"], ".-" if len(c) < 20 else "-", label=f"{task} s{seed}")
-        ax.set(title=model, xlabel="update", ylabel=m["metric"].iloc[0], yscale="log")
+        metric = m["metric"].iloc[0]
+        ax.set(title=model, xlabel="update", ylabel=metric, yscale="linear" if metric.startswith("diag/") else "log")
         ax.legend(fontsize=7)
     for ax in axes.ravel()[len(models):]:
         ax.axis("off")

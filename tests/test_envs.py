@@ -79,17 +79,20 @@ def test_reach_success_threshold():
     assert is_success("reach", d).tolist() == [True, False]
 
 
-def test_push_success_needs_every_box():
+def test_push_success_is_the_mean_over_boxes_and_every_box_is_recorded():
     goal = np.array([[0.0, 0.6, 0.06], [0.1, 0.6, 0.06], [-0.1, 0.6, 0.06]])
     one_off = goal + [[0.06, 0, 0], [0, 0, 0], [0, 0, 0]]  # one box 6 cm away
+    far_off = goal + [[0.16, 0, 0], [0, 0, 0], [0, 0, 0]]  # one box 16 cm away
     all_close = goal + [[0.04, 0, 0], [0, -0.04, 0], [0.03, 0.03, 0]]
     all_close[:, 2] += 0.5  # height does not count
-    d = goal_distance("push", None, np.stack([one_off, all_close]), None, goal)
-    np.testing.assert_allclose(d, [0.06, np.hypot(0.03, 0.03)])
-    assert is_success("push", d).tolist() == [False, True]
-    # the release's criterion (mean over boxes) would accept the first
-    mean = goal_distance("push", None, one_off, None, goal, reduce="mean")
-    assert is_success("push", mean)
+    d = goal_distance("push", None, np.stack([one_off, far_off, all_close]), None, goal)
+    np.testing.assert_allclose(d, [0.02, 0.16 / 3, (0.08 + np.hypot(0.03, 0.03)) / 3])
+    assert is_success("push", d).tolist() == [True, False, True]
+    worst = goal_distance("push", None, np.stack([one_off, far_off, all_close]), None, goal, reduce="max")
+    np.testing.assert_allclose(worst, [0.06, 0.16, np.hypot(0.03, 0.03)])
+    assert is_success("push", worst).tolist() == [False, False, True]
+    with pytest.raises(ValueError, match="reduce"):
+        goal_distance("push", None, one_off, None, goal, reduce="median")
 
 
 def test_door_success_uses_the_slide_position():

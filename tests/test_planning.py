@@ -1,8 +1,10 @@
 """A.2: CEM finds a known optimum; the planner executes exactly k actions between
-plans and the episode never exceeds 30 steps."""
+plans, never imagines past the episode's end, and the episode never exceeds 30
+steps; the release's CEM options do what they say."""
 import numpy as np
+import pytest
 
-from mbold.planning import CEMConfig, CEMPlanner, cem, pixel_cost
+from mbold.planning import RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
 
 
 def test_cem_converges_on_a_quadratic():
@@ -42,10 +44,10 @@ class CountingModel:
         return np.broadcast_to(v[:, None, None, None], (len(actions), 64, 64, 3))
 
 
-def run_episode(execute, steps=30):
+def run_episode(execute, steps=30, **options):
     model = CountingModel()
     goal = {"goal_image": np.full((64, 64, 3), 255, np.uint8)}
-    planner = CEMPlanner("reach", model, pixel_cost, CEMConfig(execute=execute), seed=0)
+    planner = CEMPlanner("reach", model, pixel_cost, CEMConfig(execute=execute, **options), seed=0)
     planner.reset(None, goal)
     actions = []
     for t in range(steps):
@@ -67,6 +69,58 @@ def test_planner_replans_every_k_steps():
     assert n == 200 and ctx[0, 0, 0, 0] == 5 and ctx[1, 0, 0, 0] == 6
     assert np.allclose(ctx_action[0], actions[5])
     assert model.calls[0][0][0, 0, 0, 0] == model.calls[0][0][1, 0, 0, 0] == 0  # first frame twice
+
+
+def test_no_plan_imagines_past_the_episode_end():
+    _, model, _ = run_episode(6)
+    horizons = [a.shape[1] for a in model.actions[::3]]  # one per plan
+    assert horizons == [13, 13, 13, 12, 6]  # plans at steps 0, 6, 12, 18, 24 of 30
+    _, model, _ = run_episode(6, clip_to_episode=False)
+    assert [a.shape[1] for a in model.actions[::3]] == [13] * 5
+
+
+def test_release_options_zero_first_action_and_fixed_std():
+    planner, model, actions = run_episode(6, **RELEASE)
+    assert np.array_equal(actions[0], np.zeros(4)) and len(actions) == 30
+    assert [a.shape[1] for a in model.actions[::3]] == [13, 13, 13, 11, 5]  # plans at 1, 7, 13, 19, 25
+    ctx, ctx_action, _ = model.calls[0]
+    assert ctx[0, 0, 0, 0] == 0 and ctx[1, 0, 0, 0] == 1 and np.array_equal(ctx_action[0], np.zeros(4))
+    third = model.actions[2]  # the last CEM iteration of the first plan: sampled with the initial std
+    expected = np.sqrt(0.5 / 1.5) * np.array([0.6, 0.6, 0.3, 0.3])
+    assert np.allclose((third - third.mean(0))[:, 4:].std(axis=(0, 1)), expected, rtol=0.15)
+
+
+def test_executed_best_is_the_cheapest_sample_of_the_last_iteration():
+    seen = []
+
+    def score(a):
+        seen.append(a)
+        return ((a - 0.3) ** 2).sum((1, 2))
+
+    cfg = CEMConfig(horizon=4, executed="best")
+    plan, _ = cem(score, np.zeros((4, 4)), np.full((4, 4), 0.3), cfg, np.random.default_rng(0))
+    last = seen[-1]
+    assert np.array_equal(plan, last[np.argmin(score(last))])
+
+
+def test_exp_elite_weights_favour_the_cheapest():
+    calls = []
+
+    def score(a):
+        calls.append(a)
+        c = np.arange(len(a), dtype=float) * 10.0  # sample 0 far cheaper than the rest
+        return c
+
+    cfg = CEMConfig(horizon=2, iterations=1, elite_weights="exp")
+    mean, _ = cem(score, np.zeros((2, 4)), np.full((2, 4), 0.3), cfg, np.random.default_rng(0))
+    assert np.allclose(mean, calls[0][0], atol=1e-3)  # weights exp(-10 k): all on the cheapest
+
+
+def test_bad_cem_options_are_refused():
+    with pytest.raises(ValueError, match="executed"):
+        CEMConfig(executed="median")
+    with pytest.raises(ValueError, match="elites"):
+        CEMConfig(samples=5, elites=10)
 
 
 def test_planner_follows_the_cost():
@@ -102,3 +156,22 @@ def test_simulator_model_imagines_what_the_env_does(envs):
         obs, _, _, _, _ = env.step(a)
     assert np.array_equal(finals[0], obs)
     assert not np.array_equal(finals[0], finals[1])
+
+
+def test_true_cost_plans_to_the_goal_state(envs):
+    """The planner's ceiling: with the simulator's measurements and the success
+    check's own distance, CEM reaches a reaching goal one plan away."""
+    from mbold.evaluate import evaluate, summarise
+    from mbold.planning import SimulatorModel
+
+    env = envs["reach"]
+    _, start = env.reset(seed=5)
+    for _ in range(8):
+        info = env.simulate(np.array([0.8, 0.5, 0.0, 0.0]))
+    goals = {"start_state": start["state"][None], "goal_image": env.render()[None],
+             "goal_ee_pos": info["ee_pos"][None], "goal_obj_pos": info["obj_pos"][None]}
+    sim = SimulatorModel("reach", render=False)
+    planner = CEMPlanner("reach", sim.imagine, TrueCost("reach"), CEMConfig(samples=60, iterations=2), seed=0,
+                         observe=sim.observe)
+    rows = evaluate("reach", planner, goals, env=env)
+    assert summarise(rows)["success_rate"] == 1.0, rows

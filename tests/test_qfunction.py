@@ -172,7 +172,7 @@ def test_cql_multiplier_grows_while_the_gap_exceeds_tau():
     q = QDistance("reach")
     for gap, direction in ((q.tau + 2.0, 1), (q.tau - 2.0, -1)):
         before = q.log_alpha.item()
-        loss = q.alpha_loss(torch.tensor([gap, gap]))
+        loss = q.alpha_loss(torch.tensor(gap - q.tau))
         q.alpha_opt.zero_grad()
         loss.backward()
         q.alpha_opt.step()

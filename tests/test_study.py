@@ -125,10 +125,12 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
-        assert a2["oracle"]["true_model"]["n_goals"] == 1
+        assert a2["ladder"]["simulator_true_cost"]["n_goals"] == a2["ladder"]["goals"] == 1
+        assert a2["ladder"]["simulator_learned_distance"]["n_goals"] == 1
         assert a2["video"]["inference_dtype"] in ("bfloat16", "float32")
         b5 = records["b5_visual_foresight", task]
         assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4 and b5["seconds_per_plan"] > 0
+        assert b5["planner"] == a2["planner"]  # one planner, set in the a2 parameters
         assert all((out / "figures" / f).exists() for f in a2["figures"])
 
 

@@ -17,7 +17,7 @@ def a2(task, seed, rate, rate13, n=30):
     return rec("a2_mpc", task, seed, planner={"execute": 6},
                runs={"mbold (replan every 6)": {"execute": 6, "success_rate": rate, "n_goals": n},
                      "mbold (replan every 13)": {"execute": 13, "success_rate": rate13, "n_goals": n}},
-               oracle={})
+               ladder={})
 
 
 def test_means_and_stds_over_seeds():
@@ -116,3 +116,18 @@ def test_mbold_run_is_the_one_that_replans_as_the_planner_says_whatever_the_key_
     assert tables.mbold_run(r)["success_rate"] == 0.1
     df = tables.outcomes([r])
     assert df.set_index("method").loc["MBOLD", "success_rate"] == 0.1
+
+
+def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
+    goals = lambda *ok: [{"success": bool(x)} for x in ok]  # noqa: E731
+    ladder = {"goals": 2, "simulator_true_cost": {"success_rate": 1.0, "n_goals": 2},
+              "simulator_learned_distance": {"success_rate": 0.5, "n_goals": 2},
+              "video_learned_distance": {"success_rate": 0.5, "n_goals": 2}}
+    a2rec = rec("a2_mpc", "push", 0, planner={"execute": 6}, ladder=ladder,
+                runs={"mbold (replan every 6)": {"execute": 6, "success_rate": 0.25, "n_goals": 4,
+                                                 "per_goal": goals(1, 0, 0, 0)}})
+    b5rec = rec("b5_visual_foresight", "push", 0, success_rate=0.5, n_goals=4, per_goal=goals(0, 0, 1, 1))
+    t = tables.ladder_table([a2rec, b5rec])
+    assert t["push"].tolist() == [1.0, 0.5, 0.5, 0.0]  # (iii) and (iv) on the first 2 goals only
+    said = tables.ladder_sentence("push", ladder)
+    assert "the learned distance loses the most (50%" in said

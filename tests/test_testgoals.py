@@ -19,18 +19,32 @@ def test_reach_needs_fifteen_centimetres():
 BOXES = [[0.0, 0.6, 0.06], [0.1, 0.5, 0.06], [-0.1, 0.7, 0.06]]
 
 
-@pytest.mark.parametrize("moves,ok", [
-    ([[0.08, 0], [0, 0], [0, 0]], True),
-    ([[0, 0], [0, 0.0], [0.05, 0.06]], True),  # 7.8 cm
-    ([[0.07, 0], [0, 0], [0, 0]], False),  # not far enough
-    ([[0.08, 0], [0.02, 0], [0, 0]], False),  # a second box moved 2 cm
-    ([[0.08, 0], [0.09, 0], [0, 0]], False),  # two boxes moved
+FAR_HAND = (0.3, 0.3, 0.1)  # more than 0.125 m from every box
+
+
+@pytest.mark.parametrize("moves,hand,ok", [
+    ([[0.16, 0], [0, 0], [0, 0]], FAR_HAND, True),
+    ([[0, 0], [0, 0.0], [0.1, 0.12]], FAR_HAND, True),  # 15.6 cm
+    ([[0.14, 0], [0, 0], [0, 0]], FAR_HAND, False),  # not far enough: doing nothing would pass the mean criterion
+    ([[0.16, 0], [0.02, 0], [0, 0]], FAR_HAND, False),  # a second box moved 2 cm
+    ([[0.16, 0], [0.17, 0], [0, 0]], FAR_HAND, False),  # two boxes moved
+    ([[0.16, 0], [0, 0], [0, 0]], (0.16, 0.7, 0.1), False),  # the hand ends 10 cm from the moved box
 ])
-def test_push_needs_exactly_one_box_moved(moves, ok):
+def test_push_needs_exactly_one_box_moved_far_and_the_hand_away_from_it(moves, hand, ok):
     start = meas(obj=BOXES)
     goal = np.array(BOXES)
     goal[:, :2] += moves
-    assert accepts("push", start, meas(obj=goal)) is ok
+    assert accepts("push", start, meas(ee=hand, obj=goal)) is ok
+
+
+def test_a_push_goal_cannot_be_met_by_doing_nothing():
+    from mbold.envs import goal_distance, is_success
+
+    cfg = GoalConfig(task="push")
+    goal = np.array(BOXES)
+    goal[0, 0] += cfg.push_min_move + 1e-3
+    assert accepts("push", meas(obj=BOXES), meas(ee=FAR_HAND, obj=goal), cfg)
+    assert not is_success("push", goal_distance("push", None, np.array(BOXES), None, goal))
 
 
 def test_door_needs_thirty_centimetres():

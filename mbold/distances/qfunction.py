@@ -13,10 +13,19 @@ this. The critics' loss, for twin critics Q_1, Q_2, target networks Q'_j, pi':
 
     y = r + gamma * (1 - done) * min_j Q'_j(s', clip(pi'(s', g) + clip(eps, -c, c), -1, 1), g),
     eps ~ N(0, sigma^2),  sigma = 0.1, c = 0.2,
-    L_Q = sum_j mean (Q_j(s, a, g) - y)^2 + alpha * sum_j (gap_j - tau),
-    gap_j = mean_batch [log sum_i exp(Q_j(s, a_i, g) - log mu(a_i)) - Q_j(s, a, g)],
+    L_Q = sum_j mean (Q_j(s, a, g) - y)^2 + alpha * (gap - tau),
+    gap = mean_j mean_batch [log sum_i exp(Q_j(s, a_i, g)) - log N - Q_j(s, a, g)],
 
-with a_1..a_10 uniform in [-1, 1]^4 and mu = 2^-4 their density. Conservatism
+with a_1..a_N (N = 10) uniform in [-1, 1]^4: the gap is how far the random
+actions' soft maximum exceeds the data action's Q, averaged over the two critics
+(the release's form; A.1 does not give it). ``cql_gap="density"`` is CQL(H)'s
+form instead, per critic, with the uniform density mu = 2^-4 in place of 1 / N:
+
+    L_Q = ... + alpha * sum_j (gap_j - tau),  gap_j = mean_batch [log sum_i exp(Q_j(s, a_i, g) - log mu) - Q_j],
+
+which is the release's gap plus log N + 4 log 2 = 5.08 per critic: with the same
+tau it keeps the random actions about 2 below the data actions, while the
+release's form lets them come within tau. Conservatism
 pushes down the Q of actions the data do not support; as higher Q means closer,
 that makes unsupported actions look farther from the goal, never closer. alpha =
 exp(log alpha) >= 0 is the Lagrange multiplier: it maximises alpha * (gap - tau),
@@ -27,11 +36,18 @@ pi(s, g), g); targets follow with Polyak 0.995 after every update.
 The planner's cost for a predicted frame s and goal g is -min_j Q_j(s, pi(s, g), g),
 evaluated with the target networks (``q_value``).
 
-Defaults are Table 2's. Where A.1 is silent: the action enters the critic with the
-encoder's features (``mbold.nets.Critic``); the actor and targets are updated on
-every step (``policy_delay``); target networks and the cost run the networks in
-evaluation mode (batch-norm running statistics), and so does the critic in the
-actor's loss, so that the actor maximises the same function the targets use.
+Defaults are Table 2's. Where A.1 is silent they are the authors' release's, each
+a ``QConfig`` field: the CQL gap above; a negative goal reuses the transition of
+a future-goal example, only the goal swapped (``negatives_share_transitions``),
+so each state sees one real and one negative goal; negatives are used or not per
+task (the release has none for reaching: the notebook's ``negative_goals``); the
+action joins the critic after its first linear layer (``action_join``); images
+enter in [-1, 1] (``image_range``). The release's encoder differs from A.1's
+(``encoder``; A.1 stands, see ``mbold.nets``). Our own choices where both are
+silent: the actor and targets are updated on every step (``policy_delay``, as the
+release); target networks and the cost run the networks in evaluation mode
+(batch-norm running statistics), and so does the critic in the actor's loss, so
+that the actor maximises the same function the targets use.
 """
 from __future__ import annotations
 
@@ -63,6 +79,7 @@ class QConfig:
     cql: bool = True  # Lagrangian CQL on (ablation: off)
     cql_actions: int = 10  # uniform random actions per state in the CQL term
     cql_tau: float = 0.0  # slack; 0 takes the task's value from Table 2 (TAU)
+    cql_gap: str = "release"  # "release": logsumexp - log N, mean over critics; "density": CQL(H)'s, per critic
     alpha_lr: float = 1e-3  # Adam on log alpha
     log_alpha_init: float = 0.0  # alpha starts at 1
     # training (Table 2)
@@ -70,13 +87,30 @@ class QConfig:
     batch_size: int = 64  # half future goals, half negative goals
     p: float = 0.3  # geometric parameter of future-goal relabeling
     future_goals: bool = True  # draw future goals
-    negative_goals: bool = True  # draw k-NN negative goals
+    negative_goals: bool = True  # draw k-NN negative goals (release: not for reaching)
+    negatives_share_transitions: bool = True  # negatives reuse the future half's transitions (release)
     knn_frames: int = 200_000  # dataset frames in the k-NN index
+    # networks where A.1 is silent or differs from the release (mbold.nets)
+    action_join: str = "fc1"  # the action enters after the critic's first linear layer (release) or "features"
+    encoder: str = "appendix"  # "appendix" (A.1, stride 2 throughout) or the release's variant
+    image_range: str = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+    diagnostics_every: int = 0  # updates between A.1's diagnostics on validation pairs, logged (0: never)
+    diagnostics_pairs: int = 500  # validation pairs per logged diagnostic
 
     def tau(self, task: str) -> float:
         return self.cql_tau or TAU[task]
+
+    def __post_init__(self):
+        choices = {"cql_gap": ("release", "density"), "action_join": ("fc1", "features"),
+                   "encoder": ("appendix", "release"), "image_range": ("symmetric", "unit")}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"QConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name in ("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"QConfig.{name} must be at least 1, got {getattr(self, name)}")
 
 
 def q_far(gamma: float, r_step: float) -> float:
@@ -111,8 +145,10 @@ class QDistance(nn.Module):
         super().__init__()
         self.task, self.cfg = task, cfg or QConfig()
         self.tau = self.cfg.tau(task)
-        self.critic, self.critic_target = nets.Twin(), nets.Twin()
-        self.actor, self.actor_target = nets.Actor(), nets.Actor()
+        c = self.cfg
+        self.critic, self.critic_target = (nets.Twin(join=c.action_join, encoder_variant=c.encoder)
+                                           for _ in range(2))
+        self.actor, self.actor_target = (nets.Actor(encoder_variant=c.encoder) for _ in range(2))
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.load_state_dict(self.actor.state_dict())
         for m in (self.critic_target, self.actor_target):
@@ -135,6 +171,10 @@ class QDistance(nn.Module):
         self.actor_target.eval()
         return self
 
+    def inputs(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Stacked image pairs as the networks take them."""
+        return nets.images_to_input(obs, goal, "symmetric" if self.cfg.image_range == "symmetric" else "unit")
+
     # --- the losses -----------------------------------------------------------
     def rewards(self, reached: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         c = self.cfg
@@ -154,13 +194,13 @@ class QDistance(nn.Module):
     def target(self, b: dict) -> torch.Tensor:
         """Bellman targets y of a batch."""
         r, done = self.rewards(b["reached"])
-        q = self.next_value(nets.images_to_input(b["next_obs"], b["goal"]))
+        q = self.next_value(self.inputs(b["next_obs"], b["goal"]))
         return r + self.cfg.gamma * (1.0 - done) * q
 
     def critic_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         c = self.cfg
         y = self.target(b)
-        x = nets.images_to_input(b["obs"], b["goal"])
+        x = self.inputs(b["obs"], b["goal"])
         feats = self.critic.encode(x)  # once per state, for its data and random actions
         n, a_dim = b["action"].shape
         m = c.cql_actions if c.cql else 0
@@ -177,25 +217,30 @@ class QDistance(nn.Module):
         loss = bellman.sum()
         if m:
             q_rand = q_all[:, n:].view(2, n, m)
-            log_mu = a_dim * math.log(0.5)
-            gap = (torch.logsumexp(q_rand - log_mu, dim=-1) - q).mean(1)  # (2,)
+            if c.cql_gap == "density":
+                gaps = (torch.logsumexp(q_rand - a_dim * math.log(0.5), dim=-1) - q).mean(1)  # (2,)
+                gap = gaps.sum()  # each critic against tau: sum_j (gap_j - tau) = gap - 2 tau
+                slack = 2.0 * self.tau
+            else:
+                gaps = (torch.logsumexp(q_rand, dim=-1) - math.log(m) - q).mean(1)
+                gap, slack = gaps.mean(), self.tau
             alpha = self.log_alpha.exp().clamp(max=1e6)
-            loss = loss + alpha.detach() * (gap - self.tau).sum()
-            info.update({"cql/gap1": gap[0].item(), "cql/gap2": gap[1].item(),
+            loss = loss + alpha.detach() * (gap - slack)
+            info.update({"cql/gap1": gaps[0].item(), "cql/gap2": gaps[1].item(),
                          "cql/alpha": alpha.item(), "cql/q_random": q_rand.mean().item()})
-            self._gap = gap.detach()
+            self._excess = (gap - slack).detach()
         info["critic/loss"] = loss.item()
         return loss, info
 
-    def alpha_loss(self, gap: torch.Tensor) -> torch.Tensor:
+    def alpha_loss(self, excess: torch.Tensor) -> torch.Tensor:
         """The multiplier's loss: minimising it maximises alpha * (gap - tau)."""
-        return -(self.log_alpha.exp().clamp(max=1e6) * (gap - self.tau).sum())
+        return -(self.log_alpha.exp().clamp(max=1e6) * excess)
 
     def actor_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         """-Q_1(s, pi(s, g), g), the critic in evaluation mode: with batch statistics
         its batch norm would subtract the batch's mean action effect, and the actor
         could not learn to shift its actions."""
-        x = nets.images_to_input(b["obs"], b["goal"])
+        x = self.inputs(b["obs"], b["goal"])
         a = self.actor(x)
         self.critic.eval()
         with torch.no_grad():  # the features do not depend on the action
@@ -213,7 +258,7 @@ class QDistance(nn.Module):
         loss.backward()
         self.critic_opt.step()
         if self.cfg.cql:
-            a_loss = self.alpha_loss(self._gap)
+            a_loss = self.alpha_loss(self._excess)
             self.alpha_opt.zero_grad(set_to_none=True)
             a_loss.backward()
             self.alpha_opt.step()
@@ -260,7 +305,7 @@ class QDistance(nn.Module):
         goal = torch.as_tensor(np.asarray(goal), device=self.device)
         if goal.dim() == 3:
             goal = goal.expand(len(obs), *goal.shape)
-        out = [self.value(nets.images_to_input(obs[i:i + chunk], goal[i:i + chunk]))
+        out = [self.value(self.inputs(obs[i:i + chunk], goal[i:i + chunk]))
                for i in range(0, len(obs), chunk)]
         return torch.cat(out) if out else torch.empty(0, device=self.device)
 
@@ -292,11 +337,21 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
     run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key)
     torch.manual_seed(seed)  # the networks' initialisation
     learner = kind(task, cfg, train.device(device))
-    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals,
-                          negatives=cfg.negative_goals, knn_frames=cfg.knn_frames, seed=seed)
+    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negative_goals,
+                          knn_frames=cfg.knn_frames, seed=seed, shared=cfg.negatives_share_transitions)
+    evaluate = None
+    if cfg.diagnostics_every:
+        from mbold.distances import diagnostics
+
+        def evaluate() -> dict:
+            cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # noqa: E731
+            d = diagnostics.summary(cost, dataset, "val", n=cfg.diagnostics_pairs, p=cfg.p, seed=seed)
+            return {"diag/spearman": d["spearman"], "diag/auc": d["auc_future_vs_negative"]}
+
     log = train.fit(learner, lambda rng: sampler.batch(rng, cfg.batch_size), cfg.iterations,
                     run_dir, seed=seed, log_every=cfg.log_every,
                     checkpoint_every=cfg.checkpoint_every, progress=progress,
-                    desc=f"{kind.label} {task} s{seed}")
+                    desc=f"{kind.label} {task} s{seed}", evaluate=evaluate,
+                    evaluate_every=cfg.diagnostics_every)
     learner.eval()
     return learner, log

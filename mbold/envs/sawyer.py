@@ -12,11 +12,17 @@ Per frame the env reports (``info``) what the study needs besides pixels: the
 end-effector position, the 7 arm joint positions (the k-NN key of A.1) and the
 positions of the task's objects (three boxes, or the door handle).
 Success (Table 4) compares a task-specific measure of the final state with the
-goal's: the end effector (reaching, 0.05 m), every box's xy position (pushing,
-0.05 m: A.3 asks the final distance "of each relevant object" to be below the
-threshold, so the largest of the three counts), the door's slide position (door
-sliding, 0.075 m). The authors' release averaged the three boxes' distances
-instead; ``evaluate`` records that figure too.
+goal's: the end effector (reaching, 0.05 m), the boxes' xy positions (pushing,
+0.05 m), the door's slide position (door sliding, 0.075 m). For pushing A.3 names
+"the final distance to the goal of each relevant object" without saying how the
+three boxes' distances combine; the authors' release, which produced the paper's
+numbers, takes their mean, and so does this study's headline (``TaskSpec.reduce``);
+``evaluate`` records the stricter criterion, every box within the threshold (the
+largest distance), beside it.
+
+Where A.3 is silent the tasks follow the release: reaching keeps the hand in a
+5 cm band of heights and starts every episode with the hand at the table centre;
+pushing and door sliding start the hand uniformly within 0.2 m of it.
 
 The door scene of Lynch et al. (2020) is rebuilt from primitives: a cabinet at the
 back of the table whose front panel slides along x over [0, 0.6] m, with a handle
@@ -43,7 +49,7 @@ ASSETS = pathlib.Path(metaworld.__file__).parent / "assets"
 BASE_XML = ASSETS / "sawyer_xyz" / "sawyer_reach_v3.xml"
 # Bumped whenever the scenes, dynamics or rendering change: datasets and test goals
 # in the cache are keyed by it, so stale artifacts are never reused.
-ENV_VERSION = 2
+ENV_VERSION = 3
 TABLE_CENTRE = np.array([0.0, 0.6])
 CAMERA = "oblique"
 HAND_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
@@ -59,18 +65,22 @@ class TaskSpec:
     hand_low: tuple  # lower corner of the box the hand is kept in (world frame, m)
     hand_high: tuple  # upper corner of that box
     hand_start_z: float  # height of the hand at the start of an episode
+    start_spread: float  # the hand starts uniformly within this many metres (x and y) of the table centre
     noise_std: tuple  # Table 4: std of the data-collection Gaussian per action dimension
     threshold: float  # Table 4: success distance threshold (m)
     compared: str  # Table 4: what the success threshold is measured on
     n_objects: int = 0  # objects whose positions are reported per frame
+    reduce: str = "mean"  # how several objects' distances combine for success: mean (release) or max
 
 
 SPECS = {
-    "reach": TaskSpec("reach", 0.1, (-0.2, 0.4, 0.06), (0.2, 0.8, 0.16), 0.1,
+    # reaching: the release's 5 cm band of hand heights and start at the table centre
+    "reach": TaskSpec("reach", 0.1, (-0.2, 0.4, 0.06), (0.2, 0.8, 0.11), 0.07, 0.0,
                       (0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector"),
-    "push": TaskSpec("push", 0.1, (-0.3, 0.35, 0.06), (0.3, 0.85, 0.11), 0.07,
+    "push": TaskSpec("push", 0.1, (-0.3, 0.35, 0.06), (0.3, 0.85, 0.11), 0.07, 0.2,
                      (0.6, 0.6, 0.3, 0.3), 0.05, "object", n_objects=3),
-    "door": TaskSpec("door", 0.2, (-0.4, 0.4, 0.06), (0.4, 0.8, 0.12), 0.08,
+    # door: Table 4's data std; the release collected with [0.6, 0.6, 0.6, 0.3]
+    "door": TaskSpec("door", 0.2, (-0.4, 0.4, 0.06), (0.4, 0.8, 0.12), 0.08, 0.2,
                      (0.3, 0.3, 0.3, 0.15), 0.075, "slide", n_objects=1),
 }
 
@@ -160,8 +170,8 @@ class SawyerTask(SawyerMocapBase):
     4-D actions in [-1, 1], 30-step episodes.
 
     ``reset(options={"state": s})`` starts from a stored state vector; without it
-    the start is random (hand within 0.2 m of the table centre, boxes or door
-    uniform). Rendering uses the fast path of ``mbold.envs.render``.
+    the start is random (hand within ``start_spread`` of the table centre, boxes or
+    door uniform). Rendering uses the fast path of ``mbold.envs.render``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
@@ -274,7 +284,8 @@ class SawyerTask(SawyerMocapBase):
 
     def _random_start(self) -> None:
         rng = self.np_random
-        hand = np.array([*TABLE_CENTRE + rng.uniform(-0.2, 0.2, 2), self.task.hand_start_z])
+        spread = self.task.start_spread
+        hand = np.array([*TABLE_CENTRE + rng.uniform(-spread, spread, 2), self.task.hand_start_z])
         self._settle_hand(hand)
         if self.task.name == "push":
             self.data.qpos[self._obj_qadr] = self._place_boxes(rng, self.data.body("hand").xpos[:2])
@@ -322,19 +333,23 @@ class SawyerTask(SawyerMocapBase):
 
 
 # --- success (Table 4) -------------------------------------------------------------
-def goal_distance(task: str, ee_pos, obj_pos, goal_ee_pos, goal_obj_pos, reduce: str = "max") -> np.ndarray:
+def goal_distance(task: str, ee_pos, obj_pos, goal_ee_pos, goal_obj_pos, reduce: str | None = None) -> np.ndarray:
     """Distance of a final state to its goal on the quantity Table 4 names.
 
     Arrays may carry leading batch dimensions: ee_pos (..., 3), obj_pos (..., K, 3).
-    reach: l2 of the end effector; push: the largest xy distance of the three boxes
-    (``reduce="mean"`` gives the release's mean over boxes); door: absolute
-    difference of the slide positions (the handle's x).
+    reach: l2 of the end effector; push: the boxes' xy distances combined by
+    ``reduce`` (default the task's ``TaskSpec.reduce``: the mean, the release's
+    criterion; ``"max"``: the largest, every box within the threshold); door:
+    absolute difference of the slide positions (the handle's x).
     """
     if task == "reach":
         return np.linalg.norm(np.asarray(ee_pos) - goal_ee_pos, axis=-1)
     obj, goal = np.asarray(obj_pos), np.asarray(goal_obj_pos)
     if task == "push":
         per_box = np.linalg.norm(obj[..., :2] - goal[..., :2], axis=-1)
+        reduce = reduce or SPECS[task].reduce
+        if reduce not in ("mean", "max"):
+            raise ValueError(f"goal_distance: reduce must be 'mean' or 'max', got {reduce!r}")
         return per_box.mean(-1) if reduce == "mean" else per_box.max(-1)
     if task == "door":
         return np.abs(obj[..., 0, 0] - goal[..., 0, 0])

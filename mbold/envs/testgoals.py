@@ -6,7 +6,12 @@ rejection-sampled so that reaching them needs real motion:
 - reach: the goal is the last state of a 30-step random-policy episode whose hand
   moved at least 0.15 m in xy;
 - push: the last state of a random-policy episode in which exactly one box moved
-  more than 0.075 m and the other two less than 0.01 m;
+  more than ``push_min_move`` and the other two less than 0.01 m, and the hand
+  ended at least ``push_hand_clearance`` from the moved box (the release's "hard"
+  set: the goal image does not show the hand at the box). The reference notes'
+  0.075 m would let a controller that does nothing pass the mean-over-boxes
+  criterion (0.05 m) on any goal whose box moved less than 0.15 m; 0.15 m rules
+  that out, so success needs the box pushed;
 - door: the door moves 0.3 m, from c - 0.15 to c + 0.15 (or back), c ~ U(0.15, 0.45).
   Random episodes almost never slide the door that far, so the goal state is the
   last state of a random episode from the start with the door set to its goal
@@ -37,18 +42,24 @@ class GoalConfig:
     n_goals: int = 100  # A.3: 100 test goals per task
     seed: int = 2021  # fixes the goals; independent of the dataset seeds
     max_tries: int = 200_000  # random episodes tried before giving up
+    push_min_move: float = 0.15  # push: the moved box's displacement (m); reference notes 0.075
+    push_hand_clearance: float = 0.125  # push: the hand's final xy distance from the moved box (m, release)
 
     def key(self) -> dict:
         return {**asdict(self), "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}
 
 
-def accepts(task: str, start: dict, goal: dict) -> bool:
+def accepts(task: str, start: dict, goal: dict, cfg: GoalConfig | None = None) -> bool:
     """The rejection criterion on the measurements of a start and a goal state."""
+    cfg = cfg or GoalConfig(task=task)
     if task == "reach":
         return float(np.linalg.norm(goal["ee_pos"][:2] - start["ee_pos"][:2])) >= 0.15
     if task == "push":
         moved = np.linalg.norm(goal["obj_pos"][:, :2] - start["obj_pos"][:, :2], axis=-1)
-        return int((moved > 0.075).sum()) == 1 and int((moved < 0.01).sum()) == 2
+        if not (int((moved > cfg.push_min_move).sum()) == 1 and int((moved < 0.01).sum()) == 2):
+            return False
+        box = goal["obj_pos"][int(np.argmax(moved)), :2]
+        return float(np.linalg.norm(goal["ee_pos"][:2] - box)) >= cfg.push_hand_clearance
     if task == "door":
         return abs(float(goal["obj_pos"][0, 0] - start["obj_pos"][0, 0])) >= 0.3 - 1e-6
     raise ValueError(f"unknown task {task!r}")
@@ -72,7 +83,7 @@ def _random_rollout(env, rng) -> dict:
     return info
 
 
-def _draw(env, rng, task: str):
+def _draw(env, rng, task: str, cfg: GoalConfig):
     _, start = env.reset(seed=int(rng.integers(2**31)))
     if task == "door":
         centre = rng.uniform(0.15, 0.45)
@@ -92,7 +103,7 @@ def _draw(env, rng, task: str):
         goal = env.measurements()
     else:
         goal = _random_rollout(env, rng)
-    return (start, goal) if accepts(task, start, goal) else None
+    return (start, goal) if accepts(task, start, goal, cfg) else None
 
 
 def make_goals(cfg: GoalConfig, env=None) -> dict:
@@ -107,7 +118,7 @@ def make_goals(cfg: GoalConfig, env=None) -> dict:
             raise RuntimeError(f"{cfg.task}: only {len(pairs)} of {cfg.n_goals} test goals "
                                f"accepted in {tries} random episodes")
         tries += 1
-        drawn = _draw(env, rng, cfg.task)
+        drawn = _draw(env, rng, cfg.task, cfg)
         if drawn is not None:
             pairs.append(drawn)
     out = {"tries": np.array(tries)}

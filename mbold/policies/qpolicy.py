@@ -89,7 +89,7 @@ class QPolicy:
 
     @torch.no_grad()
     def act(self, obs, info) -> np.ndarray:
-        x = nets.images_to_input(torch.as_tensor(obs, device=self.q.device)[None], self.goal)
+        x = self.q.inputs(torch.as_tensor(obs, device=self.q.device)[None], self.goal)
         best, _ = best_of_random(twin_min_scores(self.q.critic_target, x), 1, self.n, 4, self.generator,
                                  self.q.device)
         return best[0].cpu().numpy()
@@ -108,5 +108,5 @@ class ActorPolicy:
 
     @torch.no_grad()
     def act(self, obs, info) -> np.ndarray:
-        x = nets.images_to_input(torch.as_tensor(obs, device=self.q.device)[None], self.goal)
+        x = self.q.inputs(torch.as_tensor(obs, device=self.q.device)[None], self.goal)
         return self.q.actor_target(x)[0].cpu().numpy()

@@ -8,3 +8,5 @@ knn_frames: 200000  # A.1 (the index holds all 83,700 train frames)
 log_every: 50
 checkpoint_every: 1000
 eval_pairs: 2000
+diagnostics_every: 1000
+diagnostics_pairs: 500

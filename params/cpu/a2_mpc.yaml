@@ -12,4 +12,4 @@ video_iterations: 3000
 sampling_k: 270.0  # own predictions replace the true frames around update 1,500
 video_eval_windows: 128
 n_gifs: 3
-oracle_goals: 6  # goals also planned with the true simulator (a diagnostic)
+ladder_goals: 20  # the planning ladder on the same 20 goals

@@ -5,10 +5,5 @@ episodes: 10000  # A.3
 n_goals: 100  # A.3
 variants: [no_cql, rewards_0_1]
 eval_pairs: 5000
-samples: 200  # Table 3
-cem_iterations: 3  # Table 3
-elites: 10  # Table 3
-horizon: 13  # Table 3
-execute: 6  # Table 3
 n_gifs: 5
 device: auto

@@ -21,3 +21,12 @@ noise_clip: 0.2  # Table 2: actor network maximum noise magnitude
 cql_actions: 10  # Table 2: CQL number of randomly selected actions
 cql_tau: {reach: 3.0, push: 3.0, door: 10.0}  # Table 2: CQL slack parameter per task
 alpha_lr: 0.001  # Table 2: CQL Lagrange multiplier learning rate
+# where A.1 is silent, the authors' release (README, "Which source decides")
+cql_gap: release  # logsumexp over the random actions minus log 10, averaged over the two critics
+negative_goals: {reach: false, push: true, door: true}  # the release trains reaching without k-NN negatives
+negatives_share_transitions: true  # a negative goal swaps the goal of a future-goal example
+action_join: fc1  # the action joins the critic after its first linear layer
+image_range: symmetric  # images in [-1, 1]
+encoder: appendix  # A.1's stride-2 encoder (the release's 4th conv has stride 1: A.1 stands)
+diagnostics_every: 5000
+diagnostics_pairs: 1000

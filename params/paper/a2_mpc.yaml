@@ -17,4 +17,6 @@ execute: 6  # Table 3: actions executed per planning step
 replan_ablation: true  # A.2: replanning every 6 against every 13 steps
 n_gifs: 5
 device: auto
-oracle_goals: 0  # the true-simulator diagnostic is not part of the paper
+ladder_goals: 100  # the planning ladder (a diagnostic, not in the paper) on every goal
+# where A.2 is silent: the planner's choices (README, "A.2"); the cost frame rule is the release's
+cem_clip_to_episode: true

@@ -3,10 +3,5 @@ tasks: [reach, push, door]
 seeds: [0, 1, 2, 3, 4]
 episodes: 10000
 n_goals: 100
-samples: 200  # Table 3
-cem_iterations: 3  # Table 3
-elites: 10  # Table 3
-horizon: 13  # Table 3
-execute: 6  # Table 3
 n_gifs: 5
 device: auto

@@ -10,10 +10,5 @@ lr: 0.0003  # C.2: as the Q-distance (Table 2)
 log_every: 500
 checkpoint_every: 20000
 eval_pairs: 5000
-samples: 200  # Table 3
-cem_iterations: 3  # Table 3
-elites: 10  # Table 3
-horizon: 13  # Table 3
-execute: 6  # Table 3
 n_gifs: 5
 device: auto

@@ -4,7 +4,4 @@ seeds: [0]
 episodes: 40
 n_goals: 4
 eval_pairs: 50
-samples: 16
-cem_iterations: 2
-elites: 4
 n_gifs: 1

@@ -3,7 +3,4 @@ tasks: [reach, push, door]
 seeds: [0]
 episodes: 40
 n_goals: 4
-samples: 16
-cem_iterations: 2
-elites: 4
 n_gifs: 1

@@ -7,7 +7,4 @@ iterations: 6
 log_every: 2
 checkpoint_every: 3
 eval_pairs: 50
-samples: 16
-cem_iterations: 2
-elites: 4
 n_gifs: 1
