@@ -23,11 +23,11 @@ The cost scores the frame the episode ends on when fewer than ``horizon`` steps
 remain: a plan made at step t of a 30-step episode imagines min(13, 30 - t)
 steps (the authors' release does the same; scoring a frame past the episode's end
 lets the hand pass through the goal). Where A.2 is silent the release made other
-choices, each an option of ``CEMConfig`` (measured in the README): it executes the
-single cheapest sample of the last iteration rather than the mean, keeps the
-initial std instead of refitting it, weights the elites by exp(-(cost - min cost))
-for the new mean, and executes a zero action at t = 0 so that planning starts
-with two real context frames.
+choices, and ``CEMConfig``'s defaults follow it (measured in the README; ``CLASSIC``
+gives textbook CEM): it executes the single cheapest sample of the last iteration
+rather than the mean, keeps the initial std instead of refitting it, weights the
+elites by exp(-(cost - min cost)) for the new mean, and executes a zero action at
+t = 0 so that planning starts with two real context frames.
 
 The cost is any callable ``cost(final_frames (N, 64, 64, 3) uint8, goal (64, 64, 3))
 -> (N,)``, lower is better: MBOLD's is minus the Q-distance, Visual Foresight's
@@ -59,10 +59,10 @@ class CEMConfig:
     # where A.2 is silent (the release's choice in brackets)
     episode_steps: int = 30  # the episode's length: no plan imagines past its last step (release: the same)
     clip_to_episode: bool = True  # False: always imagine ``horizon`` steps, even past the episode's end
-    executed: str = "mean"  # what is executed: the final "mean", or the "best" sample of the last iteration (best)
-    refit_std: bool = True  # refit the std to the elites (False: keep the initial std)
-    elite_weights: str = "uniform"  # the new mean: "uniform" over the elites or "exp" of minus the cost (exp)
-    zero_first_action: bool = False  # execute a zero action at t = 0 and plan from two real frames (True)
+    executed: str = "best"  # what is executed: the "best" sample of the last iteration (release) or the "mean"
+    refit_std: bool = False  # refit the std to the elites (release: no, every iteration samples with the initial std)
+    elite_weights: str = "exp"  # the new mean: elites weighted by "exp" of minus the cost (release) or "uniform"
+    zero_first_action: bool = True  # a zero action at t = 0, then plans from two real frames (release)
 
     def __post_init__(self):
         if self.executed not in ("mean", "best"):
@@ -77,7 +77,9 @@ class CEMConfig:
 
 
 RELEASE = {"executed": "best", "refit_std": False, "elite_weights": "exp", "zero_first_action": True}
-"""The authors' release's CEM choices where A.2 is silent (``CEMConfig(**RELEASE)``)."""
+"""The authors' release's CEM choices where A.2 is silent: ``CEMConfig``'s defaults."""
+CLASSIC = {"executed": "mean", "refit_std": True, "elite_weights": "uniform", "zero_first_action": False}
+"""Textbook CEM instead: refit mean and std to the elites, execute the mean."""
 
 
 def filter_shrink(beta: float) -> float:

@@ -51,10 +51,10 @@ elites = 10  # Table 3
 horizon = 13  # Table 3
 execute = 6  # Table 3: actions executed per plan
 cem_clip_to_episode = True  # no plan imagines past the episode's last step (the release's rule)
-cem_executed = "mean"  # execute the final "mean" or the "best" sample of the last iteration (release: best)
-cem_refit_std = True  # refit the std to the elites (release: False)
-cem_elite_weights = "uniform"  # the elites' mean: "uniform" or "exp" of minus the cost (release: exp)
-cem_zero_first_action = False  # a zero action at t = 0, then plans from two real frames (release: True)
+cem_executed = "best"  # execute the "best" sample of the last iteration (release) or the final "mean"
+cem_refit_std = False  # refit the std to the elites (release: no)
+cem_elite_weights = "exp"  # the elites' mean weighted by "exp" of minus the cost (release) or "uniform"
+cem_zero_first_action = True  # a zero action at t = 0, then plans from two real frames (release)
 replan_ablation = True  # also plan every 13 steps (A.2's ablation)
 ladder_goals = 1  # first goals also planned with the true simulator (the ladder's first two rungs)
 n_gifs = 2  # episode GIFs

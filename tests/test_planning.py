@@ -4,12 +4,12 @@ steps; the release's CEM options do what they say."""
 import numpy as np
 import pytest
 
-from mbold.planning import RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
+from mbold.planning import CLASSIC, RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
 
 
 def test_cem_converges_on_a_quadratic():
     target = np.array([[0.5, -0.4, 0.3, 0.0], [0.6, -0.2, 0.0, 0.1], [0.7, 0.0, -0.3, 0.2]])
-    cfg = CEMConfig(iterations=10, horizon=3)
+    cfg = CEMConfig(iterations=10, horizon=3, **CLASSIC)
     rng = np.random.default_rng(0)
     score = lambda a: ((a - target) ** 2).sum((1, 2))  # noqa: E731
     start = score(np.zeros((1, 3, 4)))[0]
@@ -47,7 +47,7 @@ class CountingModel:
 def run_episode(execute, steps=30, **options):
     model = CountingModel()
     goal = {"goal_image": np.full((64, 64, 3), 255, np.uint8)}
-    planner = CEMPlanner("reach", model, pixel_cost, CEMConfig(execute=execute, **options), seed=0)
+    planner = CEMPlanner("reach", model, pixel_cost, CEMConfig(execute=execute, **{**CLASSIC, **options}), seed=0)
     planner.reset(None, goal)
     actions = []
     for t in range(steps):
@@ -77,6 +77,10 @@ def test_no_plan_imagines_past_the_episode_end():
     assert horizons == [13, 13, 13, 12, 6]  # plans at steps 0, 6, 12, 18, 24 of 30
     _, model, _ = run_episode(6, clip_to_episode=False)
     assert [a.shape[1] for a in model.actions[::3]] == [13] * 5
+
+
+def test_the_defaults_are_the_release_choices():
+    assert {k: getattr(CEMConfig(), k) for k in RELEASE} == RELEASE
 
 
 def test_release_options_zero_first_action_and_fixed_std():
@@ -111,7 +115,7 @@ def test_exp_elite_weights_favour_the_cheapest():
         c = np.arange(len(a), dtype=float) * 10.0  # sample 0 far cheaper than the rest
         return c
 
-    cfg = CEMConfig(horizon=2, iterations=1, elite_weights="exp")
+    cfg = CEMConfig(horizon=2, iterations=1, elite_weights="exp", executed="mean")
     mean, _ = cem(score, np.zeros((2, 4)), np.full((2, 4), 0.3), cfg, np.random.default_rng(0))
     assert np.allclose(mean, calls[0][0], atol=1e-3)  # weights exp(-10 k): all on the cheapest
 

@@ -20,3 +20,7 @@ device: auto
 ladder_goals: 100  # the planning ladder (a diagnostic, not in the paper) on every goal
 # where A.2 is silent: the planner's choices (README, "A.2"); the cost frame rule is the release's
 cem_clip_to_episode: true
+cem_executed: best  # the release executes the cheapest sample of the last iteration
+cem_refit_std: false  # and resamples every iteration with the initial std
+cem_elite_weights: exp  # around the elites' mean weighted by exp(-(cost - min cost))
+cem_zero_first_action: true  # after a zero first action
