@@ -11,8 +11,15 @@ notebook) with papermill and writes
     results/<preset>/notebooks/<name>-<task>-s<seed>.ipynb   the executed notebook
     results/<preset>/records/<name>-<task>-s<seed>.json      its result record
 
-A run whose record holds the same parameters and notebook source is skipped;
-change either and it runs again. Large artifacts live in the cache
+A run is up to date when its record holds the same parameters and notebook
+source and the fingerprints of the records it depends on (every earlier
+notebook's run of its task and seed; for ``tables``, every run), and those are up
+to date in turn: changing the a1 notebook's parameters makes a2 and everything
+after it stale. ``python -m mbold plan`` lists each run with the reason it is
+stale. A run's record is replaced only when the run finishes (the notebook writes
+a partial record that the runner renames into place), and one runner at a time
+works on a results folder and on a cache (a file lock on each; a second runner
+waits, saying which lock it waits for). Large artifacts live in the cache
 (``mbold.cache``), so a rerun reuses what earlier runs computed.
 
     python -m mbold run --preset cpu [--notebook NAME ...] [--tasks T ...] [--seeds S ...] [--force]
@@ -40,9 +47,18 @@ ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
 NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "c1_vae_distance",
              "c2_temporal_distance", "c3_q_policy", "a1_ablations", "tables")
-# Run once per preset, not per (task, seed), after the others; always rerun (it takes
-# seconds and reads every record).
+# Run once per preset, not per (task, seed), after the others (it reads every record).
 STUDY_WIDE = ("tables",)
+# Parameters that count something: at least 1 (0 allowed for the second set).
+POSITIVE = {"episodes", "n_goals", "eval_goals", "iterations", "batch_size", "knn_frames", "cql_actions",
+            "log_every", "checkpoint_every", "eval_pairs", "diagnostics_pairs", "video_width", "video_iterations",
+            "video_batch_size", "video_eval_windows", "samples", "cem_iterations", "elites", "horizon", "execute",
+            "latent", "maxdist", "shooting_actions"}
+NON_NEGATIVE = {"workers", "n_gifs", "ladder_goals", "diagnostics_every", "cdna_kernels"}
+POSITIVE_REAL = {"lr", "alpha_lr", "video_lr", "sampling_k", "kl_weight"}
+UNIT_INTERVAL = {"p", "gamma", "polyak"}  # in (0, 1]
+# Parameters several notebooks must agree on (the dataset, the test goals, the goals planned for).
+SHARED = ("episodes", "n_goals", "goal_seed", "eval_goals")
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")
@@ -102,6 +118,17 @@ class Study:
         exec(compile(cells[0].source, f"{source}:parameters", "exec"), {}, values)
         return {k: v for k, v in values.items() if not k.startswith("_")}
 
+    def notebook_types(self, name: str) -> dict:
+        """The declared types (annotations) of a notebook's parameters, for those whose
+        default is None: ``eval_goals: int | None = None``."""
+        import jupytext
+
+        nb = jupytext.read(self.root / "notebooks" / f"{name}.py")
+        cell = next(c for c in nb.cells if "parameters" in c.metadata.get("tags", []))
+        values: dict = {}
+        exec(compile(cell.source, f"{name}:parameters", "exec", dont_inherit=True), {}, values)
+        return dict(values.get("__annotations__", {}))
+
     def load_params(self, preset: str, name: str) -> tuple[Path, dict, list, list]:
         if preset not in self.presets():
             raise StudyError(f"unknown preset {preset!r}: expected one of {self.presets()} "
@@ -115,7 +142,7 @@ class Study:
             raise StudyError(f"{path}: not valid YAML: {e}") from e
         if not isinstance(raw, dict):
             raise StudyError(f"{path}: expected a mapping of keys to values")
-        defaults = self.notebook_defaults(name)
+        defaults, types = self.notebook_defaults(name), None
         tasks = raw.pop("tasks", list(TASKS))
         seeds = raw.pop("seeds", [0])
         if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks):
@@ -129,8 +156,27 @@ class Study:
                 known = sorted(k for k in defaults if k not in INJECTED)
                 raise StudyError(f"{path}: unknown key {key!r}; notebook {name!r} takes {known} "
                                  f"(and the runner's {list(RUNNER_KEYS)})")
-            _check_type(path, key, value, defaults[key])
+            if defaults[key] is None:
+                types = types if types is not None else self.notebook_types(name)
+            _check_type(path, key, value, defaults[key], (types or {}).get(key))
+            _check_range(path, key, value)
         return path, raw, tasks, seeds
+
+    def check_shared(self, preset: str) -> None:
+        """Every notebook of ``preset`` that has one of the ``SHARED`` parameters gives
+        it the same value (its file's, else its notebook's default)."""
+        seen: dict = {}
+        for name in NOTEBOOKS:
+            path, params, _, _ = self.load_params(preset, name)
+            defaults = self.notebook_defaults(name)
+            for key in SHARED:
+                if key not in defaults:
+                    continue
+                value = params.get(key, defaults[key])
+                if key in seen and seen[key][1] != value:
+                    raise StudyError(f"{path}: {key} = {value!r}, but {seen[key][0]} has {key} = {seen[key][1]!r}; "
+                                     f"the notebooks of a preset share it (the same dataset and test goals)")
+                seen.setdefault(key, (path, value))
 
     def plan(self, preset: str, notebooks=None, tasks=None, seeds=None) -> list[Run]:
         """Every run of the selection, checked, in execution order."""
@@ -141,6 +187,7 @@ class Study:
         for t in tasks or []:
             if t not in TASKS:
                 raise StudyError(f"unknown task {t!r}: expected one of {list(TASKS)}")
+        self.check_shared(preset)
         runs = []
         for name in sorted(names, key=NOTEBOOKS.index):
             path, params, file_tasks, file_seeds = self.load_params(preset, name)
@@ -157,29 +204,75 @@ class Study:
                         continue
                     runs.append(Run(name, task, seed, dict(params), self.root / "notebooks" / f"{name}.py",
                                     path, preset))
+        if (tasks or seeds is not None) and not any(r.task is not None for r in runs):
+            offered = {(n, t, sd) for n in names if n not in STUDY_WIDE
+                       for _, _, ts, ss in [self.load_params(preset, n)] for t in ts for sd in ss}
+            raise StudyError(f"preset {preset!r} has no run of {names if notebooks else 'any notebook'} for "
+                             f"tasks {tasks or 'any'} and seeds {seeds if seeds is not None else 'any'}; its runs "
+                             f"have tasks {sorted({t for _, t, _ in offered})} and seeds "
+                             f"{sorted({sd for _, _, sd in offered})}")
         return runs
 
-    # --- execution ------------------------------------------------------------------
+    # --- what is up to date ---------------------------------------------------------
     def paths(self, run: Run) -> tuple[Path, Path]:
         base = self.results / run.preset
         return base / "notebooks" / f"{run.stem}.ipynb", base / "records" / f"{run.stem}.json"
 
-    def is_done(self, run: Run) -> bool:
-        if run.notebook in STUDY_WIDE:
-            return False
-        nb_path, rec_path = self.paths(run)
-        if not (nb_path.exists() and rec_path.exists()):
-            return False
-        try:
-            return json.loads(rec_path.read_text()).get("fingerprint") == run.fingerprint()
-        except (json.JSONDecodeError, OSError):
-            return False
+    def upstream(self, run: Run, runs: list[Run]) -> list[Run]:
+        """The runs of ``runs`` whose records and artifacts ``run`` reads: every other
+        run for a study-wide notebook; else each earlier notebook's run of the same
+        task and seed, or of the same task and every seed where that notebook does not
+        run this seed (the a3 dataset, one seed for all)."""
+        if run.task is None:
+            return [r for r in runs if r.task is not None]
+        order = NOTEBOOKS.index(run.notebook)
+        out = []
+        for name in NOTEBOOKS[:order]:
+            same = [r for r in runs if r.notebook == name and r.task == run.task]
+            mine = [r for r in same if r.seed == run.seed]
+            out += mine or same
+        return out
 
-    def execute(self, run: Run, progress: bool = True) -> dict:
+    def _record(self, run: Run) -> dict | None:
+        try:
+            return json.loads(self.paths(run)[1].read_text())
+        except (OSError, ValueError):
+            return None
+
+    def status(self, runs: list[Run]) -> dict[str, str]:
+        """For every run of ``runs`` (a whole preset's plan, so that dependencies are
+        known): "" when up to date, else why it is not."""
+        out: dict[str, str] = {}
+        for run in runs:  # in execution order: a run's dependencies come first
+            rec = self._record(run)
+            if rec is None or not self.paths(run)[0].exists():
+                out[run.stem] = "no record"
+            elif rec.get("fingerprint") != run.fingerprint():
+                out[run.stem] = "parameters or notebook changed"
+            else:
+                ups, seen = self.upstream(run, runs), rec.get("upstream") or {}
+                stale = [u.stem for u in ups if out.get(u.stem)]
+                changed = [u.stem for u in ups if not out.get(u.stem)
+                           and seen.get(u.stem) != (self._record(u) or {}).get("fingerprint")]
+                out[run.stem] = (f"depends on {', '.join(stale)}, not up to date" if stale else
+                                 f"{', '.join(changed)} changed since it ran" if changed else "")
+        return out
+
+    def is_done(self, run: Run) -> bool:
+        """Whether ``run`` is up to date (its dependencies judged on its preset's plan)."""
+        return not self.status(self.plan(run.preset))[run.stem]
+
+    # --- execution ------------------------------------------------------------------
+
+    def execute(self, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:
+        """Run one notebook; its record lands only if it finishes (the previous one
+        stays until then). ``upstream``: the runs it depends on, whose fingerprints
+        the record keeps."""
         import jupytext
         import papermill as pm
 
-        nb_path, rec_path = self.paths(run)
+        nb_path, final_path = self.paths(run)
+        rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
         nb_path.parent.mkdir(parents=True, exist_ok=True)
         rec_path.parent.mkdir(parents=True, exist_ok=True)
         params = {**run.params, "preset": run.preset, "results_dir": _shown(self.results / run.preset, self.root),
@@ -187,6 +280,7 @@ class Study:
         if run.task is not None:
             params.update(task=run.task, seed=run.seed)
         rec_path.unlink(missing_ok=True)
+        seen = {u.stem: (self._record(u) or {}).get("fingerprint") for u in upstream}
         source_text = run.source.read_text()  # the record's fingerprint is of what ran
         start = time.time()
         with tempfile.TemporaryDirectory() as tmp:
@@ -208,9 +302,10 @@ class Study:
         record = json.loads(rec_path.read_text())
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
-                      fingerprint=run.fingerprint(source_text), wall_seconds=time.time() - start,
+                      fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
                       finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
-        cache.atomic_write_json(rec_path, record)
+        cache.atomic_write_json(final_path, record)
+        rec_path.unlink(missing_ok=True)
         return record
 
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
@@ -226,7 +321,32 @@ class Study:
         if type(jobs) is not int or jobs < 1:
             raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
         runs = self.plan(preset, notebooks, tasks, seeds)
-        todo = [r for r in runs if force or not self.is_done(r)]
+        with self.locks(preset):
+            return self._run(preset, runs, force, progress, jobs)
+
+    def locks(self, preset: str):
+        """The results folder's and the cache's locks, held for a whole invocation; a
+        second runner says which one it waits for, and waits."""
+        import contextlib
+
+        from filelock import FileLock, Timeout
+
+        stack = contextlib.ExitStack()
+        for folder in (self.results / preset, cache.root()):
+            folder.mkdir(parents=True, exist_ok=True)
+            lock = FileLock(str(folder / ".runner.lock"))
+            try:
+                lock.acquire(timeout=0)
+            except Timeout:
+                print(f"another runner holds {folder / '.runner.lock'}; waiting for it to finish", flush=True)
+                lock.acquire()
+            stack.callback(lock.release)
+        return stack
+
+    def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int) -> list[dict]:
+        full = self.plan(preset)
+        state = self.status(full)
+        todo = [r for r in runs if force or state[r.stem]]
         print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         if not todo:
@@ -244,7 +364,7 @@ class Study:
 
         def work(run: Run) -> None:
             try:
-                finished.put((run, self.execute(run, progress and jobs == 1), None))
+                finished.put((run, self.execute(run, progress and jobs == 1, self.upstream(run, full)), None))
             except BaseException as e:  # handed to the main thread, which raises it
                 finished.put((run, None, e))
 
@@ -372,9 +492,29 @@ def _shown(path: Path, root: Path) -> str:
         return str(path)
 
 
-def _check_type(path: Path, key: str, value, default) -> None:
+def _check_range(path: Path, key: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    bad = ((key in POSITIVE and value < 1) or (key in NON_NEGATIVE and value < 0)
+           or (key in POSITIVE_REAL and value <= 0) or (key in UNIT_INTERVAL and not 0 < value <= 1))
+    if bad:
+        need = ("at least 1" if key in POSITIVE else "at least 0" if key in NON_NEGATIVE
+                else "positive" if key in POSITIVE_REAL else "in (0, 1]")
+        raise StudyError(f"{path}: key {key!r} must be {need}, got {value!r}")
+
+
+def _check_type(path: Path, key: str, value, default, declared=None) -> None:
     expected = type(default)
     if default is None:
+        if declared is None or value is None:
+            return
+        allowed = tuple(t for t in getattr(declared, "__args__", (declared,)) if t is not type(None))
+        ok = isinstance(value, allowed) and not (isinstance(value, bool) and bool not in allowed)
+        if float in allowed and isinstance(value, int) and not isinstance(value, bool):
+            ok = True
+        if not ok:
+            raise StudyError(f"{path}: key {key!r} must be {declared} (as the notebook declares), "
+                             f"got {type(value).__name__} {value!r}")
         return
     ok = isinstance(value, expected) and not (expected is int and isinstance(value, bool))
     if expected is float and isinstance(value, int) and not isinstance(value, bool):
@@ -398,8 +538,9 @@ def main(argv=None) -> int:
     r.add_argument("--results", help="results folder (default: results/ of the checkout)")
     r.add_argument("--jobs", type=int, default=1,
                    help="runs in parallel, each with cores/jobs threads (default 1; the cpu preset is timed with 2)")
-    p = sub.add_parser("plan", help="list the runs of a preset and whether they are up to date")
+    p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
+    p.add_argument("--results", help="results folder (default: results/ of the checkout)")
     args = ap.parse_args(argv)
     import logging
 
@@ -408,9 +549,10 @@ def main(argv=None) -> int:
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "plan":
-            study = Study()
-            for run in study.plan(args.preset):
-                print(f"{'done' if study.is_done(run) else 'todo'}  {run.stem}")
+            study = Study(results=args.results)
+            runs = study.plan(args.preset)
+            for stem, why in study.status(runs).items():
+                print(f"done  {stem}" if not why else f"todo  {stem}  ({why})")
             return 0
         Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
                                         jobs=args.jobs)

@@ -17,8 +17,9 @@ def root(tmp_path):
 
 
 def write(root, preset, name, text):
+    """Override keys of a parameter file (YAML keeps the last of a repeated key)."""
     path = root / "params" / preset / f"{name}.yaml"
-    path.write_text(text)
+    path.write_text(path.read_text() + "\n" + text)
     return path
 
 
@@ -79,6 +80,119 @@ def test_selection_by_task_and_seed(root):
     assert [(r.task, r.seed) for r in runs] == [("push", 1)]
     with pytest.raises(StudyError, match="unknown task 'fly'"):
         Study(root).plan("smoke", tasks=["fly"])
+
+
+def test_a_selection_that_matches_no_run_is_an_error(root):
+    with pytest.raises(StudyError, match=r"no run of .* seeds \[7\].* seeds \[0\]"):
+        Study(root).plan("smoke", seeds=[7])
+    with pytest.raises(StudyError, match="tasks \\['reach'\\]"):
+        Study(root).plan("smoke", ["a1_ablations"], tasks=["reach"])  # the ablations run on door only
+
+
+@pytest.mark.parametrize("name,text,message", [
+    ("a1_distance", "iterations: 0\n", "'iterations' must be at least 1, got 0"),
+    ("a3_environments", "episodes: -3\n", "'episodes' must be at least 1, got -3"),
+    ("a2_mpc", "ladder_goals: -1\n", "'ladder_goals' must be at least 0"),
+    ("a1_distance", "gamma: 1.5\n", "'gamma' must be in (0, 1]"),
+    ("a2_mpc", "eval_goals: many\n", "'eval_goals' must be int | None"),
+    ("c3_q_policy", "iterations: 2.5\n", "'iterations' must be int | None"),
+])
+def test_ranges_and_declared_types_are_checked_up_front(root, name, text, message):
+    path = write(root, "smoke", name, text)
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("smoke")
+    assert str(path) in str(e.value) and message in str(e.value)
+
+
+def test_a_shared_parameter_must_agree_across_notebooks(root):
+    path = write(root, "smoke", "a2_mpc", "episodes: 30\n")
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("smoke", ["a3_environments"])  # checked whatever the selection
+    assert str(path) in str(e.value) and "episodes = 30" in str(e.value) and "share it" in str(e.value)
+
+
+def fake_records(study, runs, changed=()):
+    """Records as the runner writes them, for ``runs`` in order; a stem in ``changed``
+    gets a fingerprint its dependants did not see."""
+    fps = {}
+    for run in runs:
+        nb, rec = study.paths(run)
+        nb.parent.mkdir(parents=True, exist_ok=True)
+        rec.parent.mkdir(parents=True, exist_ok=True)
+        nb.write_text("{}")
+        ups = {u.stem: fps[u.stem] for u in study.upstream(run, runs)}
+        fps[run.stem] = run.fingerprint()
+        rec.write_text(json.dumps({"fingerprint": fps[run.stem], "upstream": ups, "wall_seconds": 1.0}))
+    for stem in changed:
+        run = next(r for r in runs if r.stem == stem)
+        path = study.paths(run)[1]
+        path.write_text(json.dumps({**json.loads(path.read_text()), "upstream": {"x": "rerun"}}))
+
+
+def test_a_changed_earlier_notebook_makes_every_later_one_stale(root):
+    study = Study(root, results=root / "results")
+    runs = study.plan("smoke")
+    fake_records(study, runs)
+    assert not any(study.status(runs).values())  # all up to date, tables included
+    assert study.run("smoke", progress=False) == []
+    write(root, "smoke", "a1_distance", "lr: 0.001\n")
+    runs = study.plan("smoke")
+    why = study.status(runs)
+    assert why["a1_distance-reach-s0"] == "parameters or notebook changed"
+    assert why["a3_environments-reach-s0"] == ""
+    assert "depends on a1_distance-reach-s0" in why["a2_mpc-reach-s0"]
+    assert why["c3_q_policy-reach-s0"] and why["tables"]
+    assert not why["a3_environments-push-s0"]  # only what comes after a1
+
+
+def test_a_dependency_rerun_since_makes_a_run_stale(root):
+    study = Study(root, results=root / "results")
+    runs = study.plan("smoke", tasks=["door"])
+    fake_records(study, runs)
+    rec = study.paths(runs[0])[1]  # a3 door reran with another result: a new fingerprint on file
+    rec.write_text(json.dumps({**json.loads(rec.read_text()), "fingerprint": runs[0].fingerprint()}))
+    b = study.paths(runs[1])[1]
+    b.write_text(json.dumps({**json.loads(b.read_text()), "upstream": {runs[0].stem: "an older run"}}))
+    why = study.status(study.plan("smoke"))
+    assert why["a1_distance-door-s0"] == "a3_environments-door-s0 changed since it ran"
+
+
+def test_cli_plan_says_why(root, capsys, monkeypatch):
+    out = root / "results"
+    assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
+    assert "todo  a3_environments-reach-s0  (no record)" in capsys.readouterr().out
+
+
+def test_a_failed_rerun_keeps_the_previous_record(root):
+    study = Study(root, results=root / "results")
+    run = study.plan("smoke", ["a3_environments"], tasks=["reach"])[0]
+    fake_records(study, [run])
+    before = study.paths(run)[1].read_text()
+    (root / "notebooks" / "a3_environments.py").write_text(
+        run.source.read_text().replace("# %%\n", "# %%\nraise RuntimeError('broken on purpose')\n", 1))
+    with pytest.raises(Exception, match="broken on purpose"):
+        study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False)
+    assert study.paths(run)[1].read_text() == before
+    assert study.paths(run)[0].with_suffix(".failed.ipynb").exists()
+
+
+def test_a_second_runner_waits_for_the_lock(root, capsys):
+    import subprocess
+    import sys
+    import time
+
+    lock = root / "results" / "smoke" / ".runner.lock"
+    lock.parent.mkdir(parents=True)
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from filelock import FileLock; "
+                               "l = FileLock(sys.argv[1]); l.acquire(); print('held', flush=True); time.sleep(1.5)",
+                               str(lock)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "held"
+    t = time.time()
+    with Study(root, results=root / "results").locks("smoke"):
+        waited = time.time() - t
+    holder.wait()
+    said = capsys.readouterr().out
+    assert waited > 0.5 and f"another runner holds {lock}; waiting" in said
 
 
 @pytest.fixture(scope="module")
@@ -171,12 +285,13 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
 def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []
+    assert study.run("smoke", progress=False) == []  # the tables too: nothing changed
     assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], force=True, progress=False)) == 1
 
 
 def test_changed_parameters_change_the_fingerprint(root):
     before = Study(root).plan("smoke", tasks=["reach"])[0].fingerprint()
-    write(root, "smoke", "a3_environments", "tasks: [reach]\nepisodes: 13\nn_goals: 4\n")
+    write(root, "smoke", "a3_environments", "tasks: [reach]\nn_gifs: 0\n")
     after = Study(root).plan("smoke", tasks=["reach"])[0].fingerprint()
     assert before != after
 
