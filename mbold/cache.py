@@ -2,8 +2,11 @@
 
 Datasets, test goals and checkpoints go to a cache outside the checkout:
 ``$MBOLD_CACHE`` if set, else ``$XDG_CACHE_HOME/mbold``, else ``~/.cache/mbold``.
-An artifact's folder is named by a hash of everything its content depends on, so
-the same parameters find the same artifact and changed parameters make a new one.
+An artifact's folder is named by a hash of everything its content depends on: its
+parameters and the code of the modules that compute it (``code_digest``: their
+syntax trees without docstrings, so a comment or docstring does not count), so
+the same parameters and code find the same artifact and a change to either makes
+a new one.
 Every file is written to a temporary name and renamed into place, so an
 interrupted write never leaves a truncated artifact behind.
 """
@@ -29,8 +32,57 @@ def digest(key: dict) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
-def path(kind: str, name: str, key: dict) -> Path:
-    """The folder of one artifact, created with its key beside it."""
+class CorruptArtifact(RuntimeError):
+    """An artifact in the cache that fails its check (checksum, shape, finite values)."""
+
+
+def checksum(path) -> str:
+    """sha256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 26), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def move_aside(path) -> Path:
+    """Rename a corrupt artifact (file or folder) to ``<name>.corrupt[-k]`` beside it,
+    kept for inspection; returns the new path."""
+    path = Path(path)
+    target, k = path.with_name(path.name + ".corrupt"), 1
+    while target.exists():
+        target, k = path.with_name(f"{path.name}.corrupt-{k}"), k + 1
+    os.replace(path, target)
+    return target
+
+
+def code_digest(*modules: str) -> str:
+    """Hash of the code of ``modules`` (dotted names of this package's modules):
+    their syntax trees with docstrings left out."""
+    import ast
+    import importlib.util
+
+    h = hashlib.sha256()
+    for name in sorted(set(modules)):
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.origin:
+            raise ValueError(f"code_digest: no source for module {name!r}")
+        tree = ast.parse(Path(spec.origin).read_text())
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                    and isinstance(getattr(body[0], "value", None), ast.Constant)
+                    and isinstance(body[0].value.value, str)):
+                node.body = body[1:] or [ast.Pass()]
+        h.update(name.encode() + ast.dump(tree).encode())
+    return h.hexdigest()[:16]
+
+
+def path(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
+    """The folder of one artifact, created with its key beside it; ``code`` names
+    the modules whose code the artifact depends on (their digest joins the key)."""
+    if code:
+        key = {**key, "code": code_digest(*code)}
     folder = root() / kind / f"{name}-{digest(key)}"
     folder.mkdir(parents=True, exist_ok=True)
     if not (folder / "key.json").exists():

@@ -22,6 +22,7 @@ and the train/val/test split (Table 2: 0.9/0.05/0.05) is by trajectory.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing as mp
 import os
 import shutil
@@ -36,7 +37,9 @@ from mbold.envs import SPECS, make
 from mbold.envs.sawyer import ENV_VERSION
 
 FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
+CODE = ("mbold.data", "mbold.envs.sawyer", "mbold.envs.render")  # the modules a dataset's content depends on
 EPISODE_STEPS = 30
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -134,13 +137,27 @@ def _worker_env(task: str):
 
 class Dataset:
     """A collected dataset, memory-mapped. ``ds.images[i, t]`` is frame t of
-    trajectory i; ``ds.split('train')`` the trajectory indices of a split."""
+    trajectory i; ``ds.split('train')`` the trajectory indices of a split.
 
-    def __init__(self, root: Path):
+    Loading checks every field file against the checksum recorded when it was
+    written, and that the measurements and actions are finite; a file that fails
+    raises ``cache.CorruptArtifact`` naming it."""
+
+    def __init__(self, root: Path, verify: bool = True):
         self.root = Path(root)
         self.meta = json.loads((self.root / "meta.json").read_text())
         for k in FIELDS:
-            setattr(self, k, np.load(self.root / f"{k}.npy", mmap_mode="r"))
+            path = self.root / f"{k}.npy"
+            expected = self.meta.get("checksums", {}).get(k)
+            if verify and expected and cache.checksum(path) != expected:
+                raise cache.CorruptArtifact(f"{path}: does not match the checksum recorded when the dataset was "
+                                            f"collected (a damaged or edited file)")
+            try:
+                setattr(self, k, np.load(path, mmap_mode="r"))
+            except (OSError, ValueError) as e:
+                raise cache.CorruptArtifact(f"{path}: cannot be read ({e})") from e
+            if verify and k != "images" and not np.isfinite(getattr(self, k)).all():
+                raise cache.CorruptArtifact(f"{path}: holds values that are not finite")
         self.task = self.meta["config"]["task"]
 
     def __len__(self) -> int:
@@ -171,12 +188,24 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     if cfg.episodes < 1 or cfg.shard_size < 1:
         raise ValueError(f"CollectConfig: episodes ({cfg.episodes}) and shard_size "
                          f"({cfg.shard_size}) must be positive")
-    root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key())
+    root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key(), code=CODE)
     if (root / "meta.json").exists():
-        return Dataset(root)
+        try:
+            return Dataset(root)
+        except cache.CorruptArtifact as e:
+            key = (root / "key.json").read_bytes() if (root / "key.json").exists() else None
+            moved = cache.move_aside(root)
+            log.warning("%s; the dataset was moved to %s and is collected again", e, moved)
+            root.mkdir(parents=True)
+            if key is not None:
+                (root / "key.json").write_bytes(key)
     shards_dir = root / "shards"
     shards_dir.mkdir(parents=True, exist_ok=True)
     n_shards = -(-cfg.episodes // cfg.shard_size)
+    for s in range(n_shards):  # a shard that cannot be read is collected again
+        shard = shards_dir / f"{s:05d}.npz"
+        if shard.exists() and not _readable_shard(shard):
+            log.warning("%s cannot be read; moved to %s and collected again", shard, cache.move_aside(shard))
     todo = [(cfg, s, shards_dir / f"{s:05d}.npz") for s in range(n_shards)
             if not (shards_dir / f"{s:05d}.npz").exists()]
     # one per core this process is given (the runner's parallel jobs share them out)
@@ -196,7 +225,8 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     bar.close()
     seconds = time.perf_counter() - t0
     _join(cfg, root, n_shards)
-    meta = {"config": asdict(cfg), "key": cfg.key(),
+    meta = {"config": asdict(cfg), "key": {**cfg.key(), "code": cache.code_digest(*CODE)},
+            "checksums": {k: cache.checksum(root / f"{k}.npy") for k in FIELDS},
             "splits": split_indices(cfg.episodes, cfg.split, cfg.seed),
             "collect_seconds": seconds, "collected_episodes": sum(
                 min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo),
@@ -204,6 +234,14 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     cache.atomic_write_text(root / "meta.json", json.dumps(meta))
     shutil.rmtree(shards_dir)
     return Dataset(root)
+
+
+def _readable_shard(path: Path) -> bool:
+    try:
+        with np.load(path) as f:
+            return all(k in f.files and len(f[k]) > 0 for k in FIELDS)
+    except Exception:  # a truncated or damaged zip raises any of several errors
+        return False
 
 
 def _join(cfg: CollectConfig, root: Path, n_shards: int) -> None:

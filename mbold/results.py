@@ -19,7 +19,7 @@ def write_record(path, **metrics) -> dict:
 
 def read_records(results_dir, notebook: str | None = None) -> list[dict]:
     folder = Path(results_dir) / "records"
-    recs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    recs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")]
     return [r for r in recs if notebook is None or r.get("notebook") == notebook]
 
 

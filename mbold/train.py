@@ -46,6 +46,23 @@ def _save(obj, target: Path) -> None:
     os.replace(tmp, target)
 
 
+def _load(path: Path, map_location):
+    """A checkpoint, or None when there is none; one that cannot be read is moved
+    aside (``cache.move_aside``, with a warning naming both paths) and None returned,
+    so that training starts again rather than failing on every rerun."""
+    if not path.exists():
+        return None
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+        if not isinstance(ckpt, dict) or "learner" not in ckpt:
+            raise ValueError("not a checkpoint of this study")
+        return ckpt
+    except Exception as e:  # a truncated file raises any of several errors
+        moved = cache.move_aside(path)
+        log.warning("%s cannot be read (%s); moved to %s, training starts again", path, e, moved)
+        return None
+
+
 def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
         progress: bool = True, desc: str = "train", evaluate: Callable[[], dict] | None = None,
@@ -62,15 +79,16 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt_path, log_path = run_dir / "model.pt", run_dir / "checkpoint.pt", run_dir / "log.csv"
-    if final.exists():
-        learner.restore(torch.load(final, map_location=learner.device, weights_only=False)["learner"])
+    done = _load(final, learner.device)
+    if done is not None and log_path.exists():
+        learner.restore(done["learner"])
         return pd.read_csv(log_path)
 
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     start, rows = 0, []
-    if ckpt_path.exists():
-        ckpt = torch.load(ckpt_path, map_location=learner.device, weights_only=False)
+    ckpt = _load(ckpt_path, learner.device)
+    if ckpt is not None:
         learner.restore(ckpt["learner"])
         start, rows = ckpt["iteration"], ckpt["rows"]
         rng.bit_generator.state = ckpt["numpy_rng"]
@@ -176,9 +194,10 @@ def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0
     from dataclasses import asdict
 
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path(kind, f"{name}-{dataset.task}", key)
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device(device_name))
+    run_dir = cache.path(kind, f"{name}-{dataset.task}", key,
+                         code=(type(learner).__module__, "mbold.nets", "mbold.goals", "mbold.train"))
     log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
               checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}")
     learner.net.eval()

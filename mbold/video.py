@@ -272,7 +272,7 @@ def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "a
     """The video model of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or VideoConfig()
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("video", dataset.task, key)
+    run_dir = cache.path("video", dataset.task, key, code=("mbold.video", "mbold.train"))
     torch.manual_seed(seed)
     learner = VideoLearner(cfg, train.device(device))
     log = train.fit(learner, lambda rng: windows(dataset, "train", rng, cfg.batch_size), cfg.iterations,

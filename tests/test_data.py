@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mbold import data
+from mbold import cache, data
 from mbold.data import CollectConfig, collect, filtered_noise, split_indices
 
 
@@ -67,3 +67,50 @@ def test_bad_config_fails_before_collecting(tmp_path):
         collect(CollectConfig(task="fly"), tmp_path)
     with pytest.raises(ValueError, match="episodes"):
         collect(CollectConfig(episodes=0), tmp_path)
+
+
+def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, caplog):
+    cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
+    root = tmp_path / "ds"
+    good = np.asarray(collect(cfg, root, workers=1, progress=False).images).copy()
+    images = root / "images.npy"
+    size = images.stat().st_size
+    with open(images, "r+b") as f:  # zeroed, same size
+        f.seek(size - 4096)
+        f.write(bytes(4096))
+    with pytest.raises(cache.CorruptArtifact, match="images.npy: does not match the checksum"):
+        data.Dataset(root)
+    again = collect(cfg, root, workers=1, progress=False)
+    assert np.array_equal(np.asarray(again.images), good)
+    assert (tmp_path / "ds.corrupt" / "images.npy").exists() and "collected again" in caplog.text
+
+
+def test_a_truncated_shard_is_collected_again(tmp_path, caplog):
+    cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
+    root = tmp_path / "ds"
+    (root / "shards").mkdir(parents=True)
+    shard = root / "shards" / "00000.npz"
+    data._collect_shard((cfg, 0, shard))
+    shard.write_bytes(shard.read_bytes()[:1000])
+    ds = collect(cfg, root, workers=1, progress=False)
+    fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
+    assert np.asarray(ds.images).tobytes() == np.asarray(fresh.images).tobytes()
+    assert "00000.npz cannot be read" in caplog.text
+
+
+def test_the_cache_key_follows_the_code_not_its_docstrings(tmp_path, monkeypatch):
+    pkg = tmp_path / "codepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    mod = pkg / "m.py"
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod.write_text('"""One docstring."""\n\ndef f(x):\n    """Twice."""\n    return x + 1  # a comment\n')
+    first = cache.code_digest("codepkg.m")
+    mod.write_text('"""Another docstring."""\n\ndef f(x):\n    """Changed."""\n    return x + 1\n')
+    assert cache.code_digest("codepkg.m") == first
+    mod.write_text('"""Another docstring."""\n\ndef f(x):\n    return x + 2\n')
+    assert cache.code_digest("codepkg.m") != first
+    with pytest.raises(ValueError, match="no source"):
+        cache.code_digest("codepkg.absent")
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
+    assert cache.path("k", "n", {"a": 1}, code=("codepkg.m",)) != cache.path("k", "n", {"a": 1})

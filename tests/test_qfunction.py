@@ -274,3 +274,56 @@ def test_curve_averages_the_log_into_bins_and_names_a_missing_column():
     assert train.curve(log, "critic/bellman", points=100)["value"] == list(np.arange(10.0))
     with pytest.raises(KeyError, match="no column 'actor/loss'"):
         train.curve(log, "actor/loss")
+
+
+def test_an_unreadable_checkpoint_is_moved_aside_and_training_starts_again(tmp_path, caplog):
+    with pytest.raises(FloatingPointError):
+        train.fit(Regression(explode_at=25), batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10,
+                  progress=False)
+    ckpt = tmp_path / "checkpoint.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[:50])  # truncated
+    again = Regression()
+    log = train.fit(again, batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10, progress=False)
+    assert again.calls == 40 and len(log) == 8  # from the start
+    assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
+
+
+def test_diagnostics_join_the_log_every_so_many_updates(tmp_path):
+    calls = []
+
+    def evaluate():
+        calls.append(1)
+        return {"diag/score": float(len(calls))}
+
+    log = train.fit(Regression(), batches, 20, tmp_path, log_every=5, progress=False, evaluate=evaluate,
+                    evaluate_every=10)
+    assert log["diag/score"].tolist()[1::2] == [1.0, 2.0] and log["diag/score"].isna().sum() == 2
+    assert train.curve(log, "diag/score")["update"] == [10, 20]
+    with pytest.raises(ValueError, match="multiple of log_every"):
+        train.fit(Regression(), batches, 20, tmp_path / "b", log_every=5, evaluate=evaluate, evaluate_every=7)
+
+
+def test_the_release_cql_gap_is_the_density_gap_less_log_n_and_4_log_2():
+    """The two CQL gaps differ by log 10 + 4 log 2 per critic on the same Q-values."""
+    torch.manual_seed(0)
+    b = toy_batch(8)
+    gaps = {}
+    for form in ("release", "density"):
+        torch.manual_seed(1)
+        q = QDistance("reach", QConfig(cql_gap=form))
+        q.critic_loss(qfunction.to_tensors(b, q.device))
+        gaps[form] = q._excess.item() + (q.tau if form == "release" else 2 * q.tau)  # the gap before the slack
+    assert gaps["density"] == pytest.approx(2 * (gaps["release"] + math.log(10) + 4 * math.log(2)), rel=1e-4)
+
+
+def test_negatives_share_the_future_halfs_transitions():
+    from mbold.goals import GoalSampler
+
+    ds = FakeDataset()
+    rng = np.random.default_rng(0)
+    s = GoalSampler(ds, "train", seed=0, knn_frames=1000).sample(rng, 8)
+    neg = s["negative"]
+    assert np.array_equal(s["traj"][neg], s["traj"][~neg]) and np.array_equal(s["t"][neg], s["t"][~neg])
+    assert not s["reached"][neg].any()
+    apart = GoalSampler(ds, "train", seed=0, knn_frames=1000, shared=False).sample(np.random.default_rng(0), 64)
+    assert not np.array_equal(apart["t"][apart["negative"]], apart["t"][~apart["negative"]])

@@ -334,7 +334,8 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
     if dataset.task != task:
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
-    run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key)
+    run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key,
+                         code=("mbold.distances.qfunction", kind.__module__, "mbold.nets", "mbold.goals", "mbold.train"))
     torch.manual_seed(seed)  # the networks' initialisation
     learner = kind(task, cfg, train.device(device))
     sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negative_goals,

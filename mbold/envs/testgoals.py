@@ -133,11 +133,23 @@ def load_or_make(cfg: GoalConfig) -> dict:
     """The test goals of ``cfg``, from the cache or drawn and stored there."""
     if cfg.task not in SPECS:
         raise ValueError(f"GoalConfig.task: unknown task {cfg.task!r}; expected one of {sorted(SPECS)}")
-    target = cache.path("testgoals", cfg.task, cfg.key()) / "goals.npz"
-    if not target.exists():
-        cache.atomic_savez(target, **make_goals(cfg))
-    with np.load(target) as f:
-        return {k: f[k] for k in f.files}
+    target = cache.path("testgoals", cfg.task, cfg.key(),
+                        code=("mbold.envs.testgoals", "mbold.envs.sawyer", "mbold.envs.render", "mbold.data")) / "goals.npz"
+    if target.exists():
+        try:
+            with np.load(target) as f:
+                goals = {k: f[k] for k in f.files}
+            if count(goals) == cfg.n_goals:
+                return goals
+            raise ValueError(f"{count(goals)} goals, expected {cfg.n_goals}")
+        except Exception as e:  # a truncated or damaged file
+            import logging
+
+            logging.getLogger(__name__).warning("%s cannot be read (%s); moved to %s and drawn again", target, e,
+                                                cache.move_aside(target))
+    goals = make_goals(cfg)
+    cache.atomic_savez(target, **goals)
+    return goals
 
 
 def goal(goals: dict, i: int) -> dict:
