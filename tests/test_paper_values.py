@@ -51,11 +51,19 @@ def test_table_2_dataset_size_and_trajectories_everywhere():
             assert p["n_goals"] == 100 and p.get("eval_goals") is None, name
 
 
-@pytest.mark.parametrize("name", PLANNING_NOTEBOOKS)
-def test_table_3_planning_is_shared_by_every_cost(name):
-    p = effective(name)
+def test_table_3_in_the_a2_parameters():
+    p = effective("a2_mpc")
     for key, value in TABLE_3.items():
-        assert p[key] == value, (name, key)
+        assert p[key] == value, key
+
+
+@pytest.mark.parametrize("name", PLANNING_NOTEBOOKS[1:])
+def test_every_other_cost_plans_with_the_a2_planner(name):
+    """The planner is set once, in a2's parameters: the other planning notebooks
+    have no planner parameters of their own (they read the a2 record's)."""
+    p = effective(name)
+    assert not set(TABLE_3) & set(p), name
+    assert 'CEMConfig(**a2["planner"])' in (Study().root / "notebooks" / f"{name}.py").read_text()
 
 
 def test_table_3_planner_defaults():
