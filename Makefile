@@ -7,7 +7,7 @@ PRESET ?= cpu
 # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 JOBS   ?= 2
 
-.PHONY: env system reproduce smoke test benchmarks lock clean-results
+.PHONY: env system reproduce smoke test nbval-store benchmarks lock clean-results
 
 $(BIN)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,8 +26,13 @@ reproduce: system
 smoke:
 	$(MAKE) reproduce PRESET=smoke
 
+# the unit tests, the smoke study, and nbval on the stored smoke notebooks (tests/notebooks)
 test: system
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --nbval-lax --nbval-current-env
+
+# store the executed smoke notebooks the nbval tests compare with
+nbval-store: env
+	$(BIN)/python tests/store_notebooks.py
 
 benchmarks: system
 	$(BIN)/python benchmarks/render.py

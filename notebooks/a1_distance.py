@@ -239,6 +239,14 @@ basin
 # (Spearman above) and that does not mistake another trajectory's frame with the
 # same arm pose for a nearby goal (AUC above).
 
+# %% [markdown]
+# The run's deterministic facts, rounded (compared with a stored smoke run in the tests).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print({"updates": int(log["update"].iloc[-1]), "bellman": round(float(log["critic/bellman"].iloc[-1]), 2),
+       "spearman": round(float(diag["spearman"]), 2), "auc": round(float(diag["auc_future_vs_negative"]), 2)})
+
 # %%
 if record_path:
     last = log.iloc[-1].to_dict()

@@ -203,6 +203,18 @@ ax.set(xlabel="final distance to goal (m)", ylabel="goals", title=f"{task}: refe
 ax.legend()
 figs.save(fig, "reference")
 
+# %% [markdown]
+# The run's deterministic facts, rounded: the same preset and seed give the same
+# values (the tests compare them with a stored run of the smoke preset).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print({"episodes": len(ds), "images": list(ds.images.shape), "splits": {k: len(ds.split(k)) for k in ("train", "val", "test")},
+       "first_actions": np.round(np.asarray(ds.actions[0, :2]), 3).tolist(),
+       "mean_pixel_episode_0": round(float(np.asarray(ds.images[0]).mean()), 2), "test_goal_tries": int(goals["tries"]),
+       **{f"{name}_success": round(o["success_rate"], 3) for name, o in outcomes.items()},
+       **{f"{name}_distance": round(o["mean_final_distance"], 3) for name, o in outcomes.items()}})
+
 # %%
 if record_path:
     results.write_record(

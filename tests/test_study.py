@@ -363,3 +363,22 @@ def test_the_smoke_run_logged_its_wall_time(smoke):
     stems = {n if t is None else f"{n}-{t}-s{r['seed']}" for (n, t), r in records.items()}
     assert first["jobs"] == 2 and set(first["runs"]) == stems
     assert first["seconds"] >= max(r["wall_seconds"] for r in records.values())
+
+
+def test_the_stored_nbval_notebooks_are_the_current_notebooks():
+    """tests/notebooks holds executed smoke notebooks that nbval runs again and
+    compares (their ``# NBVAL_CHECK_OUTPUT`` cells); each must be the current
+    notebook's source, else `make nbval-store` must store them again."""
+    import jupytext
+    import nbformat
+
+    stored = sorted((ROOT / "tests" / "notebooks").glob("*.ipynb"))
+    assert {p.name.rsplit("-", 2)[0] for p in stored} == {"a3_environments", "a1_distance"}
+    assert len(stored) == 6
+    for path in stored:
+        nb = nbformat.read(path, as_version=4)
+        cells = [c.source for c in nb.cells[1:] if "injected-parameters" not in c.metadata.get("tags", [])]
+        current = [c.source for c in jupytext.read(ROOT / "notebooks" / f"{path.name.rsplit('-', 2)[0]}.py").cells]
+        assert cells == current, f"{path} is not the current notebook: run `make nbval-store`"
+        assert any("NBVAL_CHECK_OUTPUT" in c and o for c, o in
+                   ((c.source, c.get("outputs")) for c in nb.cells if c.cell_type == "code"))
