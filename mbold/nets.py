@@ -147,16 +147,17 @@ class Twin(nn.Module):
     MLP heads as one batched stack.
 
     ``encode(x)`` returns (2, B, F) features, ``head(features, actions)`` takes
-    actions of shape (B, A) or (2, B, A) and returns (2, B) Q-values. ``join``
+    actions of shape (B, A) or (2, B, A) and returns (2, B) Q-values, or (2, B,
+    outputs) with ``outputs`` > 1 (a distributional critic's logits). ``join``
     says where the action enters: with the encoder's ``"features"``, or after the
     first linear layer (``"fc1"``, joined to its 128 features, as in the release)."""
 
     def __init__(self, action_dim: int = 4, n_layers: int = 6, width: int = 128, join: str = "features",
-                 encoder_variant: str = "appendix"):
+                 encoder_variant: str = "appendix", outputs: int = 1):
         super().__init__()
         if join not in ("features", "fc1"):
             raise ValueError(f"Twin: join must be 'features' or 'fc1', got {join!r}")
-        self.join = join
+        self.join, self.outputs = join, outputs
         self.encoders = nn.ModuleList([encoder(variant=encoder_variant), encoder(variant=encoder_variant)])
         layers, f = [], ENCODERS[encoder_variant]
         if join == "fc1":
@@ -166,7 +167,7 @@ class Twin(nn.Module):
         for _ in range(n_layers - 1):
             layers += [TwinLinear(f, width), nn.ReLU(), TwinBatchNorm(width)]
             f = width
-        layers.append(TwinLinear(f, 1))
+        layers.append(TwinLinear(f, outputs))
         self.head_net = nn.Sequential(*layers)
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
@@ -178,7 +179,8 @@ class Twin(nn.Module):
     def head(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         if action.dim() == 2:
             action = action.expand(2, *action.shape)
-        return self.head_net(torch.cat([features, action], -1)).squeeze(-1)
+        out = self.head_net(torch.cat([features, action], -1))
+        return out.squeeze(-1) if self.outputs == 1 else out
 
     def forward(self, x, action):
         return self.head(self.encode(x), action)

@@ -48,6 +48,8 @@ def record_outcomes(rec: dict) -> list[dict]:
         add("Visual Foresight", MAIN, rec)
     elif nb == "b3_gcbc":
         add("GCBC", MAIN, rec)
+    elif nb == "b4_sorb":
+        add("SoRB", MAIN, rec)
     elif nb == "c1_vae_distance":
         add("VAE distance", ABLATION, rec)
     elif nb == "c2_temporal_distance":
@@ -114,9 +116,9 @@ def diagnostics_table(records: list[dict]) -> pd.DataFrame:
         diags = []
         if nb == "a1_distance":
             diags = [("MBOLD Q-distance", r["diagnostics"])]
-        elif nb in ("c1_vae_distance", "c2_temporal_distance", "c3_q_policy"):
-            name = {"c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
-                    "c3_q_policy": "random-shooting Q"}[nb]
+        elif nb in ("b4_sorb", "c1_vae_distance", "c2_temporal_distance", "c3_q_policy"):
+            name = {"b4_sorb": "SoRB distributional Q", "c1_vae_distance": "VAE distance",
+                    "c2_temporal_distance": "temporal distance regression", "c3_q_policy": "random-shooting Q"}[nb]
             diags = [(name, r["diagnostics"])]
         elif nb == "a1_ablations":
             diags = [(f"Q-distance, {k}", run["diagnostics"]) for k, run in r["runs"].items()]
@@ -188,6 +190,7 @@ def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> 
 
 # the learned model whose training curve a notebook's record keeps
 _CURVES = {"a1_distance": "MBOLD Q-distance", "a2_mpc": "video model", "b3_gcbc": "GCBC",
+           "b4_sorb": "SoRB distributional Q",
            "c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
            "c3_q_policy": "random-shooting Q"}
 CURVE_MODELS = list(_CURVES.values())  # the order the figure shows them in

@@ -253,6 +253,11 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
     for task in ("reach", "push", "door"):
         gcbc = records["b3_gcbc", task]
         assert len(gcbc["per_goal"]) == gcbc["n_goals"] == 4 and gcbc["config"]["iterations"] == 6
+        sorb = records["b4_sorb", task]
+        assert len(sorb["per_goal"]) == sorb["n_goals"] == 4 and sorb["config"]["bins"] == 10
+        assert sorb["graph"]["nodes"] == 20 and sorb["graph"]["pairs_scored"] == 400
+        assert sorb["config"]["negative_goals"] == records["a1_distance", task]["config"]["negative_goals"]
+        assert {"b4_sorb-" + task + "-s0-graph.png", "b4_sorb-" + task + "-s0-waypoints.png"} <= set(sorb["figures"])
         for name in ("c1_vae_distance", "c2_temporal_distance"):
             rec = records[name, task]
             assert len(rec["per_goal"]) == 4 and rec["execute"] == 6 and rec["seconds_per_plan"] > 0
