@@ -32,6 +32,7 @@ episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
 dataset_seed = 0  # the dataset's seed
 n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
 goal_seed = 2021  # seed of the test goals
+eval_goals: int | None = None  # act on the first eval_goals of them only (None: all), as the planners
 iterations = 20  # critic updates (B.4: 300 epochs, as MBOLD's distance)
 bins = 10  # B.4: distance bins
 graph_size = 20  # B.4: dataset frames in the graph (2,000)
@@ -115,13 +116,15 @@ graph_stats
 
 # %% [markdown]
 # ## On the test goals
-# 30 steps from each goal's start state. The first episode's frames are shown
-# beside the waypoint the agent headed for at each step.
+# 30 steps from each goal's start state (on the first `eval_goals`, the planners'
+# goals: every step scores the frame against every graph node). The first
+# episode's frames are shown beside the waypoint the agent headed for at each step.
 
 # %%
 controller = sorb.SoRBPolicy(critic, graph, policy_net)
 t0 = time.perf_counter()
-rows = evaluate(task, controller, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b4_sorb-{task}-s{seed}")
+rows = evaluate(task, controller, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b4_sorb-{task}-s{seed}",
+                limit=eval_goals)
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 g0 = goal(goals, 0)  # the first episode again (the same actions: GCBC and the simulator are deterministic)
