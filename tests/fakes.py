@@ -1,5 +1,6 @@
 """Small stand-ins for a collected dataset, shared by the unit tests."""
 import numpy as np
+import torch
 
 
 class FakeDataset:
@@ -19,3 +20,19 @@ class FakeDataset:
 
     def split(self, name):
         return self._splits[name]
+
+
+def hand_batch(reached):
+    """A batch of blank images (tensors) whose transitions reach their goals where ``reached`` says."""
+    n = len(reached)
+    img = np.zeros((n, 64, 64, 3), np.uint8)
+    return {"obs": torch.as_tensor(img), "next_obs": torch.as_tensor(img), "goal": torch.as_tensor(img),
+            "action": torch.zeros(n, 4), "reached": torch.as_tensor(reached)}
+
+
+def toy_batch(n=16, seed=0):
+    """A batch of random images and small actions (arrays), as ``GoalSampler.batch`` gives."""
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (n, 64, 64, 3), dtype=np.uint8)
+    return {"obs": img, "next_obs": img, "goal": img[::-1].copy(),
+            "action": rng.uniform(-0.3, 0.3, (n, 4)).astype(np.float32), "reached": rng.random(n) < 0.3}

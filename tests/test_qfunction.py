@@ -13,7 +13,7 @@ from mbold.distances import qfunction
 from mbold.distances.qfunction import QConfig, QDistance, q_of_steps, steps
 from mbold.goals import GoalSampler, future_goal_times
 
-from fakes import FakeDataset
+from fakes import FakeDataset, hand_batch, toy_batch
 
 
 def test_future_goal_times_are_geometric_and_capped():
@@ -103,13 +103,6 @@ class RecordingTwin(nn.Module):
         return self.q
 
 
-def hand_batch(reached):
-    n = len(reached)
-    img = np.zeros((n, 64, 64, 3), np.uint8)
-    return {"obs": torch.as_tensor(img), "next_obs": torch.as_tensor(img), "goal": torch.as_tensor(img),
-            "action": torch.zeros(n, 4), "reached": torch.as_tensor(reached)}
-
-
 def test_bellman_targets_on_a_hand_made_batch():
     q = QDistance("reach")
     q.actor_target = ConstActor(0.0)
@@ -132,13 +125,6 @@ def test_target_policy_noise_is_clipped():
     q.actor_target = ConstActor(0.95)
     q.target(hand_batch(np.zeros(500, bool)))
     assert q.critic_target.action.max() <= 1.0 and q.critic_target.action.min() >= 0.75
-
-
-def toy_batch(n=16, seed=0):
-    rng = np.random.default_rng(seed)
-    img = rng.integers(0, 256, (n, 64, 64, 3), dtype=np.uint8)
-    return {"obs": img, "next_obs": img, "goal": img[::-1].copy(),
-            "action": rng.uniform(-0.3, 0.3, (n, 4)).astype(np.float32), "reached": rng.random(n) < 0.3}
 
 
 def gap_after_training(cql: bool, updates: int = 80) -> float:

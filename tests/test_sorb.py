@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import torch
 
+from fakes import hand_batch, toy_batch
 from mbold.policies import sorb
 
 
@@ -17,33 +18,23 @@ class FixedTwin(torch.nn.Module):
         return self.logits
 
 
-def batch(reached):
-    n = len(reached)
-    z = np.zeros((n, 64, 64, 3), np.uint8)
-    return {"obs": torch.as_tensor(z), "next_obs": torch.as_tensor(z), "goal": torch.as_tensor(z),
-            "action": torch.zeros(n, 4), "reached": torch.as_tensor(reached)}
-
-
 def test_the_target_is_one_hot_at_the_goal_and_shifted_one_bin_elsewhere():
     q = sorb.DistributionalQ("reach", sorb.SoRBConfig(bins=4))
     p1 = torch.tensor([[0.7, 0.2, 0.1, 0.0], [0.0, 0.0, 0.5, 0.5]])  # critic 1: near, then far
     p2 = torch.tensor([[0.1, 0.2, 0.3, 0.4], [1.0, 0.0, 0.0, 0.0]])  # critic 2: far, then near
     q.critic_target = FixedTwin(torch.stack([p1, p2]).clamp_min(1e-9).log())
-    y = q.target_distribution(batch([False, False]))
+    y = q.target_distribution(hand_batch([False, False]))
     # each row takes the twin with the larger expected distance: critic 2, then critic 1
     torch.testing.assert_close(y[0], torch.tensor([0.0, 0.1, 0.2, 0.7]), atol=1e-5, rtol=0)
     torch.testing.assert_close(y[1], torch.tensor([0.0, 0.0, 0.0, 1.0]), atol=1e-5, rtol=0)
-    y = q.target_distribution(batch([True, False]))
+    y = q.target_distribution(hand_batch([True, False]))
     torch.testing.assert_close(y[0], torch.tensor([1.0, 0.0, 0.0, 0.0]))
 
 
 def test_the_critic_loss_falls_towards_its_target():
     torch.manual_seed(0)
     q = sorb.DistributionalQ("reach", sorb.SoRBConfig(bins=10))
-    rng = np.random.default_rng(0)
-    img = lambda: rng.integers(0, 256, (16, 64, 64, 3), dtype=np.uint8)  # noqa: E731
-    b = {"obs": img(), "next_obs": img(), "goal": img(), "action": rng.uniform(-1, 1, (16, 4)).astype(np.float32),
-         "reached": np.arange(16) < 8, "negative": np.zeros(16, bool)}
+    b = toy_batch(16)
     first = q.update(b)["critic/cross_entropy"]
     for _ in range(30):
         last = q.update(b)["critic/cross_entropy"]
