@@ -27,6 +27,7 @@ waits, saying which lock it waits for). Large artifacts live in the cache
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import json
 import os
@@ -105,29 +106,18 @@ class Study:
 
     def notebook_defaults(self, name: str) -> dict:
         """Names and default values of a notebook's parameters cell."""
-        source = self.root / "notebooks" / f"{name}.py"
-        if not source.exists():
-            raise StudyError(f"notebook {name!r} not found: {source}")
-        import jupytext
-
-        nb = jupytext.read(source)
-        cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
-        if len(cells) != 1:
-            raise StudyError(f"{source}: expected one cell tagged 'parameters', found {len(cells)}")
-        values: dict = {}
-        exec(compile(cells[0].source, f"{source}:parameters", "exec"), {}, values)
-        return {k: v for k, v in values.items() if not k.startswith("_")}
+        return dict(_parameters_cell(self._source(name))[0])
 
     def notebook_types(self, name: str) -> dict:
         """The declared types (annotations) of a notebook's parameters, for those whose
         default is None: ``eval_goals: int | None = None``."""
-        import jupytext
+        return dict(_parameters_cell(self._source(name))[1])
 
-        nb = jupytext.read(self.root / "notebooks" / f"{name}.py")
-        cell = next(c for c in nb.cells if "parameters" in c.metadata.get("tags", []))
-        values: dict = {}
-        exec(compile(cell.source, f"{name}:parameters", "exec", dont_inherit=True), {}, values)
-        return dict(values.get("__annotations__", {}))
+    def _source(self, name: str) -> Path:
+        source = self.root / "notebooks" / f"{name}.py"
+        if not source.exists():
+            raise StudyError(f"notebook {name!r} not found: {source}")
+        return source
 
     def load_params(self, preset: str, name: str) -> tuple[Path, dict, list, list]:
         if preset not in self.presets():
@@ -142,7 +132,7 @@ class Study:
             raise StudyError(f"{path}: not valid YAML: {e}") from e
         if not isinstance(raw, dict):
             raise StudyError(f"{path}: expected a mapping of keys to values")
-        defaults, types = self.notebook_defaults(name), None
+        defaults, types = self.notebook_defaults(name), self.notebook_types(name)
         tasks = raw.pop("tasks", list(TASKS))
         seeds = raw.pop("seeds", [0])
         if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks):
@@ -156,9 +146,7 @@ class Study:
                 known = sorted(k for k in defaults if k not in INJECTED)
                 raise StudyError(f"{path}: unknown key {key!r}; notebook {name!r} takes {known} "
                                  f"(and the runner's {list(RUNNER_KEYS)})")
-            if defaults[key] is None:
-                types = types if types is not None else self.notebook_types(name)
-            _check_type(path, key, value, defaults[key], (types or {}).get(key))
+            _check_type(path, key, value, defaults[key], types.get(key))
             _check_range(path, key, value)
         return path, raw, tasks, seeds
 
@@ -490,6 +478,26 @@ def _shown(path: Path, root: Path) -> str:
         return str(path.resolve().relative_to(root.resolve()))
     except ValueError:
         return str(path)
+
+
+def _parameters_cell(source: Path) -> tuple[dict, dict]:
+    """(defaults, annotations) of the notebook's cell tagged ``parameters``, read once
+    per version of the file."""
+    return _parse_parameters(str(source), source.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_parameters(source: str, mtime_ns: int) -> tuple[dict, dict]:
+    import jupytext
+
+    nb = jupytext.read(source)
+    cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    if len(cells) != 1:
+        raise StudyError(f"{source}: expected one cell tagged 'parameters', found {len(cells)}")
+    values: dict = {}
+    exec(compile(cells[0].source, f"{source}:parameters", "exec", dont_inherit=True), {}, values)
+    annotations = dict(values.pop("__annotations__", {}))
+    return {k: v for k, v in values.items() if not k.startswith("_")}, annotations
 
 
 def _check_range(path: Path, key: str, value) -> None:
