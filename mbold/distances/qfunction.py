@@ -173,7 +173,7 @@ class QDistance(nn.Module):
 
     def inputs(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Stacked image pairs as the networks take them."""
-        return nets.images_to_input(obs, goal, "symmetric" if self.cfg.image_range == "symmetric" else "unit")
+        return nets.images_to_input(obs, goal, self.cfg.image_range)
 
     # --- the losses -----------------------------------------------------------
     def rewards(self, reached: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
