@@ -26,9 +26,11 @@ reproduce: system
 smoke:
 	$(MAKE) reproduce PRESET=smoke
 
-# the unit tests, the smoke study, and nbval on the stored smoke notebooks (tests/notebooks)
+# the unit tests and the smoke study, then nbval on the stored smoke notebooks (tests/notebooks),
+# with one thread as they were stored (training's sums are ordered differently with two)
 test: system
-	$(BIN)/python -m pytest -q --nbval-lax --nbval-current-env
+	$(BIN)/python -m pytest -q
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --nbval-lax --nbval-current-env tests/notebooks
 
 # store the executed smoke notebooks the nbval tests compare with
 nbval-store: env
