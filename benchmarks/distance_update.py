@@ -12,7 +12,10 @@ same mathematics, measured in the same run:
   loss takes the critic's features without tracking their gradient.
 
 Both compute the same losses: the script first checks that, with the same weights
-and the same random draws, their critic and actor losses agree.
+and the same random draws, their critic and actor losses agree. The comparison
+uses the configuration the straightforward update writes out (``SAME_MATH``: the
+action joined to the encoder's features, images in [0, 1], CQL(H)'s per-critic
+gap), not the study's current defaults.
 
     python benchmarks/distance_update.py   ->   results/benchmarks/distance_update.json
 """
@@ -21,11 +24,14 @@ import copy
 import math
 from pathlib import Path
 
+import mbold  # noqa: F401  (before torch: its thread settings)
 import numpy as np
 import torch
 
 from mbold import bench, nets
 from mbold.distances.qfunction import QConfig, QDistance, to_tensors
+
+SAME_MATH = {"action_join": "features", "image_range": "unit", "cql_gap": "density"}
 
 
 class Straightforward:
@@ -99,7 +105,7 @@ def batch(seed=0, n=64):
 
 def check_same_losses() -> None:
     torch.manual_seed(0)
-    q = QDistance("reach")
+    q = QDistance("reach", QConfig(**SAME_MATH))
     plain = Straightforward(q)
     b = batch(1)
     torch.manual_seed(5)
@@ -119,7 +125,7 @@ def main() -> None:
     args = ap.parse_args()
     check_same_losses()
     torch.manual_seed(0)
-    q = QDistance("reach", QConfig())
+    q = QDistance("reach", QConfig(**SAME_MATH))
     plain = Straightforward(q)
     b = batch(2)
     for f in (lambda: q.update(b), lambda: plain.update(b)):  # warm up

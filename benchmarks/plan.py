@@ -22,6 +22,7 @@ import argparse
 import time
 from pathlib import Path
 
+import mbold  # noqa: F401  (before torch: its thread settings)
 import numpy as np
 import torch
 import yaml
