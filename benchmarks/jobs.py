@@ -27,6 +27,7 @@ WORK = ("q_distance", "video", "plan")
 
 def worker(kind: str, data: Path, threads: int) -> float:
     """Seconds per unit of ``kind`` with ``threads`` threads."""
+    import mbold  # noqa: F401  (before torch: its thread settings)
     import numpy as np
     import torch
 
