@@ -10,7 +10,7 @@ first test goals of each task, one planner seed. The configurations:
 - ``release``: all of them, ``CEMConfig``'s defaults.
 
     python benchmarks/planner_options.py [--goals 20] [--tasks reach push door] [--configs NAME ...]
-        ->   results/benchmarks/planner_options.json
+        ->   results/benchmarks/planner_options.json (rows of other tasks and configurations kept)
 """
 import argparse
 import json
@@ -53,9 +53,15 @@ def main() -> None:
                 row["success_rate_every_box"] = out["success_rate_every_box"]
             rows.append(row)
             print(json.dumps(row), flush=True)
-    cache.atomic_write_json(args.out, {"goals": args.goals, "rows": rows,
-                                       "configs": {k: v for k, v in configs().items() if k in args.configs},
-                                       "machine": bench.machine()})
+    out = Path(args.out)  # rows of other tasks and configurations measured before are kept
+    old = json.loads(out.read_text()) if out.exists() else {}
+    if old.get("goals", args.goals) == args.goals:
+        done = {(r["task"], r["config"]) for r in rows}
+        rows = [r for r in old.get("rows", []) if (r["task"], r["config"]) not in done] + rows
+    names = {r["config"] for r in rows}
+    cache.atomic_write_json(out, {"goals": args.goals, "rows": rows,
+                                  "configs": {k: v for k, v in configs().items() if k in names},
+                                  "machine": bench.machine()})
 
 
 if __name__ == "__main__":
