@@ -246,10 +246,6 @@ class Study:
                                  f"{', '.join(changed)} changed since it ran" if changed else "")
         return out
 
-    def is_done(self, run: Run) -> bool:
-        """Whether ``run`` is up to date (its dependencies judged on its preset's plan)."""
-        return not self.status(self.plan(run.preset))[run.stem]
-
     # --- execution ------------------------------------------------------------------
 
     def execute(self, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:

@@ -140,14 +140,15 @@ class QDistance(nn.Module):
     """Twin critics, actor, their targets, the CQL multiplier and the optimisers."""
 
     config, cache_name, label = QConfig, "q", "Q-distance"
+    critic_outputs = 1  # values per critic (a distributional critic's bins)
 
     def __init__(self, task: str, cfg: QConfig | None = None, device=None):
         super().__init__()
         self.task, self.cfg = task, cfg or QConfig()
         self.tau = self.cfg.tau(task)
         c = self.cfg
-        self.critic, self.critic_target = (nets.Twin(join=c.action_join, encoder_variant=c.encoder)
-                                           for _ in range(2))
+        self.critic, self.critic_target = (nets.Twin(join=c.action_join, encoder_variant=c.encoder,
+                                                     outputs=self.critic_outputs) for _ in range(2))
         self.actor, self.actor_target = (nets.Actor(encoder_variant=c.encoder) for _ in range(2))
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_target.load_state_dict(self.actor.state_dict())

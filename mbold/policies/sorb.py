@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold import cache, nets
+from mbold import cache
 from mbold.distances.qfunction import QConfig, QDistance
 
 
@@ -65,16 +65,9 @@ class DistributionalQ(QDistance):
 
     def __init__(self, task: str, cfg: SoRBConfig | None = None, device=None):
         cfg = cfg or SoRBConfig()
+        self.critic_outputs = cfg.bins  # read by QDistance when it builds the critics
         super().__init__(task, cfg, device)
-        c = self.cfg
-        self.critic, self.critic_target = (nets.Twin(join=c.action_join, encoder_variant=c.encoder, outputs=c.bins)
-                                           for _ in range(2))
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        self.critic_target.requires_grad_(False)
-        self.critic_target.eval()
-        self.to(self.device)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
-        self.register_buffer("support", torch.arange(1, c.bins + 1, dtype=torch.float32, device=self.device))
+        self.register_buffer("support", torch.arange(1, cfg.bins + 1, dtype=torch.float32, device=self.device))
 
     def expected(self, logits: torch.Tensor) -> torch.Tensor:
         """Expected distance of logits (..., B)."""
