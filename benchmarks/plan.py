@@ -4,7 +4,7 @@ final frame), for the cpu-preset video model and the paper-size one.
 
 Ours: ``CEMPlanner.plan``, all 200 samples of an iteration imagined in one batched
 call and scored in one batched call, the video network in the dtype the planner uses
-(bfloat16 where the hardware has it; ``mbold.video.fast_dtype``). Baseline, measured
+(bfloat16 where the hardware has it; ``mbold.train.fast_dtype``). Baseline, measured
 in the same run: the same CEM in float32 with a straightforward per-sample loop (one
 model call and one cost call per sequence), timed on ``--loop-samples`` sequences and
 scaled to 200. Also reported: the batched planner in float32, and how far the
@@ -31,7 +31,8 @@ from mbold import bench
 from mbold.distances.qfunction import QDistance
 from mbold.planning import CEMConfig, CEMPlanner
 from mbold.study import ROOT
-from mbold.video import VideoConfig, VideoLearner, fast_dtype
+from mbold.train import fast_dtype
+from mbold.video import VideoConfig, VideoLearner
 
 
 def preset_model(preset: str) -> dict:

@@ -33,31 +33,45 @@ def future_goal_times(rng: np.random.Generator, t: np.ndarray, p: float, t_last:
 
 
 class KnnIndex:
-    """Exact l2 nearest neighbours in arm-joint space over a subset of frames."""
+    """Exact l2 nearest neighbours in arm-joint space over a subset of frames.
+
+    A training run asks for the neighbours of many more goals than there are
+    frames (15,000 batches of 32 against 83,700 frames on the cpu preset), and FAISS
+    takes the same time per query in a batch of 32 as in one of thousands, so the
+    ``k`` nearest indexed frames of every frame of ``trajectories`` (the frames goals
+    are drawn from) are searched once, when the index is built, and looked up."""
 
     def __init__(self, arm_qpos: np.ndarray, trajectories: np.ndarray, max_frames: int,
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, k: int = 16, chunk: int = 8192):
         import faiss
 
         n_frames, dim = arm_qpos.shape[1], arm_qpos.shape[-1]
+        trajectories = np.asarray(trajectories)
         frames = len(trajectories) * n_frames
         pick = np.sort(rng.choice(frames, size=min(max_frames, frames), replace=False))
-        self.traj = np.asarray(trajectories)[pick // n_frames]
+        self.traj = trajectories[pick // n_frames]
         self.time = pick % n_frames
         keys = np.ascontiguousarray(arm_qpos[self.traj, self.time], dtype=np.float32)
-        self.index = faiss.IndexFlatL2(dim)
-        self.index.add(keys)
+        index = faiss.IndexFlatL2(dim)
+        index.add(keys)
+        queries = np.asarray(arm_qpos[trajectories], dtype=np.float32).reshape(frames, dim)
+        k = min(k, len(keys))
+        self.table = np.concatenate([index.search(np.ascontiguousarray(queries[i:i + chunk]), k)[1]
+                                     for i in range(0, frames, chunk)]).reshape(len(trajectories), n_frames, k)
+        self.row = np.full(int(trajectories.max()) + 1, -1)
+        self.row[trajectories] = np.arange(len(trajectories))
 
     def __len__(self) -> int:
         return len(self.traj)
 
-    def nearest_elsewhere(self, query: np.ndarray, query_traj: np.ndarray, rng: np.random.Generator,
-                          k: int = 16) -> tuple[np.ndarray, np.ndarray]:
-        """For each query (arm joint positions of a frame of ``query_traj``), the nearest
-        indexed frame of a different trajectory, as (trajectory, time) arrays. If all k
-        nearest share the query's trajectory, a random indexed frame of another one."""
-        _, idx = self.index.search(np.ascontiguousarray(query, dtype=np.float32), min(k, len(self)))
-        other = self.traj[idx] != np.asarray(query_traj)[:, None]
+    def nearest_elsewhere(self, query_traj: np.ndarray, query_t: np.ndarray,
+                          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """For each query frame (trajectory, time), the nearest indexed frame (by arm
+        joint positions) of a different trajectory, as (trajectory, time) arrays. If
+        all k nearest share the query's trajectory, a random indexed frame of another one."""
+        query_traj = np.asarray(query_traj)
+        idx = self.table[self.row[query_traj], np.asarray(query_t)]
+        other = self.traj[idx] != query_traj[:, None]
         first = np.argmax(other, axis=1)
         chosen = idx[np.arange(len(idx)), first]
         for row in np.flatnonzero(~other.any(axis=1)):
@@ -99,8 +113,7 @@ class GoalSampler:
     def negative_of(self, s: dict, rng: np.random.Generator) -> dict:
         """``s`` (future goals) with each goal replaced by its k-NN frame elsewhere."""
         n = len(s["traj"])
-        query = self.dataset.arm_qpos[s["traj"], s["goal_t"]]
-        goal_traj, goal_t = self.index.nearest_elsewhere(query, s["traj"], rng)
+        goal_traj, goal_t = self.index.nearest_elsewhere(s["traj"], s["goal_t"], rng)
         return {**s, "goal_traj": goal_traj, "goal_t": goal_t, "reached": np.zeros(n, bool),
                 "negative": np.ones(n, bool)}
 

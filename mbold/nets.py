@@ -68,13 +68,15 @@ def mlp(in_features: int, out_features: int, n_layers: int, width: int = 128) ->
 
 def images_to_input(obs: torch.Tensor, goal: torch.Tensor, scale: str = "unit") -> torch.Tensor:
     """(B, 64, 64, 3) uint8 image and goal -> (B, 6, 64, 64) float in [0, 1]
-    (``scale="unit"``) or [-1, 1] (``"symmetric"``, the release's)."""
-    x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2).float().div_(255.0)
-    if scale == "symmetric":
-        return x.mul_(2.0).sub_(1.0)
-    if scale != "unit":
+    (``scale="unit"``) or [-1, 1] (``"symmetric"``, the release's). Under autocast
+    the result is in autocast's dtype, made once rather than by every convolution
+    that reads it."""
+    if scale not in ("unit", "symmetric"):
         raise ValueError(f"images_to_input: scale must be 'unit' or 'symmetric', got {scale!r}")
-    return x
+    x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2)
+    device = x.device.type
+    x = x.to(torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else torch.float32)
+    return x.mul_(2.0 / 255.0).sub_(1.0) if scale == "symmetric" else x.div_(255.0)
 
 
 class Critic(nn.Module):
@@ -114,10 +116,14 @@ class Actor(nn.Module):
 
 
 class TwinLinear(nn.Module):
-    """Two independent linear layers applied to a (2, N, in) stack."""
+    """Two independent linear layers applied to a (2, N, in) stack. With
+    ``float32=True`` the layer computes in float32 under autocast too (a critic's
+    output layer: Q-values of about 5 to 10 that differ by a few hundredths between
+    distances would be lost to bfloat16's 8-bit mantissa)."""
 
-    def __init__(self, in_features: int, out_features: int):
+    def __init__(self, in_features: int, out_features: int, float32: bool = False):
         super().__init__()
+        self.float32 = float32
         self.weight = nn.Parameter(torch.empty(2, in_features, out_features))
         self.bias = nn.Parameter(torch.empty(2, 1, out_features))
         bound = 1 / math.sqrt(in_features)  # nn.Linear's default initialisation
@@ -125,6 +131,9 @@ class TwinLinear(nn.Module):
         nn.init.uniform_(self.bias, -bound, bound)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.float32 and torch.is_autocast_enabled(x.device.type):
+            with torch.autocast(x.device.type, enabled=False):
+                return torch.baddbmm(self.bias, x.float(), self.weight)
         return torch.baddbmm(self.bias, x, self.weight)
 
 
@@ -167,7 +176,7 @@ class Twin(nn.Module):
         for _ in range(n_layers - 1):
             layers += [TwinLinear(f, width), nn.ReLU(), TwinBatchNorm(width)]
             f = width
-        layers.append(TwinLinear(f, outputs))
+        layers.append(TwinLinear(f, outputs, float32=True))
         self.head_net = nn.Sequential(*layers)
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
@@ -175,6 +184,15 @@ class Twin(nn.Module):
         ``join="fc1"`` the first linear layer's too (it does not see the action)."""
         feats = torch.stack([e(x) for e in self.encoders])
         return self.first(feats) if self.join == "fc1" else feats
+
+    def encode_first(self, x: torch.Tensor) -> torch.Tensor:
+        """Features for the first critic alone: ``head(encode_first(x), a)[0]`` is
+        ``head(encode(x), a)[0]`` with one encoder run instead of two (row 1 holds
+        the second critic's layers applied to the first's features, no value of
+        either critic)."""
+        f = self.encoders[0](x)
+        f = f.expand(2, *f.shape)
+        return self.first(f) if self.join == "fc1" else f
 
     def head(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         if action.dim() == 2:

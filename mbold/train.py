@@ -40,6 +40,32 @@ def device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
+PRECISIONS = ("auto", "float32", "bfloat16")
+
+
+def fast_dtype(device: torch.device) -> torch.dtype:
+    """bfloat16 where the hardware computes it natively (CUDA GPUs with bf16, CPUs with
+    AVX-512 BF16 or AMX), float32 elsewhere."""
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
+    native = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    return torch.bfloat16 if native else torch.float32
+
+
+def autocast(precision: str, device: torch.device):
+    """The context a learner's forward pass runs in: ``"float32"`` as written,
+    ``"bfloat16"`` under torch's autocast (matrix products and convolutions in
+    bfloat16, reductions and the weights themselves in float32), ``"auto"``
+    bfloat16 where the hardware has it natively (``fast_dtype``). The backward
+    pass follows the forward's dtypes; call it outside the context."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    device = torch.device(device)
+    if precision == "auto":
+        precision = "bfloat16" if fast_dtype(device) == torch.bfloat16 else "float32"
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bfloat16")
+
+
 def _save(obj, target: Path) -> None:
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
@@ -153,12 +179,14 @@ def curve(log: pd.DataFrame, column: str, points: int = 100) -> dict:
 
 class Learner:
     """One network trained with Adam on one loss, in the shape ``fit`` drives:
-    subclasses define ``loss(batch) -> (loss, info)`` on a batch of tensors."""
+    subclasses define ``loss(batch) -> (loss, info)`` on a batch of tensors, whose
+    forward pass runs under ``autocast(precision)``."""
 
-    def __init__(self, net: torch.nn.Module, lr: float, device=None):
+    def __init__(self, net: torch.nn.Module, lr: float, device=None, precision: str = "float32"):
         self.device = torch.device(device or "cpu")
         self.net = net.to(self.device)
-        self.opt = torch.optim.Adam(self.net.parameters(), lr=lr)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=lr, fused=True)
+        self.precision = precision
         self.updates = 0
 
     def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
@@ -169,7 +197,8 @@ class Learner:
 
     def update(self, batch: dict) -> dict:
         self.net.train()
-        loss, info = self.loss(self.tensors(batch))
+        with autocast(self.precision, self.device):
+            loss, info = self.loss(self.tensors(batch))
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()

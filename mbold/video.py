@@ -51,8 +51,13 @@ class VideoConfig:
     batch_size: int = 16  # training windows per update
     iterations: int = 110_000  # updates (the release: about 110k-200k)
     sampling_k: float = 2000.0  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
+    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.train.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+
+    def __post_init__(self):
+        if self.precision not in train.PRECISIONS:
+            raise ValueError(f"VideoConfig.precision must be one of {train.PRECISIONS}, got {self.precision!r}")
 
 
 class ConvLSTM(nn.Module):
@@ -163,19 +168,11 @@ def to_uint8(frames: torch.Tensor) -> torch.Tensor:
     return frames.clamp(0, 1).mul(255.0).round_().to(torch.uint8).movedim(-3, -1)
 
 
-def fast_dtype(device: torch.device) -> torch.dtype:
-    """bfloat16 where the hardware computes it natively (CUDA GPUs with bf16, CPUs with
-    AVX-512 BF16 or AMX), float32 elsewhere."""
-    if device.type == "cuda":
-        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
-    native = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
-    return torch.bfloat16 if native else torch.float32
-
-
 class VideoLearner:
     """Trains a ``VideoModel`` with ``mbold.train.fit`` and predicts with it.
 
-    Training and ``evaluate_prediction`` run in float32. ``predict`` (the planner's
+    Training's forward pass runs under ``cfg.precision`` (bfloat16 autocast where the
+    hardware has it), ``evaluate_prediction`` in float32. ``predict`` (the planner's
     imagination) runs a copy of the network in ``inference_dtype``, bfloat16 by default
     where the hardware has it: the frames are composed in float32 and returned as 8-bit
     images (``benchmarks/plan.py`` measures how far they are from float32's)."""
@@ -184,9 +181,9 @@ class VideoLearner:
         self.cfg = cfg or VideoConfig()
         self.device = torch.device(device or "cpu")
         self.model = VideoModel(self.cfg).to(self.device)
-        self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr, fused=True)
         self.updates = 0
-        self.inference_dtype = inference_dtype or fast_dtype(self.device)
+        self.inference_dtype = inference_dtype or train.fast_dtype(self.device)
         self._inference_model = None  # the copy predict runs, made when first needed
 
     def inference_model(self) -> VideoModel:
@@ -211,7 +208,8 @@ class VideoLearner:
         actions = torch.as_tensor(batch["actions"], device=self.device)
         p = self.true_prob()
         self.model.train()
-        loss = self.loss(frames, actions, p)
+        with train.autocast(self.cfg.precision, self.device):
+            loss = self.loss(frames, actions, p)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()

@@ -41,3 +41,29 @@ def test_images_to_input():
     obs = torch.full((2, 64, 64, 3), 255, dtype=torch.uint8)
     x = nets.images_to_input(obs, torch.zeros_like(obs))
     assert x.shape == (2, 6, 64, 64) and x[:, :3].eq(1).all() and x[:, 3:].eq(0).all()
+
+
+def test_images_to_input_in_autocasts_dtype_and_symmetric_range():
+    obs = torch.full((2, 64, 64, 3), 255, dtype=torch.uint8)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        x = nets.images_to_input(obs, torch.zeros_like(obs), scale="symmetric")
+    assert x.dtype == torch.bfloat16 and x[:, :3].eq(1).all() and x[:, 3:].eq(-1).all()
+
+
+def test_encode_first_gives_the_first_critics_value():
+    torch.manual_seed(0)
+    x, a = torch.rand(8, 6, 64, 64), torch.rand(8, 4) * 2 - 1
+    for join in ("features", "fc1"):
+        twin = nets.Twin(join=join).eval()
+        assert torch.allclose(twin.head(twin.encode_first(x), a)[0], twin(x, a)[0], atol=1e-6)
+
+
+def test_the_critics_output_layer_stays_float32_under_autocast():
+    torch.manual_seed(0)
+    twin = nets.Twin().eval()
+    x, a = torch.rand(4, 6, 64, 64), torch.rand(4, 4) * 2 - 1
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        q = twin(x, a)
+        hidden = twin.head_net[0](torch.cat([twin.encode(x), a.expand(2, *a.shape)], -1))
+    assert q.dtype == torch.float32 and hidden.dtype == torch.bfloat16
+    assert torch.allclose(q, twin(x, a), atol=0.1)  # bfloat16 hidden layers, float32 output

@@ -313,3 +313,41 @@ def test_negatives_share_the_future_halfs_transitions():
     assert not s["reached"][neg].any()
     apart = GoalSampler(ds, "train", seed=0, knn_frames=1000, shared=False).sample(np.random.default_rng(0), 64)
     assert not np.array_equal(apart["t"][apart["negative"]], apart["t"][~apart["negative"]])
+
+
+def test_autocast_resolves_auto_and_rejects_unknown_precisions():
+    with train.autocast("bfloat16", "cpu"):
+        assert torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
+    with train.autocast("float32", "cpu"):
+        assert not torch.is_autocast_enabled("cpu")
+    with train.autocast("auto", "cpu"):
+        assert torch.is_autocast_enabled("cpu") == (train.fast_dtype(torch.device("cpu")) == torch.bfloat16)
+    with pytest.raises(ValueError, match="precision must be one of"):
+        train.autocast("float16", "cpu")
+    with pytest.raises(ValueError, match="QConfig.precision"):
+        QConfig(precision="half")
+
+
+def test_bfloat16_updates_follow_the_float32_ones():
+    """From the same weights and draws, the critics' loss along 40 updates on one
+    batch: bfloat16 autocast tracks float32 step by step while the loss falls."""
+    curves = {}
+    for precision in ("float32", "bfloat16"):
+        torch.manual_seed(0)
+        q = QDistance("push", QConfig(precision=precision))
+        b = toy_batch()
+        curves[precision] = np.array([q.update(b)["critic/bellman"] for _ in range(40)])
+    ref, fast = curves["float32"], curves["bfloat16"]
+    assert ref[-1] < 0.7 * ref[0]
+    assert np.all(np.abs(fast - ref) < 0.05 * ref), np.abs(fast - ref) / ref
+
+
+def test_the_neighbour_table_matches_a_direct_search():
+    ds = FakeDataset()
+    sampler = GoalSampler(ds, "train", seed=0)
+    index, train_traj = sampler.index, ds.split("train")
+    t = np.arange(ds.arm_qpos.shape[1])
+    for traj in train_traj[:3]:
+        d = np.linalg.norm(ds.arm_qpos[index.traj, index.time][None] - ds.arm_qpos[traj][:, None], axis=-1)
+        nearest = np.argmin(d, axis=1)  # (frames,): the nearest indexed frame, its own trajectory included
+        assert np.array_equal(index.table[index.row[traj], t, 0], nearest)

@@ -94,6 +94,7 @@ class QConfig:
     action_join: str = "fc1"  # the action enters after the critic's first linear layer (release) or "features"
     encoder: str = "appendix"  # "appendix" (A.1, stride 2 throughout) or the release's variant
     image_range: str = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
+    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.train.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     diagnostics_every: int = 0  # updates between A.1's diagnostics on validation pairs, logged (0: never)
@@ -104,7 +105,8 @@ class QConfig:
 
     def __post_init__(self):
         choices = {"cql_gap": ("release", "density"), "action_join": ("fc1", "features"),
-                   "encoder": ("appendix", "release"), "image_range": ("symmetric", "unit")}
+                   "encoder": ("appendix", "release"), "image_range": ("symmetric", "unit"),
+                   "precision": train.PRECISIONS}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"QConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
@@ -157,8 +159,8 @@ class QDistance(nn.Module):
             m.eval()
         self.log_alpha = nn.Parameter(torch.tensor(float(self.cfg.log_alpha_init)))
         self.to(device or "cpu")
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=self.cfg.lr)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=self.cfg.lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=self.cfg.lr, fused=True)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=self.cfg.lr, fused=True)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr)
         self.updates = 0
 
@@ -198,10 +200,17 @@ class QDistance(nn.Module):
         q = self.next_value(self.inputs(b["next_obs"], b["goal"]))
         return r + self.cfg.gamma * (1.0 - done) * q
 
+    def state_input(self, b: dict) -> torch.Tensor:
+        """The batch's stacked (state, goal) images, made once per batch for the
+        critics' and the actor's losses."""
+        if "x" not in b:
+            b["x"] = self.inputs(b["obs"], b["goal"])
+        return b["x"]
+
     def critic_loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         c = self.cfg
         y = self.target(b)
-        x = self.inputs(b["obs"], b["goal"])
+        x = self.state_input(b)
         feats = self.critic.encode(x)  # once per state, for its data and random actions
         n, a_dim = b["action"].shape
         m = c.cql_actions if c.cql else 0
@@ -241,11 +250,11 @@ class QDistance(nn.Module):
         """-Q_1(s, pi(s, g), g), the critic in evaluation mode: with batch statistics
         its batch norm would subtract the batch's mean action effect, and the actor
         could not learn to shift its actions."""
-        x = self.inputs(b["obs"], b["goal"])
+        x = self.state_input(b)
         a = self.actor(x)
         self.critic.eval()
         with torch.no_grad():  # the features do not depend on the action
-            feats = self.critic.encode(x)
+            feats = self.critic.encode_first(x)
         q1 = self.critic.head(feats, a)[0]
         self.critic.train(self.training)
         loss = -q1.mean()
@@ -254,7 +263,8 @@ class QDistance(nn.Module):
     # --- one update -------------------------------------------------------------
     def critic_step(self, b: dict) -> dict:
         """The critics' gradient step, then the CQL multiplier's."""
-        loss, info = self.critic_loss(b)
+        with train.autocast(self.cfg.precision, self.device):
+            loss, info = self.critic_loss(b)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()
@@ -271,7 +281,8 @@ class QDistance(nn.Module):
         info = self.critic_step(b)
         self.updates += 1
         if self.updates % self.cfg.policy_delay == 0:
-            p_loss, p_info = self.actor_loss(b)
+            with train.autocast(self.cfg.precision, self.device):
+                p_loss, p_info = self.actor_loss(b)
             self.actor_opt.zero_grad(set_to_none=True)
             p_loss.backward()
             self.actor_opt.step()

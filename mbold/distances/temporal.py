@@ -33,6 +33,7 @@ class TemporalConfig:
     iterations: int = 3_125_000  # C.2: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+    precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
 
 
 def label(steps, maxdist: int = 10) -> np.ndarray:
@@ -51,7 +52,7 @@ class TemporalDistance(train.Learner):
 
     def __init__(self, cfg: TemporalConfig | None = None, device=None):
         self.cfg = cfg or TemporalConfig()
-        super().__init__(nn.Sequential(nets.encoder(), nets.mlp(nets.FEATURES, 1, 5, 256)), self.cfg.lr, device)
+        super().__init__(nn.Sequential(nets.encoder(), nets.mlp(nets.FEATURES, 1, 5, 256)), self.cfg.lr, device, self.cfg.precision)
 
     def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         pred = self.net(nets.images_to_input(b["obs"], b["goal"])).squeeze(-1)

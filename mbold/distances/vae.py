@@ -38,6 +38,7 @@ class VAEConfig:
     iterations: int = 3_125_000  # C.1: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+    precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
 
 
 def decoder_convs() -> nn.Sequential:
@@ -82,7 +83,7 @@ class VAE(train.Learner):
 
     def __init__(self, cfg: VAEConfig | None = None, device=None):
         self.cfg = cfg or VAEConfig()
-        super().__init__(VAENet(self.cfg.latent), self.cfg.lr, device)
+        super().__init__(VAENet(self.cfg.latent), self.cfg.lr, device, self.cfg.precision)
 
     def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         x = to_input(b["obs"])

@@ -30,6 +30,7 @@ class GCBCConfig:
     iterations: int = 3_125_000  # B.3: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+    precision: str = "float32"  # the loss's forward pass (mbold.train.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
 
 
 class GCBC(train.Learner):
@@ -39,7 +40,7 @@ class GCBC(train.Learner):
 
     def __init__(self, cfg: GCBCConfig | None = None, device=None):
         self.cfg = cfg or GCBCConfig()
-        super().__init__(nets.Actor(), self.cfg.lr, device)
+        super().__init__(nets.Actor(), self.cfg.lr, device, self.cfg.precision)
 
     def loss(self, b: dict) -> tuple[torch.Tensor, dict]:
         pred = self.net(nets.images_to_input(b["obs"], b["goal"]))
