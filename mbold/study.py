@@ -30,6 +30,7 @@ import argparse
 import functools
 import hashlib
 import json
+import math
 import os
 import queue
 import sys
@@ -277,13 +278,21 @@ class Study:
                 pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
                                     progress_bar=False, log_output=progress, cwd=str(self.root))
             finally:
+                record = _read_json(rec_path)
+                bad = not_finite(record) if record is not None else []
                 if out.exists():  # keep the executed notebook, failed or not, for inspection
-                    target = nb_path if rec_path.exists() else nb_path.with_suffix(".failed.ipynb")
+                    target = nb_path if record is not None and not bad else nb_path.with_suffix(".failed.ipynb")
                     cache.atomic_write_bytes(target, out.read_bytes())
-        if not rec_path.exists():
+        if record is None:
             raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
+        if bad:
+            kept = rec_path.with_name(f".{final_path.stem}.nan.json")
+            rec_path.replace(kept)
+            raise StudyError(f"{run.stem}: the record has NaN at {', '.join(bad[:5])}"
+                             + (f" and {len(bad) - 5} more places" if len(bad) > 5 else "")
+                             + f"; not recorded (kept as {kept}, the executed notebook as "
+                               f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
         nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
-        record = json.loads(rec_path.read_text())
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
                       fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
@@ -400,6 +409,25 @@ class Study:
             return float(json.loads(self.paths(run)[1].read_text())["wall_seconds"])
         except (OSError, ValueError, KeyError, TypeError):
             return None
+
+
+def _read_json(path: Path):
+    """The JSON in ``path``, or None when there is none or it cannot be read."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def not_finite(value, path: str = "") -> list[str]:
+    """Where a record (nested dicts and lists) holds NaN, as ``key.key[i]`` paths."""
+    if isinstance(value, float) and math.isnan(value):
+        return [path or "(the record)"]
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in not_finite(v, f"{path}.{k}" if path else str(k))]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value) for p in not_finite(v, f"{path}[{i}]")]
+    return []
 
 
 def _next_ready(pending: list, running: dict, expected: dict, done: dict) -> Run | None:

@@ -387,3 +387,20 @@ def test_the_stored_nbval_notebooks_are_the_current_notebooks():
         assert cells == current, f"{path} is not the current notebook: run `make nbval-store`"
         assert any("NBVAL_CHECK_OUTPUT" in c and o for c, o in
                    ((c.source, c.get("outputs")) for c in nb.cells if c.cell_type == "code"))
+
+
+def test_a_record_with_nan_is_an_error_and_the_previous_record_stays(root):
+    study = Study(root, results=root / "results")
+    run = study.plan("smoke", ["a3_environments"], tasks=["reach"])[0]
+    fake_records(study, [run])
+    before = study.paths(run)[1].read_text()
+    source = run.source.read_text()
+    assert "record_path" in source
+    # the notebook's own record, with one metric made NaN just before it is written
+    (root / "notebooks" / "a3_environments.py").write_text(source + (
+        "\n# %%\nimport json, math\n_r = json.load(open(record_path))\n_r['scripted_success'] = math.nan\n"
+        "_r['nested'] = {'rates': [0.5, math.nan]}\njson.dump(_r, open(record_path, 'w'))\n"))
+    with pytest.raises(StudyError, match=r"record has NaN at scripted_success, nested\.rates\[1\]"):
+        study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, force=True)
+    assert study.paths(run)[1].read_text() == before
+    assert study.paths(run)[0].with_suffix(".failed.ipynb").exists()
