@@ -23,6 +23,9 @@ waits, saying which lock it waits for). Large artifacts live in the cache
 (``mbold.cache``), so a rerun reuses what earlier runs computed.
 
     python -m mbold run --preset cpu [--notebook NAME ...] [--tasks T ...] [--seeds S ...] [--force]
+                        [--jobs N | --scheduler ADDRESS]
+
+The runs execute on Dask (``mbold.scheduler``).
 """
 from __future__ import annotations
 
@@ -32,10 +35,8 @@ import hashlib
 import json
 import math
 import os
-import queue
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -296,26 +297,45 @@ class Study:
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
                       fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
+                      started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),
                       finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
         cache.atomic_write_json(final_path, record)
         rec_path.unlink(missing_ok=True)
         return record
 
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
-            progress: bool = True, jobs: int = 1) -> list[dict]:
-        """Execute the selection's runs that are not up to date, ``jobs`` at a time.
-
-        A run starts once every earlier notebook's run of its task and seed has
-        finished (a study-wide run, once all others have); among the runs ready, the
-        one with the most work left on its task and seed goes first. Each of ``jobs``
-        parallel runs computes with ``cores // jobs`` threads. After a failure no new
-        run starts; the ones running finish, then the error is raised.
+            progress: bool = True, jobs: int = 1, scheduler: str | None = None) -> list[dict]:
+        """Execute the selection's runs that are not up to date on Dask
+        (``mbold.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
+        ``scheduler``. A run starts once every earlier notebook's run of its task and
+        seed has finished (a study-wide run, once all others have); among the runs
+        ready, the one with the most work left on its task and seed goes first. Each
+        of ``jobs`` local workers computes with ``cores // jobs`` threads. A failed
+        run's dependants do not run; the others do, then the first error is raised.
         """
         if type(jobs) is not int or jobs < 1:
             raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
         runs = self.plan(preset, notebooks, tasks, seeds)
         with self.locks(preset):
-            return self._run(preset, runs, force, progress, jobs)
+            return self._run(preset, runs, force, progress, jobs, scheduler)
+
+    def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int,
+             scheduler: str | None) -> list[dict]:
+        from mbold import scheduler as dask_runs
+
+        full = self.plan(preset)
+        state = self.status(full)
+        todo = [r for r in runs if force or state[r.stem]]
+        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
+              + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
+        if not todo:
+            return []
+        expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
+        log = RunnerLog(self.results / preset / "runner.json", jobs)
+        try:
+            return dask_runs.run_graph(self, todo, full, jobs, progress, expected, log, scheduler, STATUS_EVERY)
+        finally:
+            log.beat()
 
     def locks(self, preset: str):
         """The results folder's and the cache's locks, held for a whole invocation; a
@@ -335,73 +355,6 @@ class Study:
                 lock.acquire()
             stack.callback(lock.release)
         return stack
-
-    def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int) -> list[dict]:
-        full = self.plan(preset)
-        state = self.status(full)
-        todo = [r for r in runs if force or state[r.stem]]
-        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
-              + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
-        if not todo:
-            return []
-        threads = os.environ.get("OMP_NUM_THREADS")  # read by each notebook's kernel at start
-        if jobs > 1 and threads is None:
-            os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
-        expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
-        log = RunnerLog(self.results / preset / "runner.json", jobs)
-        pending, running, started = list(todo), {}, {}
-        shown = time.time()
-        finished: queue.Queue = queue.Queue()
-        records, errors = [], []
-        done: dict[str, list[float]] = {}  # wall seconds of the runs finished, per notebook
-
-        def work(run: Run) -> None:
-            try:
-                finished.put((run, self.execute(run, progress and jobs == 1, self.upstream(run, full)), None))
-            except BaseException as e:  # handed to the main thread, which raises it
-                finished.put((run, None, e))
-
-        try:
-            while running or (pending and not errors):
-                while not errors and len(running) < jobs and (run := _next_ready(pending, running, expected, done)):
-                    pending.remove(run)
-                    running[run.stem], started[run.stem] = run, time.time()
-                    print(f"[{len(records) + len(running)}/{len(todo)}] {run.stem} ...", flush=True)
-                    if jobs == 1:  # in this thread, so that an interrupt stops the notebook
-                        work(run)
-                    else:
-                        threading.Thread(target=work, args=(run,), name=run.stem, daemon=True).start()
-                if not running:
-                    raise RuntimeError(f"no run can start: {[r.stem for r in pending]}")
-                try:
-                    run, rec, error = finished.get(timeout=60)
-                except queue.Empty:
-                    log.beat()
-                    if jobs > 1 and time.time() - shown >= STATUS_EVERY:  # no notebook output to show
-                        shown = time.time()
-                        print("running: " + ", ".join(f"{stem} ({(shown - started[stem]) / 60:.0f} min)"
-                                                      for stem in running), flush=True)
-                    continue
-                del running[run.stem]
-                if error is not None:
-                    errors.append(error)
-                    print(f"{run.stem} failed: {error}" + (f"; waiting for {sorted(running)}" if running else ""),
-                          file=sys.stderr, flush=True)
-                    continue
-                records.append(rec)
-                done.setdefault(run.notebook, []).append(rec["wall_seconds"])
-                log.done(run.stem, rec["wall_seconds"])
-                active = len(pending) + len(running)
-                left = remaining(pending + list(running.values()), expected, done) / max(1, min(jobs, active))
-                print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
-                      f"about {left / 60:.0f} min left", flush=True)
-        finally:
-            log.beat()
-            if threads is None:
-                os.environ.pop("OMP_NUM_THREADS", None)
-        if errors:
-            raise errors[0]
-        return records
 
     def previous_wall_seconds(self, run: Run) -> float | None:
         """How long the run took when it last ran (its record, even if out of date)."""
@@ -428,26 +381,6 @@ def not_finite(value, path: str = "") -> list[str]:
     if isinstance(value, list):
         return [p for i, v in enumerate(value) for p in not_finite(v, f"{path}[{i}]")]
     return []
-
-
-def _next_ready(pending: list, running: dict, expected: dict, done: dict) -> Run | None:
-    """The pending run to start next: its chain (task, seed) has nothing earlier
-    pending or running, and of the ready ones its chain has the most work left."""
-    busy = [*pending, *running.values()]
-
-    def ready(run: Run) -> bool:
-        if run.task is None:
-            return not running and pending[0] is run
-        return not any(
-            o.task == run.task and o.seed == run.seed and o is not run
-            and NOTEBOOKS.index(o.notebook) < NOTEBOOKS.index(run.notebook) for o in busy)
-
-    def work_left(run: Run) -> float:
-        chain = [o for o in pending if o.task == run.task and o.seed == run.seed]
-        return sum(estimate(o, expected, done) or 1.0 for o in chain)
-
-    candidates = [r for r in pending if ready(r)]
-    return max(candidates, key=work_left) if candidates else None
 
 
 class RunnerLog:
@@ -569,7 +502,10 @@ def main(argv=None) -> int:
     r.add_argument("--force", action="store_true", help="rerun runs that are up to date")
     r.add_argument("--results", help="results folder (default: results/ of the checkout)")
     r.add_argument("--jobs", type=int, default=1,
-                   help="runs in parallel, each with cores/jobs threads (default 1; the cpu preset is timed with 2)")
+                   help="Dask workers of the local cluster, each running one run at a time with cores/jobs threads "
+                        "(default 1; the cpu preset is timed with 2; with GPUs: one worker per GPU)")
+    r.add_argument("--scheduler", help="address of a running Dask scheduler to use instead of a local cluster "
+                                       "(every worker must see this checkout, --results and MBOLD_CACHE)")
     p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--results", help="results folder (default: results/ of the checkout)")
@@ -587,7 +523,7 @@ def main(argv=None) -> int:
                 print(f"done  {stem}" if not why else f"todo  {stem}  ({why})")
             return 0
         Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
-                                        jobs=args.jobs)
+                                        jobs=args.jobs, scheduler=args.scheduler)
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

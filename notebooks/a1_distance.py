@@ -226,7 +226,7 @@ fig.colorbar(im, ax=axes[1])
 fig.tight_layout()
 figs.save(fig, "workspace")
 near = np.linalg.norm(hand[:, :2] - hand[goal_index, :2], axis=1)
-basin = {"spearman_with_hand_distance_to_goal": float(pd.Series(near).corr(pd.Series(d), method="spearman"))}
+basin = {"spearman_with_hand_distance_to_goal": diagnostics.rank_correlation(near, d)}  # None: d is constant
 basin
 
 # %% [markdown]

@@ -5,7 +5,8 @@ import shutil
 
 import pytest
 
-from mbold.study import NOTEBOOKS, ROOT, RunnerLog, Study, StudyError, _next_ready, main, remaining
+from mbold.scheduler import priorities
+from mbold.study import NOTEBOOKS, ROOT, RunnerLog, Study, StudyError, main, remaining
 
 
 @pytest.fixture
@@ -312,38 +313,41 @@ def test_time_left_uses_each_runs_previous_wall_time_else_the_means_so_far(root)
     assert remaining([], expected, {"a3_environments": [5.0]}) == 0.0
 
 
-def test_a_run_waits_for_the_earlier_notebooks_of_its_task_and_seed(root):
-    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "tables"], tasks=["reach", "push"])
-    stem = {r.stem: r for r in runs}
-    pending = list(runs)
-    first = _next_ready(pending, {}, {}, {})
-    assert first.notebook == "a3_environments"
-    pending.remove(first)  # running: the other task's a3 may start beside it, not this task's a1
-    second = _next_ready(pending, {first.stem: first}, {}, {})
-    assert second.notebook == "a3_environments" and second.task != first.task
-    pending.remove(second)
-    assert _next_ready(pending, {first.stem: first, second.stem: second}, {}, {}) is None
-    # with reach's a3 done, reach's a1 is ready; a2 and the study-wide tables are not
-    assert _next_ready(pending, {stem["a3_environments-push-s0"].stem: stem["a3_environments-push-s0"]}, {}, {}) \
-        is stem["a1_distance-reach-s0"]
-    only_tables = [r for r in runs if r.task is None]
-    assert _next_ready(only_tables, {first.stem: first}, {}, {}) is None
-    assert _next_ready(only_tables, {}, {}, {}) is only_tables[0]
-
-
-def test_the_chain_with_most_work_left_starts_first(root):
+def test_the_chain_with_most_work_left_has_the_highest_priority(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
-    expected = {"a1_distance-push-s0": 500.0}
-    assert _next_ready(list(runs), {}, expected, {}).stem == "a3_environments-push-s0"
-    assert _next_ready(list(runs), {}, {"a1_distance-reach-s0": 500.0}, {}).stem == "a3_environments-reach-s0"
-    # without records, the runs finished so far stand for the others: door, with the
-    # ablations still to come, goes before reach although both have three runs left
-    later = Study(root).plan("smoke", ["c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations"],
-                             tasks=["reach", "door"])
-    pending = [r for r in later if r.stem != "c1_vae_distance-door-s0"]
-    assert _next_ready(pending, {}, {}, {}).stem == "c1_vae_distance-reach-s0"  # a tie: the plan's order
-    done = {"c1_vae_distance": [100.0], "a2_mpc": [900.0]}
-    assert _next_ready(pending, {}, {}, done).stem == "c2_temporal_distance-door-s0"
+    prio = priorities(runs, {"a1_distance-push-s0": 500.0})
+    assert prio["a3_environments-push-s0"] == 501.0 and prio["a1_distance-push-s0"] == 500.0
+    assert prio["a3_environments-reach-s0"] == 2.0 and prio["a1_distance-reach-s0"] == 1.0  # one unit per run
+
+
+def test_the_smoke_runs_ran_in_dependency_order(smoke):
+    study, records, out = smoke
+    runs = study.plan("smoke")
+    by_stem = {r.stem: r for r in runs}
+    rec = {(n if t is None else f"{n}-{t}-s{r['seed']}"): r for (n, t), r in records.items()}
+    for stem, r in rec.items():
+        for up in study.upstream(by_stem[stem], runs):
+            assert r["started"] >= rec[up.stem]["finished"], (stem, up.stem)
+
+
+def test_a_killed_workers_run_is_run_again_and_recorded_once(root, tmp_path):
+    """The a3 notebook kills its Dask worker (its kernel's parent process) the first
+    time it runs; the scheduler gives the run to a worker again and it finishes."""
+    attempts = tmp_path / "attempts"
+    src = root / "notebooks" / "a3_environments.py"
+    text = src.read_text()
+    cut = text.index("# %%", text.index('# %% tags=["parameters"]') + 5)
+    kill = (f"# %%\nimport os, pathlib, signal\n_a = pathlib.Path({str(attempts)!r})\n"
+            "_a.write_text((_a.read_text() if _a.exists() else '') + 'x')\n"
+            "if _a.read_text() == 'x':\n    os.kill(os.getppid(), signal.SIGKILL)\n    os._exit(1)\n\n")
+    src.write_text(text[:cut] + kill + text[cut:])
+    study = Study(root, results=root / "results")
+    records = study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, jobs=2)
+    assert attempts.read_text() == "xx"
+    assert [r["task"] for r in records] == ["reach"]
+    assert sorted(p.name for p in (root / "results" / "smoke" / "records").iterdir()) == \
+        ["a3_environments-reach-s0.json"]
+    assert not study.status(study.plan("smoke", ["a3_environments"], tasks=["reach"]))["a3_environments-reach-s0"]
 
 
 def test_jobs_must_be_a_positive_integer(root):

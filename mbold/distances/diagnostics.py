@@ -32,6 +32,15 @@ def within_trajectory_pairs(dataset, split: str, n: int, rng: np.random.Generato
     return {"traj": traj, "t": t, "goal_t": t + gap, "true_steps": gap}
 
 
+def rank_correlation(a, b) -> float | None:
+    """Spearman's rho of two samples, or None where it is undefined (one of them
+    constant, as a distance that calls every state equally far)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return None
+    return float(stats.spearmanr(a, b).statistic)
+
+
 def spearman_vs_steps(distance, dataset, split: str = "val", n: int = 2000, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     p = within_trajectory_pairs(dataset, split, n, rng)

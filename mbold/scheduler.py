@@ -1,0 +1,180 @@
+"""The study's runs as a Dask graph: one task per (notebook, task, seed) run, whose
+dependencies are the runs it reads (``Study.upstream``), executed on Dask workers.
+
+- By default a ``LocalCluster`` of ``jobs`` process workers with one thread each;
+  each worker's notebooks compute with cores / jobs threads (``OMP_NUM_THREADS``
+  in the worker's environment, which papermill's kernel inherits). On a machine with
+  GPUs, one worker per GPU instead, each seeing only its own device
+  (``CUDA_VISIBLE_DEVICES``) and holding one ``GPU`` resource.
+- ``scheduler``: the address of a running Dask scheduler (a SLURM cluster started
+  with ``dask-jobqueue``, or ``dask scheduler`` and ``dask worker`` by hand). Every
+  worker must see the checkout, the results folder and the cache (``MBOLD_CACHE``)
+  at the same paths.
+- A run that trains on a device asks for one ``GPU`` resource where the cluster's
+  workers have one, so two such runs never share a GPU; the dataset and tables
+  notebooks (``CPU_ONLY``) go to any worker.
+- Among the runs ready, Dask starts the one of highest priority first: the run
+  whose task and seed have the most work left (previous wall times where records
+  have them, one unit per run otherwise).
+- A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
+  and the scheduler gives the run to another worker (up to Dask's
+  ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
+  again and its training resumes from the last checkpoint in the cache. A record
+  is written only by a run that finished, to one path per run, so nothing is
+  recorded twice.
+- A failed run's dependants do not run; the other chains go on, and the first
+  error is raised at the end.
+"""
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+import time
+
+CPU_ONLY = ("a3_environments", "tables")  # notebooks that train nothing on a device
+TICK = 5.0  # seconds between looks at what the cluster is doing
+
+
+def _execute(root, results, run, upstream, progress, *_dependencies):
+    """A worker's task: one run, as ``Study.execute`` does it (the dependencies'
+    records are passed only so that Dask orders the runs)."""
+    from mbold.study import Study
+
+    if progress:
+        import logging
+
+        logging.basicConfig(level=logging.INFO, format="%(message)s")
+        for noisy in ("traitlets", "asyncio", "distributed"):
+            logging.getLogger(noisy).setLevel(logging.ERROR)
+    return Study(root, results=results).execute(run, progress, upstream)
+
+
+def gpus() -> int:
+    """GPUs on this machine (0 without CUDA)."""
+    try:
+        import torch
+
+        return torch.cuda.device_count()
+    except Exception:  # noqa: BLE001 (no torch, no driver: no GPU)
+        return 0
+
+
+@contextlib.contextmanager
+def client(jobs: int, scheduler: str | None = None):
+    """A Dask client: on ``scheduler`` when given, else on a local cluster of
+    ``jobs`` one-thread process workers (one per GPU where there are GPUs)."""
+    import dask
+    from distributed import Client, LocalCluster, Nanny, SpecCluster
+
+    # a worker holds no more runs than it has threads, so that a run starts where a
+    # thread is free and the scheduler, not a worker's queue, picks by priority
+    dask.config.set({"distributed.scheduler.worker-saturation": 1.0})
+    if scheduler:
+        with Client(scheduler) as c:
+            yield c
+        return
+    dashboard = ":0" if importlib.util.find_spec("bokeh") else None
+    n_gpus = gpus()
+    if n_gpus:
+        workers = {f"gpu{i}": {"cls": Nanny, "options": {
+            "nthreads": 1, "memory_limit": 0, "resources": {"GPU": 1},
+            "env": {"CUDA_VISIBLE_DEVICES": str(i), "OMP_NUM_THREADS": str(max(1, (os.cpu_count() or 1) // n_gpus))}}}
+            for i in range(n_gpus)}
+        from distributed import Scheduler
+
+        cluster = SpecCluster(workers=workers, scheduler={"cls": Scheduler, "options": {
+            "dashboard_address": dashboard, "dashboard": dashboard is not None}}, silence_logs=50)
+    else:
+        threads = os.environ.get("OMP_NUM_THREADS") or str(max(1, (os.cpu_count() or 1) // jobs))
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=0,
+                               dashboard_address=dashboard, silence_logs=50, env={"OMP_NUM_THREADS": threads})
+    with cluster, Client(cluster) as c:
+        yield c
+
+
+def has_gpu_workers(c) -> bool:
+    return any("GPU" in (w.get("resources") or {}) for w in c.scheduler_info()["workers"].values())
+
+
+def priorities(todo: list, expected: dict) -> dict:
+    """Each run's priority: the work left on its task and seed from it on, in seconds
+    where the previous wall time is known (``expected``, by stem), one unit (1 s) per
+    run otherwise."""
+    out = {}
+    for run in todo:
+        chain = [o for o in todo if o.task == run.task and o.seed == run.seed]
+        after = chain[chain.index(run):]
+        out[run.stem] = sum(expected.get(o.stem) or 1.0 for o in after)
+    return out
+
+
+def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected: dict, log,
+              scheduler: str | None = None, status_every: float = 600.0) -> list[dict]:
+    """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
+    that finished, in the order they finished. ``log`` is the invocation's
+    ``RunnerLog``; ``full``, the preset's whole plan (for the upstream fingerprints)."""
+    import sys
+
+    from mbold.study import remaining
+
+    records, failed, done = [], {}, set()
+    with client(jobs, scheduler) as c:
+        if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
+            print(f"Dask dashboard: {c.dashboard_link}", flush=True)
+        gpu = has_gpu_workers(c)
+        prio = priorities(todo, expected)
+        futures, by_key = {}, {}
+        for run in todo:
+            deps = [futures[u.stem] for u in study.upstream(run, todo) if u.stem in futures]
+            fut = c.submit(_execute, study.root, study.results, run, study.upstream(run, full),
+                           progress and jobs == 1, *deps, key=f"{run.stem}-{time.time_ns()}", pure=False,
+                           priority=prio[run.stem],
+                           resources={"GPU": 1} if gpu and run.notebook not in CPU_ONLY else None)
+            futures[run.stem], by_key[fut.key] = fut, run
+        started, shown, beat = {}, time.time(), time.time()
+        while len(done) < len(todo):
+            for key in {k for keys in c.processing().values() for k in keys}:
+                run = by_key.get(key)
+                if run is not None and run.stem not in started:
+                    started[run.stem] = time.time()
+                    print(f"[{len(started)}/{len(todo)}] {run.stem} ...", flush=True)
+            finished = [r for r in todo if r.stem not in done and futures[r.stem].done()]
+            for run in finished:
+                done.add(run.stem)
+                fut = futures[run.stem]
+                if fut.status != "finished":
+                    failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(
+                        f"{run.stem}: {fut.status}")
+                    continue
+                rec = fut.result()
+                records.append(rec)
+                log.done(run.stem, rec["wall_seconds"])
+                per_notebook = {}
+                for r in records:
+                    per_notebook.setdefault(r["notebook"], []).append(r["wall_seconds"])
+                pending = [r for r in todo if r.stem not in done]
+                busy = max(1, min(jobs, len(pending)))
+                print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
+                      f"about {remaining(pending, expected, per_notebook) / busy / 60:.0f} min left", flush=True)
+            for run in finished:
+                if run.stem in failed:
+                    because = [u.stem for u in study.upstream(run, todo) if u.stem in failed]
+                    print(f"{run.stem} not run: {because[0]} failed" if because else
+                          f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
+            if not finished:
+                time.sleep(TICK)
+            if time.time() - beat >= 60:
+                beat = time.time()
+                log.beat()
+            if time.time() - shown >= status_every:
+                shown = time.time()
+                going = [s for s in started if s not in done]
+                if going:
+                    print("running: " + ", ".join(f"{s} ({(shown - started[s]) / 60:.0f} min)" for s in going),
+                          flush=True)
+    first = [e for stem, e in failed.items()
+             if not any(u.stem in failed for u in study.upstream(next(r for r in todo if r.stem == stem), todo))]
+    if first:
+        raise first[0]
+    return records
