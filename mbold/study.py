@@ -513,7 +513,7 @@ def main(argv=None) -> int:
     import logging
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for noisy in ("traitlets", "asyncio"):
+    for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh"):
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "plan":
