@@ -74,7 +74,9 @@ def client(jobs: int, scheduler: str | None = None):
         with Client(scheduler) as c:
             yield c
         return
-    dashboard = ":0" if importlib.util.find_spec("bokeh") else None
+    # a free port: the scheduler serves its HTTP routes (and, with bokeh, the dashboard)
+    # even without a dashboard, and two studies on one machine must not collide
+    dashboard = ":0"
     n_gpus = gpus()
     if n_gpus:
         workers = {f"gpu{i}": {"cls": Nanny, "options": {
@@ -84,7 +86,7 @@ def client(jobs: int, scheduler: str | None = None):
         from distributed import Scheduler
 
         cluster = SpecCluster(workers=workers, scheduler={"cls": Scheduler, "options": {
-            "dashboard_address": dashboard, "dashboard": dashboard is not None}}, silence_logs=50)
+            "dashboard_address": dashboard, "dashboard": importlib.util.find_spec("bokeh") is not None}}, silence_logs=50)
     else:
         threads = os.environ.get("OMP_NUM_THREADS") or str(max(1, (os.cpu_count() or 1) // jobs))
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=0,

@@ -1,6 +1,7 @@
 """The runner: bad parameters fail at once with the file and key; the a3 notebook
 runs under the smoke preset through the same runner as `make reproduce`."""
 import json
+import os
 import shutil
 
 import pytest
@@ -408,3 +409,18 @@ def test_a_record_with_nan_is_an_error_and_the_previous_record_stays(root):
         study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, force=True)
     assert study.paths(run)[1].read_text() == before
     assert study.paths(run)[0].with_suffix(".failed.ipynb").exists()
+
+
+def _device_env(_):
+    return os.environ.get("CUDA_VISIBLE_DEVICES"), os.environ.get("OMP_NUM_THREADS")
+
+
+def test_with_gpus_each_worker_sees_its_own_device_and_holds_one_gpu(monkeypatch):
+    from mbold import scheduler
+
+    monkeypatch.setattr(scheduler, "gpus", lambda: 2)
+    with scheduler.client(jobs=1) as c:
+        assert scheduler.has_gpu_workers(c)
+        seen = {f.result() for f in [c.submit(_device_env, i, resources={"GPU": 1}, pure=False) for i in range(4)]}
+    cores = str(max(1, (os.cpu_count() or 1) // 2))
+    assert seen == {("0", cores), ("1", cores)}
