@@ -68,8 +68,12 @@ def client(jobs: int, scheduler: str | None = None):
     from distributed import Client, LocalCluster, Nanny, SpecCluster
 
     # a worker holds no more runs than it has threads, so that a run starts where a
-    # thread is free and the scheduler, not a worker's queue, picks by priority
-    dask.config.set({"distributed.scheduler.worker-saturation": 1.0})
+    # thread is free and the scheduler, not a worker's queue, picks by priority; and
+    # the workers' environment is ours alone: Dask's default sets OMP_NUM_THREADS=1 and
+    # MALLOC_TRIM_THRESHOLD_=65536, which the notebooks' kernels inherit, and the latter
+    # has glibc hand freed memory back at once, so that training spends half its time
+    # in page faults (0.7 s per video-model update against 0.35 s)
+    dask.config.set({"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {}})
     if scheduler:
         with Client(scheduler) as c:
             yield c

@@ -424,3 +424,16 @@ def test_with_gpus_each_worker_sees_its_own_device_and_holds_one_gpu(monkeypatch
         seen = {f.result() for f in [c.submit(_device_env, i, resources={"GPU": 1}, pure=False) for i in range(4)]}
     cores = str(max(1, (os.cpu_count() or 1) // 2))
     assert seen == {("0", cores), ("1", cores)}
+
+
+def _malloc_env(_):
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_", "unset"), os.environ.get("OMP_NUM_THREADS")
+
+
+def test_workers_get_our_thread_count_and_not_dasks_malloc_trimming(monkeypatch):
+    from mbold import scheduler
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    with scheduler.client(jobs=2) as c:
+        assert c.submit(_malloc_env, 0, pure=False).result() == ("unset", str(max(1, (os.cpu_count() or 1) // 2)))
