@@ -72,7 +72,7 @@ def client(jobs: int, scheduler: str | None = None):
     # the workers' environment is ours alone: Dask's default sets OMP_NUM_THREADS=1 and
     # MALLOC_TRIM_THRESHOLD_=65536, which the notebooks' kernels inherit, and the latter
     # has glibc hand freed memory back at once, so that training spends half its time
-    # in page faults (0.7 s per video-model update against 0.35 s)
+    # in page faults (0.65 to 0.72 s per cpu video-model update against 0.385 s)
     dask.config.set({"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {}})
     if scheduler:
         with Client(scheduler) as c:
