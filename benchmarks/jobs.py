@@ -16,7 +16,6 @@ unit divided by the number of jobs), the baseline the single process's.
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -69,12 +68,10 @@ def worker(kind: str, data: Path, threads: int) -> float:
 
 def launch(kind: str, data: Path, threads: int, n: int) -> list[float]:
     """``n`` workers at once, each timing ``kind`` with ``threads`` threads."""
+    from mbold import bench
+
     cmd = [sys.executable, __file__, "--worker", kind, "--data", str(data), "--threads", str(threads)]
-    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
-    out = [p.communicate()[0] for p in procs]
-    if any(p.returncode for p in procs):
-        raise RuntimeError(f"a {kind} worker failed: {out}")
-    return [json.loads(o.strip().splitlines()[-1]) for o in out]
+    return bench.launch(cmd, n, f"{kind} worker")
 
 
 def main() -> None:

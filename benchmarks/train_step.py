@@ -21,7 +21,6 @@ where it is faster and passes this check.
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -99,13 +98,11 @@ def worker(kind: str, precision: str, data: Path, mode: str) -> dict:
 
 
 def launch(kind: str, precision: str, data: Path, mode: str, n: int = 1) -> list[dict]:
+    from mbold import bench
+
     cmd = [sys.executable, __file__, "--worker", kind, "--precision", precision, "--data", str(data),
            "--mode", mode]
-    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
-    out = [p.communicate()[0] for p in procs]
-    if any(p.returncode for p in procs):
-        raise RuntimeError(f"a {kind} {precision} worker failed: {out}")
-    return [json.loads(o.strip().splitlines()[-1]) for o in out]
+    return bench.launch(cmd, n, f"{kind} {precision} worker")
 
 
 def main() -> None:

@@ -32,6 +32,19 @@ def best_of(fn, repeats: int = 5, number: int = 1) -> float:
     return best
 
 
+def launch(cmd: list[str], n: int = 1, what: str = "worker") -> list:
+    """Run ``n`` copies of ``cmd`` at once (a benchmark's worker processes); each
+    prints its result as JSON on its last line."""
+    import json
+    import subprocess
+
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
+    out = [p.communicate()[0] for p in procs]
+    if any(p.returncode for p in procs):
+        raise RuntimeError(f"a {what} failed: {out}")
+    return [json.loads(o.strip().splitlines()[-1]) for o in out]
+
+
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,
           **extra) -> dict:
     """``ratio`` says how many times better ours is: baseline / ours for costs,
