@@ -85,18 +85,23 @@ def client(jobs: int, scheduler: str | None = None):
     if n_gpus:
         workers = {f"gpu{i}": {"cls": Nanny, "options": {
             "nthreads": 1, "memory_limit": 0, "resources": {"GPU": 1},
-            "env": {"CUDA_VISIBLE_DEVICES": str(i), "OMP_NUM_THREADS": str(max(1, (os.cpu_count() or 1) // n_gpus))}}}
+            "env": {"CUDA_VISIBLE_DEVICES": str(i), "OMP_NUM_THREADS": _threads(n_gpus)}}}
             for i in range(n_gpus)}
         from distributed import Scheduler
 
         cluster = SpecCluster(workers=workers, scheduler={"cls": Scheduler, "options": {
             "dashboard_address": dashboard, "dashboard": importlib.util.find_spec("bokeh") is not None}}, silence_logs=50)
     else:
-        threads = os.environ.get("OMP_NUM_THREADS") or str(max(1, (os.cpu_count() or 1) // jobs))
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=0,
-                               dashboard_address=dashboard, silence_logs=50, env={"OMP_NUM_THREADS": threads})
+                               dashboard_address=dashboard, silence_logs=50,
+                               env={"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS") or _threads(jobs)})
     with cluster, Client(cluster) as c:
         yield c
+
+
+def _threads(workers: int) -> str:
+    """Threads for each of ``workers`` workers sharing this machine's cores."""
+    return str(max(1, (os.cpu_count() or 1) // workers))
 
 
 def has_gpu_workers(c) -> bool:
