@@ -43,7 +43,7 @@ def test_table_2_distance_learning():
 
 def test_table_2_dataset_size_and_trajectories_everywhere():
     for name in ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "c1_vae_distance",
-                 "c2_temporal_distance", "c3_q_policy", "a1_ablations"):
+                 "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig"):
         p = effective(name)
         assert p["episodes"] == 10000 and p["tasks"] == ["reach", "push", "door"], name
         assert p["seeds"] == [0, 1, 2, 3, 4] or name == "a3_environments", name  # A.3: five training seeds
@@ -87,3 +87,6 @@ def test_appendix_b_and_c_values():
     assert (c2["maxdist"], c2["iterations"], c2["batch_size"]) == (10, 3125000, 32)
     assert effective("c3_q_policy")["shooting_actions"] == 100
     assert set(effective("a1_ablations")["variants"]) == {"no_cql", "rewards_0_1"}
+    b1 = effective("b1_rig")
+    assert (b1["latent"], b1["kl_weight"], b1["layers"], b1["gamma"]) == (8, 1e-3, 6, 0.95)
+    assert b1["env_steps"] == 600 * 1000  # B.1: 600 epochs of RLKit's 1,000 exploration steps

@@ -260,6 +260,12 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
         assert sorb["graph"]["nodes"] == 20 and sorb["graph"]["pairs_scored"] == 400
         assert sorb["config"]["negative_goals"] == records["a1_distance", task]["config"]["negative_goals"]
         assert {"b4_sorb-" + task + "-s0-graph.png", "b4_sorb-" + task + "-s0-waypoints.png"} <= set(sorb["figures"])
+        rig = records["b1_rig", task]
+        assert len(rig["per_goal"]) == rig["n_goals"] == 4 and rig["config"]["env_steps"] == 120
+        assert rig["vae_config"]["latent"] == 8 and rig["vae_config"]["kl_weight"] == 1e-3  # B.1
+        assert rig["config"]["layers"] == 6 and rig["config"]["gamma"] == 0.95  # B.1
+        assert rig["test_curve"]["env_steps"] == [60, 120] and rig["throughput"]["env_steps_per_second"] > 0
+        assert all((out / "figures" / f).exists() for f in rig["figures"])
         for name in ("c1_vae_distance", "c2_temporal_distance"):
             rec = records[name, task]
             assert len(rec["per_goal"]) == 4 and rec["execute"] == 6 and rec["seconds_per_plan"] > 0
@@ -286,6 +292,7 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= len(records) - 1
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
+    assert "| RIG |" in main and "| SoRB |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
 
 

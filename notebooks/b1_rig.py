@@ -1,0 +1,175 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # B.1 RIG: soft actor-critic in a VAE's latent space
+#
+# Reinforcement learning with imagined goals (Nair et al. 2018), as the appendix
+# adapts it: a beta-VAE (latent 8, beta 1e-3) learned from the offline dataset's
+# frames and then frozen, and soft actor-critic learning online in the simulator
+# with the VAE's codes as observations and goals, goals drawn from the prior
+# N(0, I), the reward the negative distance between codes, and each transition
+# replayed again with the latent its episode ended in as the goal. It is the only
+# method of the study that gathers its own experience. At test time the goal
+# image's code is the goal.
+
+# %% tags=["parameters"]
+task = "reach"  # reach, push or door
+seed = 0  # training seed (VAE and SAC), and the seed of the MBOLD run compared with
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
+dataset_seed = 0  # the dataset's seed
+n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+goal_seed = 2021  # seed of the test goals
+latent = 8  # B.1: VAE latent size
+kl_weight = 1e-3  # B.1: weight of the KL term
+vae_iterations = 20  # VAE updates (B.1 does not say; C.1's VAE: 1,000 epochs)
+vae_batch_size = 32  # as C.1's VAE
+lr = 3e-4  # the VAE's Adam (as C.1) and SAC's (RLKit's and SB3's default)
+env_steps = 300  # SAC's online steps (B.1: 600 epochs of 1,000)
+layers = 6  # B.1: hidden layers of every MLP
+gamma = 0.95  # B.1
+learning_starts = 60  # random-action steps before the first update (RLKit: 1,000)
+curve_every = 150  # env steps between learning-curve points (a multiple of 30)
+curve_goals = 2  # test goals each learning-curve point acts on
+checkpoint_every = 150  # env steps between checkpoints (a multiple of 30)
+log_every = 5  # VAE updates per row of its training log
+vae_checkpoint_every = 10  # VAE updates per checkpoint
+n_gifs = 2  # episode GIFs
+device = "auto"  # auto: CUDA when available
+
+# %%
+import time
+from dataclasses import asdict
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mbold import results, tables, train
+from mbold.data import CollectConfig, collect
+from mbold.distances import vae
+from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold.evaluate import evaluate, summarise
+from mbold.policies import rig
+
+figs = results.Figures(results_dir, f"b1_rig-{task}-s{seed}")
+ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
+goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
+vae_cfg = vae.VAEConfig(latent=latent, kl_weight=kl_weight, lr=lr, batch_size=vae_batch_size,
+                        iterations=vae_iterations, log_every=log_every, checkpoint_every=vae_checkpoint_every)
+encoder, vae_log = vae.fit(ds, vae_cfg, seed=seed, device=device)
+vae_seconds = float(vae_log["seconds"].iloc[-1])
+print(f"VAE: {vae_iterations} updates in {vae_seconds:.0f} s on {encoder.device}")
+
+# %% [markdown]
+# ## The VAE and its latent space
+# Validation frames (top) beside their reconstructions from the latent mean
+# (bottom); then the validation frames' latent means per dimension beside the
+# prior N(0, I) that training goals are drawn from. Where the codes of real frames
+# fill only part of the prior, many training goals are codes no frame has.
+
+# %%
+shown = vae.frames(ds, "val", np.random.default_rng(seed), 6)["obs"]
+recon = encoder.reconstruct(shown)
+fig, axes = plt.subplots(2, 6, figsize=(9, 3.2))
+for i in range(6):
+    axes[0, i].imshow(shown[i]); axes[1, i].imshow(recon[i])
+for ax in axes.ravel():
+    ax.axis("off")
+figs.save(fig, "reconstructions")
+codes = rig.latent(encoder, vae.frames(ds, "val", np.random.default_rng(seed + 1), 1000)["obs"])
+prior = np.random.default_rng(seed).standard_normal((100_000, latent))
+fig, ax = plt.subplots(figsize=(7, 3))
+ax.violinplot([prior[:, d] for d in range(latent)], positions=np.arange(latent) - 0.2, widths=0.35)
+ax.violinplot([codes[:, d] for d in range(latent)], positions=np.arange(latent) + 0.2, widths=0.35)
+ax.set(xlabel="latent dimension (left: prior N(0, 1); right: codes of validation frames)", ylabel="value")
+fig.tight_layout()
+figs.save(fig, "latents")
+latent_spread = {"code_std_per_dim": codes.std(0).round(3).tolist(),
+                 "code_mean_abs_per_dim": np.abs(codes.mean(0)).round(3).tolist()}
+latent_spread
+
+# %% [markdown]
+# ## Soft actor-critic online in the latent MDP
+# Stable-Baselines3's SAC with `HerReplayBuffer` ("final" goals), every MLP six
+# hidden layers of 256, gamma 0.95. The cost of one environment step without
+# learning (physics, rendering the frame, encoding it) is measured first, then the
+# whole training's rate, updates included.
+
+# %%
+step_seconds = rig.seconds_per_env_step(task, encoder, seed=seed)
+cfg = rig.RIGConfig(env_steps=env_steps, layers=layers, gamma=gamma, learning_starts=learning_starts, lr=lr,
+                    eval_every=curve_every, eval_goals=curve_goals, checkpoint_every=checkpoint_every)
+policy, log = rig.fit(task, encoder, ds, goals, cfg, seed=seed, device=device)
+train_seconds = float(log["seconds"].iloc[-1])
+throughput = {"env_steps": env_steps, "train_seconds": train_seconds,
+              "env_steps_per_second": env_steps / train_seconds,
+              "ms_per_env_step_without_learning": 1e3 * step_seconds,
+              "ms_per_update": 1e3 * (train_seconds - env_steps * step_seconds) / max(int(log["update"].iloc[-1]), 1)}
+print(f"SAC: {env_steps} env steps in {train_seconds:.0f} s ({throughput['env_steps_per_second']:.1f} per second; "
+      f"{throughput['ms_per_env_step_without_learning']:.1f} ms of each without learning)")
+fig, axes = plt.subplots(1, 3, figsize=(12, 3))
+axes[0].plot(log["env_steps"], log["return"]); axes[0].set(title="return (last 10 episodes, prior goals)")
+axes[1].plot(log["env_steps"], log["test_success"], marker="o")
+axes[1].set(title=f"success on the first {curve_goals} test goals", ylim=(-0.05, 1.05))
+axes[2].plot(log["env_steps"], log["critic_loss"]); axes[2].set(title="critic loss", yscale="log")
+for ax in axes:
+    ax.set_xlabel("env steps")
+fig.tight_layout()
+figs.save(fig, "learning-curve")
+pd.DataFrame([throughput])
+
+# %% [markdown]
+# ## On the test goals
+# 30 steps from each goal's start state, acting with the policy's mean action
+# towards the goal image's code.
+
+# %%
+t0 = time.perf_counter()
+rows = evaluate(task, policy, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b1_rig-{task}-s{seed}")
+eval_seconds = time.perf_counter() - t0
+out = summarise(rows)
+table = pd.DataFrame({"rig": out}).T
+a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
+for ctrl, o in a3["controllers"].items():
+    table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
+a2 = results.read_record(results_dir, "a2_mpc", task, seed)
+mbold = summarise(tables.mbold_run(a2)["per_goal"])
+same = summarise(rows[:mbold["n_goals"]])
+table.loc["rig (MBOLD's goals)"] = pd.Series(same)
+table.loc["mbold (a2)"] = pd.Series(mbold)
+verdict = (f"RIG reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals after {env_steps:,} "
+           f"online steps. " + tables.beside_mbold("RIG", task, same, mbold))
+print(verdict)
+table
+
+# %% [markdown]
+# ## Beside the paper
+# The appendix gives B.1's settings, not its outcome; in the paper's comparison
+# (its main text) RIG is among the weaker baselines. Two reasons to expect it: an
+# 8-dimensional code of the whole image is dominated by the arm, so the latent
+# reward says little about a small object or the door, and goals drawn from the
+# prior are often codes no real frame has (the latent figure above shows how far
+# the two spread apart). The sentence above sets ours beside MBOLD's.
+
+# %%
+if record_path:
+    results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), vae_config=asdict(vae_cfg),
+                         vae_seconds=vae_seconds, train_seconds=train_seconds, eval_seconds=eval_seconds,
+                         throughput=throughput, latent_spread=latent_spread,
+                         test_curve={"env_steps": log["env_steps"].tolist(), "success": log["test_success"].tolist(),
+                                     "goals": curve_goals},
+                         learning_curve=train.curve(log, "critic_loss"), figures=figs.saved, summary=verdict)
