@@ -49,7 +49,7 @@ from mbold.envs import TASKS
 ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
 NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "b4_sorb",
-             "c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig", "tables")
+             "c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig", "b2_dreamer", "tables")
 # Run once per preset, not per (task, seed), after the others (it reads every record).
 STUDY_WIDE = ("tables",)
 # Parameters that count something: at least 1 (0 allowed for the second set).
@@ -57,8 +57,8 @@ POSITIVE = {"episodes", "n_goals", "eval_goals", "iterations", "batch_size", "kn
             "log_every", "checkpoint_every", "eval_pairs", "diagnostics_pairs", "video_width", "video_iterations",
             "video_batch_size", "video_eval_windows", "samples", "cem_iterations", "elites", "horizon", "execute",
             "latent", "maxdist", "shooting_actions", "bins", "graph_size", "vae_iterations", "vae_batch_size",
-            "vae_checkpoint_every", "env_steps", "layers", "curve_every", "curve_goals"}
-NON_NEGATIVE = {"workers", "n_gifs", "ladder_goals", "diagnostics_every", "cdna_kernels", "learning_starts"}
+            "vae_checkpoint_every", "env_steps", "layers", "curve_every", "curve_goals", "batch_length"}
+NON_NEGATIVE = {"workers", "n_gifs", "ladder_goals", "diagnostics_every", "cdna_kernels", "learning_starts", "imagine_starts"}
 POSITIVE_REAL = {"lr", "alpha_lr", "video_lr", "sampling_k", "kl_weight"}
 UNIT_INTERVAL = {"p", "gamma", "polyak"}  # in (0, 1]
 # Parameters several notebooks must agree on (the dataset, the test goals, the goals planned for).

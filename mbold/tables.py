@@ -52,6 +52,9 @@ def record_outcomes(rec: dict) -> list[dict]:
         add("SoRB", MAIN, rec)
     elif nb == "b1_rig":
         add("RIG", MAIN, rec)
+    elif nb == "b2_dreamer":
+        for reward, run in rec["runs"].items():
+            add("Dreamer" if reward == "pixel_mse" else "Dreamer, end-effector reward", MAIN, run)
     elif nb == "c1_vae_distance":
         add("VAE distance", ABLATION, rec)
     elif nb == "c2_temporal_distance":
@@ -193,6 +196,7 @@ def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> 
 # the learned model whose training curve a notebook's record keeps
 _CURVES = {"a1_distance": "MBOLD Q-distance", "a2_mpc": "video model", "b3_gcbc": "GCBC",
            "b4_sorb": "SoRB distributional Q", "b1_rig": "RIG soft Q (critic loss)",
+           "b2_dreamer": "Dreamer world model",
            "c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
            "c3_q_policy": "random-shooting Q"}
 CURVE_MODELS = list(_CURVES.values())  # the order the figure shows them in

@@ -43,7 +43,7 @@ def test_table_2_distance_learning():
 
 def test_table_2_dataset_size_and_trajectories_everywhere():
     for name in ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "c1_vae_distance",
-                 "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig"):
+                 "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig", "b2_dreamer"):
         p = effective(name)
         assert p["episodes"] == 10000 and p["tasks"] == ["reach", "push", "door"], name
         assert p["seeds"] == [0, 1, 2, 3, 4] or name == "a3_environments", name  # A.3: five training seeds
@@ -90,3 +90,10 @@ def test_appendix_b_and_c_values():
     b1 = effective("b1_rig")
     assert (b1["latent"], b1["kl_weight"], b1["layers"], b1["gamma"]) == (8, 1e-3, 6, 0.95)
     assert b1["env_steps"] == 600 * 1000  # B.1: 600 epochs of RLKit's 1,000 exploration steps
+    b2 = effective("b2_dreamer")
+    assert b2["iterations"] == 2000 and b2["hand_reward"] is True and b2["imagine_starts"] == 0  # B.2
+    from mbold.policies.dreamer import DreamerConfig
+    c = DreamerConfig()
+    assert (c.deter, c.stoch, c.hidden, c.free_nats, c.model_lr, c.actor_lr, c.value_lr, c.horizon, c.lam) == (
+        200, 30, 200, 3.0, 6e-4, 8e-5, 8e-5, 15, 0.95)  # Dreamer's defaults (Hafner et al. 2020)
+    assert (c.gamma, c.value_layers, c.actor_layers, c.depth) == (0.95, 10, 10, 32)  # B.2

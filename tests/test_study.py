@@ -266,6 +266,12 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
         assert rig["config"]["layers"] == 6 and rig["config"]["gamma"] == 0.95  # B.1
         assert rig["test_curve"]["env_steps"] == [60, 120] and rig["throughput"]["env_steps_per_second"] > 0
         assert all((out / "figures" / f).exists() for f in rig["figures"])
+        dr = records["b2_dreamer", task]
+        assert set(dr["runs"]) == ({"pixel_mse", "ee_distance"} if task == "reach" else {"pixel_mse"})  # B.2
+        assert dr["success_rate"] == dr["runs"]["pixel_mse"]["success_rate"] and dr["n_goals"] == 4
+        assert all(run["config"]["gamma"] == 0.95 and run["config"]["value_layers"] == 10 for run in dr["runs"].values())
+        assert len(dr["open_loop"]["psnr"]) == len(dr["open_loop"]["psnr_copy"]) == 26
+        assert all((out / "figures" / f).exists() for f in dr["figures"])
         for name in ("c1_vae_distance", "c2_temporal_distance"):
             rec = records[name, task]
             assert len(rec["per_goal"]) == 4 and rec["execute"] == 6 and rec["seconds_per_plan"] > 0
@@ -292,7 +298,8 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= len(records) - 1
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
-    assert "| RIG |" in main and "| SoRB |" in main
+    assert "| RIG |" in main and "| SoRB |" in main and "| Dreamer |" in main
+    assert "| Dreamer, end-effector reward |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
 
 

@@ -1,0 +1,177 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # B.2 Goal-conditioned Dreamer, learned offline
+#
+# Dreamer (Hafner et al. 2020) learns a latent world model from images and a policy
+# by backpropagating imagined returns through it. As in B.2 its dynamics know
+# nothing of the goal, while the reward, value and actor networks each read the goal
+# image through their own convolutional encoder; everything is learned by replaying
+# the study's fixed random-policy dataset, with each sequence's goal a frame of its
+# own trajectory. The reward is the negative pixel MSE to the goal image; on
+# reaching the notebook also trains B.2's second variant, the negative distance of
+# the end effector to the goal's, which reads the true state.
+
+# %% tags=["parameters"]
+task = "reach"  # reach, push or door
+seed = 0  # training seed, and the seed of the MBOLD run compared with
+preset = "smoke"
+results_dir = "results/smoke"
+record_path = ""  # where the runner wants the record; empty when run by hand
+episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
+dataset_seed = 0  # the dataset's seed
+n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
+goal_seed = 2021  # seed of the test goals
+iterations = 4  # updates of model, actor and value (B.2: 2,000)
+batch_size = 4  # sequences per batch (Dreamer: 50)
+batch_length = 10  # frames per sequence (Dreamer: 50; trajectories have 31)
+imagine_starts = 0  # posterior states imagination starts from (0: all, as Dreamer)
+hand_reward = True  # on reaching, also B.2's end-effector distance reward
+log_every = 2  # updates per row of the training log
+checkpoint_every = 2  # updates per checkpoint
+curve_every = 2  # updates between learning-curve evaluations (a multiple of log_every)
+curve_goals = 1  # test goals each learning-curve evaluation acts on
+n_gifs = 2  # episode GIFs
+device = "auto"  # auto: CUDA when available
+
+# %%
+import time
+from dataclasses import asdict
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import torch
+
+from mbold import results, tables, train, video
+from mbold.data import CollectConfig, collect
+from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold.evaluate import evaluate, summarise
+from mbold.policies import dreamer
+
+figs = results.Figures(results_dir, f"b2_dreamer-{task}-s{seed}")
+ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
+goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
+rewards = ["pixel_mse"] + (["ee_distance"] if task == "reach" and hand_reward else [])
+learners, logs, configs = {}, {}, {}
+for reward in rewards:
+    configs[reward] = dreamer.DreamerConfig(reward=reward, iterations=iterations, batch_size=batch_size,
+                                            batch_length=batch_length, imagine_starts=imagine_starts,
+                                            log_every=log_every, checkpoint_every=checkpoint_every)
+    learners[reward], logs[reward] = dreamer.fit(ds, configs[reward], seed=seed, device=device, goals=goals,
+                                                 curve_goals=curve_goals, curve_every=curve_every)
+    seconds = float(logs[reward]["seconds"].iloc[-1])
+    print(f"{reward}: {iterations} updates in {seconds:.0f} s ({seconds / iterations:.2f} s each) "
+          f"on {learners[reward].device}")
+
+# %% [markdown]
+# ## Training
+# The world model's terms (image and reward negative log-likelihoods, the KL before
+# the free nats), the actor's and value's losses, the imagined lambda-return of the
+# first step, and the success rate on the first test goals along training.
+
+# %%
+panels = [("model/image_nll", "image NLL", "log"), ("model/reward_nll", "reward NLL", "log"),
+          ("model/kl", "KL (free nats 3)", "linear"), ("imagined/return", "imagined return", "linear"),
+          ("value/loss", "value loss", "log"), ("test_success", f"success, first {curve_goals} test goals", "linear")]
+fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3))
+for reward, log in logs.items():
+    for ax, (col, title, scale) in zip(axes, panels):
+        rows = log[log[col].notna()] if col in log else log.iloc[:0]
+        ax.plot(rows["update"], rows[col] if len(rows) else [], marker="o" if col == "test_success" else None,
+                label=reward)
+        ax.set(title=title, xlabel="update", yscale=scale)
+axes[0].legend()
+fig.tight_layout()
+figs.save(fig, "training")
+
+# %% [markdown]
+# ## The world model's open-loop predictions
+# Validation sequences: the first 5 frames are filtered (reconstructions), the rest
+# predicted from the dataset's actions alone, beside the real frames; then the PSNR
+# per predicted step against copying the last context frame.
+
+# %%
+context = 5
+rng = np.random.default_rng(seed)
+val = dreamer.sequences(ds, "val", rng, 16, dreamer.FRAMES, "pixel_mse")
+model = learners["pixel_mse"]
+pred = model.open_loop(val["obs"], val["prev_action"], context=context)
+to01 = lambda x: torch.as_tensor(x).float().div(255.0).movedim(-1, -3)
+truth = to01(val["obs"][:, context:])
+open_loop = {"psnr": video.psnr(to01(pred[:, context:]), truth).mean(0).tolist(),
+             "psnr_copy": video.psnr(to01(val["obs"][:, context - 1:context]).expand_as(truth), truth).mean(0).tolist()}
+shown = [0, 2, 4, 6, 10, 15, 20, 25, 30]
+fig, axes = plt.subplots(4, len(shown), figsize=(1.3 * len(shown), 5.6))
+for row in range(2):
+    for j, t in enumerate(shown):
+        axes[2 * row, j].imshow(val["obs"][row, t]); axes[2 * row + 1, j].imshow(pred[row, t])
+        axes[2 * row, j].set_title(f"t={t}", fontsize=8)
+    axes[2 * row, 0].set_ylabel("real"); axes[2 * row + 1, 0].set_ylabel("model")
+for ax in axes.ravel():
+    ax.set_xticks([]); ax.set_yticks([])
+figs.save(fig, "open-loop")
+fig, ax = plt.subplots(figsize=(5, 3))
+steps = np.arange(1, len(open_loop["psnr"]) + 1)
+ax.plot(steps, open_loop["psnr"], label="world model"); ax.plot(steps, open_loop["psnr_copy"], label="copy last frame")
+ax.set(xlabel="steps after the context", ylabel="PSNR (dB)"); ax.legend()
+fig.tight_layout()
+figs.save(fig, "open-loop-psnr")
+print(f"open-loop PSNR {np.mean(open_loop['psnr']):.1f} dB against {np.mean(open_loop['psnr_copy']):.1f} "
+      f"for copying the last context frame (mean over {len(steps)} steps)")
+
+# %% [markdown]
+# ## On the test goals
+# 30 steps from each goal's start state, filtering the frames and acting with the
+# actor's mean action towards the goal image.
+
+# %%
+runs, rows_of = {}, {}
+t0 = time.perf_counter()
+for reward, learner in learners.items():
+    rows_of[reward] = evaluate(task, dreamer.DreamerPolicy(learner), goals, progress=True,
+                               gifs=n_gifs if reward == "pixel_mse" else 0,
+                               gif_dir=f"{results_dir}/gifs/b2_dreamer-{task}-s{seed}")
+    runs[reward] = {**summarise(rows_of[reward]), "per_goal": rows_of[reward], "config": asdict(configs[reward]),
+                    "train_seconds": float(logs[reward]["seconds"].iloc[-1]),
+                    "learning_curve": train.curve(logs[reward], "model/loss"),
+                    "test_curve": train.curve(logs[reward], "test_success") if "test_success" in logs[reward] else None}
+eval_seconds = time.perf_counter() - t0
+table = pd.DataFrame({f"dreamer ({r})": summarise(rows) for r, rows in rows_of.items()}).T
+a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
+for ctrl, o in a3["controllers"].items():
+    table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
+a2 = results.read_record(results_dir, "a2_mpc", task, seed)
+mbold = summarise(tables.mbold_run(a2)["per_goal"])
+table.loc["mbold (a2)"] = pd.Series(mbold)
+main = runs["pixel_mse"]
+verdict = (f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
+           + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs else "")
+           + f", after {iterations:,} updates. "
+           + tables.beside_mbold("Dreamer", task, summarise(rows_of["pixel_mse"][:mbold["n_goals"]]), mbold))
+print(verdict)
+table
+
+# %% [markdown]
+# ## Beside the paper
+# The appendix gives B.2's settings, not its outcome: it says that Dreamer struggles
+# to learn with a pixel MSE reward, and that on reaching the end-effector reward,
+# which reads the true state, does better. The sentence above sets ours beside MBOLD's.
+
+# %%
+if record_path:
+    results.write_record(record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
+                         mean_final_distance=main["mean_final_distance"], runs=runs, open_loop=open_loop,
+                         eval_seconds=eval_seconds, learning_curve=main["learning_curve"], figures=figs.saved,
+                         summary=verdict)
