@@ -12,10 +12,10 @@ notebook) with papermill and writes
     results/<preset>/records/<name>-<task>-s<seed>.json      its result record
 
 A run is up to date when its record holds the same parameters and notebook
-source and the fingerprints of the records it depends on (every earlier
-notebook's run of its task and seed; for ``tables``, every run), and those are up
+source and the fingerprints of the records it depends on (the runs of its task
+and seed of the notebooks in ``READS``; for ``tables``, every run), and those are up
 to date in turn: changing the a1 notebook's parameters makes a2 and everything
-after it stale. ``python -m mbold plan`` lists each run with the reason it is
+that reads either stale. ``python -m mbold plan`` lists each run with the reason it is
 stale. A run's record is replaced only when the run finishes (the notebook writes
 a partial record that the runner renames into place), and one runner at a time
 works on a results folder and on a cache (a file lock on each; a second runner
@@ -50,6 +50,22 @@ ROOT = Path(__file__).resolve().parents[1]
 # Execution order: a notebook may use the artifacts of the ones before it.
 NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "b4_sorb",
              "c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig", "b2_dreamer", "tables")
+# The notebooks whose records or artifacts each notebook reads (every one reads a3's
+# dataset and test goals); a run waits for these alone, and is stale when one of them is.
+READS = {
+    "a3_environments": (),
+    "a1_distance": ("a3_environments",),
+    "a2_mpc": ("a3_environments", "a1_distance"),
+    "b5_visual_foresight": ("a3_environments", "a2_mpc"),
+    "b3_gcbc": ("a3_environments", "a2_mpc"),
+    "b4_sorb": ("a3_environments", "a1_distance", "a2_mpc", "b3_gcbc"),
+    "c1_vae_distance": ("a3_environments", "a1_distance", "a2_mpc"),
+    "c2_temporal_distance": ("a3_environments", "a1_distance", "a2_mpc"),
+    "c3_q_policy": ("a3_environments", "a1_distance", "a2_mpc"),
+    "a1_ablations": ("a3_environments", "a1_distance", "a2_mpc"),
+    "b1_rig": ("a3_environments", "a2_mpc"),
+    "b2_dreamer": ("a3_environments", "a2_mpc"),
+}
 # Run once per preset, not per (task, seed), after the others (it reads every record).
 STUDY_WIDE = ("tables",)
 # Parameters that count something: at least 1 (0 allowed for the second set).
@@ -211,14 +227,13 @@ class Study:
 
     def upstream(self, run: Run, runs: list[Run]) -> list[Run]:
         """The runs of ``runs`` whose records and artifacts ``run`` reads: every other
-        run for a study-wide notebook; else each earlier notebook's run of the same
-        task and seed, or of the same task and every seed where that notebook does not
-        run this seed (the a3 dataset, one seed for all)."""
+        run for a study-wide notebook; else the run of each notebook in ``READS`` of the
+        same task and seed, or of the same task and every seed where that notebook does
+        not run this seed (the a3 dataset, one seed for all)."""
         if run.task is None:
             return [r for r in runs if r.task is not None]
-        order = NOTEBOOKS.index(run.notebook)
         out = []
-        for name in NOTEBOOKS[:order]:
+        for name in READS[run.notebook]:
             same = [r for r in runs if r.notebook == name and r.task == run.task]
             mine = [r for r in same if r.seed == run.seed]
             out += mine or same
@@ -308,8 +323,8 @@ class Study:
             progress: bool = True, jobs: int = 1, scheduler: str | None = None) -> list[dict]:
         """Execute the selection's runs that are not up to date on Dask
         (``mbold.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
-        ``scheduler``. A run starts once every earlier notebook's run of its task and
-        seed has finished (a study-wide run, once all others have); among the runs
+        ``scheduler``. A run starts once the runs it reads (``READS``) of its task and
+        seed have finished (a study-wide run, once all others have); among the runs
         ready, the one with the most work left on its task and seed goes first. Each
         of ``jobs`` local workers computes with ``cores // jobs`` threads. A failed
         run's dependants do not run; the others do, then the first error is raised.

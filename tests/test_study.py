@@ -2,12 +2,13 @@
 runs under the smoke preset through the same runner as `make reproduce`."""
 import json
 import os
+import re
 import shutil
 
 import pytest
 
 from mbold.scheduler import priorities
-from mbold.study import NOTEBOOKS, ROOT, RunnerLog, Study, StudyError, main, remaining
+from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main, remaining
 
 
 @pytest.fixture
@@ -145,6 +146,26 @@ def test_a_changed_earlier_notebook_makes_every_later_one_stale(root):
     assert "depends on a1_distance-reach-s0" in why["a2_mpc-reach-s0"]
     assert why["c3_q_policy-reach-s0"] and why["tables"]
     assert not why["a3_environments-push-s0"]  # only what comes after a1
+
+
+def test_each_notebook_declares_the_records_it_reads():
+    """READS is what the notebooks' sources read (every one reads a3's dataset), and a
+    notebook only reads ones that come before it."""
+    assert set(READS) == set(NOTEBOOKS) - set(STUDY_WIDE)
+    for name, reads in READS.items():
+        text = (Study().root / "notebooks" / f"{name}.py").read_text()
+        found = set(re.findall(r'read_record\(results_dir, "(\w+)"', text))
+        assert set(reads) == (found | {"a3_environments"}) - {name}, name
+        assert all(NOTEBOOKS.index(r) < NOTEBOOKS.index(name) for r in reads), name
+
+
+def test_a_run_waits_only_for_what_it_reads(root):
+    study = Study(root)
+    runs = study.plan("smoke", tasks=["push"])
+    rig = next(r for r in runs if r.notebook == "b1_rig")
+    assert {u.notebook for u in study.upstream(rig, runs)} == {"a3_environments", "a2_mpc"}
+    sorb = next(r for r in runs if r.notebook == "b4_sorb")
+    assert {u.notebook for u in study.upstream(sorb, runs)} == {"a3_environments", "a1_distance", "a2_mpc", "b3_gcbc"}
 
 
 def test_a_dependency_rerun_since_makes_a_run_stale(root):
