@@ -1,12 +1,12 @@
-# cpu preset: B.1's method and values, fewer online steps (paper: 600,000) and VAE updates.
+# cpu preset: B.1's method and values, far fewer online steps (paper: 600,000) and VAE updates.
 tasks: [reach, push, door]
 seeds: [0]
 episodes: 3000
 n_goals: 100
-vae_iterations: 6000  # as the cpu preset's C.1 VAE
-env_steps: 15000
+vae_iterations: 3000
+env_steps: 6000  # 200 episodes
 learning_starts: 1000  # RLKit's min_num_steps_before_training
-curve_every: 3000
+curve_every: 1500
 curve_goals: 20
 checkpoint_every: 1500
 log_every: 50

@@ -3,12 +3,12 @@ tasks: [reach, push, door]
 seeds: [0]
 episodes: 3000
 n_goals: 100
-iterations: 300
+iterations: 200
 batch_size: 16
 batch_length: 30
 imagine_starts: 128
 log_every: 10
 checkpoint_every: 50
-curve_every: 100
+curve_every: 50
 curve_goals: 20
 n_gifs: 3
