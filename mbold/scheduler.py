@@ -36,6 +36,15 @@ CPU_ONLY = ("a3_environments", "tables")  # notebooks that train nothing on a de
 TICK = 5.0  # seconds between looks at what the cluster is doing
 
 
+def _executing(c) -> set:
+    """Keys the workers are computing now (``Client.processing`` also lists the ones
+    queued on a worker)."""
+    def keys(dask_worker):
+        return [ts.key for ts in dask_worker.state.executing]
+
+    return {k for ks in c.run(keys, on_error="ignore").values() if isinstance(ks, list) for k in ks}
+
+
 def _execute(root, results, run, upstream, progress, *_dependencies):
     """A worker's task: one run, as ``Study.execute`` does it (the dependencies'
     records are passed only so that Dask orders the runs)."""
@@ -145,7 +154,7 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
             futures[run.stem], by_key[fut.key] = fut, run
         started, shown, beat = {}, time.time(), time.time()
         while len(done) < len(todo):
-            for key in {k for keys in c.processing().values() for k in keys}:
+            for key in _executing(c):
                 run = by_key.get(key)
                 if run is not None and run.stem not in started:
                     started[run.stem] = time.time()

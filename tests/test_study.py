@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from mbold.scheduler import priorities
+from mbold.scheduler import _executing, client, priorities
 from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main, remaining
 
 
@@ -354,6 +354,20 @@ def test_the_chain_with_most_work_left_has_the_highest_priority(root):
     prio = priorities(runs, {"a1_distance-push-s0": 500.0})
     assert prio["a3_environments-push-s0"] == 501.0 and prio["a1_distance-push-s0"] == 500.0
     assert prio["a3_environments-reach-s0"] == 2.0 and prio["a1_distance-reach-s0"] == 1.0  # one unit per run
+
+
+def test_only_what_a_worker_computes_counts_as_started():
+    """Tasks queued on a worker are not yet running: the runner's "started" lines
+    follow what the workers execute, at most one per one-thread worker."""
+    import time
+
+    with client(1) as c:
+        futures = [c.submit(time.sleep, 2.0, pure=False) for _ in range(3)]
+        deadline = time.time() + 60
+        while not _executing(c) and time.time() < deadline:
+            time.sleep(0.2)
+        assert len(_executing(c)) == 1  # one thread: one task at a time, the others wait
+        c.gather(futures)
 
 
 def test_the_smoke_runs_ran_in_dependency_order(smoke):
