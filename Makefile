@@ -7,7 +7,7 @@ PRESET ?= cpu
 # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 JOBS   ?= 2
 
-.PHONY: env system reproduce smoke test nbval-store benchmarks lock clean-results
+.PHONY: env system reproduce smoke test nbval-store benchmarks lock clean-results lab
 
 $(BIN)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ test: system
 	$(BIN)/python -m pytest -q
 	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --nbval-lax --nbval-current-env tests/notebooks
 
+# JupyterLab on the study from the same locked environment (mbold/lab.py)
+lab: env
+	$(BIN)/python -m mbold.lab
+
 # store the executed smoke notebooks the nbval tests compare with
 nbval-store: env
 	$(BIN)/python tests/store_notebooks.py
@@ -43,5 +47,5 @@ benchmarks: system
 # Regenerate environment.lock from the dependencies declared in pyproject.toml.
 lock: env
 	$(BIN)/pip install --quiet pip-tools==7.6.2
-	$(BIN)/pip-compile --quiet --extra test --strip-extras --no-emit-index-url \
+	$(BIN)/pip-compile --quiet --extra test --extra lab --strip-extras --no-emit-index-url \
 	    --no-emit-find-links -o environment.lock pyproject.toml
