@@ -324,6 +324,40 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
 
 
+def test_the_explore_notebook_replays_a_smoke_episode(smoke, tmp_path):
+    """notebooks/explore.py (run by hand, in no preset) on the smoke run's reaching goal 1:
+    it draws the episode from the cached models and trains nothing."""
+    import jupytext
+    import papermill as pm
+
+    study, records, out = smoke
+    src = tmp_path / "explore.ipynb"
+    jupytext.write(jupytext.read(study.root / "notebooks" / "explore.py"), src, fmt="ipynb")
+    figure = tmp_path / "episode.png"
+    nb = pm.execute_notebook(str(src), str(tmp_path / "explore-out.ipynb"), cwd=str(study.root), progress_bar=False,
+                             parameters={"preset": "smoke", "task": "reach", "goal_index": 1,
+                                         "results_dir": str(out), "figure_path": str(figure)})
+    text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
+    assert "mbold on reach goal 1: final distance" in text and "5 plans" in text
+    assert figure.exists() and figure.stat().st_size > 10_000
+
+
+def test_the_explorer_names_what_is_missing_and_trains_nothing(smoke, tmp_path, monkeypatch):
+    from mbold import explore
+
+    study, records, out = smoke
+    with pytest.raises(explore.NotCached, match="--notebook a3_environments a1_distance a2_mpc --tasks reach"):
+        explore.load("smoke", "reach", 0, results_dir=tmp_path)  # no records there
+    full = os.environ["MBOLD_CACHE"]
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "empty-cache"))
+    with pytest.raises(explore.NotCached, match="dataset"):
+        explore.load("smoke", "reach", 0, results_dir=out)
+    shutil.copytree(f"{full}/datasets", tmp_path / "empty-cache" / "datasets", dirs_exist_ok=True)
+    with pytest.raises(explore.NotCached, match="no trained model in .*make it with: python -m mbold run"):
+        explore.load("smoke", "reach", 0, results_dir=out)  # the dataset alone: the Q-distance is missing
+    assert not any((tmp_path / "empty-cache").rglob("model.pt")) and not any((tmp_path / "empty-cache").rglob("*.csv"))
+
+
 def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []
