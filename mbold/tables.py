@@ -266,3 +266,22 @@ def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | No
                  f"{diag['auc_future_vs_negative']:.2f} against {mbold_diag['auc_future_vs_negative']:.2f}")
     ahead = ". MBOLD ahead, as in the paper: " if paper_has_mbold_ahead else ". MBOLD ahead: "
     return said + ahead + ("yes." if m > o else "no: a tie." if m == o else "no.")
+
+
+def policy_table(results_dir, task: str, seed: int, dataset_seed: int, runs: dict) -> tuple[pd.DataFrame, dict]:
+    """A notebook's policies beside the references on the test goals: each of ``runs``
+    (name -> per-goal rows of ``mbold.evaluate``) on all goals and on the goals MBOLD
+    planned for, the a3 notebook's reference controllers, and MBOLD (the a2 record).
+    Returns (the table, MBOLD's summary)."""
+    from mbold import results
+    from mbold.evaluate import summarise
+
+    a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
+    mbold = summarise(mbold_run(results.read_record(results_dir, "a2_mpc", task, seed))["per_goal"])
+    table = pd.DataFrame({name: summarise(rows) for name, rows in runs.items()}).T
+    for ctrl, o in a3["controllers"].items():
+        table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
+    for name, rows in runs.items():
+        table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:mbold["n_goals"]]))
+    table.loc["mbold (a2)"] = pd.Series(mbold)
+    return table, mbold

@@ -142,15 +142,8 @@ t0 = time.perf_counter()
 rows = evaluate(task, policy, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b1_rig-{task}-s{seed}")
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
-table = pd.DataFrame({"rig": out}).T
-a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
-for ctrl, o in a3["controllers"].items():
-    table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-mbold = summarise(tables.mbold_run(a2)["per_goal"])
+table, mbold = tables.policy_table(results_dir, task, seed, dataset_seed, {"rig": rows})
 same = summarise(rows[:mbold["n_goals"]])
-table.loc["rig (MBOLD's goals)"] = pd.Series(same)
-table.loc["mbold (a2)"] = pd.Series(mbold)
 verdict = (f"RIG reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals after {env_steps:,} "
            f"online steps. " + tables.beside_mbold("RIG", task, same, mbold))
 print(verdict)

@@ -51,7 +51,6 @@ from dataclasses import asdict
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 import torch
 
 from mbold import results, tables, train, video
@@ -148,13 +147,8 @@ for reward, learner in learners.items():
                     "learning_curve": train.curve(logs[reward], "model/loss"),
                     "test_curve": train.curve(logs[reward], "test_success") if "test_success" in logs[reward] else None}
 eval_seconds = time.perf_counter() - t0
-table = pd.DataFrame({f"dreamer ({r})": summarise(rows) for r, rows in rows_of.items()}).T
-a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
-for ctrl, o in a3["controllers"].items():
-    table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-mbold = summarise(tables.mbold_run(a2)["per_goal"])
-table.loc["mbold (a2)"] = pd.Series(mbold)
+table, mbold = tables.policy_table(results_dir, task, seed, dataset_seed,
+                                   {f"dreamer ({r})": rows for r, rows in rows_of.items()})
 main = runs["pixel_mse"]
 verdict = (f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
            + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs else "")
