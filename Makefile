@@ -34,7 +34,7 @@ test: system
 
 # JupyterLab on the study from the same locked environment (mbold/lab.py)
 lab: env
-	$(BIN)/python -m mbold.lab
+	$(BIN)/python -m mbold.lab $(LAB_ARGS)
 
 # store the executed smoke notebooks the nbval tests compare with
 nbval-store: env

@@ -4,7 +4,7 @@ The percent ``.py`` notebooks open as notebooks (jupytext's viewer is made the
 default for Python files, in the environment's own JupyterLab settings), and every
 kernel starts in the checkout's root, where the notebooks' relative paths
 (``results/<preset>``, ``params/``) point, through an IPython profile kept in the
-environment. Extra arguments go to ``jupyter lab``.
+environment. Extra arguments go to ``jupyter lab`` (``make lab LAB_ARGS="--port 8890"``).
 """
 from __future__ import annotations
 
@@ -33,6 +33,8 @@ def prepare(prefix: Path = Path(sys.prefix)) -> dict:
 def main(argv=None) -> None:
     env = {**os.environ, **prepare()}
     args = [sys.executable, "-m", "jupyter", "lab", f"--ServerApp.root_dir={ROOT}", *(argv or sys.argv[1:])]
+    if hasattr(os, "geteuid") and os.geteuid() == 0 and "--allow-root" not in args:
+        args.append("--allow-root")  # a container's root user: Jupyter refuses to start without it
     os.execve(sys.executable, args, env)
 
 
