@@ -155,6 +155,8 @@ def test_each_notebook_declares_the_records_it_reads():
     for name, reads in READS.items():
         text = (Study().root / "notebooks" / f"{name}.py").read_text()
         found = set(re.findall(r'read_record\(results_dir, "(\w+)"', text))
+        if "tables.policy_table(" in text:  # the a3 references and MBOLD's a2 run
+            found |= {"a3_environments", "a2_mpc"}
         assert set(reads) == (found | {"a3_environments"}) - {name}, name
         assert all(NOTEBOOKS.index(r) < NOTEBOOKS.index(name) for r in reads), name
 
