@@ -55,6 +55,7 @@ encoder = "appendix"  # A.1's encoder, or the "release" variant (4th conv stride
 image_range = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
 r_step = 1.0  # reward per step (ablation: 0)
 r_goal = 10.0  # reward on reaching the goal (ablation: 1)
+clip_target = False  # clip Bellman targets to [Q_far, r_goal], the values a return can take (TD3: off)
 log_every = 5  # updates per row of the training log
 checkpoint_every = 10  # updates per checkpoint
 eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
@@ -84,7 +85,7 @@ cfg = qfunction.QConfig(gamma=gamma, lr=lr, polyak=polyak, policy_noise=policy_n
                         negatives_share_transitions=negatives_share_transitions, knn_frames=knn_frames,
                         action_join=action_join, encoder=encoder, image_range=image_range, log_every=log_every,
                         checkpoint_every=checkpoint_every, diagnostics_every=diagnostics_every,
-                        diagnostics_pairs=diagnostics_pairs)
+                        diagnostics_pairs=diagnostics_pairs, clip_target=clip_target)
 pd.Series(asdict(cfg), name="value").to_frame()
 
 # %% [markdown]

@@ -115,6 +115,23 @@ def test_bellman_targets_on_a_hand_made_batch():
     assert torch.allclose(q01.target(hand_batch([False, True, False])), torch.tensor([0.8 * 7.0, 1.0, 0.8 * 2.0]))
 
 
+def test_clipped_targets_stay_within_the_values_a_return_can_take():
+    """With clip_target a diverging target critic cannot drag the targets below Q_far
+    (never reached: r_step / (1 - gamma) = 5) or above r_goal (10)."""
+    q = QDistance("door", QConfig(clip_target=True))
+    q.actor_target = ConstActor(0.0)
+    q.critic_target = RecordingTwin([-116.0, 7.0, 50.0], [-120.0, 9.0, 60.0])
+    y = q.target(hand_batch([False, False, False]))
+    assert torch.allclose(y, torch.tensor([5.0, 1 + 0.8 * 7.0, 10.0]))
+    q01 = QDistance("door", QConfig(clip_target=True, r_step=0.0, r_goal=1.0))
+    q01.actor_target, q01.critic_target = q.actor_target, q.critic_target
+    # rewards (0, 1): [0, 1]; 0.8 * 7 = 5.6 clipped to 1
+    assert torch.allclose(q01.target(hand_batch([False, False, True])), torch.tensor([0.0, 1.0, 1.0]))
+    unclipped = QDistance("door")
+    unclipped.actor_target, unclipped.critic_target = q.actor_target, q.critic_target
+    assert unclipped.target(hand_batch([False, False, False]))[0] == pytest.approx(1 + 0.8 * -120.0)
+
+
 def test_target_policy_noise_is_clipped():
     q = QDistance("reach", QConfig(policy_noise=10.0))
     q.critic_target = RecordingTwin(np.zeros(500), np.zeros(500))

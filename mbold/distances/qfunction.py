@@ -82,6 +82,7 @@ class QConfig:
     cql_gap: str = "release"  # "release": logsumexp - log N, mean over critics; "density": CQL(H)'s, per critic
     alpha_lr: float = 1e-3  # Adam on log alpha
     log_alpha_init: float = 0.0  # alpha starts at 1
+    clip_target: bool = False  # clip Bellman targets to [Q_far, r_goal], the values a return can take (TD3: off)
     # training (Table 2)
     iterations: int = 93_750  # updates (Table 2: 300 epochs)
     batch_size: int = 64  # half future goals, half negative goals
@@ -196,9 +197,14 @@ class QDistance(nn.Module):
     @torch.no_grad()
     def target(self, b: dict) -> torch.Tensor:
         """Bellman targets y of a batch."""
+        c = self.cfg
         r, done = self.rewards(b["reached"])
         q = self.next_value(self.inputs(b["next_obs"], b["goal"]))
-        return r + self.cfg.gamma * (1.0 - done) * q
+        y = r + c.gamma * (1.0 - done) * q
+        if c.clip_target:
+            far = q_far(c.gamma, c.r_step)
+            y = y.clamp(min(far, c.r_goal), max(far, c.r_goal))
+        return y
 
     def state_input(self, b: dict) -> torch.Tensor:
         """The batch's stacked (state, goal) images, made once per batch for the

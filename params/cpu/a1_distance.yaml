@@ -10,3 +10,4 @@ checkpoint_every: 1000
 eval_pairs: 2000
 diagnostics_every: 1000
 diagnostics_pairs: 500
+clip_target: true  # door sliding's critics diverged without it (Q -116 at 15,000 updates, README A.1)
