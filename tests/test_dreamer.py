@@ -113,3 +113,10 @@ def test_the_policy_acts_within_the_action_bounds_and_without_drawing_noise():
 def test_bad_settings_are_refused_with_their_name(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         dreamer.DreamerConfig(**bad)
+
+
+def test_updates_flush_subnormal_floats_and_leave_the_mode_as_it_was():
+    tiny = torch.tensor([1e-39])  # subnormal in float32
+    with dreamer.denormals_flushed():
+        assert (tiny * 1.0).item() == 0.0
+    assert (tiny * 1.0).item() > 0.0

@@ -210,6 +210,18 @@ class WorldModel(nn.Module):
 
 
 @contextlib.contextmanager
+def denormals_flushed():
+    """Subnormal floats computed as zero within (the CPU's flush-to-zero mode): the
+    model's tiny rewards and gradients otherwise turn subnormal during training and
+    an update on the CPU becomes about five times slower."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+@contextlib.contextmanager
 def frozen(*modules: nn.Module):
     """Gradients flow through these modules but none accumulate on their parameters."""
     params = [p for m in modules for p in m.parameters() if p.requires_grad]
@@ -297,6 +309,10 @@ class Dreamer:
         return actor_loss, (imag.detach(), rows, returns.detach(), weight), info
 
     def update(self, batch: dict) -> dict:
+        with denormals_flushed():
+            return self._update(batch)
+
+    def _update(self, batch: dict) -> dict:
         b = self.tensors(batch)
         self.net.train()
         with train.autocast(self.cfg.precision, self.device):
