@@ -193,11 +193,13 @@ axes[1].set(xlabel="Q (higher is closer)", title=f"future vs negative: AUC {sep[
 axes[1].legend()
 fig.tight_layout()
 figs.save(fig, "diagnostics")
+at_1 = pred_steps[pairs["true_steps"] == 1]
+median_at_1 = float(np.median(at_1)) if len(at_1) else float("inf")
 diag = {"spearman": pairs["spearman"], "auc_future_vs_negative": sep["auc"],
         "spearman_task_distance": pairs["spearman_task_distance"],
         "spearman_hand_distance": pairs["spearman_hand_distance"],
-        "median_predicted_steps_at_1": float(np.median(pred_steps[pairs["true_steps"] == 1]))
-        if (pairs["true_steps"] == 1).any() else None}
+        # None where no pair is one step apart or the median such pair is "never" (Q <= Q_far)
+        "median_predicted_steps_at_1": median_at_1 if np.isfinite(median_at_1) else None}
 diag
 
 # %% [markdown]
