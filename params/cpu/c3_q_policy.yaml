@@ -1,4 +1,4 @@
-# cpu preset: C.3 on the a1 record's Q-learning, with 3,000 updates (MBOLD's distance: 15,000).
+# cpu preset: C.3 on the a1 record's Q-learning, with 3,000 updates (MBOLD's distance: 8,000).
 tasks: [reach, push, door]
 seeds: [0]
 episodes: 3000
