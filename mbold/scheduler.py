@@ -15,7 +15,7 @@ dependencies are the runs it reads (``Study.upstream``), executed on Dask worker
   notebooks (``CPU_ONLY``) go to any worker.
 - Among the runs ready, Dask starts the one of highest priority first: the run
   whose task and seed have the most work left (previous wall times where records
-  have them, one unit per run otherwise).
+  have them, else the mean of the same notebook's, else one unit per run).
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
   and the scheduler gives the run to another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
@@ -118,14 +118,19 @@ def has_gpu_workers(c) -> bool:
 
 
 def priorities(todo: list, expected: dict) -> dict:
-    """Each run's priority: the work left on its task and seed from it on, in seconds
-    where the previous wall time is known (``expected``, by stem), one unit (1 s) per
-    run otherwise."""
+    """Each run's priority: the work left on its task and seed from it on, in seconds:
+    a run's previous wall time where it is known (``expected``, by stem), else the
+    mean of its notebook's known ones (another task or seed), else one unit (1 s)."""
+    known: dict[str, list[float]] = {}
+    for run in todo:
+        if expected.get(run.stem):
+            known.setdefault(run.notebook, []).append(expected[run.stem])
+    guess = {name: sum(times) / len(times) for name, times in known.items()}
     out = {}
     for run in todo:
         chain = [o for o in todo if o.task == run.task and o.seed == run.seed]
         after = chain[chain.index(run):]
-        out[run.stem] = sum(expected.get(o.stem) or 1.0 for o in after)
+        out[run.stem] = sum(expected.get(o.stem) or guess.get(o.notebook, 1.0) for o in after)
     return out
 
 

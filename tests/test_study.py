@@ -389,7 +389,10 @@ def test_the_chain_with_most_work_left_has_the_highest_priority(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
     prio = priorities(runs, {"a1_distance-push-s0": 500.0})
     assert prio["a3_environments-push-s0"] == 501.0 and prio["a1_distance-push-s0"] == 500.0
-    assert prio["a3_environments-reach-s0"] == 2.0 and prio["a1_distance-reach-s0"] == 1.0  # one unit per run
+    # reaching's a1 has no previous wall time: pushing's stands for it; a3 has none anywhere: one unit
+    assert prio["a3_environments-reach-s0"] == 501.0 and prio["a1_distance-reach-s0"] == 500.0
+    prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0, "a3_environments-reach-s0": 30.0})
+    assert prio["a3_environments-push-s0"] == 530.0 and prio["a3_environments-reach-s0"] == 130.0
 
 
 def test_only_what_a_worker_computes_counts_as_started():
