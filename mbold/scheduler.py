@@ -1,5 +1,6 @@
-"""The study's runs as a Dask graph: one task per (notebook, task, seed) run, whose
-dependencies are the runs it reads (``Study.upstream``), executed on Dask workers.
+"""The study's runs on Dask: one task per (notebook, task, seed) run, handed to the
+cluster once the runs it reads (``Study.upstream``) have finished and a worker
+thread is free, executed on Dask workers.
 
 - By default a ``LocalCluster`` of ``jobs`` process workers with one thread each;
   each worker's notebooks compute with cores / jobs threads (``OMP_NUM_THREADS``
@@ -13,7 +14,7 @@ dependencies are the runs it reads (``Study.upstream``), executed on Dask worker
 - A run that trains on a device asks for one ``GPU`` resource where the cluster's
   workers have one, so two such runs never share a GPU; the dataset and tables
   notebooks (``CPU_ONLY``) go to any worker.
-- Among the runs ready, Dask starts the one of highest priority first: the run
+- Among the runs ready, the one of highest priority starts first: the run
   whose task and seed have the most work left (previous wall times where records
   have them, else the mean of the same notebook's, else one unit per run).
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
@@ -45,9 +46,8 @@ def _executing(c) -> set:
     return {k for ks in c.run(keys, on_error="ignore").values() if isinstance(ks, list) for k in ks}
 
 
-def _execute(root, results, run, upstream, progress, *_dependencies):
-    """A worker's task: one run, as ``Study.execute`` does it (the dependencies'
-    records are passed only so that Dask orders the runs)."""
+def _execute(root, results, run, upstream, progress):
+    """A worker's task: one run, as ``Study.execute`` does it."""
     from mbold.study import Study
 
     if progress:
@@ -134,12 +134,26 @@ def priorities(todo: list, expected: dict) -> dict:
     return out
 
 
+def _threads_now(c) -> int:
+    """Worker threads the cluster has now (workers may come and go)."""
+    return sum(w.get("nthreads", 1) for w in c.scheduler_info()["workers"].values())
+
+
 def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected: dict, log,
               scheduler: str | None = None, status_every: float = 600.0) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
     that finished, in the order they finished. ``log`` is the invocation's
-    ``RunnerLog``; ``full``, the preset's whole plan (for the upstream fingerprints)."""
+    ``RunnerLog``; ``full``, the preset's whole plan (for the upstream fingerprints).
+
+    A run is handed to Dask once the runs it reads have finished and a worker thread
+    is free, the ready run of highest priority first. Runs carry no Dask
+    dependencies: Dask places a task next to its dependencies' results, so an
+    hours-long run would hold every run that reads the same upstream in its
+    worker's queue while the other workers idle (its work stealing does not move
+    them: tasks of unknown duration look short)."""
     import sys
+
+    from distributed import wait
 
     from mbold.study import remaining
 
@@ -149,28 +163,40 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
         prio = priorities(todo, expected)
+        ups = {run.stem: study.upstream(run, todo) for run in todo}
+        waiting = list(todo)
         futures, by_key = {}, {}
-        for run in todo:
-            deps = [futures[u.stem] for u in study.upstream(run, todo) if u.stem in futures]
-            fut = c.submit(_execute, study.root, study.results, run, study.upstream(run, full),
-                           progress and jobs == 1, *deps, key=f"{run.stem}-{time.time_ns()}", pure=False,
-                           priority=prio[run.stem],
-                           resources={"GPU": 1} if gpu and run.notebook not in CPU_ONLY else None)
-            futures[run.stem], by_key[fut.key] = fut, run
         started, shown, beat = {}, time.time(), time.time()
         while len(done) < len(todo):
+            for run in [r for r in waiting if any(u.stem in failed for u in ups[r.stem])]:
+                waiting.remove(run)  # an upstream run failed: this one is not run
+                done.add(run.stem)
+                because = next(u.stem for u in ups[run.stem] if u.stem in failed)
+                failed[run.stem] = RuntimeError(f"{run.stem} not run: {because} failed")
+                print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
+            ready = sorted((r for r in waiting if all(u.stem in done for u in ups[r.stem])),
+                           key=lambda r: -prio[r.stem])
+            in_flight = sum(stem not in done for stem in futures)
+            for run in ready[:max(0, _threads_now(c) - in_flight)]:
+                waiting.remove(run)
+                fut = c.submit(_execute, study.root, study.results, run, study.upstream(run, full),
+                               progress and jobs == 1, key=f"{run.stem}-{time.time_ns()}", pure=False,
+                               priority=prio[run.stem],
+                               resources={"GPU": 1} if gpu and run.notebook not in CPU_ONLY else None)
+                futures[run.stem], by_key[fut.key] = fut, run
             for key in _executing(c):
                 run = by_key.get(key)
                 if run is not None and run.stem not in started:
                     started[run.stem] = time.time()
                     print(f"[{len(started)}/{len(todo)}] {run.stem} ...", flush=True)
-            finished = [r for r in todo if r.stem not in done and futures[r.stem].done()]
+            finished = [r for r in todo if r.stem in futures and r.stem not in done and futures[r.stem].done()]
             for run in finished:
                 done.add(run.stem)
                 fut = futures[run.stem]
                 if fut.status != "finished":
                     failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(
                         f"{run.stem}: {fut.status}")
+                    print(f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
                     continue
                 rec = fut.result()
                 records.append(rec)
@@ -182,13 +208,12 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
                 busy = max(1, min(jobs, len(pending)))
                 print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
                       f"about {remaining(pending, expected, per_notebook) / busy / 60:.0f} min left", flush=True)
-            for run in finished:
-                if run.stem in failed:
-                    because = [u.stem for u in study.upstream(run, todo) if u.stem in failed]
-                    print(f"{run.stem} not run: {because[0]} failed" if because else
-                          f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
-            if not finished:
-                time.sleep(TICK)
+            running = [f for stem, f in futures.items() if stem not in done]
+            if not finished and running:
+                with contextlib.suppress(TimeoutError):  # wakes at the first run to end
+                    wait(running, timeout=TICK, return_when="FIRST_COMPLETED")
+            elif not finished and waiting and not ready:
+                time.sleep(TICK)  # nothing running and nothing ready: a worker is being replaced
             if time.time() - beat >= 60:
                 beat = time.time()
                 log.beat()
@@ -198,8 +223,7 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
                 if going:
                     print("running: " + ", ".join(f"{s} ({(shown - started[s]) / 60:.0f} min)" for s in going),
                           flush=True)
-    first = [e for stem, e in failed.items()
-             if not any(u.stem in failed for u in study.upstream(next(r for r in todo if r.stem == stem), todo))]
+    first = [e for stem, e in failed.items() if not any(u.stem in failed for u in ups[stem])]
     if first:
         raise first[0]
     return records
