@@ -139,6 +139,13 @@ def _threads_now(c) -> int:
     return sum(w.get("nthreads", 1) for w in c.scheduler_info()["workers"].values())
 
 
+def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int) -> list:
+    """The runs to hand to the cluster now: of those ``waiting`` whose upstream runs
+    (``ups``, by stem) are all ``done``, the ``free`` of highest priority."""
+    ready = sorted((r for r in waiting if all(u.stem in done for u in ups[r.stem])), key=lambda r: -prio[r.stem])
+    return ready[:max(0, free)]
+
+
 def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected: dict, log,
               scheduler: str | None = None, status_every: float = 600.0) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
@@ -174,10 +181,9 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
                 because = next(u.stem for u in ups[run.stem] if u.stem in failed)
                 failed[run.stem] = RuntimeError(f"{run.stem} not run: {because} failed")
                 print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
-            ready = sorted((r for r in waiting if all(u.stem in done for u in ups[r.stem])),
-                           key=lambda r: -prio[r.stem])
             in_flight = sum(stem not in done for stem in futures)
-            for run in ready[:max(0, _threads_now(c) - in_flight)]:
+            ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight)
+            for run in ready:
                 waiting.remove(run)
                 fut = c.submit(_execute, study.root, study.results, run, study.upstream(run, full),
                                progress and jobs == 1, key=f"{run.stem}-{time.time_ns()}", pure=False,

@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from mbold.scheduler import _executing, client, priorities
+from mbold.scheduler import _executing, client, priorities, to_start
 from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main, remaining
 
 
@@ -393,6 +393,24 @@ def test_the_chain_with_most_work_left_has_the_highest_priority(root):
     assert prio["a3_environments-reach-s0"] == 501.0 and prio["a1_distance-reach-s0"] == 500.0
     prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0, "a3_environments-reach-s0": 30.0})
     assert prio["a3_environments-push-s0"] == 530.0 and prio["a3_environments-reach-s0"] == 130.0
+
+
+def test_a_run_starts_once_its_upstream_finished_and_a_thread_is_free(root):
+    """While door sliding's a2 runs, reaching's runs that read its finished a2 start on
+    the free thread, highest priority first; none starts before what it reads."""
+    study = Study(root)
+    runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc"],
+                      tasks=["reach", "door"])
+    ups = {r.stem: study.upstream(r, runs) for r in runs}
+    prio = priorities(runs, {"b3_gcbc-reach-s0": 300.0, "b5_visual_foresight-reach-s0": 100.0})
+    done = {r.stem for r in runs if r.notebook in ("a3_environments", "a1_distance")} | {"a2_mpc-reach-s0"}
+    waiting = [r for r in runs if r.stem not in done and r.stem != "a2_mpc-door-s0"]  # door's a2 is running
+    # b5's priority counts the work after it on its chain (b3's): 400 against 300
+    assert [r.stem for r in to_start(waiting, done, ups, prio, free=1)] == ["b5_visual_foresight-reach-s0"]
+    assert [r.stem for r in to_start(waiting, done, ups, prio, free=3)] == ["b5_visual_foresight-reach-s0",
+                                                                            "b3_gcbc-reach-s0"]
+    assert to_start(waiting, done, ups, prio, free=0) == []
+    assert to_start(waiting, done - {"a2_mpc-reach-s0"}, ups, prio, free=2) == []
 
 
 def test_only_what_a_worker_computes_counts_as_started():
