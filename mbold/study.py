@@ -260,8 +260,14 @@ class Study:
                 stale = [u.stem for u in ups if out.get(u.stem)]
                 changed = [u.stem for u in ups if not out.get(u.stem)
                            and seen.get(u.stem) != (self._record(u) or {}).get("fingerprint")]
+                # the same fingerprint, run again after this run began: its content may differ
+                # (its own upstream changed), and this run read the earlier one
+                began = rec.get("started") or rec.get("finished") or ""
+                again = [u.stem for u in ups if not out.get(u.stem) and u.stem not in changed
+                         and (self._record(u) or {}).get("finished", "") > began]
                 out[run.stem] = (f"depends on {', '.join(stale)}, not up to date" if stale else
-                                 f"{', '.join(changed)} changed since it ran" if changed else "")
+                                 f"{', '.join(changed)} changed since it ran" if changed else
+                                 f"{', '.join(again)} ran again since it ran" if again else "")
         return out
 
     # --- execution ------------------------------------------------------------------

@@ -182,6 +182,26 @@ def test_a_dependency_rerun_since_makes_a_run_stale(root):
     assert why["a1_distance-door-s0"] == "a3_environments-door-s0 changed since it ran"
 
 
+def test_an_upstream_run_again_after_a_run_began_makes_it_stale(root):
+    """a1 changed, so a2 ran again with the same fingerprint of its own but another
+    distance: Visual Foresight's record, which shows a2's MBOLD results beside its
+    own, read the earlier a2 and is stale; one that began after a2 finished is not."""
+    study = Study(root, results=root / "results")
+    runs = study.plan("smoke", tasks=["door"])
+    fake_records(study, runs)
+    a2, b5 = (next(r for r in runs if r.notebook == n) for n in ("a2_mpc", "b5_visual_foresight"))
+
+    def stamp(run, **times):
+        path = study.paths(run)[1]
+        path.write_text(json.dumps({**json.loads(path.read_text()), **times}))
+
+    stamp(a2, started="2026-12-15T02:42:00", finished="2026-12-15T02:56:45")
+    stamp(b5, started="2026-12-14T23:18:31", finished="2026-12-14T23:24:21")
+    assert study.status(study.plan("smoke"))[b5.stem] == f"{a2.stem} ran again since it ran"
+    stamp(b5, started="2026-12-15T02:56:45", finished="2026-12-15T03:01:00")
+    assert study.status(study.plan("smoke"))[b5.stem] == ""
+
+
 def test_cli_plan_says_why(root, capsys, monkeypatch):
     out = root / "results"
     assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
