@@ -14,9 +14,10 @@ thread is free, executed on Dask workers.
 - A run that trains on a device asks for one ``GPU`` resource where the cluster's
   workers have one, so two such runs never share a GPU; the dataset and tables
   notebooks (``CPU_ONLY``) go to any worker.
-- Among the runs ready, the one of highest priority starts first: the run
-  whose task and seed have the most work left (previous wall times where records
-  have them, else the mean of the same notebook's, else one unit per run).
+- Among the runs ready, the one of highest priority starts first: the run on the
+  longest remaining path of work through the runs that read it (previous wall
+  times where records have them, else the mean of the same notebook's, else one
+  unit per run).
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
   and the scheduler gives the run to another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
@@ -117,20 +118,26 @@ def has_gpu_workers(c) -> bool:
     return any("GPU" in (w.get("resources") or {}) for w in c.scheduler_info()["workers"].values())
 
 
-def priorities(todo: list, expected: dict) -> dict:
-    """Each run's priority: the work left on its task and seed from it on, in seconds:
-    a run's previous wall time where it is known (``expected``, by stem), else the
-    mean of its notebook's known ones (another task or seed), else one unit (1 s)."""
+def priorities(todo: list, expected: dict, ups: dict) -> dict:
+    """Each run's priority: the longest path of work from it to the end of the plan
+    through the runs that read it (``ups``: each run's upstream runs, by stem), in
+    seconds: a run's previous wall time where it is known (``expected``, by stem),
+    else the mean of its notebook's known ones (another task or seed), else one unit
+    (1 s). The run on the longest remaining path goes first, so that a long run
+    that nothing waits for still starts early."""
     known: dict[str, list[float]] = {}
     for run in todo:
         if expected.get(run.stem):
             known.setdefault(run.notebook, []).append(expected[run.stem])
     guess = {name: sum(times) / len(times) for name, times in known.items()}
-    out = {}
+    readers: dict[str, list] = {run.stem: [] for run in todo}
     for run in todo:
-        chain = [o for o in todo if o.task == run.task and o.seed == run.seed]
-        after = chain[chain.index(run):]
-        out[run.stem] = sum(expected.get(o.stem) or guess.get(o.notebook, 1.0) for o in after)
+        for u in ups[run.stem]:
+            readers.setdefault(u.stem, []).append(run)
+    out: dict[str, float] = {}
+    for run in reversed(todo):  # plan order puts a run after every run it reads
+        own = expected.get(run.stem) or guess.get(run.notebook, 1.0)
+        out[run.stem] = own + max((out[r.stem] for r in readers[run.stem]), default=0.0)
     return out
 
 
@@ -169,8 +176,8 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
-        prio = priorities(todo, expected)
         ups = {run.stem: study.upstream(run, todo) for run in todo}
+        prio = priorities(todo, expected, ups)
         waiting = list(todo)
         futures, by_key = {}, {}
         started, shown, beat = {}, time.time(), time.time()

@@ -331,7 +331,7 @@ class Study:
         (``mbold.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
         ``scheduler``. A run starts once the runs it reads (``READS``) of its task and
         seed have finished (a study-wide run, once all others have); among the runs
-        ready, the one with the most work left on its task and seed goes first. Each
+        ready, the one on the longest remaining path of work goes first. Each
         of ``jobs`` local workers computes with ``cores // jobs`` threads. A failed
         run's dependants do not run; the others do, then the first error is raised.
         """

@@ -405,30 +405,35 @@ def test_time_left_uses_each_runs_previous_wall_time_else_the_means_so_far(root)
     assert remaining([], expected, {"a3_environments": [5.0]}) == 0.0
 
 
-def test_the_chain_with_most_work_left_has_the_highest_priority(root):
-    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
-    prio = priorities(runs, {"a1_distance-push-s0": 500.0})
+def test_the_longest_path_of_work_left_has_the_highest_priority(root):
+    study = Study(root)
+    runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    ups = {r.stem: study.upstream(r, runs) for r in runs}
+    prio = priorities(runs, {"a1_distance-push-s0": 500.0}, ups)
     assert prio["a3_environments-push-s0"] == 501.0 and prio["a1_distance-push-s0"] == 500.0
     # reaching's a1 has no previous wall time: pushing's stands for it; a3 has none anywhere: one unit
     assert prio["a3_environments-reach-s0"] == 501.0 and prio["a1_distance-reach-s0"] == 500.0
-    prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0, "a3_environments-reach-s0": 30.0})
+    prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0,
+                             "a3_environments-reach-s0": 30.0}, ups)
     assert prio["a3_environments-push-s0"] == 530.0 and prio["a3_environments-reach-s0"] == 130.0
 
 
 def test_a_run_starts_once_its_upstream_finished_and_a_thread_is_free(root):
     """While door sliding's a2 runs, reaching's runs that read its finished a2 start on
-    the free thread, highest priority first; none starts before what it reads."""
+    the free threads, the longest path first (C.1's long run before Visual Foresight
+    and GCBC, though SoRB waits on GCBC); none starts before what it reads."""
     study = Study(root)
-    runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc"],
-                      tasks=["reach", "door"])
+    runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc",
+                                "b4_sorb", "c1_vae_distance"], tasks=["reach", "door"])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
-    prio = priorities(runs, {"b3_gcbc-reach-s0": 300.0, "b5_visual_foresight-reach-s0": 100.0})
+    prio = priorities(runs, {"c1_vae_distance-reach-s0": 2000.0, "b5_visual_foresight-reach-s0": 100.0,
+                             "b3_gcbc-reach-s0": 100.0, "b4_sorb-reach-s0": 150.0}, ups)
+    assert prio["b3_gcbc-reach-s0"] == 250.0 and prio["b5_visual_foresight-reach-s0"] == 100.0
     done = {r.stem for r in runs if r.notebook in ("a3_environments", "a1_distance")} | {"a2_mpc-reach-s0"}
     waiting = [r for r in runs if r.stem not in done and r.stem != "a2_mpc-door-s0"]  # door's a2 is running
-    # b5's priority counts the work after it on its chain (b3's): 400 against 300
-    assert [r.stem for r in to_start(waiting, done, ups, prio, free=1)] == ["b5_visual_foresight-reach-s0"]
-    assert [r.stem for r in to_start(waiting, done, ups, prio, free=3)] == ["b5_visual_foresight-reach-s0",
-                                                                            "b3_gcbc-reach-s0"]
+    assert [r.stem for r in to_start(waiting, done, ups, prio, free=1)] == ["c1_vae_distance-reach-s0"]
+    assert [r.stem for r in to_start(waiting, done, ups, prio, free=5)] == [
+        "c1_vae_distance-reach-s0", "b3_gcbc-reach-s0", "b5_visual_foresight-reach-s0"]
     assert to_start(waiting, done, ups, prio, free=0) == []
     assert to_start(waiting, done - {"a2_mpc-reach-s0"}, ups, prio, free=2) == []
 
