@@ -16,8 +16,8 @@ thread is free, executed on Dask workers.
   notebooks (``CPU_ONLY``) go to any worker.
 - Among the runs ready, the one of highest priority starts first: the run on the
   longest remaining path of work through the runs that read it (previous wall
-  times where records have them, else the mean of the same notebook's, else one
-  unit per run).
+  times where records have them, else the mean of the same notebook's, else of
+  every run, else one unit per run).
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
   and the scheduler gives the run to another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
@@ -122,21 +122,23 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
     """Each run's priority: the longest path of work from it to the end of the plan
     through the runs that read it (``ups``: each run's upstream runs, by stem), in
     seconds: a run's previous wall time where it is known (``expected``, by stem),
-    else the mean of its notebook's known ones (another task or seed), else one unit
-    (1 s). The run on the longest remaining path goes first, so that a long run
+    else the mean of its notebook's known ones (another task or seed), else the mean
+    of every known one, else one unit (1 s). The run on the longest remaining path goes first, so that a long run
     that nothing waits for still starts early."""
     known: dict[str, list[float]] = {}
     for run in todo:
         if expected.get(run.stem):
             known.setdefault(run.notebook, []).append(expected[run.stem])
     guess = {name: sum(times) / len(times) for name, times in known.items()}
+    every = [t for times in known.values() for t in times]
+    default = sum(every) / len(every) if every else 1.0  # a notebook that never ran: the mean run
     readers: dict[str, list] = {run.stem: [] for run in todo}
     for run in todo:
         for u in ups[run.stem]:
             readers.setdefault(u.stem, []).append(run)
     out: dict[str, float] = {}
     for run in reversed(todo):  # plan order puts a run after every run it reads
-        own = expected.get(run.stem) or guess.get(run.notebook, 1.0)
+        own = expected.get(run.stem) or guess.get(run.notebook, default)
         out[run.stem] = own + max((out[r.stem] for r in readers[run.stem]), default=0.0)
     return out
 

@@ -410,9 +410,10 @@ def test_the_longest_path_of_work_left_has_the_highest_priority(root):
     runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
     prio = priorities(runs, {"a1_distance-push-s0": 500.0}, ups)
-    assert prio["a3_environments-push-s0"] == 501.0 and prio["a1_distance-push-s0"] == 500.0
-    # reaching's a1 has no previous wall time: pushing's stands for it; a3 has none anywhere: one unit
-    assert prio["a3_environments-reach-s0"] == 501.0 and prio["a1_distance-reach-s0"] == 500.0
+    assert prio["a3_environments-push-s0"] == 1000.0 and prio["a1_distance-push-s0"] == 500.0
+    # reaching's a1 has no previous wall time: pushing's stands for it; a3 has none anywhere: the mean run's
+    assert prio["a3_environments-reach-s0"] == 1000.0 and prio["a1_distance-reach-s0"] == 500.0
+    assert priorities(runs, {}, ups)["a3_environments-reach-s0"] == 2.0  # nothing known: one unit per run
     prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0,
                              "a3_environments-reach-s0": 30.0}, ups)
     assert prio["a3_environments-push-s0"] == 530.0 and prio["a3_environments-reach-s0"] == 130.0
