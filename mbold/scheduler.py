@@ -123,8 +123,8 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
     through the runs that read it (``ups``: each run's upstream runs, by stem), in
     seconds: a run's previous wall time where it is known (``expected``, by stem),
     else the mean of its notebook's known ones (another task or seed), else the mean
-    of every known one, else one unit (1 s). The run on the longest remaining path goes first, so that a long run
-    that nothing waits for still starts early."""
+    of every known one, else one unit (1 s). The run on the longest remaining path
+    goes first, so that a long run that nothing waits for still starts early."""
     known: dict[str, list[float]] = {}
     for run in todo:
         if expected.get(run.stem):
@@ -135,7 +135,7 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
     readers: dict[str, list] = {run.stem: [] for run in todo}
     for run in todo:
         for u in ups[run.stem]:
-            readers.setdefault(u.stem, []).append(run)
+            readers[u.stem].append(run)
     out: dict[str, float] = {}
     for run in reversed(todo):  # plan order puts a run after every run it reads
         own = expected.get(run.stem) or guess.get(run.notebook, default)
