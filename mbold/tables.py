@@ -2,9 +2,11 @@
 
 Every record says how a method did on one task and seed. ``outcomes`` turns the
 records into one row per (method, task, seed) with the success rate and the
-number of goals; ``success_table`` gives per method and task the mean and
-standard deviation over seeds, with the number of seeds and goals. A method
-without a record for a task is missing there (NaN), never 0.
+number of goals; ``on_common_goals`` scores every row of a task on the goals all
+its methods were evaluated on (the cpu preset plans on the first 20 of the 100
+test goals, the policies act on all of them); ``success_table`` gives per method
+and task the mean and standard deviation over seeds, with the number of seeds and
+goals. A method without a record for a task is missing there (NaN), never 0.
 """
 from __future__ import annotations
 
@@ -16,7 +18,9 @@ MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagno
 
 
 def _summary(d: dict) -> dict:
-    return {"success_rate": d["success_rate"], "n_goals": d["n_goals"]}
+    per_goal = d.get("per_goal")
+    return {"success_rate": d["success_rate"], "n_goals": d["n_goals"],
+            "per_goal": {g["goal"]: bool(g["success"]) for g in per_goal} if per_goal else None}
 
 
 def mbold_run(a2_record: dict) -> dict:
@@ -73,8 +77,25 @@ def outcomes(records: list[dict]) -> pd.DataFrame:
     """One row per (method, task, seed) of every record."""
     rows = [{**o, "task": r["task"], "seed": r["seed"], "notebook": r["notebook"]}
             for r in records for o in record_outcomes(r)]
-    cols = ["method", "group", "task", "seed", "success_rate", "n_goals", "notebook"]
+    cols = ["method", "group", "task", "seed", "success_rate", "n_goals", "notebook", "per_goal"]
     return pd.DataFrame(rows, columns=cols)
+
+
+def on_common_goals(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with each task's rows scored on the first n test goals, n the fewest
+    any row of the task was evaluated on, from the rows' per-goal outcomes, so that
+    every method of a task is compared on the same goals. A row evaluated on more
+    goals without per-goal outcomes cannot be re-scored: an error names it."""
+    out = df.copy()
+    for task, rows in df.groupby("task"):
+        n = int(rows["n_goals"].min())
+        for i, row in rows[rows["n_goals"] > n].iterrows():
+            if not row["per_goal"] or any(g not in row["per_goal"] for g in range(n)):
+                raise ValueError(f"{row['method']} on {task} (seed {row['seed']}, {row['notebook']}): "
+                                 f"{row['n_goals']} goals without the per-goal outcomes of the first {n}")
+            out.at[i, "success_rate"] = float(np.mean([row["per_goal"][g] for g in range(n)]))
+            out.at[i, "n_goals"] = n
+    return out
 
 
 def success_table(df: pd.DataFrame, tasks=("reach", "push", "door")) -> pd.DataFrame:

@@ -40,7 +40,8 @@ from mbold.study import NOTEBOOKS
 records = [r for r in results.read_records(results_dir) if r.get("notebook") != "tables"]
 out_dir = Path(results_dir) / "tables"
 figs = results.Figures(results_dir, "tables")
-df = tables.outcomes(records)
+all_goals = tables.outcomes(records)
+df = tables.on_common_goals(all_goals)  # every method of a task on the same goals
 written = []
 
 
@@ -55,14 +56,19 @@ print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(
 # %% [markdown]
 # ## Main comparison
 # Success rate on the fixed test goals: mean ± std over seeds (seeds x goals per
-# seed). "—" is a method that has no record for a task. The planners (MBOLD, Visual
-# Foresight) plan on a prefix of the 100 test goals on the cpu preset; the no-op
-# and scripted references are given on all of them.
+# seed). "—" is a method that has no record for a task. Every method of a task is
+# scored on the same goals, the first n of the 100 test goals where n is the fewest
+# any of them was evaluated on (the planners plan on a prefix of the goals on the
+# cpu preset); the second table gives each method on all the goals it was
+# evaluated on.
 
 # %%
 main = tables.success_table(df[df["group"].isin([tables.MAIN, tables.REFERENCE])])
 save("main", main, tables.markdown(main))
 print(tables.markdown(main))
+main_all = tables.success_table(all_goals[all_goals["group"].isin([tables.MAIN, tables.REFERENCE])])
+save("main_all_goals", main_all, tables.markdown(main_all))
+print(tables.markdown(main_all))
 
 # %%
 fig, ax = plt.subplots(figsize=(9, 3.6))

@@ -131,3 +131,17 @@ def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
     assert t["push"].tolist() == [1.0, 0.5, 0.5, 0.0]  # (iii) and (iv) on the first 2 goals only
     said = tables.ladder_sentence("push", ladder)
     assert "the learned distance loses the most (50%" in said
+
+
+def test_every_method_of_a_task_is_scored_on_the_same_goals():
+    goals = lambda hits: [{"goal": i, "success": h, "distance": 0.0} for i, h in enumerate(hits)]  # noqa: E731
+    gcbc = rec("b3_gcbc", "push", 0, success_rate=0.4, n_goals=5, per_goal=goals([1, 0, 0, 1, 1]))
+    recs = [a2("push", 0, 0.5, 0.5, n=2), gcbc, vf("reach", 0, 0.2, n=100)]
+    df = tables.on_common_goals(tables.outcomes(recs))
+    row = df.set_index(["method", "task"]).loc[("GCBC", "push")]
+    assert row["n_goals"] == 2 and row["success_rate"] == 0.5  # goals 0 and 1 only
+    assert df.set_index(["method", "task"]).loc[("Visual Foresight", "reach"), "n_goals"] == 100  # its own task
+    assert tables.outcomes(recs).set_index("method").loc["GCBC", "success_rate"] == 0.4  # all goals untouched
+    del gcbc["per_goal"]
+    with pytest.raises(ValueError, match="GCBC on push .*5 goals without the per-goal outcomes of the first 2"):
+        tables.on_common_goals(tables.outcomes(recs))
