@@ -333,7 +333,7 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     study, records, out = smoke
     rec = records["tables", None]
     assert rec["records"] == len(records) - 1
-    for name in ("main", "ablations", "diagnostics", "paper", "wall_times"):
+    for name in ("main", "main_all_goals", "ablations", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
     assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
     wall = (out / "tables" / "wall_times.md").read_text()
