@@ -33,6 +33,7 @@ import argparse
 import functools
 import hashlib
 import json
+import logging
 import math
 import os
 import sys
@@ -457,6 +458,19 @@ def _shown(path: Path, root: Path) -> str:
         return str(path.resolve().relative_to(root.resolve()))
     except ValueError:
         return str(path)
+
+
+class _CheckedParameters(logging.Filter):
+    """Drops papermill's "Passed unknown parameter" warning: the study has checked every
+    parameter against the notebook's parameters cell before the run (``Study.load_params``),
+    and papermill's own check does not read annotations such as ``int | None``, so it
+    warns of parameters the notebook has."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Passed unknown parameter")
+
+
+logging.getLogger("papermill").addFilter(_CheckedParameters())
 
 
 def _parameters_cell(source: Path) -> tuple[dict, dict]:

@@ -569,3 +569,17 @@ def test_workers_get_our_thread_count_and_not_dasks_malloc_trimming(monkeypatch)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     with scheduler.client(jobs=2) as c:
         assert c.submit(_malloc_env, 0, pure=False).result() == ("unset", str(max(1, (os.cpu_count() or 1) // 2)))
+
+
+def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(caplog):
+    """The study checks every key against the parameters cell (above); papermill's own
+    check cannot read ``int | None`` annotations and would warn of parameters the
+    notebook has."""
+    import logging
+
+    import mbold.study  # noqa: F401  (installs the filter)
+
+    with caplog.at_level(logging.WARNING, logger="papermill"):
+        logging.getLogger("papermill").warning("Passed unknown parameter: eval_goals")
+        logging.getLogger("papermill").warning("Input notebook has no kernel")
+    assert [r.getMessage() for r in caplog.records] == ["Input notebook has no kernel"]
