@@ -380,11 +380,17 @@ class Study:
         return stack
 
     def previous_wall_seconds(self, run: Run) -> float | None:
-        """How long the run took when it last ran (its record, even if out of date)."""
-        try:
-            return float(json.loads(self.paths(run)[1].read_text())["wall_seconds"])
-        except (OSError, ValueError, KeyError, TypeError):
-            return None
+        """How long the run took when it last ran: its record, even if out of date,
+        else, with results elsewhere (``--results``), the checkout's own record of it
+        (the committed results), so that a study in a new results folder still knows
+        which runs are long."""
+        own = self.paths(run)[1]
+        for path in dict.fromkeys([own, self.root / "results" / own.relative_to(self.results)]):
+            try:
+                return float(json.loads(path.read_text())["wall_seconds"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+        return None
 
 
 def _read_json(path: Path):

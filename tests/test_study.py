@@ -405,6 +405,24 @@ def test_time_left_uses_each_runs_previous_wall_time_else_the_means_so_far(root)
     assert remaining([], expected, {"a3_environments": [5.0]}) == 0.0
 
 
+def test_previous_wall_time_falls_back_to_the_checkouts_record(root, tmp_path):
+    """In a new results folder the checkout's own (committed) records still say which
+    runs are long; the results folder's record comes first."""
+    run = Study(root).plan("smoke", ["a1_distance"], tasks=["reach"])[0]
+    committed = root / "results" / "smoke" / "records" / f"{run.stem}.json"
+    committed.parent.mkdir(parents=True)
+    committed.write_text(json.dumps({"wall_seconds": 300.0}))
+    elsewhere = Study(root, results=tmp_path / "mine")
+    assert elsewhere.previous_wall_seconds(run) == 300.0
+    own = tmp_path / "mine" / "smoke" / "records" / f"{run.stem}.json"
+    own.parent.mkdir(parents=True)
+    own.write_text(json.dumps({"wall_seconds": 120.0}))
+    assert elsewhere.previous_wall_seconds(run) == 120.0
+    committed.unlink()
+    own.unlink()
+    assert Study(root).previous_wall_seconds(run) is None and elsewhere.previous_wall_seconds(run) is None
+
+
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):
     study = Study(root)
     runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
