@@ -82,8 +82,12 @@ def client(jobs: int, scheduler: str | None = None):
     # the workers' environment is ours alone: Dask's default sets OMP_NUM_THREADS=1 and
     # MALLOC_TRIM_THRESHOLD_=65536, which the notebooks' kernels inherit, and the latter
     # has glibc hand freed memory back at once, so that training spends half its time
-    # in page faults (0.65 to 0.72 s per cpu video-model update against 0.385 s)
-    dask.config.set({"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {}})
+    # in page faults (0.65 to 0.72 s per cpu video-model update against 0.385 s); and the
+    # processes wake less: Dask's statistical profiler samples each worker every 10 ms
+    # and every event loop ticks every 20 ms, about 9 % of a core together with two
+    # workers (11 % against 2.5 % idle, benchmarks/dask_overhead.py), taken from the runs
+    dask.config.set({"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
+                     "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"})
     if scheduler:
         with Client(scheduler) as c:
             yield c
