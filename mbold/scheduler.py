@@ -36,6 +36,9 @@ import time
 
 CPU_ONLY = ("a3_environments", "tables")  # notebooks that train nothing on a device
 TICK = 5.0  # seconds between looks at what the cluster is doing
+# Dask's settings for the runner's clusters (``client`` says why)
+CONFIG = {"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
+          "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 
 
 def _executing(c) -> set:
@@ -84,10 +87,9 @@ def client(jobs: int, scheduler: str | None = None):
     # has glibc hand freed memory back at once, so that training spends half its time
     # in page faults (0.65 to 0.72 s per cpu video-model update against 0.385 s); and the
     # processes wake less: Dask's statistical profiler samples each worker every 10 ms
-    # and every event loop ticks every 20 ms, about 9 % of a core together with two
-    # workers (11 % against 2.5 % idle, benchmarks/dask_overhead.py), taken from the runs
-    dask.config.set({"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
-                     "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"})
+    # and every event loop ticks every 20 ms, which with two workers took 9.8 % of a core
+    # from the runs, against 2.2 % with both slowed (benchmarks/dask_overhead.py)
+    dask.config.set(CONFIG)
     if scheduler:
         with Client(scheduler) as c:
             yield c
