@@ -83,13 +83,15 @@ def outcomes(records: list[dict]) -> pd.DataFrame:
 
 def on_common_goals(df: pd.DataFrame) -> pd.DataFrame:
     """``df`` with each task's rows scored on the first n test goals, n the fewest
-    any row of the task was evaluated on, from the rows' per-goal outcomes, so that
-    every method of a task is compared on the same goals. A row evaluated on more
-    goals without per-goal outcomes cannot be re-scored: an error names it."""
+    any method of the task was evaluated on (the diagnostics, such as the planning
+    ladder on a few goals, do not count, and keep their own), from the rows'
+    per-goal outcomes, so that every method of a task is compared on the same goals.
+    A row evaluated on more goals without per-goal outcomes cannot be re-scored: an
+    error names it."""
     out = df.copy()
-    for task, rows in df.groupby("task"):
-        n = int(rows["n_goals"].min())
-        for i, row in rows[rows["n_goals"] > n].iterrows():
+    fewest = df[df["group"] != DIAGNOSTIC].groupby("task")["n_goals"].min()
+    for task, n in fewest.items():
+        for i, row in df[(df["task"] == task) & (df["n_goals"] > n)].iterrows():
             if not row["per_goal"] or any(g not in row["per_goal"] for g in range(n)):
                 raise ValueError(f"{row['method']} on {task} (seed {row['seed']}, {row['notebook']}): "
                                  f"{row['n_goals']} goals without the per-goal outcomes of the first {n}")

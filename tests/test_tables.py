@@ -137,7 +137,11 @@ def test_every_method_of_a_task_is_scored_on_the_same_goals():
     goals = lambda hits: [{"goal": i, "success": h, "distance": 0.0} for i, h in enumerate(hits)]  # noqa: E731
     gcbc = rec("b3_gcbc", "push", 0, success_rate=0.4, n_goals=5, per_goal=goals([1, 0, 0, 1, 1]))
     recs = [a2("push", 0, 0.5, 0.5, n=2), gcbc, vf("reach", 0, 0.2, n=100)]
+    recs[0]["ladder"] = {"simulator_true_cost": {"success_rate": 1.0, "n_goals": 1},
+                         "simulator_learned_distance": {"success_rate": 0.0, "n_goals": 1}}
     df = tables.on_common_goals(tables.outcomes(recs))
+    ceiling = df.set_index("method").loc["true simulator, true-state cost (the planner's ceiling)"]
+    assert ceiling["n_goals"] == 1 and ceiling["success_rate"] == 1.0  # a diagnostic keeps its goals
     row = df.set_index(["method", "task"]).loc[("GCBC", "push")]
     assert row["n_goals"] == 2 and row["success_rate"] == 0.5  # goals 0 and 1 only
     assert df.set_index(["method", "task"]).loc[("Visual Foresight", "reach"), "n_goals"] == 100  # its own task
