@@ -385,11 +385,10 @@ class Study:
         (the committed results), so that a study in a new results folder still knows
         which runs are long."""
         own = self.paths(run)[1]
-        for path in dict.fromkeys([own, self.root / "results" / own.relative_to(self.results)]):
-            try:
-                return float(json.loads(path.read_text())["wall_seconds"])
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
+        for path in (own, self.root / "results" / own.relative_to(self.results)):
+            seconds = (_read_json(path) or {}).get("wall_seconds")
+            if isinstance(seconds, (int, float)):
+                return float(seconds)
         return None
 
 
