@@ -6,6 +6,13 @@ makes OpenMP's idle threads sleep rather than spin (``OMP_WAIT_POLICY=PASSIVE``)
 unless the user set a policy: with the default, spinning threads of a process
 whose cores are busy with anything else hold those cores and training slows
 many times over (``benchmarks/threads.py``). Import mbold before torch.
+
+``MBOLD_FLOAT32_AVX2=1`` makes any machine compute as a CPU without native
+bfloat16 does: every ``precision="auto"`` learner and the planner's imagination
+in float32 (``mbold.train.fast_dtype``), and torch's own kernels, oneDNN's and
+MKL's limited to AVX2 (``ATEN_CPU_CAPABILITY``, ``ONEDNN_MAX_CPU_ISA``,
+``MKL_ENABLE_INSTRUCTIONS``, each unless the user set it). It must be set before
+torch is imported.
 """
 import os
 import sys
@@ -24,5 +31,14 @@ if "torch" in sys.modules and "OMP_WAIT_POLICY" not in os.environ:
                   "stalls training on a busy machine; import mbold first or set OMP_WAIT_POLICY=PASSIVE",
                   stacklevel=2)
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+FLOAT32_AVX2 = os.environ.get("MBOLD_FLOAT32_AVX2", "0").lower() not in ("", "0", "false", "no")
+if FLOAT32_AVX2:
+    if "torch" in sys.modules:
+        warnings.warn("MBOLD_FLOAT32_AVX2 is set but torch was imported before mbold: torch may already "
+                      "have chosen kernels beyond AVX2; import mbold first", stacklevel=2)
+    for name, value in (("ATEN_CPU_CAPABILITY", "avx2"), ("ONEDNN_MAX_CPU_ISA", "AVX2"),
+                        ("MKL_ENABLE_INSTRUCTIONS", "AVX2")):
+        os.environ.setdefault(name, value)
 
 __version__ = "0.1.0"

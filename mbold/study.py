@@ -279,6 +279,7 @@ class Study:
         the record keeps."""
         import jupytext
         import papermill as pm
+        from traitlets.config import Config
 
         nb_path, final_path = self.paths(run)
         rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
@@ -298,9 +299,12 @@ class Study:
             nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
             jupytext.write(nb, src, fmt="ipynb")
             out = Path(tmp) / "out.ipynb"
+            # the kernel talks over Unix sockets in this run's own folder: TCP ports picked free
+            # can be taken by another run's kernel or a Dask worker before the kernel binds them
+            ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(tmp) / "kernel")}})
             try:
                 pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
-                                    progress_bar=False, log_output=progress, cwd=str(self.root))
+                                    progress_bar=False, log_output=progress, cwd=str(self.root), config=ipc)
             finally:
                 record = _read_json(rec_path)
                 bad = not_finite(record) if record is not None else []
@@ -317,7 +321,9 @@ class Study:
                              + f"; not recorded (kept as {kept}, the executed notebook as "
                                f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
         nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
-        record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset,
+        from mbold.system import machine
+
+        record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=machine(),
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
                       fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
                       started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),

@@ -1,14 +1,19 @@
-"""Check that this machine can render MuJoCo scenes offscreen, headless.
+"""What this machine is, and whether it can render MuJoCo scenes offscreen, headless.
 
     python -m mbold.system
+
+``machine()`` is what the runner writes into every record: the CPU, the kernels
+torch dispatches to, the precision ``"auto"`` takes here and the versions that
+computed the run.
 """
 from __future__ import annotations
 
 import ctypes.util
 import os
+import platform
 import sys
 
-import mbold  # noqa: F401  (selects the EGL backend)
+import mbold  # selects the EGL backend; knows the MBOLD_FLOAT32_AVX2 switch
 
 PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgl1"
 
@@ -33,9 +38,43 @@ def check() -> str | None:
     return None
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith(("model name", "Model", "Hardware")) and ":" in line:
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict:
+    """What computes a run here: the CPU and its core count, the threads torch uses,
+    ATen's CPU capability, whether the CPU has native bfloat16, the precision that
+    ``precision="auto"`` resolves to (``mbold.train.resolve``; it is also what the
+    planner imagines in), the device ``"auto"`` picks, the ``MBOLD_FLOAT32_AVX2``
+    switch, and the versions of Python, torch, MuJoCo and NumPy."""
+    import mujoco
+    import numpy
+    import torch
+
+    from mbold import train
+
+    dev = train.device("auto")
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+            "aten_capability": torch.backends.cpu.get_cpu_capability(),
+            "native_bfloat16": bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()),
+            "float32_avx2": mbold.FLOAT32_AVX2, "device": torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu",
+            "auto_precision": train.resolve("auto", dev), "python": platform.python_version(),
+            "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
+
+
 if __name__ == "__main__":
     problem = check()
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         sys.exit(1)
     print(f"offscreen rendering works (MUJOCO_GL={os.environ.get('MUJOCO_GL')})")
+    print(", ".join(f"{k}: {v}" for k, v in machine().items()))

@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+import mbold
 from mbold import cache
 
 log = logging.getLogger(__name__)
@@ -45,25 +46,47 @@ PRECISIONS = ("auto", "float32", "bfloat16")
 
 def fast_dtype(device: torch.device) -> torch.dtype:
     """bfloat16 where the hardware computes it natively (CUDA GPUs with bf16, CPUs with
-    AVX-512 BF16 or AMX), float32 elsewhere."""
+    AVX-512 BF16 or AMX), float32 elsewhere and wherever ``MBOLD_FLOAT32_AVX2`` is set."""
+    if mbold.FLOAT32_AVX2:
+        return torch.float32
     if device.type == "cuda":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
     native = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
     return torch.bfloat16 if native else torch.float32
 
 
+def resolve(precision: str, device) -> str:
+    """The precision a learner configured with ``precision`` computes in on ``device``:
+    ``"auto"`` becomes ``"bfloat16"`` where the hardware has it natively
+    (``fast_dtype``), else ``"float32"``."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "auto":
+        return "bfloat16" if fast_dtype(torch.device(device)) == torch.bfloat16 else "float32"
+    return precision
+
+
 def autocast(precision: str, device: torch.device):
     """The context a learner's forward pass runs in: ``"float32"`` as written,
     ``"bfloat16"`` under torch's autocast (matrix products and convolutions in
-    bfloat16, reductions and the weights themselves in float32), ``"auto"``
-    bfloat16 where the hardware has it natively (``fast_dtype``). The backward
-    pass follows the forward's dtypes; call it outside the context."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    bfloat16, reductions and the weights themselves in float32), ``"auto"`` as
+    ``resolve`` says. The backward pass follows the forward's dtypes; call it
+    outside the context."""
     device = torch.device(device)
-    if precision == "auto":
-        precision = "bfloat16" if fast_dtype(device) == torch.bfloat16 else "float32"
-    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bfloat16")
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve(precision, device) == "bfloat16")
+
+
+def cache_key(cfg, dataset, seed: int, device) -> dict:
+    """The cache key of a model trained with the dataclass ``cfg`` on ``dataset``: its
+    config, the dataset's key, the seed, and the precision it computes in on
+    ``device``, so that a model trained in bfloat16 is never loaded where ``"auto"``
+    means float32 (another CPU, or ``MBOLD_FLOAT32_AVX2``), nor the other way."""
+    from dataclasses import asdict
+
+    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    if hasattr(cfg, "precision"):
+        key["precision"] = resolve(cfg.precision, device)
+    return key
 
 
 def _save(obj, target: Path) -> None:
@@ -220,9 +243,7 @@ def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0
     on ``batches`` in the cache folder of (``cfg``, the dataset, ``seed``) under
     ``kind/name-<task>``, or loaded from there; ``cfg`` carries ``iterations``,
     ``log_every`` and ``checkpoint_every``. Returns (learner in eval mode, log)."""
-    from dataclasses import asdict
-
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = cache_key(cfg, dataset, seed, device(device_name))
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device(device_name))
     run_dir = cache.path(kind, f"{name}-{dataset.task}", key,

@@ -269,7 +269,7 @@ def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "a
         progress: bool = True) -> tuple[VideoLearner, object]:
     """The video model of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or VideoConfig()
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = train.cache_key(cfg, dataset, seed, train.device(device))
     run_dir = cache.path("video", dataset.task, key, code=("mbold.video", "mbold.train"))
     torch.manual_seed(seed)
     learner = VideoLearner(cfg, train.device(device))

@@ -351,7 +351,7 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
     cfg = cfg or kind.config()
     if dataset.task != task:
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = train.cache_key(cfg, dataset, seed, train.device(device))
     run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key,
                          code=("mbold.distances.qfunction", kind.__module__, "mbold.nets", "mbold.goals", "mbold.train"))
     torch.manual_seed(seed)  # the networks' initialisation

@@ -414,7 +414,7 @@ def fit(dataset, cfg: DreamerConfig | None = None, seed: int = 0, device: str = 
     cfg = cfg or DreamerConfig()
     if cfg.reward == "ee_distance" and dataset.task != "reach":
         raise ValueError(f"DreamerConfig.reward 'ee_distance' is B.2's reaching variant; the task is {dataset.task!r}")
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = train.cache_key(cfg, dataset, seed, train.device(device))
     torch.manual_seed(seed)
     learner = Dreamer(cfg, train.device(device))
     run_dir = cache.path("policies", f"dreamer-{dataset.task}", key, code=("mbold.policies.dreamer", "mbold.train"))

@@ -193,7 +193,8 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
 
     cfg = cfg or RIGConfig()
     dev = train.device(device)
-    key = {"config": asdict(cfg), "vae": asdict(vae.cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = {**train.cache_key(cfg, dataset, seed, dev), "vae": asdict(vae.cfg),
+           "vae_precision": train.resolve(vae.cfg.precision, dev)}
     run_dir = cache.path("policies", f"rig-{task}", key, code=("mbold.policies.rig", "mbold.distances.vae",
                                                                  "mbold.nets"))
     final, ckpt, buffer, log_path = (run_dir / "model.zip", run_dir / "checkpoint.zip", run_dir / "buffer.pkl",
