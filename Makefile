@@ -7,7 +7,7 @@ PRESET ?= cpu
 # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 JOBS   ?= 2
 
-.PHONY: env system reproduce smoke test nbval-store benchmarks lock clean-results lab
+.PHONY: env system reproduce smoke test test-float32-avx2 nbval-store benchmarks lock clean-results lab
 
 $(BIN)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,11 +26,19 @@ reproduce: system
 smoke:
 	$(MAKE) reproduce PRESET=smoke
 
-# the unit tests and the smoke study, then nbval on the stored smoke notebooks (tests/notebooks),
-# with one thread as they were stored (training's sums are ordered differently with two)
+# the unit tests, the smoke study and nbval on the stored smoke notebooks (tests/notebooks,
+# their learned numbers masked by tests/nbval_sanitize.cfg): two test processes, one thread each
+NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
+PYTEST := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 test: system
-	$(BIN)/python -m pytest -q
-	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --nbval-lax --nbval-current-env tests/notebooks
+	$(PYTEST) $(NBVAL) tests tests/notebooks
+
+# the tests whose numbers depend on the compute path, on the float32/AVX2 path
+# (MBOLD_FLOAT32_AVX2=1): on a CPU with native bfloat16 they take the other path here
+NUMERIC := tests/test_video.py tests/test_planning.py tests/test_qfunction.py tests/test_nets.py \
+           tests/test_dreamer.py tests/test_baselines.py tests/test_sorb.py tests/test_rig.py
+test-float32-avx2: system
+	MBOLD_FLOAT32_AVX2=1 $(PYTEST) $(NBVAL) $(NUMERIC) tests/notebooks
 
 # JupyterLab on the study from the same locked environment (mbold/lab.py)
 lab: env

@@ -43,6 +43,25 @@ def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
     assert not np.array_equal(other.actions, one.actions)
 
 
+# The sha256 of each field of two episodes of seed 0 (mbold.cache.checksum of its .npy), the
+# rendered images included. Measured on AMD EPYC (AVX2); the cpu preset's reaching dataset
+# collected there agrees with the committed Intel AMX run in every statistic of its states
+# and test goals and in every frame of its GIFs and figures (README, "Reproducibility").
+SAME_ON_EVERY_CPU = {
+    "reach": {"images": "fd5029f6058e7d7b", "actions": "b4ce66d0df37c90e", "state": "c5a9870395aa1043"},
+    "push": {"images": "c05613c05c028b3a", "actions": "b4ce66d0df37c90e", "state": "68c9c544af01e7be"},
+    "door": {"images": "d14de7cfc2909fad", "actions": "308d38bc15e4c316", "state": "a565a01fa631b127"},
+}
+
+
+@pytest.mark.parametrize("task", ["reach", "push", "door"])
+def test_a_dataset_is_the_same_bytes_on_every_cpu(tmp_path, task):
+    ds = collect(CollectConfig(task=task, episodes=2, seed=0, shard_size=2), tmp_path / task, workers=1,
+                 progress=False)
+    got = {k: ds.meta["checksums"][k][:16] for k in SAME_ON_EVERY_CPU[task]}
+    assert got == SAME_ON_EVERY_CPU[task]
+
+
 def test_interrupted_collection_resumes(tmp_path):
     cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
     root = tmp_path / "ds"

@@ -3,6 +3,7 @@ plans, never imagines past the episode's end, and the episode never exceeds 30
 steps; the release's CEM options do what they say."""
 import numpy as np
 import pytest
+import torch
 
 from mbold.planning import CLASSIC, RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
 
@@ -179,3 +180,38 @@ def test_true_cost_plans_to_the_goal_state(envs):
                          observe=sim.observe)
     rows = evaluate("reach", planner, goals, env=env)
     assert summarise(rows)["success_rate"] == 1.0, rows
+
+
+# Frames that agree to one 8-bit level in all but 1% of their 64 x 64 x 3 values give pixel
+# costs within sqrt(0.01 * 12288) / 255 of each other (triangle inequality). Measured: 13 of
+# about a million values differ, by one level, between rows of one batch that torch's two
+# threads split (AMD EPYC, float32).
+COST_TOLERANCE = np.sqrt(0.01 * 64 * 64 * 3) / 255
+
+
+def test_imagined_costs_and_the_chosen_plan_do_not_depend_on_the_batch_or_threads():
+    """The planner scores a batch of sequences through the video model: a sequence must
+    get the same cost wherever it sits in the batch and however many threads split it,
+    within COST_TOLERANCE, and the cheapest sequence must be the same."""
+    from mbold.video import VideoConfig, VideoLearner
+
+    torch.manual_seed(0)
+    v = VideoLearner(VideoConfig(width=4, cdna_kernels=2))
+    rng = np.random.default_rng(0)
+    context = rng.integers(0, 256, (2, 64, 64, 3)).astype(np.uint8)
+    context_actions = rng.uniform(-1, 1, (1, 4)).astype(np.float32)
+    acts = rng.uniform(-1, 1, (16, 13, 4)).astype(np.float32)
+    batch = np.concatenate([acts, acts[::-1]])  # every sequence twice, at i and 31 - i
+    goal = v.imagine(context, context_actions, acts[3:4])[0].numpy()  # sequence 3, imagined alone
+    threads, costs = torch.get_num_threads(), []
+    try:
+        for n in (1, 2):
+            torch.set_num_threads(n)
+            costs.append(pixel_cost(v.imagine(context, context_actions, batch).numpy(), goal))
+    finally:
+        torch.set_num_threads(threads)
+    for c in costs:
+        assert np.abs(c[:16] - c[16:][::-1]).max() <= COST_TOLERANCE
+        assert np.argmin(c) in (3, 28)
+        assert np.sort(c)[2] - c[3] > 2 * COST_TOLERANCE  # the choice is not a near tie
+    assert np.abs(costs[0] - costs[1]).max() <= COST_TOLERANCE

@@ -1,5 +1,6 @@
 """The runner: bad parameters fail at once with the file and key; the a3 notebook
 runs under the smoke preset through the same runner as `make reproduce`."""
+import ast
 import json
 import os
 import re
@@ -265,10 +266,32 @@ def test_a3_notebook_under_smoke_preset(smoke):
     assert records["a3_environments", "reach"]["controllers"]["scripted"]["success_rate"] == 1.0
 
 
+# How far the a1 smoke run's learned numbers may lie from the stored nbval notebooks
+# (whose checked cell nbval compares with these numbers masked, tests/nbval_sanitize.cfg).
+# Measured by tests/measure_paths.py: float32 and bfloat16, one and two threads.
+LEARNED_TOLERANCE = {"bellman": 0.05, "spearman": 0.1, "auc": 0.1}  # bellman relative, the others absolute
+
+
+def stored_checked_output(notebook: str, task: str) -> dict:
+    """What the checked cell of the stored nbval notebook of (notebook, task) printed."""
+    import nbformat
+
+    nb = nbformat.read(ROOT / "tests" / "notebooks" / f"{notebook}-{task}-s0.ipynb", as_version=4)
+    cell = next(c for c in nb.cells if c.cell_type == "code" and "NBVAL_CHECK_OUTPUT" in c.source)
+    return ast.literal_eval("".join(o["text"] for o in cell.outputs if o.get("name") == "stdout"))
+
+
 def test_a1_notebook_under_smoke_preset(smoke):
     study, records, out = smoke
     for task in ("reach", "push", "door"):
         rec = records["a1_distance", task]
+        ref = stored_checked_output("a1_distance", task)
+        got = {"bellman": rec["final_log"]["critic/bellman"], "spearman": rec["diagnostics"]["spearman"],
+               "auc": rec["diagnostics"]["auc_future_vs_negative"]}
+        assert abs(got["bellman"] - ref["bellman"]) <= LEARNED_TOLERANCE["bellman"] * abs(ref["bellman"]), (task, got, ref)
+        for k in ("spearman", "auc"):
+            assert abs(got[k] - ref[k]) <= LEARNED_TOLERANCE[k], (task, k, got, ref)
+        assert rec["machine"]["auto_precision"] in ("float32", "bfloat16") and rec["machine"]["cpu"]
         assert rec["iterations"] == 6 and rec["final_log"]["update"] == 6
         assert rec["tau"] == {"reach": 3.0, "push": 3.0, "door": 10.0}[task]
         assert -1.0 <= rec["diagnostics"]["spearman"] <= 1.0
