@@ -36,11 +36,14 @@ def run_variant(task: str, precision: str) -> dict:
     train.fast_dtype = lambda device: getattr(torch, precision)
     run = Study().plan("smoke", ["a1_distance"], tasks=[task])[0]
     out = Path(tempfile.mkdtemp(prefix="mbold-paths-"))
-    scope = {**run.params, "task": task, "seed": run.seed, "preset": "smoke", "results_dir": str(out),
-             "record_path": str(out / "record.json")}
+    injected = {**run.params, "task": task, "seed": run.seed, "preset": "smoke", "results_dir": str(out),
+                "record_path": str(out / "record.json")}
+    scope = {}
     for cell in jupytext.read(run.source).cells:
-        if cell.cell_type == "code" and "parameters" not in cell.metadata.get("tags", []):
+        if cell.cell_type == "code":
             exec(compile(cell.source, f"{run.notebook}.py", "exec"), scope)
+            if "parameters" in cell.metadata.get("tags", []):  # as papermill injects them
+                scope.update(injected)
     rec = json.loads((out / "record.json").read_text())
     return {"bellman": rec["final_log"]["critic/bellman"], "spearman": rec["diagnostics"]["spearman"],
             "auc": rec["diagnostics"]["auc_future_vs_negative"]}

@@ -267,9 +267,12 @@ def test_a3_notebook_under_smoke_preset(smoke):
 
 
 # How far the a1 smoke run's learned numbers may lie from the stored nbval notebooks
-# (whose checked cell nbval compares with these numbers masked, tests/nbval_sanitize.cfg).
-# Measured by tests/measure_paths.py: float32 and bfloat16, one and two threads.
-LEARNED_TOLERANCE = {"bellman": 0.05, "spearman": 0.1, "auc": 0.1}  # bellman relative, the others absolute
+# (whose checked cell nbval compares with these numbers masked, tests/nbval_sanitize.cfg),
+# Bellman error relative, the others absolute. tests/measure_paths.py on AMD EPYC (float32
+# and emulated bfloat16, one and two threads) against the stored notebooks (Intel AMX,
+# bfloat16, rounded to 0.01): at most 1.3 % (reaching, 76.49 against 75.54), 0.007 and
+# 0.008 apart. The tolerances are about 2.5 times that.
+LEARNED_TOLERANCE = {"bellman": 0.03, "spearman": 0.02, "auc": 0.02}
 
 
 def stored_checked_output(notebook: str, task: str) -> dict:

@@ -1,0 +1,64 @@
+"""What a record says of its machine, and the MBOLD_FLOAT32_AVX2 switch that makes any
+machine compute as an AVX2-only CPU does."""
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+
+import torch
+
+from mbold import train
+from mbold.system import machine
+
+PROBE = ("import json, os, mbold, torch; from mbold.system import machine; "
+         "print(json.dumps({**machine(), 'env': {k: os.environ.get(k) for k in "
+         "('ATEN_CPU_CAPABILITY', 'ONEDNN_MAX_CPU_ISA', 'MKL_ENABLE_INSTRUCTIONS')}}))")
+
+
+def probe(**env) -> dict:
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("MBOLD_FLOAT32_AVX2", "ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA", "MKL_ENABLE_INSTRUCTIONS")}
+    out = subprocess.run([sys.executable, "-c", PROBE], env={**clean, **env}, capture_output=True, text=True,
+                         check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_machine_block_names_the_cpu_kernels_precision_and_versions():
+    m = machine()
+    assert m["cpu"] and m["cores"] >= 1 and m["torch_threads"] >= 1
+    assert m["aten_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert m["auto_precision"] == ("bfloat16" if train.fast_dtype(torch.device("cpu")) == torch.bfloat16 else "float32")
+    assert m["torch"] == torch.__version__ and m["mujoco"] and m["numpy"]
+    json.dumps(m)  # it goes into a JSON record
+
+
+def test_the_switch_takes_float32_and_avx2_kernels():
+    on = probe(MBOLD_FLOAT32_AVX2="1")
+    assert on["float32_avx2"] and on["auto_precision"] == "float32"
+    assert on["aten_capability"] in ("AVX2", "DEFAULT")  # AVX2, or less on a CPU without it
+    assert on["env"] == {"ATEN_CPU_CAPABILITY": "avx2", "ONEDNN_MAX_CPU_ISA": "AVX2", "MKL_ENABLE_INSTRUCTIONS": "AVX2"}
+    off = probe(MBOLD_FLOAT32_AVX2="0")
+    assert not off["float32_avx2"] and off["env"]["ATEN_CPU_CAPABILITY"] is None
+    assert off["auto_precision"] == ("bfloat16" if off["native_bfloat16"] else "float32")
+    mine = probe(MBOLD_FLOAT32_AVX2="1", ATEN_CPU_CAPABILITY="default")  # the user's own choice stays
+    assert mine["env"]["ATEN_CPU_CAPABILITY"] == "default" and mine["aten_capability"] == "DEFAULT"
+
+
+@dataclass
+class Config:
+    precision: str = "auto"
+
+
+class Data:
+    meta = {"key": "d"}
+
+
+def test_a_cache_key_holds_the_precision_the_model_computes_in(monkeypatch):
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(train, "fast_dtype", lambda device: torch.bfloat16)
+    native = train.cache_key(Config(), Data(), 0, cpu)
+    monkeypatch.setattr(train, "fast_dtype", lambda device: torch.float32)
+    other = train.cache_key(Config(), Data(), 0, cpu)
+    assert native["precision"] == "bfloat16" and other["precision"] == "float32" and native != other
+    assert train.cache_key(Config("float32"), Data(), 0, cpu)["precision"] == "float32"
