@@ -29,7 +29,7 @@ smoke:
 # the unit tests, the smoke study and nbval on the stored smoke notebooks (tests/notebooks,
 # their learned numbers masked by tests/nbval_sanitize.cfg): two test processes, one thread each
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
-PYTEST := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+PYTEST := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 test: system
 	$(PYTEST) $(NBVAL) tests tests/notebooks
 

@@ -17,16 +17,3 @@ def envs():
     yield made
     for e in made.values():
         e.close()
-
-
-def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``--dist loadgroup``): the smoke study is the suite's longest
-    path, so its tests form one group that is handed out first, and one test process
-    starts it at once while the other takes the rest; each nbval notebook's cells form
-    a group of their own (they share one kernel)."""
-    for item in items:
-        if "smoke" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("smoke"))
-        elif item.path.suffix == ".ipynb":
-            item.add_marker(pytest.mark.xdist_group(item.path.name))
-    items.sort(key=lambda item: "smoke" not in getattr(item, "fixturenames", ()))
