@@ -52,7 +52,7 @@ that the actor maximises the same function the targets use.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch

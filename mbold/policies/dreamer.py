@@ -38,7 +38,7 @@ posterior (its mean) and acts with tanh of the actor's mean.
 from __future__ import annotations
 
 import contextlib
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
