@@ -281,6 +281,8 @@ class Study:
         import papermill as pm
         from traitlets.config import Config
 
+        from mbold.system import machine
+
         nb_path, final_path = self.paths(run)
         rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
         nb_path.parent.mkdir(parents=True, exist_ok=True)
@@ -321,8 +323,6 @@ class Study:
                              + f"; not recorded (kept as {kept}, the executed notebook as "
                                f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
         nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
-        from mbold.system import machine
-
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=machine(),
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
                       fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
