@@ -37,8 +37,9 @@ test: system
 # (MBOLD_FLOAT32_AVX2=1): on a CPU with native bfloat16 they take the other path here
 NUMERIC := tests/test_video.py tests/test_planning.py tests/test_qfunction.py tests/test_nets.py \
            tests/test_dreamer.py tests/test_baselines.py tests/test_sorb.py tests/test_rig.py
+test-float32-avx2: export MBOLD_FLOAT32_AVX2 = 1
 test-float32-avx2: system
-	MBOLD_FLOAT32_AVX2=1 $(PYTEST) $(NBVAL) $(NUMERIC) tests/notebooks
+	$(PYTEST) $(NBVAL) $(NUMERIC) tests/notebooks
 
 # JupyterLab on the study from the same locked environment (mbold/lab.py)
 lab: env
