@@ -52,7 +52,7 @@ def wilson(successes: int, n: int) -> list[float]:
     from scipy.stats import binomtest
 
     ci = binomtest(successes, n).proportion_ci(0.95, method="wilson")
-    return [round(ci.low, 3), round(ci.high, 3)]
+    return [round(float(ci.low), 3), round(float(ci.high), 3)]
 
 
 def paired(ours: list[dict], ref: list[dict]) -> dict:
@@ -69,7 +69,7 @@ def paired(ours: list[dict], ref: list[dict]) -> dict:
     return {"goals": len(goals), "ours": sa / len(goals), "ours_95": wilson(sa, len(goals)),
             "reference": sb / len(goals), "reference_95": wilson(sb, len(goals)),
             "same_outcome": len(goals) - discordant, "only_ours": only_ours, "only_reference": only_ref,
-            "mcnemar_p": binomtest(only_ours, discordant).pvalue if discordant else 1.0,
+            "mcnemar_p": float(binomtest(only_ours, discordant).pvalue) if discordant else 1.0,
             "final_distance_max_abs_diff": max(abs(x["distance"] - y["distance"]) for x, y in
                                                zip(sorted(ours, key=lambda r: r["goal"]), sorted(ref, key=lambda r: r["goal"]))
                                                if x["goal"] == y["goal"])}
