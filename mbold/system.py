@@ -65,7 +65,7 @@ def machine() -> dict:
     dev = train.device("auto")
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
             "aten_capability": torch.backends.cpu.get_cpu_capability(),
-            "native_bfloat16": bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()),
+            "native_bfloat16": train.native_cpu_bfloat16(),
             "float32_avx2": mbold.FLOAT32_AVX2, "device": torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu",
             "auto_precision": train.resolve("auto", dev), "python": platform.python_version(),
             "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
