@@ -102,11 +102,14 @@ def _save(obj, target: Path) -> None:
 def _load(path: Path, map_location):
     """A checkpoint, or None when there is none; one that cannot be read is moved
     aside (``cache.move_aside``, with a warning naming both paths) and None returned,
-    so that training starts again rather than failing on every rerun."""
+    so that training starts again rather than failing on every rerun. Checkpoints
+    load with ``weights_only=True``: tensors, containers and plain Python values, no
+    pickled objects, so that a file placed in a shared cache cannot run code; one that
+    holds anything else is refused and moved aside like a damaged one."""
     if not path.exists():
         return None
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
         if not isinstance(ckpt, dict) or "learner" not in ckpt:
             raise ValueError("not a checkpoint of this study")
         return ckpt

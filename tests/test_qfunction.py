@@ -291,6 +291,29 @@ def test_an_unreadable_checkpoint_is_moved_aside_and_training_starts_again(tmp_p
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
 
 
+class _Payload:
+    """What a crafted checkpoint would hold: an object whose unpickling runs code."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (str(self.marker), "w"))
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_not_run(tmp_path, caplog):
+    """A file written into a shared cache as ``checkpoint.pt`` cannot run code: loading
+    allows weights and plain values only; the file is moved aside and training starts."""
+    marker = tmp_path / "ran"
+    torch.save({"learner": _Payload(marker), "iteration": 30}, tmp_path / "checkpoint.pt")
+    assert not marker.exists()
+    again = Regression()
+    log = train.fit(again, batches, 20, tmp_path, log_every=5, checkpoint_every=10, progress=False)
+    assert not marker.exists(), "unpickling the crafted checkpoint ran its code"
+    assert again.calls == 20 and len(log) == 4  # from the start
+    assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
+
+
 def test_diagnostics_join_the_log_every_so_many_updates(tmp_path):
     calls = []
 
