@@ -36,6 +36,7 @@ import time
 
 CPU_ONLY = ("a3_environments", "tables")  # notebooks that train nothing on a device
 TICK = 5.0  # seconds between looks at what the cluster is doing
+LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
 # Dask's settings for the runner's clusters (``client`` says why)
 CONFIG = {"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
           "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
@@ -94,22 +95,23 @@ def client(jobs: int, scheduler: str | None = None):
         with Client(scheduler) as c:
             yield c
         return
-    # a free port: the scheduler serves its HTTP routes (and, with bokeh, the dashboard)
-    # even without a dashboard, and two studies on one machine must not collide
-    dashboard = ":0"
+    # every listener on loopback, on a free port: the scheduler serves its HTTP routes
+    # (and, with bokeh, the dashboard) even without a dashboard, Dask binds them to every
+    # interface unless told a host, and two studies on one machine must not collide
+    host, dashboard = LOOPBACK, f"{LOOPBACK}:0"
     n_gpus = gpus()
     if n_gpus:
         workers = {f"gpu{i}": {"cls": Nanny, "options": {
-            "nthreads": 1, "memory_limit": 0, "resources": {"GPU": 1},
+            "nthreads": 1, "memory_limit": 0, "resources": {"GPU": 1}, "host": host,
             "env": {"CUDA_VISIBLE_DEVICES": str(i), "OMP_NUM_THREADS": _threads(n_gpus)}}}
             for i in range(n_gpus)}
         from distributed import Scheduler
 
         cluster = SpecCluster(workers=workers, scheduler={"cls": Scheduler, "options": {
-            "dashboard_address": dashboard, "dashboard": importlib.util.find_spec("bokeh") is not None}}, silence_logs=50)
+            "host": host, "dashboard_address": dashboard, "dashboard": importlib.util.find_spec("bokeh") is not None}}, silence_logs=50)
     else:
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=0,
-                               dashboard_address=dashboard, silence_logs=50,
+                               host=host, dashboard_address=dashboard, silence_logs=50,
                                env={"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS") or _threads(jobs)})
     with cluster, Client(cluster) as c:
         yield c

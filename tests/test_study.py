@@ -598,21 +598,37 @@ def test_with_gpus_each_worker_sees_its_own_device_and_holds_one_gpu(monkeypatch
     with scheduler.client(jobs=1) as c:
         assert scheduler.has_gpu_workers(c)
         seen = {f.result() for f in [c.submit(_device_env, i, resources={"GPU": 1}, pure=False) for i in range(4)]}
+        assert _listening() == {"127.0.0.1"}  # the scheduler, the dashboard, the workers
     cores = str(max(1, (os.cpu_count() or 1) // 2))
     assert seen == {("0", cores), ("1", cores)}
+
+
+def _listening() -> set:
+    """The addresses this process and its children (the cluster's) listen on."""
+    import psutil
+
+    me = psutil.Process()
+    out = set()
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            out |= {c.laddr.ip for c in proc.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN}
+        except psutil.NoSuchProcess:
+            pass
+    return out
 
 
 def _malloc_env(_):
     return os.environ.get("MALLOC_TRIM_THRESHOLD_", "unset"), os.environ.get("OMP_NUM_THREADS")
 
 
-def test_workers_get_our_thread_count_and_not_dasks_malloc_trimming(monkeypatch):
+def test_workers_get_our_thread_count_not_dasks_malloc_trimming_and_listen_on_loopback(monkeypatch):
     from mbold import scheduler
 
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     with scheduler.client(jobs=2) as c:
         assert c.submit(_malloc_env, 0, pure=False).result() == ("unset", str(max(1, (os.cpu_count() or 1) // 2)))
+        assert _listening() == {"127.0.0.1"}  # loopback only, the dashboard included
 
 
 def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(caplog):
