@@ -59,7 +59,6 @@ def move_aside(path) -> Path:
 def code_digest(*modules: str) -> str:
     """Hash of the code of ``modules`` (dotted names of this package's modules):
     their syntax trees with docstrings left out."""
-    import ast
     import importlib.util
 
     h = hashlib.sha256()
@@ -67,15 +66,34 @@ def code_digest(*modules: str) -> str:
         spec = importlib.util.find_spec(name)
         if spec is None or not spec.origin:
             raise ValueError(f"code_digest: no source for module {name!r}")
-        tree = ast.parse(Path(spec.origin).read_text())
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                    and isinstance(getattr(body[0], "value", None), ast.Constant)
-                    and isinstance(body[0].value.value, str)):
-                node.body = body[1:] or [ast.Pass()]
-        h.update(name.encode() + ast.dump(tree).encode())
+        h.update(name.encode() + _code_tree(Path(spec.origin)).encode())
     return h.hexdigest()[:16]
+
+
+def module_digest(name: str, source: Path) -> str:
+    """``code_digest(name)`` of the module ``name`` whose source is the file ``source``."""
+    return hashlib.sha256(name.encode() + _code_tree(Path(source)).encode()).hexdigest()[:16]
+
+
+def _code_tree(source: Path) -> str:
+    """The syntax tree of the Python file ``source``, docstrings left out, as text."""
+    import ast
+
+    tree = ast.parse(source.read_text())
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                and isinstance(getattr(body[0], "value", None), ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
+def folder(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
+    """Where ``path`` keeps the artifact, without making anything."""
+    if code:
+        key = {**key, "code": code_digest(*code)}
+    return root() / kind / f"{name}-{digest(key)}"
 
 
 def path(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
@@ -83,11 +101,11 @@ def path(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
     the modules whose code the artifact depends on (their digest joins the key)."""
     if code:
         key = {**key, "code": code_digest(*code)}
-    folder = root() / kind / f"{name}-{digest(key)}"
-    folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / "key.json").exists():
-        atomic_write_text(folder / "key.json", json.dumps(key, sort_keys=True, indent=1, default=str))
-    return folder
+    where = root() / kind / f"{name}-{digest(key)}"
+    where.mkdir(parents=True, exist_ok=True)
+    if not (where / "key.json").exists():
+        atomic_write_text(where / "key.json", json.dumps(key, sort_keys=True, indent=1, default=str))
+    return where
 
 
 def _tmp(target: Path, suffix: str = "") -> Path:

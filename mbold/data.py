@@ -21,6 +21,7 @@ and the train/val/test split (Table 2: 0.9/0.05/0.05) is by trajectory.
 """
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import multiprocessing as mp
@@ -39,6 +40,7 @@ from mbold.envs.sawyer import ENV_VERSION
 FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
 CODE = ("mbold.data", "mbold.envs.sawyer", "mbold.envs.render")  # the modules a dataset's content depends on
 EPISODE_STEPS = 30
+STATE_BOUND = 64  # numbers of a simulator state vector counted by ``episode_bytes``
 log = logging.getLogger(__name__)
 
 
@@ -117,13 +119,50 @@ def random_episode(env, cfg: CollectConfig, index: int, render: bool = True) -> 
 
 
 def _collect_shard(args) -> int:
-    cfg, shard, path = args
+    cfg, shard, path, workers = args
     env = _worker_env(cfg.task)
+    t0 = time.perf_counter()
     lo, hi = shard * cfg.shard_size, min((shard + 1) * cfg.shard_size, cfg.episodes)
     eps = [random_episode(env, cfg, i) for i in range(lo, hi)]
     arrays = {k: np.stack([e[k] for e in eps]) for k in FIELDS}
-    cache.atomic_savez(path, **arrays)
+    # the shard keeps its own time and the workers sharing the machine with it, so that
+    # a collection resumed over several invocations still knows how long it took
+    cache.atomic_savez(path, **arrays, seconds=np.float64(time.perf_counter() - t0), workers=np.int64(workers))
     return hi - lo
+
+
+def episode_bytes(task: str) -> int:
+    """Bytes of one episode's arrays: exact but for the simulator's state vector, counted
+    at ``STATE_BOUND`` numbers (the tasks' are 25 to 37); the images are 98 % of it."""
+    frames, k = EPISODE_STEPS + 1, SPECS[task].n_objects
+    return frames * (64 * 64 * 3 + 8 * (3 + 7 + 3 * k + STATE_BOUND)) + EPISODE_STEPS * 4 * 4
+
+
+def disk_needed(cfg: "CollectConfig", root: Path | None = None) -> int:
+    """Bytes a collection of ``cfg`` still has to write at its peak, just before the
+    shards are deleted: the shards not yet written and the joined arrays."""
+    shards = Path(root) / "shards" if root else None
+    have = sum(p.stat().st_size for p in shards.glob("[0-9]*.npz")) if shards and shards.exists() else 0
+    per = episode_bytes(cfg.task)
+    return max(0, cfg.episodes * per - have) + cfg.episodes * per
+
+
+class DiskFull(OSError):
+    """Not enough free space for an artifact, found before or while writing it."""
+
+
+def _check_space(folder: Path, needed: int, what: str) -> None:
+    free = shutil.disk_usage(folder).free
+    if needed > free:
+        raise DiskFull(errno.ENOSPC, f"{folder}: not enough free space for {what}: it needs {_size(needed)} more, "
+                                     f"{_size(free)} are free")
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if abs(n) < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
 
 
 _ENVS: dict = {}
@@ -180,6 +219,11 @@ def split_indices(n: int, fractions, seed: int) -> dict:
             "test": sorted(order[n_train + n_val:].tolist())}
 
 
+def dataset_folder(cfg: CollectConfig) -> Path:
+    """The cache folder of the dataset of ``cfg`` (not made)."""
+    return cache.folder("datasets", cfg.task, cfg.key(), code=CODE)
+
+
 def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = None,
             progress: bool = True) -> Dataset:
     """Collect (or resume collecting, or load) the dataset of ``cfg``."""
@@ -201,19 +245,21 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
                 (root / "key.json").write_bytes(key)
     shards_dir = root / "shards"
     shards_dir.mkdir(parents=True, exist_ok=True)
+    for tmp in [*root.glob(".*.tmp"), *shards_dir.glob(".*.tmp")]:  # left by a write that was cut off
+        tmp.unlink(missing_ok=True)
     n_shards = -(-cfg.episodes // cfg.shard_size)
     for s in range(n_shards):  # a shard that cannot be read is collected again
         shard = shards_dir / f"{s:05d}.npz"
         if shard.exists() and not _readable_shard(shard):
             log.warning("%s cannot be read; moved to %s and collected again", shard, cache.move_aside(shard))
-    todo = [(cfg, s, shards_dir / f"{s:05d}.npz") for s in range(n_shards)
-            if not (shards_dir / f"{s:05d}.npz").exists()]
+    _check_space(root, disk_needed(cfg, root), f"the {cfg.task} dataset of {cfg.episodes} episodes")
     # one per core this process is given (the runner's parallel jobs share them out)
     workers = workers or int(os.environ.get("OMP_NUM_THREADS") or os.cpu_count() or 1)
-    t0 = time.perf_counter()
-    done = cfg.episodes - sum(min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo)
+    todo = [(cfg, s, shards_dir / f"{s:05d}.npz", workers) for s in range(n_shards)
+            if not (shards_dir / f"{s:05d}.npz").exists()]
+    done = cfg.episodes - sum(min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _, _ in todo)
     bar = _progress(cfg.episodes, done, f"collect {cfg.task}", progress)
-    if todo:
+    try:
         if workers > 1 and len(todo) > 1:
             ctx = mp.get_context("spawn")
             with ctx.Pool(min(workers, len(todo))) as pool:
@@ -222,44 +268,73 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
         else:
             for job in todo:
                 bar.update(_collect_shard(job))
-    bar.close()
-    seconds = time.perf_counter() - t0
+    except OSError as e:
+        if e.errno != errno.ENOSPC:
+            raise
+        raise DiskFull(errno.ENOSPC, f"{shards_dir}: the disk filled up while collecting ({e}); it needs "
+                                     f"{_size(disk_needed(cfg, root))} more. The shards written are kept: "
+                                     f"free space and run again to go on") from e
+    finally:
+        bar.close()
     _join(cfg, root, n_shards)
+    timing = [_shard_timing(shards_dir / f"{s:05d}.npz") for s in range(n_shards)]
     meta = {"config": asdict(cfg), "key": {**cfg.key(), "code": cache.code_digest(*CODE)},
             "checksums": {k: cache.checksum(root / f"{k}.npy") for k in FIELDS},
             "splits": split_indices(cfg.episodes, cfg.split, cfg.seed),
-            "collect_seconds": seconds, "collected_episodes": sum(
-                min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _ in todo),
-            "workers": workers}
+            # the workers' time, each shard's over the workers that shared the machine
+            # with it (the pool's start left out), however many invocations it took
+            "collect_seconds": sum(seconds / max(1, w) for seconds, w in timing),
+            "collected_episodes": cfg.episodes, "workers": max(w for _, w in timing)}
     cache.atomic_write_text(root / "meta.json", json.dumps(meta))
     shutil.rmtree(shards_dir)
     return Dataset(root)
 
 
+def _shard_timing(path: Path) -> tuple[float, int]:
+    """(seconds, workers) a shard took and shared the machine with."""
+    with np.load(path) as f:
+        return float(f["seconds"]), int(f["workers"])
+
+
 def _readable_shard(path: Path) -> bool:
     try:
         with np.load(path) as f:
-            return all(k in f.files and len(f[k]) > 0 for k in FIELDS)
+            return (all(k in f.files and len(f[k]) > 0 for k in FIELDS)
+                    and {"seconds", "workers"} <= set(f.files))
     except Exception:  # a truncated or damaged zip raises any of several errors
         return False
 
 
 def _join(cfg: CollectConfig, root: Path, n_shards: int) -> None:
     """Concatenate the shards into one memory-mappable array per field."""
-    first = np.load(root / "shards" / "00000.npz")
+    with np.load(root / "shards" / "00000.npz") as first:
+        layout = {k: (first[k].dtype, (cfg.episodes,) + first[k].shape[1:]) for k in FIELDS}
     outs = {}
-    for k in FIELDS:
-        shape = (cfg.episodes,) + first[k].shape[1:]
-        tmp = root / f".{k}.npy.tmp"
-        outs[k] = (np.lib.format.open_memmap(tmp, "w+", first[k].dtype, shape), tmp)
-    for s in range(n_shards):
-        shard = np.load(root / "shards" / f"{s:05d}.npz")
-        lo = s * cfg.shard_size
-        for k, (arr, _) in outs.items():
-            arr[lo:lo + len(shard[k])] = shard[k]
-    for k, (arr, tmp) in outs.items():
-        arr.flush()
-        os.replace(tmp, root / f"{k}.npy")
+    try:
+        for k, (dtype, shape) in layout.items():
+            tmp = root / f".{k}.npy.tmp"
+            outs[k] = (np.lib.format.open_memmap(tmp, "w+", dtype, shape), tmp)
+            # the file's blocks are reserved now: a full disk is an error here, not a
+            # SIGBUS that kills the process when a page of the map is written
+            with open(tmp, "r+b") as f:
+                os.posix_fallocate(f.fileno(), 0, os.path.getsize(tmp))
+        for s in range(n_shards):
+            with np.load(root / "shards" / f"{s:05d}.npz") as shard:
+                lo = s * cfg.shard_size
+                for k, (arr, _) in outs.items():
+                    arr[lo:lo + len(shard[k])] = shard[k]
+        for k, (arr, tmp) in outs.items():
+            arr.flush()
+            os.replace(tmp, root / f"{k}.npy")
+    except OSError as e:
+        if e.errno != errno.ENOSPC:
+            raise
+        raise DiskFull(errno.ENOSPC, f"{root}: the disk filled up while joining the shards; the joined arrays need "
+                                     f"{_size(sum(np.dtype(d).itemsize * np.prod(sh) for d, sh in layout.values()))}"
+                                     f". The shards are kept: free space and run again to go on") from e
+    finally:
+        for _, tmp in outs.values():
+            tmp.unlink(missing_ok=True)
 
 
 def _progress(total: int, initial: int, desc: str, enabled: bool):

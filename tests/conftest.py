@@ -17,3 +17,30 @@ def envs():
     yield made
     for e in made.values():
         e.close()
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """``tmpfs(size, readonly=False)``: a fresh folder on its own tmpfs of ``size``
+    bytes (a small or read-only disk), unmounted after the test; the test is skipped
+    where this process cannot mount (not root, or a container without the right)."""
+    import subprocess
+
+    mounted = []
+
+    def make(size: int, readonly: bool = False):
+        if not hasattr(os, "geteuid") or os.geteuid() != 0:
+            pytest.skip("mounting a tmpfs needs root")
+        folder = tmp_path / f"tmpfs{len(mounted)}"
+        folder.mkdir()
+        options = f"size={size}" + (",ro" if readonly else "")
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True,
+                              text=True)
+        if done.returncode:
+            pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+        mounted.append(folder)
+        return folder
+
+    yield make
+    for folder in mounted:
+        subprocess.run(["umount", "-l", str(folder)], check=False)

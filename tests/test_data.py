@@ -1,4 +1,7 @@
 """Random-policy data: the filtered noise, determinism across workers, resume, splits."""
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -66,13 +69,71 @@ def test_interrupted_collection_resumes(tmp_path):
     cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
     root = tmp_path / "ds"
     (root / "shards").mkdir(parents=True)
-    data._collect_shard((cfg, 0, root / "shards" / "00000.npz"))  # as if stopped after shard 0
+    data._collect_shard((cfg, 0, root / "shards" / "00000.npz", 1))  # as if stopped after shard 0
     (root / "shards" / ".00001.npz.abc.tmp").write_bytes(b"half-written")  # a write cut short
     resumed = collect(cfg, root, workers=1, progress=False)
-    assert resumed.meta["collected_episodes"] == 2
+    assert resumed.meta["collected_episodes"] == 4 and resumed.meta["collect_seconds"] > 0  # both shards' time
     fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
     assert np.asarray(resumed.images).tobytes() == np.asarray(fresh.images).tobytes()
-    assert not (root / "shards").exists()
+    assert not (root / "shards").exists() and not list(root.rglob("*.tmp"))
+
+
+def test_a_collection_cut_between_its_last_shard_and_its_meta_resumes(tmp_path, monkeypatch):
+    """Every shard written and joined, the process gone before ``meta.json``: the next
+    run joins again and records the whole collection's time (not zero episodes, not NaN)."""
+    cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
+    root = tmp_path / "ds"
+    real = cache.atomic_write_text
+
+    def cut(target, text):
+        if Path(target).name == "meta.json":
+            raise KeyboardInterrupt
+        real(target, text)
+
+    monkeypatch.setattr(cache, "atomic_write_text", cut)
+    with pytest.raises(KeyboardInterrupt):
+        collect(cfg, root, workers=1, progress=False)
+    assert len(list((root / "shards").glob("*.npz"))) == 2 and (root / "images.npy").exists()
+    monkeypatch.setattr(cache, "atomic_write_text", real)
+    ds = collect(cfg, root, workers=1, progress=False)
+    assert ds.meta["collected_episodes"] == 3 and 0 < ds.meta["collect_seconds"] < 60
+    assert np.asarray(ds.images).tobytes() == np.asarray(collect(cfg, tmp_path / "fresh", workers=1,
+                                                                   progress=False).images).tobytes()
+
+
+def test_a_full_disk_is_a_clear_error_before_collecting(tmpfs):
+    """A cache too small for the dataset: an error naming the folder and the space
+    needed, before any episode is simulated, and nothing left behind."""
+    disk = tmpfs(1 << 20)
+    cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
+    with pytest.raises(data.DiskFull, match=r"ds: not enough free space for the reach dataset of 3 episodes: it "
+                                             r"needs 2\.\d MB more, 1\.0 MB are free"):
+        collect(cfg, disk / "ds", workers=1, progress=False)
+    assert not list((disk / "ds").rglob("*.npz")) and not list((disk / "ds").rglob("*.tmp"))
+
+
+def test_a_disk_that_fills_up_while_joining_is_a_clear_error_and_the_next_run_resumes(tmpfs, monkeypatch):
+    """The space checked at the start is taken by something else before the join: the
+    join fails with an error naming the folder (not a SIGBUS through its memory map),
+    leaves no temporary file, and once space is freed the next run joins the kept
+    shards into the same dataset."""
+    disk = tmpfs(3 << 20)
+    cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
+    real = data._join
+
+    def filled_meanwhile(*args):
+        (disk / "other").write_bytes(bytes(int(shutil.disk_usage(disk).free) - (200 << 10)))
+        return real(*args)
+
+    monkeypatch.setattr(data, "_join", filled_meanwhile)
+    with pytest.raises(data.DiskFull, match=r"ds: the disk filled up while joining the shards"):
+        collect(cfg, disk / "ds", workers=1, progress=False)
+    assert not list((disk / "ds").rglob("*.tmp")) and len(list((disk / "ds" / "shards").glob("*.npz"))) == 2
+    monkeypatch.setattr(data, "_join", real)
+    (disk / "other").unlink()
+    ds = collect(cfg, disk / "ds", workers=1, progress=False)
+    assert ds.meta["collected_episodes"] == 3 and ds.meta["collect_seconds"] > 0
+    assert not list((disk / "ds").rglob("*.tmp")) and not (disk / "ds" / "shards").exists()
 
 
 def test_split_is_by_trajectory():
@@ -109,7 +170,7 @@ def test_a_truncated_shard_is_collected_again(tmp_path, caplog):
     root = tmp_path / "ds"
     (root / "shards").mkdir(parents=True)
     shard = root / "shards" / "00000.npz"
-    data._collect_shard((cfg, 0, shard))
+    data._collect_shard((cfg, 0, shard, 1))
     shard.write_bytes(shard.read_bytes()[:1000])
     ds = collect(cfg, root, workers=1, progress=False)
     fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
