@@ -30,6 +30,8 @@ import math
 import torch
 from torch import nn
 
+from mbold import options
+
 ENCODER_CHANNELS = (8, 16, 32, 64)
 FEATURES = 64 * 4 * 4  # the encoder's output size for a 64 x 64 input
 ENCODERS = {"appendix": FEATURES, "release": 64 * 5 * 5}  # variant -> flattened features
@@ -71,8 +73,8 @@ def images_to_input(obs: torch.Tensor, goal: torch.Tensor, scale: str = "unit") 
     (``scale="unit"``) or [-1, 1] (``"symmetric"``, the release's). Under autocast
     the result is in autocast's dtype, made once rather than by every convolution
     that reads it."""
-    if scale not in ("unit", "symmetric"):
-        raise ValueError(f"images_to_input: scale must be 'unit' or 'symmetric', got {scale!r}")
+    if scale not in options.IMAGE_RANGES:
+        raise ValueError(f"images_to_input: scale must be one of {options.IMAGE_RANGES}, got {scale!r}")
     x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2)
     device = x.device.type
     x = x.to(torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else torch.float32)
@@ -164,8 +166,8 @@ class Twin(nn.Module):
     def __init__(self, action_dim: int = 4, n_layers: int = 6, width: int = 128, join: str = "features",
                  encoder_variant: str = "appendix", outputs: int = 1):
         super().__init__()
-        if join not in ("features", "fc1"):
-            raise ValueError(f"Twin: join must be 'features' or 'fc1', got {join!r}")
+        if join not in options.ACTION_JOINS:
+            raise ValueError(f"Twin: join must be one of {options.ACTION_JOINS}, got {join!r}")
         self.join, self.outputs = join, outputs
         self.encoders = nn.ModuleList([encoder(variant=encoder_variant), encoder(variant=encoder_variant)])
         layers, f = [], ENCODERS[encoder_variant]

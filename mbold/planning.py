@@ -42,6 +42,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from mbold import options
 from mbold.data import filtered_noise
 from mbold.envs import SPECS
 
@@ -65,10 +66,11 @@ class CEMConfig:
     zero_first_action: bool = True  # a zero action at t = 0, then plans from two real frames (release)
 
     def __post_init__(self):
-        if self.executed not in ("mean", "best"):
-            raise ValueError(f"CEMConfig.executed must be 'mean' or 'best', got {self.executed!r}")
-        if self.elite_weights not in ("uniform", "exp"):
-            raise ValueError(f"CEMConfig.elite_weights must be 'uniform' or 'exp', got {self.elite_weights!r}")
+        if self.executed not in options.CEM_EXECUTED:
+            raise ValueError(f"CEMConfig.executed must be one of {options.CEM_EXECUTED}, got {self.executed!r}")
+        if self.elite_weights not in options.CEM_ELITE_WEIGHTS:
+            raise ValueError(f"CEMConfig.elite_weights must be one of {options.CEM_ELITE_WEIGHTS}, "
+                             f"got {self.elite_weights!r}")
         for name in ("samples", "iterations", "elites", "horizon", "execute", "episode_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"CEMConfig.{name} must be at least 1, got {getattr(self, name)}")

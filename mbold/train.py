@@ -29,7 +29,7 @@ import pandas as pd
 import torch
 
 import mbold
-from mbold import cache
+from mbold import cache, options
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ def device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
-PRECISIONS = ("auto", "float32", "bfloat16")
+PRECISIONS = options.PRECISIONS
 
 
 def fast_dtype(device: torch.device) -> torch.dtype:

@@ -58,7 +58,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, nets, train
+from mbold import cache, nets, options, train
 from mbold.goals import GoalSampler
 
 TAU = {"reach": 3.0, "push": 3.0, "door": 10.0}  # Table 2: CQL slack per task
@@ -105,9 +105,8 @@ class QConfig:
         return self.cql_tau or TAU[task]
 
     def __post_init__(self):
-        choices = {"cql_gap": ("release", "density"), "action_join": ("fc1", "features"),
-                   "encoder": ("appendix", "release"), "image_range": ("symmetric", "unit"),
-                   "precision": train.PRECISIONS}
+        choices = {"cql_gap": options.CQL_GAPS, "action_join": options.ACTION_JOINS, "encoder": options.ENCODERS,
+                   "image_range": options.IMAGE_RANGES, "precision": options.PRECISIONS}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"QConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
