@@ -44,7 +44,7 @@ from pathlib import Path
 
 import yaml
 
-from mbold import cache
+from mbold import cache, options, provenance
 from mbold.envs import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,10 +104,20 @@ class Run:
     def stem(self) -> str:
         return self.notebook if self.task is None else f"{self.notebook}-{self.task}-s{self.seed}"
 
-    def fingerprint(self, source_text: str | None = None) -> str:
+    def inputs(self, source_text: str | None = None) -> str:
         """Hash of the parameters and of the notebook source (as executed, when given)."""
         text = self.source.read_text() if source_text is None else source_text
         blob = json.dumps({"params": self.params, "source": text}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def code(self, source_text: str | None = None) -> dict[str, str]:
+        """The digest of each ``mbold`` module the notebook runs (``provenance.modules``)."""
+        text = self.source.read_text() if source_text is None else source_text
+        return provenance.code(provenance.modules(text))
+
+    def fingerprint(self, source_text: str | None = None) -> str:
+        """Hash of the inputs (parameters, notebook source) and of the code they run."""
+        blob = json.dumps({"inputs": self.inputs(source_text), "code": self.code(source_text)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -118,7 +128,8 @@ class Study:
 
     def __post_init__(self):
         self.root = Path(self.root)
-        self.results = Path(self.results) if self.results else self.root / "results"
+        # absolute once: the kernels run in the checkout, the runner wherever it was started
+        self.results = Path(self.results).expanduser().resolve() if self.results else self.root / "results"
 
     # --- presets and parameter files ---------------------------------------------
     def presets(self) -> list[str]:
@@ -168,6 +179,9 @@ class Study:
                                  f"(and the runner's {list(RUNNER_KEYS)})")
             _check_type(path, key, value, defaults[key], types.get(key))
             _check_range(path, key, value)
+            why = options.check(key, value)
+            if why:
+                raise StudyError(f"{path}: key {key!r} {why}")
         return path, raw, tasks, seeds
 
     def check_shared(self, preset: str) -> None:
@@ -254,8 +268,14 @@ class Study:
             rec = self._record(run)
             if rec is None or not self.paths(run)[0].exists():
                 out[run.stem] = "no record"
+            elif provenance.sealed(rec) is None:
+                out[run.stem] = "the record has no seal (written before records were sealed)"
+            elif not provenance.sealed(rec):
+                out[run.stem] = "the record was changed after its run wrote it"
             elif rec.get("fingerprint") != run.fingerprint():
-                out[run.stem] = "parameters or notebook changed"
+                modules = provenance.changed(run.code(), rec.get("code"))
+                out[run.stem] = ("parameters or notebook changed" if rec.get("inputs") != run.inputs() else
+                                 f"code changed: {', '.join(modules)}" if modules else "code changed")
             else:
                 ups, seen = self.upstream(run, runs), rec.get("upstream") or {}
                 stale = [u.stem for u in ups if out.get(u.stem)]
@@ -294,6 +314,7 @@ class Study:
         rec_path.unlink(missing_ok=True)
         seen = {u.stem: (self._record(u) or {}).get("fingerprint") for u in upstream}
         source_text = run.source.read_text()  # the record's fingerprint is of what ran
+        code, commit = run.code(source_text), provenance.commit(self.root)
         start = time.time()
         with tempfile.TemporaryDirectory() as tmp:
             src = Path(tmp) / f"{run.notebook}.ipynb"
@@ -325,15 +346,17 @@ class Study:
         nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
         record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=machine(),
                       params=run.params, params_file=str(run.params_file.relative_to(self.root)),
+                      inputs=run.inputs(source_text), code=code, commit=commit,
                       fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
                       started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),
                       finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        record["seal"] = provenance.seal(record)
         cache.atomic_write_json(final_path, record)
         rec_path.unlink(missing_ok=True)
         return record
 
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
-            progress: bool = True, jobs: int = 1, scheduler: str | None = None) -> list[dict]:
+            progress: bool = True, jobs: int = 1, scheduler: str | None = None, yes: bool = False) -> list[dict]:
         """Execute the selection's runs that are not up to date on Dask
         (``mbold.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
         ``scheduler``. A run starts once the runs it reads (``READS``) of its task and
@@ -341,15 +364,20 @@ class Study:
         ready, the one on the longest remaining path of work goes first. Each
         of ``jobs`` local workers computes with ``cores // jobs`` threads. A failed
         run's dependants do not run; the others do, then the first error is raised.
+        Before any run starts, what the runs to do need is estimated (``mbold.budget``):
+        more disk or memory than there is is refused, more than ``budget.MAX_HOURS``
+        needs ``yes``.
         """
         if type(jobs) is not int or jobs < 1:
             raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
         runs = self.plan(preset, notebooks, tasks, seeds)
+        self.check_folders(preset)
         with self.locks(preset):
-            return self._run(preset, runs, force, progress, jobs, scheduler)
+            return self._run(preset, runs, force, progress, jobs, scheduler, yes)
 
     def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int,
-             scheduler: str | None) -> list[dict]:
+             scheduler: str | None, yes: bool = False) -> list[dict]:
+        from mbold import budget
         from mbold import scheduler as dask_runs
 
         full = self.plan(preset)
@@ -359,12 +387,27 @@ class Study:
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         if not todo:
             return []
+        budget.check(self, todo, jobs, confirmed=yes)
         expected = {r.stem: self.previous_wall_seconds(r) for r in todo}
         log = RunnerLog(self.results / preset / "runner.json", jobs)
         try:
             return dask_runs.run_graph(self, todo, full, jobs, progress, expected, log, scheduler, STATUS_EVERY)
         finally:
             log.beat()
+
+    def check_folders(self, preset: str) -> None:
+        """The results folder and the cache are folders this process can write to."""
+        for folder, what in ((self.results / preset, "the results folder (--results)"),
+                             (cache.root(), "the cache (MBOLD_CACHE)")):
+            above = next((p for p in [folder, *folder.parents] if p.exists()), None)
+            if above is not None and not above.is_dir():
+                raise StudyError(f"{what} {folder}: {above} is a file, not a folder")
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                with tempfile.TemporaryFile(dir=folder):
+                    pass
+            except OSError as e:
+                raise StudyError(f"{what} {folder}: cannot be written to ({e.strerror or e})") from e
 
     def locks(self, preset: str):
         """The results folder's and the cache's locks, held for a whole invocation; a
@@ -427,10 +470,17 @@ class RunnerLog:
 
     def __init__(self, path: Path, jobs: int):
         self.path = path
-        try:
-            self.data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            self.data = {"invocations": []}
+        self.data = {"invocations": []}
+        if path.exists():
+            try:
+                data = json.loads(path.read_text())
+                if not isinstance(data, dict) or not isinstance(data.get("invocations"), list):
+                    raise ValueError("no list of invocations")
+                self.data = data
+            except (OSError, ValueError) as e:
+                moved = cache.move_aside(path)
+                print(f"warning: {path} cannot be read ({e}); moved to {moved}, and the study's time on record "
+                      f"starts again from this invocation", file=sys.stderr, flush=True)
         self.t0 = time.time()
         self.entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "jobs": jobs, "cores": os.cpu_count(),
                       "seconds": 0.0, "runs": {}}
@@ -533,6 +583,16 @@ def _check_type(path: Path, key: str, value, default, declared=None) -> None:
         ok = True
     if expected is list and isinstance(value, list) and default and value:
         ok = all(isinstance(v, type(default[0])) for v in value)
+    if expected is dict and ok and default and set(default) <= set(TASKS):  # a value per task
+        kinds = {type(v) for v in default.values()}
+        wrong = [k for k in value if k not in TASKS]
+        if wrong:
+            raise StudyError(f"{path}: key {key!r} holds a value per task: {wrong[0]!r} is not one of {list(TASKS)}")
+        bad = [k for k, v in value.items() if type(v) not in kinds and not (float in kinds and type(v) is int)]
+        if bad:
+            raise StudyError(f"{path}: key {key!r}: the value of {bad[0]!r} must be of type "
+                             f"{' or '.join(sorted(t.__name__ for t in kinds))} (like the notebook's default "
+                             f"{default!r}), got {value[bad[0]]!r}")
     if not ok:
         raise StudyError(f"{path}: key {key!r} must be of type {expected.__name__} "
                          f"(like the notebook's default {default!r}), got {type(value).__name__} {value!r}")
@@ -553,6 +613,8 @@ def main(argv=None) -> int:
                         "(default 1; the cpu preset is timed with 2; with GPUs: one worker per GPU)")
     r.add_argument("--scheduler", help="address of a running Dask scheduler to use instead of a local cluster "
                                        "(every worker must see this checkout, --results and MBOLD_CACHE)")
+    r.add_argument("--yes", action="store_true",
+                   help="go on when the runs to do should take longer than the runner's limit (mbold.budget)")
     p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--results", help="results folder (default: results/ of the checkout)")
@@ -564,13 +626,19 @@ def main(argv=None) -> int:
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "plan":
+            from mbold import budget
+
             study = Study(results=args.results)
             runs = study.plan(args.preset)
-            for stem, why in study.status(runs).items():
+            state = study.status(runs)
+            for stem, why in state.items():
                 print(f"done  {stem}" if not why else f"todo  {stem}  ({why})")
+            todo = [r for r in runs if state[r.stem]]
+            if todo:
+                print(budget.estimate(study, todo, jobs=1).line() + " (one run at a time)")
             return 0
         Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
-                                        jobs=args.jobs, scheduler=args.scheduler)
+                                        jobs=args.jobs, scheduler=args.scheduler, yes=args.yes)
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -1,6 +1,23 @@
-"""Small stand-ins for a collected dataset, shared by the unit tests."""
+"""Small stand-ins for a collected dataset and the runner's records, shared by the unit tests."""
+import json
+
 import numpy as np
 import torch
+
+from mbold import provenance
+
+
+def runner_writes(path, **changes):
+    """A record as the runner writes it (sealed): the one at ``path``, if any, with ``changes``."""
+    record = {**(json.loads(path.read_text()) if path.exists() else {}), **changes}
+    record.pop("seal", None)
+    path.write_text(json.dumps({**record, "seal": provenance.seal(record)}))
+
+
+def run_record(run, upstream: dict, **extra) -> dict:
+    """What the runner records of ``run``'s inputs and code, for a record that is up to date."""
+    return {"inputs": run.inputs(), "code": run.code(), "fingerprint": run.fingerprint(), "upstream": upstream,
+            **extra}
 
 
 class FakeDataset:

@@ -1,12 +1,17 @@
-"""The committed results are the current code's: every record under results/<preset>/
-has the fingerprint the notebook and parameters give today, and so do the records
-it read, so a change that would make a committed result stale fails here until the
-run is made again."""
+"""The committed results are of today's parameters and notebooks: every record under
+results/<preset>/ was written by a run of the preset with the parameters and notebook
+source it has today and holds what its run wrote (its seal, where it has one), so a
+change that would make a committed result stale fails here until the run is made
+again. The library's code is not checked here: a committed record is a result of the
+commit it names (``commit``), and ``python -m mbold plan`` marks it to do, naming the
+modules, once the code it ran with has changed (tests/test_study.py tests that)."""
 import json
 import shutil
 
 import pytest
 
+from fakes import run_record, runner_writes
+from mbold import provenance
 from mbold.study import ROOT, Study
 
 
@@ -15,32 +20,35 @@ def committed_presets() -> list[str]:
 
 
 def stale_records(study: Study, preset: str) -> dict[str, str]:
-    """Each record file of ``preset`` that is not up to date, with why (runs without a
+    """Each record file of ``preset`` whose run's parameters or notebook differ from
+    today's, or that was changed after its run wrote it, with why (runs without a
     record are not listed: a preset may be partly run)."""
-    runs = study.plan(preset)
-    status = study.status(runs)
-    planned = {r.stem for r in runs}
+    runs = {r.stem: r for r in study.plan(preset)}
     out = {}
     for path in sorted((study.results / preset / "records").glob("*.json")):
-        stem = path.stem
-        if stem not in planned:
-            out[stem] = f"no run of preset {preset!r} writes {path.name}"
-        elif status[stem]:
-            out[stem] = status[stem]
+        rec, run = json.loads(path.read_text()), runs.get(path.stem)
+        # a record from before records kept their code has its inputs' hash as its fingerprint
+        inputs = rec.get("inputs", None if "code" in rec else rec.get("fingerprint"))
+        if run is None:
+            out[path.stem] = f"no run of preset {preset!r} writes {path.name}"
+        elif provenance.sealed(rec) is False:
+            out[path.stem] = "the record was changed after its run wrote it"
+        elif inputs != run.inputs():
+            out[path.stem] = "parameters or notebook changed"
     return out
 
 
 @pytest.mark.parametrize("preset", committed_presets())
-def test_every_committed_record_is_up_to_date(preset):
+def test_every_committed_record_is_of_todays_parameters_and_notebooks(preset):
     stale = stale_records(Study(), preset)
     assert not stale, (f"results/{preset}/records are stale (`python -m mbold plan --preset {preset}`; run them again "
                        f"or remove them): " + "; ".join(f"{k}: {v}" for k, v in stale.items()))
 
 
-def test_the_check_sees_a_changed_notebook(tmp_path):
+def test_the_check_sees_a_changed_notebook_and_an_edited_record(tmp_path):
     """The check above can fail: with up-to-date records of a3 and a1, one changed line
-    of the a3 notebook marks its records, and the a1 records that read them, stale; a
-    record no run writes is named too."""
+    of the a3 notebook marks its records stale, a hand-edited a1 record is named, and
+    so is a record no run writes."""
     for d in ("notebooks", "params"):
         shutil.copytree(ROOT / d, tmp_path / d)
     study = Study(tmp_path)
@@ -51,12 +59,15 @@ def test_the_check_sees_a_changed_notebook(tmp_path):
             path.parent.mkdir(parents=True, exist_ok=True)
         nb_path.write_text("{}")
         ups = {u.stem: json.loads(study.paths(u)[1].read_text())["fingerprint"] for u in study.upstream(run, runs)}
-        rec_path.write_text(json.dumps({"fingerprint": run.fingerprint(), "upstream": ups}))
+        runner_writes(rec_path, **run_record(run, ups, success_rate=0.5))
     assert not stale_records(study, "cpu")
+    assert not any(study.status(study.plan("cpu", ["a3_environments", "a1_distance"])).values())
     source = tmp_path / "notebooks" / "a3_environments.py"
     source.write_text(source.read_text() + "\n# %%\nprint('changed')\n")
+    edited = study.paths(runs[-1])[1]
+    edited.write_text(edited.read_text().replace('"success_rate": 0.5', '"success_rate": 0.95'))
     (tmp_path / "results" / "cpu" / "records" / "a9_old-reach-s0.json").write_text("{}")
     stale = stale_records(study, "cpu")
     assert {stale[r.stem] for r in runs if r.notebook == "a3_environments"} == {"parameters or notebook changed"}
-    assert all(stale[r.stem].startswith("depends on a3_environments") for r in runs if r.notebook == "a1_distance")
+    assert stale[runs[-1].stem] == "the record was changed after its run wrote it"
     assert stale["a9_old-reach-s0"] == "no run of preset 'cpu' writes a9_old-reach-s0.json"

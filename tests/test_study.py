@@ -8,6 +8,8 @@ import shutil
 
 import pytest
 
+from fakes import run_record, runner_writes
+from mbold import provenance
 from mbold.scheduler import _executing, client, priorities, to_start
 from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main, remaining
 
@@ -57,6 +59,40 @@ def test_wrong_type_names_file_and_key(root):
     with pytest.raises(StudyError) as e:
         Study(root).plan("smoke")
     assert str(path) in str(e.value) and "key 'episodes' must be of type int" in str(e.value)
+
+
+@pytest.mark.parametrize("name,text,message", [
+    ("a1_distance", 'cql_gap: "bogus"\n', "key 'cql_gap' must be one of ['release', 'density'], got 'bogus'"),
+    ("a2_mpc", "cem_executed: all\n", "key 'cem_executed' must be one of ['best', 'mean'], got 'all'"),
+    ("b3_gcbc", "device: gpu\n", "key 'device' must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'gpu'"),
+    ("a1_distance", "cql_tau: {reach: 3.0, fly: 1.0}\n", "key 'cql_tau' holds a value per task: 'fly' is not one of"),
+    ("a1_distance", "negative_goals: {push: maybe}\n", "key 'negative_goals': the value of 'push' must be of type bool"),
+])
+def test_an_enumerated_or_per_task_setting_is_checked_before_any_kernel_starts(root, name, text, message):
+    path = write(root, "smoke", name, text)
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("smoke")
+    assert str(e.value).startswith(f"{path}: {message}")
+
+
+def test_the_library_accepts_exactly_the_allowed_values():
+    from mbold import nets, options
+    from mbold.distances.qfunction import QConfig
+    from mbold.planning import CEMConfig
+
+    assert set(nets.ENCODERS) == set(options.ENCODERS)
+    for field, allowed in (("cql_gap", options.CQL_GAPS), ("action_join", options.ACTION_JOINS),
+                           ("encoder", options.ENCODERS), ("image_range", options.IMAGE_RANGES)):
+        for value in allowed:
+            QConfig(**{field: value})
+        with pytest.raises(ValueError, match=f"QConfig.{field} must be one of"):
+            QConfig(**{field: "bogus"})
+    for field, allowed in (("executed", options.CEM_EXECUTED), ("elite_weights", options.CEM_ELITE_WEIGHTS)):
+        for value in allowed:
+            CEMConfig(**{field: value})
+        with pytest.raises(ValueError, match=f"CEMConfig.{field} must be one of"):
+            CEMConfig(**{field: "bogus"})
+    assert set(options.PARAMETERS) <= {k for n in NOTEBOOKS for k in Study().notebook_defaults(n)}
 
 
 @pytest.mark.parametrize("text,key", [("tasks: [reach, fly]\n", "tasks"), ("seeds: [0, one]\n", "seeds"),
@@ -126,11 +162,11 @@ def fake_records(study, runs, changed=()):
         nb.write_text("{}")
         ups = {u.stem: fps[u.stem] for u in study.upstream(run, runs)}
         fps[run.stem] = run.fingerprint()
-        rec.write_text(json.dumps({"fingerprint": fps[run.stem], "upstream": ups, "wall_seconds": 1.0}))
+        runner_writes(rec, **run_record(run, ups, wall_seconds=1.0))
     for stem in changed:
         run = next(r for r in runs if r.stem == stem)
         path = study.paths(run)[1]
-        path.write_text(json.dumps({**json.loads(path.read_text()), "upstream": {"x": "rerun"}}))
+        runner_writes(path, upstream={"x": "rerun"})
 
 
 def test_a_changed_earlier_notebook_makes_every_later_one_stale(root):
@@ -147,6 +183,57 @@ def test_a_changed_earlier_notebook_makes_every_later_one_stale(root):
     assert "depends on a1_distance-reach-s0" in why["a2_mpc-reach-s0"]
     assert why["c3_q_policy-reach-s0"] and why["tables"]
     assert not why["a3_environments-push-s0"]  # only what comes after a1
+
+
+def test_a_library_change_makes_the_runs_that_use_it_stale_naming_the_module(root, monkeypatch, tmp_path):
+    """Doubling the success threshold in mbold/envs/sawyer.py stales every run (all
+    of them simulate), naming the module; a changed docstring or comment stales nothing."""
+    study = Study(root, results=root / "results")
+    fake_records(study, study.plan("smoke"))
+    sawyer = provenance._origin("mbold.envs.sawyer")
+    copy = tmp_path / "sawyer.py"
+
+    def library(text):
+        copy.write_text(text)
+        os.utime(copy, ns=(copy.stat().st_mtime_ns + 10**9,) * 2)  # another version of the file
+        original = provenance._origin
+        monkeypatch.setattr(provenance, "_origin",
+                            lambda name: copy if name == "mbold.envs.sawyer" else original(name))
+        return study.status(study.plan("smoke"))
+
+    text = sawyer.read_text()
+    assert '"""' in text and "return np.asarray(distance) <= SPECS[task].threshold" in text
+    why = library(text.replace('"""', '"""Edited. ', 1) + "\n# a comment\n")
+    assert not any(why.values())
+    why = library(text.replace("<= SPECS[task].threshold", "<= 2 * SPECS[task].threshold"))
+    assert why["a3_environments-reach-s0"] == "code changed: mbold.envs.sawyer"
+    assert why["a1_distance-reach-s0"] == "code changed: mbold.envs.sawyer"
+    assert why["tables"] == "code changed: mbold.envs.sawyer"
+
+
+def test_a_record_edited_by_hand_or_without_a_seal_is_not_up_to_date(root, capsys):
+    study = Study(root, results=root / "results")
+    runs = study.plan("smoke", tasks=["reach"])
+    fake_records(study, runs)
+    a2 = study.paths(next(r for r in runs if r.notebook == "a2_mpc"))[1]
+    rec = json.loads(a2.read_text())
+    a2.write_text(json.dumps({**rec, "success_rate": 0.95}))
+    why = study.status(study.plan("smoke", tasks=["reach"]))
+    assert why["a2_mpc-reach-s0"] == "the record was changed after its run wrote it"
+    assert why["b5_visual_foresight-reach-s0"] == "depends on a2_mpc-reach-s0, not up to date"
+    rec.pop("seal")
+    a2.write_text(json.dumps(rec))
+    assert main(["plan", "--preset", "smoke", "--results", str(root / "results")]) == 0
+    assert "todo  a2_mpc-reach-s0  (the record has no seal" in capsys.readouterr().out
+
+
+def test_a_notebooks_modules_are_what_it_imports_and_what_they_import():
+    source = (ROOT / "notebooks" / "a1_distance.py").read_text()
+    found = provenance.modules(source)
+    assert {"mbold", "mbold.distances.qfunction", "mbold.nets", "mbold.train", "mbold.envs", "mbold.envs.sawyer",
+            "mbold.envs.render", "mbold.goals", "mbold.data", "mbold.cache"} <= set(found)
+    assert "mbold.policies.dreamer" not in found and "mbold.study" not in found
+    assert "mbold.study" in provenance.modules((ROOT / "notebooks" / "tables.py").read_text())
 
 
 def test_each_notebook_declares_the_records_it_reads():
@@ -176,9 +263,9 @@ def test_a_dependency_rerun_since_makes_a_run_stale(root):
     runs = study.plan("smoke", tasks=["door"])
     fake_records(study, runs)
     rec = study.paths(runs[0])[1]  # a3 door reran with another result: a new fingerprint on file
-    rec.write_text(json.dumps({**json.loads(rec.read_text()), "fingerprint": runs[0].fingerprint()}))
+    runner_writes(rec, fingerprint=runs[0].fingerprint())
     b = study.paths(runs[1])[1]
-    b.write_text(json.dumps({**json.loads(b.read_text()), "upstream": {runs[0].stem: "an older run"}}))
+    runner_writes(b, upstream={runs[0].stem: "an older run"})
     why = study.status(study.plan("smoke"))
     assert why["a1_distance-door-s0"] == "a3_environments-door-s0 changed since it ran"
 
@@ -194,7 +281,7 @@ def test_an_upstream_run_again_after_a_run_began_makes_it_stale(root):
 
     def stamp(run, **times):
         path = study.paths(run)[1]
-        path.write_text(json.dumps({**json.loads(path.read_text()), **times}))
+        runner_writes(path, **times)
 
     stamp(a2, started="2026-12-15T02:42:00", finished="2026-12-15T02:56:45")
     stamp(b5, started="2026-12-14T23:18:31", finished="2026-12-14T23:24:21")
@@ -541,6 +628,97 @@ def test_runner_log_keeps_every_invocation(tmp_path):
     assert [i["jobs"] for i in data["invocations"]] == [2, 1]
     assert data["invocations"][0]["runs"] == {"a3_environments-reach-s0": 12.3}
     assert all(i["seconds"] >= 0 for i in data["invocations"])
+
+
+def test_an_unreadable_runner_log_is_moved_aside_with_a_warning(tmp_path, capsys):
+    path = tmp_path / "runner.json"
+    log = RunnerLog(path, jobs=2)
+    log.done("a3_environments-reach-s0", 12.3)
+    path.write_text(path.read_text()[:40])  # truncated
+    RunnerLog(path, jobs=1)
+    assert "runner.json cannot be read" in capsys.readouterr().err
+    assert len(json.loads(path.read_text())["invocations"]) == 1
+    assert (tmp_path / "runner.json.corrupt").read_text().startswith("{")  # kept for inspection
+
+
+def _cli_error(capsys, *args) -> str:
+    assert main(["run", "--preset", "smoke", "--notebook", "a3_environments", "--tasks", "reach", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err  # one line, no traceback
+    return err
+
+
+def test_a_results_path_that_is_a_file_is_a_one_line_error(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    err = _cli_error(capsys, "--results", str(tmp_path / "file"))
+    assert f"the results folder (--results) {tmp_path / 'file' / 'smoke'}" in err and "is a file, not a folder" in err
+
+
+def test_a_cache_path_that_is_a_file_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    (tmp_path / "cache").write_text("")
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
+    err = _cli_error(capsys, "--results", str(tmp_path / "res"))
+    assert f"the cache (MBOLD_CACHE) {tmp_path / 'cache'}: {tmp_path / 'cache'} is a file" in err
+
+
+def test_a_read_only_results_folder_is_a_one_line_error(tmpfs, capsys):
+    folder = tmpfs(1 << 20, readonly=True)
+    err = _cli_error(capsys, "--results", str(folder))
+    assert f"the results folder (--results) {folder / 'smoke'}: cannot be written to (Read-only file system)" in err
+
+
+def test_a_relative_results_folder_is_made_absolute_once(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    study = Study(results="rel-res")
+    assert study.results == tmp_path / "rel-res"
+    monkeypatch.chdir("/")
+    assert study.results == tmp_path / "rel-res"
+
+
+def _everywhere(root, preset, text):
+    """``text`` appended to every parameter file of ``preset`` whose notebook has its key."""
+    key = text.split(":")[0]
+    for name in NOTEBOOKS:
+        if key in Study(root).notebook_defaults(name):
+            write(root, preset, name, text)
+
+
+@pytest.fixture
+def no_kernels(monkeypatch):
+    """Fails the test if the runner gets as far as starting a run."""
+    from mbold import scheduler
+
+    started = []
+    monkeypatch.setattr(scheduler, "run_graph", lambda *a, **k: started.append(a) or [])
+    return started
+
+
+def test_a_dataset_too_large_for_the_disk_is_refused_before_any_kernel_starts(root, no_kernels, capsys):
+    _everywhere(root, "smoke", "episodes: 1000000000\n")
+    study = Study(root, results=root / "results")
+    with pytest.raises(StudyError) as e:
+        study.run("smoke", progress=False)
+    path = root / "params" / "smoke" / "a3_environments.yaml"
+    assert re.match(re.escape(f"{path}: episodes = 1000000000: the datasets to collect need ") + r"[\d.]+ TB in the "
+                    r"cache \(.+\), and [\d.]+ [kMGT]?B are free", str(e.value)), str(e.value)
+    assert not no_kernels
+    assert "TB to write to the cache" in capsys.readouterr().out
+
+
+def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, no_kernels, monkeypatch):
+    from mbold import budget
+
+    study = Study(root, results=root / "results")
+    monkeypatch.setattr(budget, "_memory", lambda: 1000)
+    with pytest.raises(StudyError, match=r"need about [\d.]+ MB of memory at once, and this machine has 1\.0 kB"):
+        study.run("smoke", ["a3_environments"], progress=False)
+    monkeypatch.setattr(budget, "_memory", lambda: None)
+    monkeypatch.setattr(study, "previous_wall_seconds", lambda run: 3600.0 * 40)
+    with pytest.raises(StudyError, match=r"should take about 60 h here, past 48 h; run again with --yes"):
+        study.run("smoke", ["a1_distance"], jobs=2, progress=False)
+    assert not no_kernels
+    study.run("smoke", ["a1_distance"], jobs=2, progress=False, yes=True)
+    assert len(no_kernels) == 1
 
 
 def test_the_smoke_run_logged_its_wall_time(smoke):

@@ -1,0 +1,131 @@
+"""What the runs to do will need, estimated before any notebook starts: disk in the
+cache, memory, time. ``check`` refuses a plan that needs more disk or memory than the
+machine has, and one whose time estimate passes ``MAX_HOURS`` unless confirmed
+(``python -m mbold run --yes``).
+
+The estimates, and what they rest on:
+
+- disk: a dataset not yet collected (``data.disk_needed``: the shards still to write
+  and the joined arrays, at their peak, of ``data.episode_bytes`` each); the other
+  artifacts (checkpoints, test goals, figures) are megabytes and are not counted;
+- memory: a collection's workers each hold a shard twice (its episodes and their
+  stacked arrays); every other run may build the k-NN table of negative goals over
+  its dataset (``goals.KnnIndex``: 16 int64 neighbours per train frame, built by
+  concatenation, and its float32 queries); the largest ``jobs`` of these run at once;
+- time: a run's previous wall time where a record of it (this results folder's, else
+  the checkout's) has one, else, for a collection, its frames at the rate the
+  task's last collection recorded per worker; a run with neither is counted as unknown.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+MAX_HOURS = 48.0  # past this the runner asks for --yes
+KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
+TRAIN_SHARE = 0.9  # Table 2: the train split's share of trajectories
+
+
+@dataclass
+class Estimate:
+    disk: int = 0  # bytes to be written to the cache
+    memory: int = 0  # bytes at once, the ``jobs`` largest runs together
+    seconds: float = 0.0  # of the runs whose time is known, over the jobs in parallel
+    unknown: list = field(default_factory=list)  # runs whose time is not known
+    datasets: dict = field(default_factory=dict)  # a3 stem -> (params file, episodes, bytes)
+
+    def line(self) -> str:
+        text = (f"estimate: {_size(self.disk)} to write to the cache, {_size(self.memory)} of memory at once, "
+                f"{self.seconds / 3600:.1f} h")
+        if self.unknown:
+            text += f" and {len(self.unknown)} runs whose time is not known yet"
+        return text
+
+
+def estimate(study, todo: list, jobs: int) -> Estimate:
+    """What the runs ``todo`` of ``study`` need."""
+    from mbold import data
+
+    est, memory = Estimate(), []
+    cores = os.cpu_count() or 1
+    for run in todo:
+        params = {**study.notebook_defaults(run.notebook), **run.params}
+        episodes = params.get("episodes")
+        seconds = study.previous_wall_seconds(run)
+        if run.notebook == "a3_environments":
+            cfg = data.CollectConfig(task=run.task, episodes=episodes, seed=run.seed)
+            folder = data.dataset_folder(cfg)
+            workers = params.get("workers") or max(1, cores // jobs)
+            if not (folder / "meta.json").exists():
+                need = data.disk_needed(cfg, folder)
+                est.disk += need
+                est.datasets[run.stem] = (run.params_file, episodes, need)
+                memory.append(workers * 2 * min(cfg.shard_size, episodes) * data.episode_bytes(run.task))
+                rate = _collect_rate(study, run)
+                if rate:  # the collection's time, whatever an earlier run of another size took
+                    seconds = episodes * (data.EPISODE_STEPS + 1) / (rate * workers)
+        elif isinstance(episodes, int) and run.task is not None:
+            memory.append(int(TRAIN_SHARE * episodes * (data.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+        if seconds is None:
+            est.unknown.append(run.stem)
+        else:
+            est.seconds += seconds / max(1, min(jobs, len(todo)))
+    est.memory = sum(sorted(memory, reverse=True)[:max(1, jobs)])
+    return est
+
+
+def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
+    """The estimate of ``todo``, printed; a ``StudyError`` naming the parameter file
+    when it needs more disk or memory than there is, or more than ``MAX_HOURS``
+    without ``confirmed``."""
+    from mbold import cache
+    from mbold.study import StudyError
+
+    est = estimate(study, todo, jobs)
+    print(est.line(), flush=True)
+    where = cache.root()
+    above = next((p for p in [where, *where.parents] if p.exists()), Path("/"))
+    free = shutil.disk_usage(above).free
+    if est.disk > free:
+        stem, (path, episodes, need) = max(est.datasets.items(), key=lambda kv: kv[1][2])
+        raise StudyError(f"{path}: episodes = {episodes}: the datasets to collect need {_size(est.disk)} in the cache "
+                         f"({where}), and {_size(free)} are free ({stem} alone needs {_size(need)})")
+    total = _memory()
+    if total and est.memory > total:
+        raise StudyError(f"the runs to do need about {_size(est.memory)} of memory at once, and this machine has "
+                         f"{_size(total)}; fewer episodes or --jobs 1")
+    if est.seconds > MAX_HOURS * 3600 and not confirmed:
+        raise StudyError(f"the runs to do should take about {est.seconds / 3600:.0f} h here, past {MAX_HOURS:.0f} h; "
+                         f"run again with --yes to go on")
+    return est
+
+
+def _collect_rate(study, run) -> float | None:
+    """Frames per second per worker of the task's last collection on record."""
+    own = study.paths(run)[1]
+    committed = sorted((study.root / "results").glob(f"*/records/{run.notebook}-{run.task}-s*.json"))
+    for path in (own, study.root / "results" / own.relative_to(study.results), *committed):
+        try:
+            ds = json.loads(path.read_text())["dataset"]
+            return float(ds["collect_fps"]) / max(1, int(ds["collect_workers"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    return None
+
+
+def _memory() -> int | None:
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().total)
+    except Exception:  # noqa: BLE001 (no psutil: no memory check)
+        return None
+
+
+def _size(n: float) -> str:
+    from mbold.data import _size as size
+
+    return size(n)
