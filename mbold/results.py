@@ -1,7 +1,8 @@
 """Result records and figures written by the notebooks.
 
 A notebook run writes one JSON record (``write_record``) with its metrics; the
-runner adds what identifies the run (notebook, task, seed, parameters, wall time).
+runner adds what identifies the run (notebook, task, seed, parameters, wall time)
+and seals it. Reading a record whose seal no longer matches is an error.
 Figures go to ``results/<preset>/figures/<notebook>-<task>-s<seed>-<name>.png``.
 """
 from __future__ import annotations
@@ -19,8 +20,20 @@ def write_record(path, **metrics) -> dict:
 
 def read_records(results_dir, notebook: str | None = None) -> list[dict]:
     folder = Path(results_dir) / "records"
-    recs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")]
+    recs = [_checked(p) for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")]
     return [r for r in recs if notebook is None or r.get("notebook") == notebook]
+
+
+def _checked(path: Path) -> dict:
+    """The record at ``path``; an error naming it when it was changed after its run
+    wrote it (its seal no longer matches: ``mbold.provenance``)."""
+    from mbold import provenance
+
+    record = json.loads(path.read_text())
+    if provenance.sealed(record) is False:
+        raise ValueError(f"{path}: the record was changed after its run wrote it (its seal does not match); "
+                         f"run it again (python -m mbold plan names it)")
+    return record
 
 
 class Figures:
@@ -43,4 +56,4 @@ def read_record(results_dir, notebook: str, task: str, seed: int) -> dict:
     if not path.exists():
         raise FileNotFoundError(f"{path} is missing: run notebook {notebook!r} for task {task!r}, "
                                 f"seed {seed} of this preset first (python -m mbold run --notebook {notebook})")
-    return json.loads(path.read_text())
+    return _checked(path)

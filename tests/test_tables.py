@@ -149,3 +149,18 @@ def test_every_method_of_a_task_is_scored_on_the_same_goals():
     del gcbc["per_goal"]
     with pytest.raises(ValueError, match="GCBC on push .*5 goals without the per-goal outcomes of the first 2"):
         tables.on_common_goals(tables.outcomes(recs))
+
+
+def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
+    from fakes import runner_writes
+    from mbold.results import read_record, read_records
+
+    path = tmp_path / "records" / "a2_mpc-reach-s0.json"
+    path.parent.mkdir()
+    runner_writes(path, notebook="a2_mpc", success_rate=0.5)
+    assert read_records(tmp_path)[0]["success_rate"] == 0.5
+    path.write_text(path.read_text().replace('"success_rate": 0.5', '"success_rate": 0.95'))
+    with pytest.raises(ValueError, match="a2_mpc-reach-s0.json: the record was changed after its run wrote it"):
+        read_records(tmp_path)
+    with pytest.raises(ValueError, match="changed after its run wrote it"):
+        read_record(tmp_path, "a2_mpc", "reach", 0)
