@@ -126,6 +126,6 @@ def _memory() -> int | None:
 
 
 def _size(n: float) -> str:
-    from mbold.data import _size as size
+    from mbold.cache import size
 
     return size(n)

@@ -12,9 +12,11 @@ interrupted write never leaves a truncated artifact behind.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -30,6 +32,26 @@ def root() -> Path:
 
 def digest(key: dict) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+class DiskFull(OSError):
+    """Not enough free space for an artifact, found before or while writing it."""
+
+
+def check_space(folder: Path, needed: int, what: str) -> None:
+    """A ``DiskFull`` naming ``folder`` when fewer than ``needed`` bytes are free there."""
+    free = shutil.disk_usage(folder).free
+    if needed > free:
+        raise DiskFull(errno.ENOSPC, f"{folder}: not enough free space for {what}: it needs {size(needed)} more, "
+                                     f"{size(free)} are free")
+
+
+def size(n: float) -> str:
+    """``n`` bytes for people: ``2.4 MB``."""
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if abs(n) < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
 
 
 class CorruptArtifact(RuntimeError):
@@ -121,6 +143,11 @@ def atomic_write_bytes(target, data: bytes) -> None:
     try:
         tmp.write_bytes(data)
         os.replace(tmp, target)
+    except OSError as e:
+        if e.errno != errno.ENOSPC:
+            raise
+        raise DiskFull(errno.ENOSPC, f"{target.parent}: the disk is full: {target.name} ({size(len(data))}) could "
+                                     f"not be written, {size(shutil.disk_usage(target.parent).free)} are free") from e
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -150,6 +177,12 @@ def atomic_savez(target, **arrays) -> None:
         with open(tmp, "wb") as f:
             np.savez(f, **arrays)
         os.replace(tmp, target)
+    except OSError as e:
+        if e.errno != errno.ENOSPC:
+            raise
+        need = sum(np.asarray(a).nbytes for a in arrays.values())
+        raise DiskFull(errno.ENOSPC, f"{target.parent}: the disk is full: {target.name} ({size(need)}) could not be "
+                                     f"written, {size(shutil.disk_usage(target.parent).free)} are free") from e
     finally:
         tmp.unlink(missing_ok=True)
 

@@ -147,22 +147,6 @@ def disk_needed(cfg: "CollectConfig", root: Path | None = None) -> int:
     return max(0, cfg.episodes * per - have) + cfg.episodes * per
 
 
-class DiskFull(OSError):
-    """Not enough free space for an artifact, found before or while writing it."""
-
-
-def _check_space(folder: Path, needed: int, what: str) -> None:
-    free = shutil.disk_usage(folder).free
-    if needed > free:
-        raise DiskFull(errno.ENOSPC, f"{folder}: not enough free space for {what}: it needs {_size(needed)} more, "
-                                     f"{_size(free)} are free")
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if abs(n) < 1000 or unit == "TB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
 
 
 _ENVS: dict = {}
@@ -252,7 +236,7 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
         shard = shards_dir / f"{s:05d}.npz"
         if shard.exists() and not _readable_shard(shard):
             log.warning("%s cannot be read; moved to %s and collected again", shard, cache.move_aside(shard))
-    _check_space(root, disk_needed(cfg, root), f"the {cfg.task} dataset of {cfg.episodes} episodes")
+    cache.check_space(root, disk_needed(cfg, root), f"the {cfg.task} dataset of {cfg.episodes} episodes")
     # one per core this process is given (the runner's parallel jobs share them out)
     workers = workers or int(os.environ.get("OMP_NUM_THREADS") or os.cpu_count() or 1)
     todo = [(cfg, s, shards_dir / f"{s:05d}.npz", workers) for s in range(n_shards)
@@ -271,9 +255,9 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     except OSError as e:
         if e.errno != errno.ENOSPC:
             raise
-        raise DiskFull(errno.ENOSPC, f"{shards_dir}: the disk filled up while collecting ({e}); it needs "
-                                     f"{_size(disk_needed(cfg, root))} more. The shards written are kept: "
-                                     f"free space and run again to go on") from e
+        raise cache.DiskFull(errno.ENOSPC, f"{shards_dir}: the disk filled up while collecting ({e}); it needs "
+                                           f"{cache.size(disk_needed(cfg, root))} more. The shards written are kept: "
+                                           f"free space and run again to go on") from e
     finally:
         bar.close()
     _join(cfg, root, n_shards)
@@ -329,9 +313,10 @@ def _join(cfg: CollectConfig, root: Path, n_shards: int) -> None:
     except OSError as e:
         if e.errno != errno.ENOSPC:
             raise
-        raise DiskFull(errno.ENOSPC, f"{root}: the disk filled up while joining the shards; the joined arrays need "
-                                     f"{_size(sum(np.dtype(d).itemsize * np.prod(sh) for d, sh in layout.values()))}"
-                                     f". The shards are kept: free space and run again to go on") from e
+        need = sum(np.dtype(dtype).itemsize * int(np.prod(shape)) for dtype, shape in layout.values())
+        raise cache.DiskFull(errno.ENOSPC, f"{root}: the disk filled up while joining the shards; the joined arrays "
+                                           f"need {cache.size(need)}. The shards are kept: free space and run again "
+                                           f"to go on") from e
     finally:
         for _, tmp in outs.values():
             tmp.unlink(missing_ok=True)

@@ -17,6 +17,7 @@ scalars join that update's log row (validation diagnostics along training).
 """
 from __future__ import annotations
 
+import io
 import logging
 import math
 import os
@@ -94,9 +95,12 @@ def cache_key(cfg, dataset, seed: int, device) -> dict:
 
 
 def _save(obj, target: Path) -> None:
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, target)
+    """``obj`` saved to ``target`` atomically, serialised in memory first, so that a full
+    disk is ``cache.DiskFull`` naming the folder (torch's own writer reports it as an
+    iostream error) and leaves no partial file."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    cache.atomic_write_bytes(target, buffer.getvalue())
 
 
 def _load(path: Path, map_location):

@@ -106,7 +106,7 @@ def test_a_full_disk_is_a_clear_error_before_collecting(tmpfs):
     needed, before any episode is simulated, and nothing left behind."""
     disk = tmpfs(1 << 20)
     cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
-    with pytest.raises(data.DiskFull, match=r"ds: not enough free space for the reach dataset of 3 episodes: it "
+    with pytest.raises(cache.DiskFull, match=r"ds: not enough free space for the reach dataset of 3 episodes: it "
                                              r"needs 2\.\d MB more, 1\.0 MB are free"):
         collect(cfg, disk / "ds", workers=1, progress=False)
     assert not list((disk / "ds").rglob("*.npz")) and not list((disk / "ds").rglob("*.tmp"))
@@ -126,7 +126,7 @@ def test_a_disk_that_fills_up_while_joining_is_a_clear_error_and_the_next_run_re
         return real(*args)
 
     monkeypatch.setattr(data, "_join", filled_meanwhile)
-    with pytest.raises(data.DiskFull, match=r"ds: the disk filled up while joining the shards"):
+    with pytest.raises(cache.DiskFull, match=r"ds: the disk filled up while joining the shards"):
         collect(cfg, disk / "ds", workers=1, progress=False)
     assert not list((disk / "ds").rglob("*.tmp")) and len(list((disk / "ds" / "shards").glob("*.npz"))) == 2
     monkeypatch.setattr(data, "_join", real)

@@ -314,6 +314,19 @@ def test_a_checkpoint_that_would_run_code_is_refused_not_run(tmp_path, caplog):
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
 
 
+def test_a_checkpoint_that_does_not_fit_on_the_disk_leaves_no_partial_file(tmpfs):
+    import shutil
+
+    from mbold import cache
+
+    disk = tmpfs(256 << 10)
+    (disk / "run").mkdir()
+    (disk / "other").write_bytes(bytes(shutil.disk_usage(disk).free))  # the disk is full
+    with pytest.raises(cache.DiskFull, match=f"{disk / 'run'}: the disk is full: (checkpoint.pt|log.csv)"):
+        train.fit(Regression(), batches, 20, disk / "run", log_every=5, checkpoint_every=10, progress=False)
+    assert not list((disk / "run").iterdir())
+
+
 def test_diagnostics_join_the_log_every_so_many_updates(tmp_path):
     calls = []
 
