@@ -269,7 +269,7 @@ class Study:
             if rec is None or not self.paths(run)[0].exists():
                 out[run.stem] = "no record"
             elif provenance.sealed(rec) is None:
-                out[run.stem] = "the record has no seal (written before records were sealed)"
+                out[run.stem] = "the record has no seal: written before records were sealed"
             elif not provenance.sealed(rec):
                 out[run.stem] = "the record was changed after its run wrote it"
             elif rec.get("fingerprint") != run.fingerprint():

@@ -709,9 +709,9 @@ def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, 
     from mbold import budget
 
     study = Study(root, results=root / "results")
-    monkeypatch.setattr(budget, "_memory", lambda: 1000)
-    with pytest.raises(StudyError, match=r"need about [\d.]+ MB of memory at once, and this machine has 1\.0 kB"):
-        study.run("smoke", ["a3_environments"], progress=False)
+    monkeypatch.setattr(budget, "_memory", lambda: 1000)  # the k-NN tables of a1's runs do not fit
+    with pytest.raises(StudyError, match=r"need about [\d.]+ kB of memory at once, and this machine has 1\.0 kB"):
+        study.run("smoke", ["a1_distance"], progress=False)
     monkeypatch.setattr(budget, "_memory", lambda: None)
     monkeypatch.setattr(study, "previous_wall_seconds", lambda run: 3600.0 * 40)
     with pytest.raises(StudyError, match=r"should take about 60 h here, past 48 h; run again with --yes"):
