@@ -385,6 +385,7 @@ class Study:
         todo = [r for r in runs if force or state[r.stem]]
         print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
+        RunnerLog.load(self.results / preset / "runner.json")  # an unreadable log is named even with nothing to do
         if not todo:
             return []
         budget.check(self, todo, jobs, confirmed=yes)
@@ -470,22 +471,29 @@ class RunnerLog:
 
     def __init__(self, path: Path, jobs: int):
         self.path = path
-        self.data = {"invocations": []}
-        if path.exists():
-            try:
-                data = json.loads(path.read_text())
-                if not isinstance(data, dict) or not isinstance(data.get("invocations"), list):
-                    raise ValueError("no list of invocations")
-                self.data = data
-            except (OSError, ValueError) as e:
-                moved = cache.move_aside(path)
-                print(f"warning: {path} cannot be read ({e}); moved to {moved}, and the study's time on record "
-                      f"starts again from this invocation", file=sys.stderr, flush=True)
+        self.data = self.load(path)
         self.t0 = time.time()
         self.entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "jobs": jobs, "cores": os.cpu_count(),
                       "seconds": 0.0, "runs": {}}
         self.data["invocations"].append(self.entry)
         self.beat()
+
+    @staticmethod
+    def load(path: Path) -> dict:
+        """The log at ``path`` (none yet: no invocations); one that cannot be read is
+        moved aside (``cache.move_aside``) with a warning, never silently replaced."""
+        if not path.exists():
+            return {"invocations": []}
+        try:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict) or not isinstance(data.get("invocations"), list):
+                raise ValueError("no list of invocations")
+            return data
+        except (OSError, ValueError) as e:
+            moved = cache.move_aside(path)
+            print(f"warning: {path} cannot be read ({e}); moved to {moved}, and the study's time on record "
+                  f"starts again from this invocation", file=sys.stderr, flush=True)
+            return {"invocations": []}
 
     def beat(self) -> None:
         self.entry["seconds"] = time.time() - self.t0

@@ -641,6 +641,16 @@ def test_an_unreadable_runner_log_is_moved_aside_with_a_warning(tmp_path, capsys
     assert (tmp_path / "runner.json.corrupt").read_text().startswith("{")  # kept for inspection
 
 
+def test_an_unreadable_runner_log_is_named_even_when_nothing_is_to_run(root, capsys):
+    study = Study(root, results=root / "results")
+    runs = study.plan("smoke", ["a3_environments"], tasks=["reach"])
+    fake_records(study, runs)
+    log = root / "results" / "smoke" / "runner.json"
+    log.write_text('{"invocations": [{"jobs"')
+    assert study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False) == []
+    assert "runner.json cannot be read" in capsys.readouterr().err and (log.parent / "runner.json.corrupt").exists()
+
+
 def _cli_error(capsys, *args) -> str:
     assert main(["run", "--preset", "smoke", "--notebook", "a3_environments", "--tasks", "reach", *args]) == 2
     err = capsys.readouterr().err
