@@ -61,20 +61,6 @@ def test_wrong_type_names_file_and_key(root):
     assert str(path) in str(e.value) and "key 'episodes' must be of type int" in str(e.value)
 
 
-@pytest.mark.parametrize("name,text,message", [
-    ("a1_distance", 'cql_gap: "bogus"\n', "key 'cql_gap' must be one of ['release', 'density'], got 'bogus'"),
-    ("a2_mpc", "cem_executed: all\n", "key 'cem_executed' must be one of ['best', 'mean'], got 'all'"),
-    ("b3_gcbc", "device: gpu\n", "key 'device' must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'gpu'"),
-    ("a1_distance", "cql_tau: {reach: 3.0, fly: 1.0}\n", "key 'cql_tau' holds a value per task: 'fly' is not one of"),
-    ("a1_distance", "negative_goals: {push: maybe}\n", "key 'negative_goals': the value of 'push' must be of type bool"),
-])
-def test_an_enumerated_or_per_task_setting_is_checked_before_any_kernel_starts(root, name, text, message):
-    path = write(root, "smoke", name, text)
-    with pytest.raises(StudyError) as e:
-        Study(root).plan("smoke")
-    assert str(e.value).startswith(f"{path}: {message}")
-
-
 def test_the_library_accepts_exactly_the_allowed_values():
     from mbold import nets, options
     from mbold.distances.qfunction import QConfig
@@ -136,8 +122,14 @@ def test_a_selection_that_matches_no_run_is_an_error(root):
     ("a1_distance", "gamma: 1.5\n", "'gamma' must be in (0, 1]"),
     ("a2_mpc", "eval_goals: many\n", "'eval_goals' must be int | None"),
     ("c3_q_policy", "iterations: 2.5\n", "'iterations' must be int | None"),
+    ("a1_distance", 'cql_gap: "bogus"\n', "key 'cql_gap' must be one of ['release', 'density'], got 'bogus'"),
+    ("a2_mpc", "cem_executed: all\n", "key 'cem_executed' must be one of ['best', 'mean'], got 'all'"),
+    ("b3_gcbc", "device: gpu\n", "key 'device' must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'gpu'"),
+    ("a1_distance", "cql_tau: {reach: 3.0, fly: 1.0}\n", "key 'cql_tau' holds a value per task: 'fly' is not one of"),
+    ("a1_distance", "negative_goals: {push: maybe}\n", "key 'negative_goals': the value of 'push' must be of type bool"),
 ])
-def test_ranges_and_declared_types_are_checked_up_front(root, name, text, message):
+def test_ranges_declared_types_and_allowed_values_are_checked_up_front(root, name, text, message):
+    """Before any kernel starts: ranges, declared types, enumerated settings, per-task values."""
     path = write(root, "smoke", name, text)
     with pytest.raises(StudyError) as e:
         Study(root).plan("smoke")
