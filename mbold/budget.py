@@ -35,6 +35,7 @@ class Estimate:
     memory: int = 0  # bytes at once, the ``jobs`` largest runs together
     seconds: float = 0.0  # of the runs whose time is known, over the jobs in parallel
     unknown: list = field(default_factory=list)  # runs whose time is not known
+    expected: dict = field(default_factory=dict)  # stem -> seconds, or None where not known
     datasets: dict = field(default_factory=dict)  # a3 stem -> (params file, episodes, bytes)
 
     def line(self) -> str:
@@ -69,6 +70,7 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
                     seconds = episodes * (data.EPISODE_STEPS + 1) / (rate * workers)
         elif isinstance(episodes, int) and run.task is not None:
             memory.append(int(TRAIN_SHARE * episodes * (data.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+        est.expected[run.stem] = seconds
         if seconds is None:
             est.unknown.append(run.stem)
         else:
@@ -77,12 +79,26 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     return est
 
 
+def fill(expected: dict, todo: list) -> dict:
+    """Seconds for every run of ``todo``: ``expected``'s where known, else the mean of
+    its notebook's known ones (another task or seed), else of every known one, else
+    one second (nothing known: each run counts the same)."""
+    known: dict[str, list[float]] = {}
+    for run in todo:
+        if expected.get(run.stem):
+            known.setdefault(run.notebook, []).append(expected[run.stem])
+    every = [t for times in known.values() for t in times]
+    default = sum(every) / len(every) if every else 1.0
+    return {run.stem: expected.get(run.stem) or (sum(known[run.notebook]) / len(known[run.notebook])
+                                                 if run.notebook in known else default) for run in todo}
+
+
 def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
     """The estimate of ``todo``, printed; a ``StudyError`` naming the parameter file
     when it needs more disk or memory than there is, or more than ``MAX_HOURS``
     without ``confirmed``."""
     from mbold import cache
-    from mbold.study import StudyError
+    from mbold.presets import StudyError
 
     est = estimate(study, todo, jobs)
     print(est.line(), flush=True)

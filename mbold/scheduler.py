@@ -15,9 +15,10 @@ thread is free, executed on Dask workers.
   workers have one, so two such runs never share a GPU; the dataset and tables
   notebooks (``CPU_ONLY``) go to any worker.
 - Among the runs ready, the one of highest priority starts first: the run on the
-  longest remaining path of work through the runs that read it (previous wall
-  times where records have them, else the mean of the same notebook's, else of
-  every run, else one unit per run).
+  longest remaining path of work through the runs that read it, in the seconds the
+  runner expects of each (``mbold.budget.fill``).
+- The scheduler is given the plan (the runs, what each waits for, their expected
+  seconds, the task a worker runs) and knows nothing else of the study.
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
   and the scheduler gives the run to another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
@@ -49,19 +50,6 @@ def _executing(c) -> set:
         return [ts.key for ts in dask_worker.state.executing]
 
     return {k for ks in c.run(keys, on_error="ignore").values() if isinstance(ks, list) for k in ks}
-
-
-def _execute(root, results, run, upstream, progress):
-    """A worker's task: one run, as ``Study.execute`` does it."""
-    from mbold.study import Study
-
-    if progress:
-        import logging
-
-        logging.basicConfig(level=logging.INFO, format="%(message)s")
-        for noisy in ("traitlets", "asyncio", "distributed"):
-            logging.getLogger(noisy).setLevel(logging.ERROR)
-    return Study(root, results=results).execute(run, progress, upstream)
 
 
 def gpus() -> int:
@@ -128,26 +116,17 @@ def has_gpu_workers(c) -> bool:
 
 def priorities(todo: list, expected: dict, ups: dict) -> dict:
     """Each run's priority: the longest path of work from it to the end of the plan
-    through the runs that read it (``ups``: each run's upstream runs, by stem), in
-    seconds: a run's previous wall time where it is known (``expected``, by stem),
-    else the mean of its notebook's known ones (another task or seed), else the mean
-    of every known one, else one unit (1 s). The run on the longest remaining path
-    goes first, so that a long run that nothing waits for still starts early."""
-    known: dict[str, list[float]] = {}
-    for run in todo:
-        if expected.get(run.stem):
-            known.setdefault(run.notebook, []).append(expected[run.stem])
-    guess = {name: sum(times) / len(times) for name, times in known.items()}
-    every = [t for times in known.values() for t in times]
-    default = sum(every) / len(every) if every else 1.0  # a notebook that never ran: the mean run
+    through the runs that read it (``ups``: each run's upstream runs, by stem), in the
+    seconds ``expected`` gives each run (``mbold.budget.fill``). The run on the longest
+    remaining path goes first, so that a long run that nothing waits for still starts
+    early."""
     readers: dict[str, list] = {run.stem: [] for run in todo}
     for run in todo:
         for u in ups[run.stem]:
             readers[u.stem].append(run)
     out: dict[str, float] = {}
     for run in reversed(todo):  # plan order puts a run after every run it reads
-        own = expected.get(run.stem) or guess.get(run.notebook, default)
-        out[run.stem] = own + max((out[r.stem] for r in readers[run.stem]), default=0.0)
+        out[run.stem] = expected[run.stem] + max((out[r.stem] for r in readers[run.stem]), default=0.0)
     return out
 
 
@@ -163,11 +142,13 @@ def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int) -> list
     return ready[:max(0, free)]
 
 
-def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected: dict, log,
-              scheduler: str | None = None, status_every: float = 600.0) -> list[dict]:
+def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, scheduler: str | None = None,
+              status_every: float = 600.0) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
-    that finished, in the order they finished. ``log`` is the invocation's
-    ``RunnerLog``; ``full``, the preset's whole plan (for the upstream fingerprints).
+    that finished, in the order they finished. ``ups``: each run's upstream runs
+    within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
+    returning its record; ``expected``: each run's seconds; ``log``: the invocation's
+    ``RunnerLog`` (``done(stem, seconds)``, ``beat()``).
 
     A run is handed to Dask once the runs it reads have finished and a worker thread
     is free, the ready run of highest priority first. Runs carry no Dask
@@ -179,14 +160,11 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
 
     from distributed import wait
 
-    from mbold.study import remaining
-
     records, failed, done = [], {}, set()
     with client(jobs, scheduler) as c:
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
-        ups = {run.stem: study.upstream(run, todo) for run in todo}
         prio = priorities(todo, expected, ups)
         waiting = list(todo)
         futures, by_key = {}, {}
@@ -202,8 +180,7 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
             ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight)
             for run in ready:
                 waiting.remove(run)
-                fut = c.submit(_execute, study.root, study.results, run, study.upstream(run, full),
-                               progress and jobs == 1, key=f"{run.stem}-{time.time_ns()}", pure=False,
+                fut = c.submit(task, run, key=f"{run.stem}-{time.time_ns()}", pure=False,
                                priority=prio[run.stem],
                                resources={"GPU": 1} if gpu and run.notebook not in CPU_ONLY else None)
                 futures[run.stem], by_key[fut.key] = fut, run
@@ -224,13 +201,10 @@ def run_graph(study, todo: list, full: list, jobs: int, progress: bool, expected
                 rec = fut.result()
                 records.append(rec)
                 log.done(run.stem, rec["wall_seconds"])
-                per_notebook = {}
-                for r in records:
-                    per_notebook.setdefault(r["notebook"], []).append(r["wall_seconds"])
                 pending = [r for r in todo if r.stem not in done]
-                busy = max(1, min(jobs, len(pending)))
+                left = sum(expected[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
                 print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
-                      f"about {remaining(pending, expected, per_notebook) / busy / 60:.0f} min left", flush=True)
+                      f"about {left / 60:.0f} min left", flush=True)
             running = [f for stem, f in futures.items() if stem not in done]
             if not finished and running:
                 with contextlib.suppress(TimeoutError):  # wakes at the first run to end

@@ -20,7 +20,6 @@ from __future__ import annotations
 import io
 import logging
 import math
-import os
 import time
 from pathlib import Path
 from typing import Callable

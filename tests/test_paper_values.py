@@ -27,7 +27,7 @@ TABLE_4 = {"reach": ((0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector"),
 def effective(name: str) -> dict:
     """The values a paper-preset run of notebook ``name`` gets."""
     study = Study()
-    _, params, tasks, seeds = study.load_params("paper", name)
+    _, params, tasks, seeds = study.parameters.load_params("paper", name)
     return {**study.notebook_defaults(name), **params, "tasks": tasks, "seeds": seeds}
 
 

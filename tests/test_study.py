@@ -11,7 +11,8 @@ import pytest
 from fakes import run_record, runner_writes
 from mbold import provenance
 from mbold.scheduler import _executing, client, priorities, to_start
-from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main, remaining
+from mbold.budget import fill
+from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main
 
 
 @pytest.fixture
@@ -499,15 +500,14 @@ def test_changed_parameters_change_the_fingerprint(root):
     assert before != after
 
 
-def test_time_left_uses_each_runs_previous_wall_time_else_the_means_so_far(root):
+def test_a_run_of_unknown_time_counts_as_its_notebooks_mean_else_every_runs(root):
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
-    expected = {runs[0].stem: 100.0, runs[2].stem: 40.0}  # a3 reach, a1 reach
-    done = {"a3_environments": [30.0, 10.0]}
-    # a3 push: its notebook's mean; a1 reach: its record; a1 push: the mean of every run
-    assert remaining(runs[1:], expected, done) == 20.0 + 40.0 + 20.0
-    assert remaining(runs[1:], expected, {**done, "a1_distance": [50.0]}) == 20.0 + 40.0 + 50.0
-    assert remaining(runs[1:], {}, {}) == 0.0
-    assert remaining([], expected, {"a3_environments": [5.0]}) == 0.0
+    expected = {runs[0].stem: 100.0, runs[1].stem: None, runs[2].stem: 40.0}  # a3 reach, a3 push, a1 reach
+    # a3 push: its notebook's mean; a1 push: its notebook's (a1 reach's)
+    assert fill(expected, runs) == {runs[0].stem: 100.0, runs[1].stem: 100.0, runs[2].stem: 40.0,
+                                    runs[3].stem: 40.0}
+    assert fill({runs[0].stem: 30.0, runs[1].stem: 10.0}, runs)[runs[3].stem] == 20.0  # every known run's mean
+    assert set(fill({}, runs).values()) == {1.0}  # nothing known: each run counts the same
 
 
 def test_previous_wall_time_falls_back_to_the_checkouts_record(root, tmp_path):
@@ -532,13 +532,13 @@ def test_the_longest_path_of_work_left_has_the_highest_priority(root):
     study = Study(root)
     runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
-    prio = priorities(runs, {"a1_distance-push-s0": 500.0}, ups)
+    prio = priorities(runs, fill({"a1_distance-push-s0": 500.0}, runs), ups)
     assert prio["a3_environments-push-s0"] == 1000.0 and prio["a1_distance-push-s0"] == 500.0
     # reaching's a1 has no previous wall time: pushing's stands for it; a3 has none anywhere: the mean run's
     assert prio["a3_environments-reach-s0"] == 1000.0 and prio["a1_distance-reach-s0"] == 500.0
-    assert priorities(runs, {}, ups)["a3_environments-reach-s0"] == 2.0  # nothing known: one unit per run
-    prio = priorities(runs, {"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0,
-                             "a3_environments-reach-s0": 30.0}, ups)
+    assert priorities(runs, fill({}, runs), ups)["a3_environments-reach-s0"] == 2.0  # nothing known: one unit per run
+    prio = priorities(runs, fill({"a1_distance-push-s0": 500.0, "a1_distance-reach-s0": 100.0,
+                                  "a3_environments-reach-s0": 30.0}, runs), ups)
     assert prio["a3_environments-push-s0"] == 530.0 and prio["a3_environments-reach-s0"] == 130.0
 
 
@@ -550,8 +550,8 @@ def test_a_run_starts_once_its_upstream_finished_and_a_thread_is_free(root):
     runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc",
                                 "b4_sorb", "c1_vae_distance"], tasks=["reach", "door"])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
-    prio = priorities(runs, {"c1_vae_distance-reach-s0": 2000.0, "b5_visual_foresight-reach-s0": 100.0,
-                             "b3_gcbc-reach-s0": 100.0, "b4_sorb-reach-s0": 150.0}, ups)
+    prio = priorities(runs, fill({"c1_vae_distance-reach-s0": 2000.0, "b5_visual_foresight-reach-s0": 100.0,
+                                  "b3_gcbc-reach-s0": 100.0, "b4_sorb-reach-s0": 150.0}, runs), ups)
     assert prio["b3_gcbc-reach-s0"] == 250.0 and prio["b5_visual_foresight-reach-s0"] == 100.0
     done = {r.stem for r in runs if r.notebook in ("a3_environments", "a1_distance")} | {"a2_mpc-reach-s0"}
     waiting = [r for r in runs if r.stem not in done and r.stem != "a2_mpc-door-s0"]  # door's a2 is running

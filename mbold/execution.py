@@ -1,0 +1,127 @@
+"""Executing one run: its notebook through papermill, with the parameters of its
+preset and those the runner injects, then its record checked (no NaN), completed
+with what identifies the run (parameters, inputs, code, commit, machine, times),
+sealed and put in place atomically. The executed notebook is kept either way
+(``.failed.ipynb`` when the run failed).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+import time
+from pathlib import Path
+
+from mbold import cache, provenance
+from mbold.presets import Run, StudyError
+from mbold.records import Records, read_json
+
+
+def execute(records: Records, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:
+    """Run one notebook into ``records``' results folder; its record lands only if it
+    finishes (the previous one stays until then). ``upstream``: the runs it depends
+    on, whose fingerprints the record keeps."""
+    import jupytext
+    import papermill as pm
+    from traitlets.config import Config
+
+    from mbold.system import machine
+
+    nb_path, final_path = records.paths(run)
+    rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
+    nb_path.parent.mkdir(parents=True, exist_ok=True)
+    rec_path.parent.mkdir(parents=True, exist_ok=True)
+    params = {**run.params, "preset": run.preset, "results_dir": _shown(records.results / run.preset, records.root),
+              "record_path": _shown(rec_path, records.root)}
+    if run.task is not None:
+        params.update(task=run.task, seed=run.seed)
+    rec_path.unlink(missing_ok=True)
+    seen = {u.stem: (records.record(u) or {}).get("fingerprint") for u in upstream}
+    source_text = run.source.read_text()  # the record's fingerprint is of what ran
+    code, commit = run.code(source_text), provenance.commit(records.root)
+    start = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / f"{run.notebook}.ipynb"
+        nb = jupytext.reads(source_text, fmt="py:percent")
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        jupytext.write(nb, src, fmt="ipynb")
+        out = Path(tmp) / "out.ipynb"
+        # the kernel talks over Unix sockets in this run's own folder: TCP ports picked free
+        # can be taken by another run's kernel or a Dask worker before the kernel binds them
+        ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(tmp) / "kernel")}})
+        try:
+            pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
+                                progress_bar=False, log_output=progress, cwd=str(records.root), config=ipc)
+        finally:
+            record = read_json(rec_path)
+            bad = not_finite(record) if record is not None else []
+            if out.exists():  # keep the executed notebook, failed or not, for inspection
+                target = nb_path if record is not None and not bad else nb_path.with_suffix(".failed.ipynb")
+                cache.atomic_write_bytes(target, out.read_bytes())
+    if record is None:
+        raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
+    if bad:
+        kept = rec_path.with_name(f".{final_path.stem}.nan.json")
+        rec_path.replace(kept)
+        raise StudyError(f"{run.stem}: the record has NaN at {', '.join(bad[:5])}"
+                         + (f" and {len(bad) - 5} more places" if len(bad) > 5 else "")
+                         + f"; not recorded (kept as {kept}, the executed notebook as "
+                           f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
+    nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
+    record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=machine(),
+                  params=run.params, params_file=str(run.params_file.relative_to(records.root)),
+                  inputs=run.inputs(source_text), code=code, commit=commit,
+                  fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,
+                  started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(start)),
+                  finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+    record["seal"] = provenance.seal(record)
+    cache.atomic_write_json(final_path, record)
+    rec_path.unlink(missing_ok=True)
+    return record
+
+
+def not_finite(value, path: str = "") -> list[str]:
+    """Where a record (nested dicts and lists) holds NaN, as ``key.key[i]`` paths."""
+    if isinstance(value, float) and math.isnan(value):
+        return [path or "(the record)"]
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in not_finite(v, f"{path}.{k}" if path else str(k))]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value) for p in not_finite(v, f"{path}[{i}]")]
+    return []
+
+
+def _shown(path: Path, root: Path) -> str:
+    """``path`` relative to the checkout when inside it (notebooks run from there)."""
+    try:
+        return str(path.resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path)
+
+
+class _CheckedParameters(logging.Filter):
+    """Drops papermill's "Passed unknown parameter" warning: the study has checked every
+    parameter against the notebook's parameters cell before the run (``Study.load_params``),
+    and papermill's own check does not read annotations such as ``int | None``, so it
+    warns of parameters the notebook has."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Passed unknown parameter")
+
+
+logging.getLogger("papermill").addFilter(_CheckedParameters())
+
+
+
+
+class _CheckedParameters(logging.Filter):
+    """Drops papermill's "Passed unknown parameter" warning: the study has checked every
+    parameter against the notebook's parameters cell before the run (``Study.load_params``),
+    and papermill's own check does not read annotations such as ``int | None``, so it
+    warns of parameters the notebook has."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Passed unknown parameter")
+
+
+logging.getLogger("papermill").addFilter(_CheckedParameters())

@@ -1,0 +1,132 @@
+"""The runner's view of a results folder: where each run's executed notebook and record
+go, whether each run is up to date and why not, how long runs took, and the log of
+the runner's invocations (``runner.json``).
+
+A run is up to date when its record is sealed and unchanged (``mbold.provenance``),
+holds the fingerprint the run has today (its parameters, notebook source and the
+code of the ``mbold`` modules it runs) and the fingerprints of the runs it reads,
+and those are up to date in turn.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from mbold import cache, provenance
+from mbold.presets import Presets, Run
+
+
+class Records:
+    """The records of the results folder ``results`` (``root``: the checkout, whose
+    own committed records give earlier wall times when ``results`` is elsewhere)."""
+
+    def __init__(self, results: Path, root: Path):
+        self.results, self.root = Path(results), Path(root)
+
+    def paths(self, run: Run) -> tuple[Path, Path]:
+        base = self.results / run.preset
+        return base / "notebooks" / f"{run.stem}.ipynb", base / "records" / f"{run.stem}.json"
+
+    def record(self, run: Run) -> dict | None:
+        return read_json(self.paths(run)[1])
+
+    def status(self, runs: list[Run]) -> dict[str, str]:
+        """For every run of ``runs`` (a whole preset's plan, so that dependencies are
+        known): "" when up to date, else why it is not."""
+        out: dict[str, str] = {}
+        for run in runs:  # in execution order: a run's dependencies come first
+            rec = self.record(run)
+            if rec is None or not self.paths(run)[0].exists():
+                out[run.stem] = "no record"
+            elif provenance.sealed(rec) is None:
+                out[run.stem] = "the record has no seal: written before records were sealed"
+            elif not provenance.sealed(rec):
+                out[run.stem] = "the record was changed after its run wrote it"
+            elif rec.get("fingerprint") != run.fingerprint():
+                modules = provenance.changed(run.code(), rec.get("code"))
+                out[run.stem] = ("parameters or notebook changed" if rec.get("inputs") != run.inputs() else
+                                 f"code changed: {', '.join(modules)}" if modules else "code changed")
+            else:
+                ups, seen = Presets.upstream(run, runs), rec.get("upstream") or {}
+                stale = [u.stem for u in ups if out.get(u.stem)]
+                changed = [u.stem for u in ups if not out.get(u.stem)
+                           and seen.get(u.stem) != (self.record(u) or {}).get("fingerprint")]
+                # the same fingerprint, run again after this run began: its content may differ
+                # (its own upstream changed), and this run read the earlier one
+                began = rec.get("started") or rec.get("finished") or ""
+                again = [u.stem for u in ups if not out.get(u.stem) and u.stem not in changed
+                         and (self.record(u) or {}).get("finished", "") > began]
+                out[run.stem] = (f"depends on {', '.join(stale)}, not up to date" if stale else
+                                 f"{', '.join(changed)} changed since it ran" if changed else
+                                 f"{', '.join(again)} ran again since it ran" if again else "")
+        return out
+
+    def previous_wall_seconds(self, run: Run) -> float | None:
+        """How long the run took when it last ran: its record, even if out of date,
+        else, with results elsewhere (``--results``), the checkout's own record of it
+        (the committed results), so that a study in a new results folder still knows
+        which runs are long."""
+        own = self.paths(run)[1]
+        for path in (own, self.root / "results" / own.relative_to(self.results)):
+            seconds = (read_json(path) or {}).get("wall_seconds")
+            if isinstance(seconds, (int, float)):
+                return float(seconds)
+        return None
+
+
+
+def read_json(path: Path):
+    """The JSON in ``path``, or None when there is none or it cannot be read."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+class RunnerLog:
+    """``results/<preset>/runner.json``: each invocation of the runner, its number of
+    parallel jobs, when it started, how long it has been running (updated every
+    minute and after each run, so an interrupted invocation keeps its time) and the
+    runs it finished. A study resumed over several invocations took the sum. The
+    invocation is on file from the start, so that a notebook it runs (the tables)
+    counts it."""
+
+    def __init__(self, path: Path, jobs: int):
+        self.path = path
+        self.data = self.load(path)
+        self.t0 = time.time()
+        self.entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "jobs": jobs, "cores": os.cpu_count(),
+                      "seconds": 0.0, "runs": {}}
+        self.data["invocations"].append(self.entry)
+        self.beat()
+
+    @staticmethod
+    def load(path: Path) -> dict:
+        """The log at ``path`` (none yet: no invocations); one that cannot be read is
+        moved aside (``cache.move_aside``) with a warning, never silently replaced."""
+        if not path.exists():
+            return {"invocations": []}
+        try:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict) or not isinstance(data.get("invocations"), list):
+                raise ValueError("no list of invocations")
+            return data
+        except (OSError, ValueError) as e:
+            moved = cache.move_aside(path)
+            print(f"warning: {path} cannot be read ({e}); moved to {moved}, and the study's time on record "
+                  f"starts again from this invocation", file=sys.stderr, flush=True)
+            return {"invocations": []}
+
+    def beat(self) -> None:
+        self.entry["seconds"] = time.time() - self.t0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        cache.atomic_write_json(self.path, self.data)
+
+    def done(self, stem: str, seconds: float) -> None:
+        self.entry["runs"][stem] = round(seconds, 1)
+        self.beat()
+
+
