@@ -101,22 +101,7 @@ def _shown(path: Path, root: Path) -> str:
 
 class _CheckedParameters(logging.Filter):
     """Drops papermill's "Passed unknown parameter" warning: the study has checked every
-    parameter against the notebook's parameters cell before the run (``Study.load_params``),
-    and papermill's own check does not read annotations such as ``int | None``, so it
-    warns of parameters the notebook has."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return not record.getMessage().startswith("Passed unknown parameter")
-
-
-logging.getLogger("papermill").addFilter(_CheckedParameters())
-
-
-
-
-class _CheckedParameters(logging.Filter):
-    """Drops papermill's "Passed unknown parameter" warning: the study has checked every
-    parameter against the notebook's parameters cell before the run (``Study.load_params``),
+    parameter against the notebook's parameters cell before the run (``mbold.presets``),
     and papermill's own check does not read annotations such as ``int | None``, so it
     warns of parameters the notebook has."""
 
