@@ -70,7 +70,7 @@ def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = 
     study = Study()
     results_dir = Path(results_dir) if results_dir else study.results / preset
     command = f"python -m mbold run --preset {preset} --notebook a3_environments a1_distance a2_mpc --tasks {task}"
-    _, params, _, _ = study.load_params(preset, "a2_mpc")
+    _, params, _, _ = study.parameters.load_params(preset, "a2_mpc")
     p = {**study.notebook_defaults("a2_mpc"), **params}
     try:
         a2 = results.read_record(results_dir, "a2_mpc", task, seed)
@@ -78,7 +78,7 @@ def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = 
     except FileNotFoundError as e:
         raise NotCached(f"{e}; make it with: {command}") from None
     cfg = data.CollectConfig(task=task, episodes=p["episodes"], seed=p["dataset_seed"])
-    if not (cache.path("datasets", task, cfg.key(), code=data.CODE) / "meta.json").exists():
+    if not (data.dataset_folder(cfg) / "meta.json").exists():
         raise NotCached(f"the {task} dataset of preset {preset!r} is not in the cache ({cache.root()}); "
                         f"make it with: {command}")
     ds = data.collect(cfg, progress=False)
