@@ -7,7 +7,7 @@ PRESET ?= cpu
 # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 JOBS   ?= 2
 
-.PHONY: env system reproduce smoke test test-float32-avx2 nbval-store benchmarks lock clean-results lab
+.PHONY: env system reproduce smoke test test-float32-avx2 nbval-store benchmarks lock clean-results lab docs docs-check
 
 $(BIN)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +45,15 @@ test-float32-avx2: system
 lab: env
 	$(BIN)/python -m mbold.lab $(LAB_ARGS)
 
+# the study's website from the committed results of PRESET (docs/build.py), into build/site;
+# docs-check opens every page in headless Chromium (Debian's chromium package)
+DOCS_PRESET ?= cpu
+docs: env
+	$(BIN)/python docs/build.py --preset $(DOCS_PRESET)
+
+docs-check: docs
+	$(BIN)/python docs/check.py
+
 # store the executed smoke notebooks the nbval tests compare with
 nbval-store: env
 	$(BIN)/python tests/store_notebooks.py
@@ -56,5 +65,5 @@ benchmarks: system
 # Regenerate environment.lock from the dependencies declared in pyproject.toml.
 lock: env
 	$(BIN)/pip install --quiet pip-tools==7.6.2
-	$(BIN)/pip-compile --quiet --extra test --extra lab --strip-extras --no-emit-index-url \
+	$(BIN)/pip-compile --quiet --extra test --extra lab --extra docs --strip-extras --no-emit-index-url \
 	    --no-emit-find-links -o environment.lock pyproject.toml
