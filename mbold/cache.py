@@ -123,7 +123,7 @@ def path(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
     the modules whose code the artifact depends on (their digest joins the key)."""
     if code:
         key = {**key, "code": code_digest(*code)}
-    where = root() / kind / f"{name}-{digest(key)}"
+    where = folder(kind, name, key)
     where.mkdir(parents=True, exist_ok=True)
     if not (where / "key.json").exists():
         atomic_write_text(where / "key.json", json.dumps(key, sort_keys=True, indent=1, default=str))
@@ -137,6 +137,13 @@ def _tmp(target: Path, suffix: str = "") -> Path:
     return Path(tmp)
 
 
+def _raise_if_full(error: OSError, target: Path, nbytes: int) -> None:
+    """A ``DiskFull`` naming the folder when ``error`` is a full disk."""
+    if error.errno == errno.ENOSPC:
+        raise DiskFull(errno.ENOSPC, f"{target.parent}: the disk is full: {target.name} ({size(nbytes)}) could not "
+                                     f"be written, {size(shutil.disk_usage(target.parent).free)} are free") from error
+
+
 def atomic_write_bytes(target, data: bytes) -> None:
     target = Path(target)
     tmp = _tmp(target)
@@ -144,10 +151,8 @@ def atomic_write_bytes(target, data: bytes) -> None:
         tmp.write_bytes(data)
         os.replace(tmp, target)
     except OSError as e:
-        if e.errno != errno.ENOSPC:
-            raise
-        raise DiskFull(errno.ENOSPC, f"{target.parent}: the disk is full: {target.name} ({size(len(data))}) could "
-                                     f"not be written, {size(shutil.disk_usage(target.parent).free)} are free") from e
+        _raise_if_full(e, target, len(data))
+        raise
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -178,11 +183,8 @@ def atomic_savez(target, **arrays) -> None:
             np.savez(f, **arrays)
         os.replace(tmp, target)
     except OSError as e:
-        if e.errno != errno.ENOSPC:
-            raise
-        need = sum(np.asarray(a).nbytes for a in arrays.values())
-        raise DiskFull(errno.ENOSPC, f"{target.parent}: the disk is full: {target.name} ({size(need)}) could not be "
-                                     f"written, {size(shutil.disk_usage(target.parent).free)} are free") from e
+        _raise_if_full(e, target, sum(np.asarray(a).nbytes for a in arrays.values()))
+        raise
     finally:
         tmp.unlink(missing_ok=True)
 
