@@ -823,3 +823,33 @@ def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(
         logging.getLogger("papermill").warning("Passed unknown parameter: eval_goals")
         logging.getLogger("papermill").warning("Input notebook has no kernel")
     assert [r.getMessage() for r in caplog.records] == ["Input notebook has no kernel"]
+
+
+def test_no_module_imports_one_that_imports_it_back():
+    """The runner's pieces and the rest of the library form no import cycle (a module
+    importing its own package aside); the scheduler is given a plan and imports none
+    of the study's modules."""
+    import pkgutil
+
+    import mbold
+
+    names = ["mbold", *(m.name for m in pkgutil.walk_packages(mbold.__path__, "mbold."))]
+    graph = {}
+    for name in names:
+        path = provenance._origin(name)
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        graph[name] = {m for m in provenance._imports(provenance._parse(str(path), path.stat().st_mtime_ns), package)
+                       if m != name and not name.startswith(m + ".")}
+
+    def reachable(start):
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in graph.get(todo.pop(), ()):
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    cycles = [(a, b) for a in names for b in graph[a] if b in graph and a in reachable(b) and b != "mbold"]
+    assert not cycles
+    assert not reachable("mbold.scheduler") & {"mbold.study", "mbold.presets", "mbold.records", "mbold.execution"}
