@@ -21,27 +21,38 @@ import yaml
 from mbold import options, provenance
 from mbold.envs import TASKS
 
-# Execution order: a notebook may use the artifacts of the ones before it.
-NOTEBOOKS = ("a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc", "b4_sorb",
-             "c1_vae_distance", "c2_temporal_distance", "c3_q_policy", "a1_ablations", "b1_rig", "b2_dreamer", "tables")
-# The notebooks whose records or artifacts each notebook reads (every one reads a3's
-# dataset and test goals); a run waits for these alone, and is stale when one of them is.
-READS = {
-    "a3_environments": (),
-    "a1_distance": ("a3_environments",),
-    "a2_mpc": ("a3_environments", "a1_distance"),
-    "b5_visual_foresight": ("a3_environments", "a2_mpc"),
-    "b3_gcbc": ("a3_environments", "a2_mpc"),
-    "b4_sorb": ("a3_environments", "a1_distance", "a2_mpc", "b3_gcbc"),
-    "c1_vae_distance": ("a3_environments", "a1_distance", "a2_mpc"),
-    "c2_temporal_distance": ("a3_environments", "a1_distance", "a2_mpc"),
-    "c3_q_policy": ("a3_environments", "a1_distance", "a2_mpc"),
-    "a1_ablations": ("a3_environments", "a1_distance", "a2_mpc"),
-    "b1_rig": ("a3_environments", "a2_mpc"),
-    "b2_dreamer": ("a3_environments", "a2_mpc"),
+@dataclass(frozen=True)
+class Notebook:
+    """What the runner knows of a notebook: the notebooks whose records or artifacts it
+    reads (a run waits for these alone, and is stale when one of them is), whether it
+    computes on a device (a GPU where the cluster has them), and whether it runs once
+    per preset, after every other run, rather than per (task, seed)."""
+
+    reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
+    device: bool = True
+    study_wide: bool = False
+
+
+A2 = ("a3_environments", "a1_distance", "a2_mpc")
+# In execution order: a notebook may use the artifacts of the ones before it.
+NOTEBOOK = {
+    "a3_environments": Notebook(reads=(), device=False),
+    "a1_distance": Notebook(),
+    "a2_mpc": Notebook(reads=A2[:2]),
+    "b5_visual_foresight": Notebook(reads=("a3_environments", "a2_mpc")),
+    "b3_gcbc": Notebook(reads=("a3_environments", "a2_mpc")),
+    "b4_sorb": Notebook(reads=(*A2, "b3_gcbc")),
+    "c1_vae_distance": Notebook(reads=A2),
+    "c2_temporal_distance": Notebook(reads=A2),
+    "c3_q_policy": Notebook(reads=A2),
+    "a1_ablations": Notebook(reads=A2),
+    "b1_rig": Notebook(reads=("a3_environments", "a2_mpc")),
+    "b2_dreamer": Notebook(reads=("a3_environments", "a2_mpc")),
+    "tables": Notebook(reads=(), device=False, study_wide=True),  # reads every record
 }
-# Run once per preset, not per (task, seed), after the others (it reads every record).
-STUDY_WIDE = ("tables",)
+NOTEBOOKS = tuple(NOTEBOOK)
+READS = {name: nb.reads for name, nb in NOTEBOOK.items() if not nb.study_wide}
+STUDY_WIDE = tuple(name for name, nb in NOTEBOOK.items() if nb.study_wide)
 # Parameters that count something: at least 1 (0 allowed for the second set).
 POSITIVE = {"episodes", "n_goals", "eval_goals", "iterations", "batch_size", "knn_frames", "cql_actions",
             "log_every", "checkpoint_every", "eval_pairs", "diagnostics_pairs", "video_width", "video_iterations",

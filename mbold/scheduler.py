@@ -11,9 +11,9 @@ thread is free, executed on Dask workers.
   with ``dask-jobqueue``, or ``dask scheduler`` and ``dask worker`` by hand). Every
   worker must see the checkout, the results folder and the cache (``MBOLD_CACHE``)
   at the same paths.
-- A run that trains on a device asks for one ``GPU`` resource where the cluster's
-  workers have one, so two such runs never share a GPU; the dataset and tables
-  notebooks (``CPU_ONLY``) go to any worker.
+- A run that trains on a device (the plan says which) asks for one ``GPU`` resource
+  where the cluster's workers have one, so two such runs never share a GPU; the
+  others go to any worker.
 - Among the runs ready, the one of highest priority starts first: the run on the
   longest remaining path of work through the runs that read it, in the seconds the
   runner expects of each (``mbold.budget.fill``).
@@ -35,7 +35,6 @@ import importlib.util
 import os
 import time
 
-CPU_ONLY = ("a3_environments", "tables")  # notebooks that train nothing on a device
 TICK = 5.0  # seconds between looks at what the cluster is doing
 LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
 # Dask's settings for the runner's clusters (``client`` says why)
@@ -143,12 +142,13 @@ def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int) -> list
 
 
 def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, scheduler: str | None = None,
-              status_every: float = 600.0) -> list[dict]:
+              status_every: float = 600.0, on_device: set = frozenset()) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds; ``log``: the invocation's
-    ``RunnerLog`` (``done(stem, seconds)``, ``beat()``).
+    ``RunnerLog`` (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the
+    runs that compute on a device.
 
     A run is handed to Dask once the runs it reads have finished and a worker thread
     is free, the ready run of highest priority first. Runs carry no Dask
@@ -182,7 +182,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                 waiting.remove(run)
                 fut = c.submit(task, run, key=f"{run.stem}-{time.time_ns()}", pure=False,
                                priority=prio[run.stem],
-                               resources={"GPU": 1} if gpu and run.notebook not in CPU_ONLY else None)
+                               resources={"GPU": 1} if gpu and run.stem in on_device else None)
                 futures[run.stem], by_key[fut.key] = fut, run
             for key in _executing(c):
                 run = by_key.get(key)

@@ -29,8 +29,8 @@ from pathlib import Path
 
 from mbold import cache
 from mbold.envs import TASKS
-from mbold.execution import execute, not_finite  # noqa: F401  (not_finite: the runner's NaN check)
-from mbold.presets import NOTEBOOKS, READS, STUDY_WIDE, Presets, Run, StudyError  # noqa: F401  (re-exported)
+from mbold.execution import execute
+from mbold.presets import NOTEBOOK, NOTEBOOKS, READS, STUDY_WIDE, Presets, Run, StudyError  # noqa: F401
 from mbold.records import Records, RunnerLog
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,7 +116,7 @@ class Study:
         log = RunnerLog(self.results / preset / "runner.json", jobs)
         try:
             return dask_runs.run_graph(todo, ups, task, jobs, budget.fill(est.expected, todo), log, scheduler,
-                                       STATUS_EVERY)
+                                       STATUS_EVERY, on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device})
         finally:
             log.beat()
 
