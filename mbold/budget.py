@@ -18,11 +18,11 @@ The estimates, and what they rest on:
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from dataclasses import dataclass, field
-from pathlib import Path
+
+from mbold import cache
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
 KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
@@ -39,7 +39,7 @@ class Estimate:
     datasets: dict = field(default_factory=dict)  # a3 stem -> (params file, episodes, bytes)
 
     def line(self) -> str:
-        text = (f"estimate: {_size(self.disk)} to write to the cache, {_size(self.memory)} of memory at once, "
+        text = (f"estimate: {cache.size(self.disk)} to write to the cache, {cache.size(self.memory)} of memory at once, "
                 f"{self.seconds / 3600:.1f} h")
         if self.unknown:
             text += f" and {len(self.unknown)} runs whose time is not known yet"
@@ -97,22 +97,20 @@ def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
     """The estimate of ``todo``, printed; a ``StudyError`` naming the parameter file
     when it needs more disk or memory than there is, or more than ``MAX_HOURS``
     without ``confirmed``."""
-    from mbold import cache
     from mbold.presets import StudyError
 
     est = estimate(study, todo, jobs)
     print(est.line(), flush=True)
-    where = cache.root()
-    above = next((p for p in [where, *where.parents] if p.exists()), Path("/"))
-    free = shutil.disk_usage(above).free
+    where = cache.root()  # the runner has made it (Study.check_folders)
+    free = shutil.disk_usage(where).free
     if est.disk > free:
         stem, (path, episodes, need) = max(est.datasets.items(), key=lambda kv: kv[1][2])
-        raise StudyError(f"{path}: episodes = {episodes}: the datasets to collect need {_size(est.disk)} in the cache "
-                         f"({where}), and {_size(free)} are free ({stem} alone needs {_size(need)})")
+        raise StudyError(f"{path}: episodes = {episodes}: the datasets to collect need {cache.size(est.disk)} in the cache "
+                         f"({where}), and {cache.size(free)} are free ({stem} alone needs {cache.size(need)})")
     total = _memory()
     if total and est.memory > total:
-        raise StudyError(f"the runs to do need about {_size(est.memory)} of memory at once, and this machine has "
-                         f"{_size(total)}; fewer episodes or --jobs 1")
+        raise StudyError(f"the runs to do need about {cache.size(est.memory)} of memory at once, and this machine has "
+                         f"{cache.size(total)}; fewer episodes or --jobs 1")
     if est.seconds > MAX_HOURS * 3600 and not confirmed:
         raise StudyError(f"the runs to do should take about {est.seconds / 3600:.0f} h here, past {MAX_HOURS:.0f} h; "
                          f"run again with --yes to go on")
@@ -121,13 +119,11 @@ def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
 
 def _collect_rate(study, run) -> float | None:
     """Frames per second per worker of the task's last collection on record."""
-    own = study.paths(run)[1]
-    committed = sorted((study.root / "results").glob(f"*/records/{run.notebook}-{run.task}-s*.json"))
-    for path in (own, study.root / "results" / own.relative_to(study.results), *committed):
+    for rec in study.records.earlier(run, any_seed=True):
         try:
-            ds = json.loads(path.read_text())["dataset"]
+            ds = rec["dataset"]
             return float(ds["collect_fps"]) / max(1, int(ds["collect_workers"]))
-        except (OSError, ValueError, KeyError, TypeError):
+        except (KeyError, TypeError, ValueError):
             continue
     return None
 
@@ -139,9 +135,3 @@ def _memory() -> int | None:
         return int(psutil.virtual_memory().total)
     except Exception:  # noqa: BLE001 (no psutil: no memory check)
         return None
-
-
-def _size(n: float) -> str:
-    from mbold.cache import size
-
-    return size(n)

@@ -69,12 +69,24 @@ class Records:
         else, with results elsewhere (``--results``), the checkout's own record of it
         (the committed results), so that a study in a new results folder still knows
         which runs are long."""
-        own = self.paths(run)[1]
-        for path in (own, self.root / "results" / own.relative_to(self.results)):
-            seconds = (read_json(path) or {}).get("wall_seconds")
-            if isinstance(seconds, (int, float)):
-                return float(seconds)
+        for rec in self.earlier(run):
+            if isinstance(rec.get("wall_seconds"), (int, float)):
+                return float(rec["wall_seconds"])
         return None
+
+    def earlier(self, run: Run, any_seed: bool = False):
+        """The records of ``run`` there are, up to date or not: this folder's, then the
+        checkout's own (the committed results) when this folder is elsewhere, then,
+        with ``any_seed``, the checkout's records of the same notebook and task in any
+        preset and seed."""
+        own = self.paths(run)[1]
+        paths = [own, self.root / "results" / own.relative_to(self.results)]
+        if any_seed:
+            paths += sorted((self.root / "results").glob(f"*/records/{run.notebook}-{run.task}-s*.json"))
+        for path in paths:
+            rec = read_json(path)
+            if isinstance(rec, dict):
+                yield rec
 
 
 
