@@ -147,8 +147,6 @@ def disk_needed(cfg: "CollectConfig", root: Path | None = None) -> int:
     return max(0, cfg.episodes * per - have) + cfg.episodes * per
 
 
-
-
 _ENVS: dict = {}
 
 
