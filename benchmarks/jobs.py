@@ -54,7 +54,7 @@ def worker(kind: str, data: Path, threads: int) -> float:
         step = learner.update
     else:
         cfg = qfunction.QConfig()
-        sampler = GoalSampler(ds, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negative_goals,
+        sampler = GoalSampler(ds, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives("door"),
                               knn_frames=cfg.knn_frames, seed=0)
         learner = qfunction.QDistance("door", cfg)
         units = [sampler.batch(rng, cfg.batch_size) for _ in range(43)]

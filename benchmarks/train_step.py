@@ -54,7 +54,7 @@ def make(kind: str, precision: str, data: Path):
                      "q_shooting": (qpolicy.QShooting, qpolicy.QShootingConfig),
                      "sorb": (sorb.DistributionalQ, sorb.SoRBConfig)}[kind]
         cfg = conf(precision=precision)
-        sampler = goals.GoalSampler(ds, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negative_goals,
+        sampler = goals.GoalSampler(ds, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives("push"),
                                     knn_frames=cfg.knn_frames, seed=0, shared=cfg.negatives_share_transitions)
         return cls("push", cfg), lambda rng: sampler.batch(rng, cfg.batch_size)
     if kind == "gcbc":

@@ -36,7 +36,7 @@ class Estimate:
     seconds: float = 0.0  # of the runs whose time is known, over the jobs in parallel
     unknown: list = field(default_factory=list)  # runs whose time is not known
     expected: dict = field(default_factory=dict)  # stem -> seconds, or None where not known
-    datasets: dict = field(default_factory=dict)  # a3 stem -> (params file, episodes, bytes)
+    datasets: dict = field(default_factory=dict)  # a3 stem -> (the file setting its size, episodes, bytes)
 
     def line(self) -> str:
         text = (f"estimate: {cache.size(self.disk)} to write to the cache, {cache.size(self.memory)} of memory at once, "
@@ -48,28 +48,28 @@ class Estimate:
 
 def estimate(study, todo: list, jobs: int) -> Estimate:
     """What the runs ``todo`` of ``study`` need."""
-    from mbold import data
+    from mbold import data, settings
 
     est, memory = Estimate(), []
     cores = os.cpu_count() or 1
     for run in todo:
-        params = {**study.notebook_defaults(run.notebook), **run.params}
-        episodes = params.get("episodes")
+        shared = run.params.get("study", {})
+        cfg = settings.build(data.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
+            else None
         seconds = study.previous_wall_seconds(run)
         if run.notebook == "a3_environments":
-            cfg = data.CollectConfig(task=run.task, episodes=episodes, seed=run.seed)
-            folder = data.dataset_folder(cfg)
-            workers = params.get("workers") or max(1, cores // jobs)
+            episodes, folder = cfg.episodes, data.dataset_folder(cfg)
+            workers = run.params.get("evaluation", {}).get("workers") or max(1, cores // jobs)
             if not (folder / "meta.json").exists():
                 need = data.disk_needed(cfg, folder)
                 est.disk += need
-                est.datasets[run.stem] = (run.params_file, episodes, need)
+                est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
                 memory.append(workers * 2 * min(cfg.shard_size, episodes) * data.episode_bytes(run.task))
                 rate = _collect_rate(study, run)
                 if rate:  # the collection's time, whatever an earlier run of another size took
                     seconds = episodes * (data.EPISODE_STEPS + 1) / (rate * workers)
-        elif isinstance(episodes, int) and run.task is not None:
-            memory.append(int(TRAIN_SHARE * episodes * (data.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+        elif cfg is not None:
+            memory.append(int(TRAIN_SHARE * cfg.episodes * (data.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
         est.expected[run.stem] = seconds
         if seconds is None:
             est.unknown.append(run.stem)
@@ -105,7 +105,7 @@ def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
     free = shutil.disk_usage(where).free
     if est.disk > free:
         stem, (path, episodes, need) = max(est.datasets.items(), key=lambda kv: kv[1][2])
-        raise StudyError(f"{path}: episodes = {episodes}: the datasets to collect need {cache.size(est.disk)} in the cache "
+        raise StudyError(f"{path}: dataset.episodes = {episodes}: the datasets to collect need {cache.size(est.disk)} in the cache "
                          f"({where}), and {cache.size(free)} are free ({stem} alone needs {cache.size(need)})")
     total = _memory()
     if total and est.memory > total:

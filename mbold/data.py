@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold import cache
+from mbold import cache, settings
 from mbold.envs import SPECS, make
 from mbold.envs.sawyer import ENV_VERSION
 
@@ -54,6 +54,10 @@ class CollectConfig:
     beta: float = 0.5  # A.3: filtering coefficient of the correlated noise
     shard_size: int = 100  # episodes per atomically written shard
     split: tuple = (0.9, 0.05, 0.05)  # Table 2: train/val/test fractions, by trajectory
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("episodes", "shard_size"), at_least_0=("seed",), unit=("beta",),
+                       choices={"task": tuple(SPECS)})
 
     def noise_std(self) -> np.ndarray:
         return np.asarray(SPECS[self.task].noise_std)

@@ -8,12 +8,34 @@ Table 4's quantity and threshold.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from mbold import settings
 from mbold.envs import goal_distance, is_success, make
 from mbold.envs.testgoals import count, goal
+
+
+@dataclass
+class Evaluation:
+    """What a notebook measures and shows beside its method's settings; each notebook
+    reads the fields its declaration names (``mbold.presets.NOTEBOOK``)."""
+
+    eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
+    n_gifs: int = 3  # episode GIFs
+    workers: int = 0  # a3: collection processes (0: one per core)
+    video_eval_windows: int = 128  # a2: validation windows for the video model's PSNR and SSIM
+    replan_ablation: bool = True  # a2: also plan every 13 steps (A.2's ablation)
+    ladder_goals: int = 20  # a2: goals also planned with the true simulator (the ladder's first rungs)
+    curve_every: int = 50  # b2: updates between learning-curve evaluations (a multiple of the log's)
+    curve_goals: int = 20  # b2: test goals each learning-curve evaluation acts on
+    hand_reward: bool = True  # b2: on reaching, also B.2's end-effector distance reward
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals"),
+                       at_least_0=("n_gifs", "workers", "ladder_goals"))
 
 
 def episode_outcome(task: str, final: dict, g: dict) -> dict:

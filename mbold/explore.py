@@ -62,7 +62,7 @@ class Setup:
 
 def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = "auto") -> Setup:
     """The a2 run's dataset, goals, distance, video model and planner settings."""
-    from mbold import cache, data, results, video
+    from mbold import cache, data, results, settings, video
     from mbold.distances import qfunction
     from mbold.envs.testgoals import GoalConfig, load_or_make
     from mbold.study import Study
@@ -70,19 +70,18 @@ def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = 
     study = Study()
     results_dir = Path(results_dir) if results_dir else study.results / preset
     command = f"python -m mbold run --preset {preset} --notebook a3_environments a1_distance a2_mpc --tasks {task}"
-    _, params, _, _ = study.parameters.load_params(preset, "a2_mpc")
-    p = {**study.notebook_defaults("a2_mpc"), **params}
+    _, shared, _, _ = study.parameters.study(preset)
     try:
         a2 = results.read_record(results_dir, "a2_mpc", task, seed)
         a1 = results.read_record(results_dir, "a1_distance", task, seed)
     except FileNotFoundError as e:
         raise NotCached(f"{e}; make it with: {command}") from None
-    cfg = data.CollectConfig(task=task, episodes=p["episodes"], seed=p["dataset_seed"])
+    cfg = settings.build(data.CollectConfig, {**shared["dataset"], "task": task})
     if not (data.dataset_folder(cfg) / "meta.json").exists():
         raise NotCached(f"the {task} dataset of preset {preset!r} is not in the cache ({cache.root()}); "
                         f"make it with: {command}")
     ds = data.collect(cfg, progress=False)
-    goals = load_or_make(GoalConfig(task=task, n_goals=p["n_goals"], seed=p["goal_seed"]))
+    goals = load_or_make(settings.build(GoalConfig, {**shared["goals"], "task": task}))
     with _cached_only(command):
         qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device,
                                  progress=False)

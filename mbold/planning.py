@@ -23,7 +23,7 @@ The cost scores the frame the episode ends on when fewer than ``horizon`` steps
 remain: a plan made at step t of a 30-step episode imagines min(13, 30 - t)
 steps (the authors' release does the same; scoring a frame past the episode's end
 lets the hand pass through the goal). Where A.2 is silent the release made other
-choices, and ``CEMConfig``'s defaults follow it (measured in the README; ``CLASSIC``
+choices, and ``CEMConfig``'s defaults follow it (measured by benchmarks/planner_options.py, docs/methods.md; ``CLASSIC``
 gives textbook CEM): it executes the single cheapest sample of the last iteration
 rather than the mean, keeps the initial std instead of refitting it, weights the
 elites by exp(-(cost - min cost)) for the new mean, and executes a zero action at
@@ -42,7 +42,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from mbold import options
+from mbold import options, settings
 from mbold.data import filtered_noise
 from mbold.envs import SPECS
 
@@ -66,14 +66,9 @@ class CEMConfig:
     zero_first_action: bool = True  # a zero action at t = 0, then plans from two real frames (release)
 
     def __post_init__(self):
-        if self.executed not in options.CEM_EXECUTED:
-            raise ValueError(f"CEMConfig.executed must be one of {options.CEM_EXECUTED}, got {self.executed!r}")
-        if self.elite_weights not in options.CEM_ELITE_WEIGHTS:
-            raise ValueError(f"CEMConfig.elite_weights must be one of {options.CEM_ELITE_WEIGHTS}, "
-                             f"got {self.elite_weights!r}")
-        for name in ("samples", "iterations", "elites", "horizon", "execute", "episode_steps"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"CEMConfig.{name} must be at least 1, got {getattr(self, name)}")
+        settings.check(self, at_least_1=("samples", "iterations", "elites", "horizon", "execute", "episode_steps"),
+                       unit=("beta",), choices={"executed": options.CEM_EXECUTED,
+                                                "elite_weights": options.CEM_ELITE_WEIGHTS})
         if self.elites > self.samples:
             raise ValueError(f"CEMConfig.elites ({self.elites}) exceeds samples ({self.samples})")
 

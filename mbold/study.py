@@ -55,9 +55,6 @@ class Study:
     def notebook_defaults(self, name: str) -> dict:
         return self.parameters.notebook_defaults(name)
 
-    def notebook_types(self, name: str) -> dict:
-        return self.parameters.notebook_types(name)
-
     def plan(self, preset: str, notebooks=None, tasks=None, seeds=None) -> list[Run]:
         return self.parameters.plan(preset, notebooks, tasks, seeds)
 

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-# the groups a method belongs to, in the order the tables list them
-MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagnostic"
+from mbold.notebooks import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
 def _summary(d: dict) -> dict:
@@ -30,47 +29,12 @@ def mbold_run(a2_record: dict) -> dict:
 
 
 def record_outcomes(rec: dict) -> list[dict]:
-    """(method, group, success_rate, n_goals) of every controller a record evaluated."""
-    nb, out = rec.get("notebook"), []
-
-    def add(method, group, d):
-        if d is not None:
-            out.append({"method": method, "group": group, **_summary(d)})
-
-    if nb == "a3_environments":
-        add("no-op", REFERENCE, rec["controllers"]["noop"])
-        add("scripted (true state)", REFERENCE, rec["controllers"]["scripted"])
-    elif nb == "a2_mpc":
-        for run in rec["runs"].values():
-            main = run is mbold_run(rec)
-            add("MBOLD" if main else f"MBOLD, replan every {run['execute']}", MAIN if main else ABLATION, run)
-        if rec.get("ladder"):
-            add("true simulator, true-state cost (the planner's ceiling)", DIAGNOSTIC,
-                rec["ladder"]["simulator_true_cost"])
-            add("MBOLD, true simulator as model", DIAGNOSTIC, rec["ladder"]["simulator_learned_distance"])
-    elif nb == "b5_visual_foresight":
-        add("Visual Foresight", MAIN, rec)
-    elif nb == "b3_gcbc":
-        add("GCBC", MAIN, rec)
-    elif nb == "b4_sorb":
-        add("SoRB", MAIN, rec)
-    elif nb == "b1_rig":
-        add("RIG", MAIN, rec)
-    elif nb == "b2_dreamer":
-        for reward, run in rec["runs"].items():
-            add("Dreamer" if reward == "pixel_mse" else "Dreamer, end-effector reward", MAIN, run)
-    elif nb == "c1_vae_distance":
-        add("VAE distance", ABLATION, rec)
-    elif nb == "c2_temporal_distance":
-        add("temporal distance regression", ABLATION, rec)
-    elif nb == "c3_q_policy":
-        add("Q-function policy", ABLATION, rec["runs"]["q_policy"])
-        add("MBOLD's actor as policy", ABLATION, rec["runs"]["mbold_actor"])
-    elif nb == "a1_ablations":
-        names = {"no_cql": "MBOLD without CQL", "rewards_0_1": "MBOLD, rewards (0, 1)"}
-        for k, run in rec["runs"].items():
-            add(names.get(k, f"MBOLD, {k}"), ABLATION, run)
-    return out
+    """(method, group, success_rate, n_goals, per_goal) of every controller a record
+    evaluated, where its notebook's declaration says it lies (``NOTEBOOK[...].outcomes``)."""
+    declared = NOTEBOOK.get(rec.get("notebook"))
+    offered = declared.outcomes if declared else {}
+    found = ((method, group, at(rec, path)) for method, (path, group) in offered.items())
+    return [{"method": method, "group": group, **_summary(d)} for method, group, d in found if d is not None]
 
 
 def outcomes(records: list[dict]) -> pd.DataFrame:
@@ -124,6 +88,36 @@ def cell(mean: float, std: float, seeds, goals) -> str:
     return f"{mean:.2f}{spread} ({int(seeds)} x {int(goals)})"
 
 
+def wilson(successes: int, n: int) -> tuple[float, float]:
+    """The 95% Wilson interval of a success rate of ``successes`` in ``n``."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(n)).proportion_ci(0.95, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def front_markdown(records: list[dict], tasks=("reach", "push", "door")) -> str:
+    """The README's result table: each main method and reference per task on the
+    task's common goals, its success over every seed and goal with the 95% Wilson
+    interval: '0.90 [0.70, 0.97] (1 x 20)'."""
+    df = on_common_goals(outcomes(records))
+    df = df[df["group"].isin([MAIN, REFERENCE])].assign(successes=lambda d: d["success_rate"] * d["n_goals"])
+    lines = ["| method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
+    rank = {MAIN: 0, REFERENCE: 1}
+    for method in sorted(df["method"].unique(), key=lambda m: (rank[df[df["method"] == m]["group"].iloc[0]], m)):
+        cells = []
+        for task in tasks:
+            rows = df[(df["method"] == method) & (df["task"] == task)]
+            if rows.empty:
+                cells.append("—")
+                continue
+            k, n = int(round(rows["successes"].sum())), int(rows["n_goals"].sum())
+            lo, hi = wilson(k, n)
+            cells.append(f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({rows['seed'].nunique()} x {rows['n_goals'].min()})")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def markdown(table: pd.DataFrame) -> str:
     """A success table as Markdown: one column per task, cells from ``cell``."""
     tasks = list(dict.fromkeys(t for t, _ in table.columns))
@@ -140,21 +134,16 @@ def diagnostics_table(records: list[dict]) -> pd.DataFrame:
     the video model's mean PSNR against the copy baseline and the planner's time."""
     rows = []
     for r in records:
-        nb, base = r.get("notebook"), {"task": r.get("task"), "seed": r.get("seed")}
-        diags = []
-        if nb == "a1_distance":
-            diags = [("MBOLD Q-distance", r["diagnostics"])]
-        elif nb in ("b4_sorb", "c1_vae_distance", "c2_temporal_distance", "c3_q_policy"):
-            name = {"b4_sorb": "SoRB distributional Q", "c1_vae_distance": "VAE distance",
-                    "c2_temporal_distance": "temporal distance regression", "c3_q_policy": "random-shooting Q"}[nb]
-            diags = [(name, r["diagnostics"])]
-        elif nb == "a1_ablations":
-            diags = [(f"Q-distance, {k}", run["diagnostics"]) for k, run in r["runs"].items()]
-        for name, d in diags:
-            rows.append({**base, "cost": name, "spearman": d["spearman"], "auc": d["auc_future_vs_negative"],
-                         "spearman_hand_distance": d.get("spearman_hand_distance")})
-        if nb == "a2_mpc":
-            v = r["video"]
+        declared, base = NOTEBOOK.get(r.get("notebook")), {"task": r.get("task"), "seed": r.get("seed")}
+        if declared is None:
+            continue
+        for name, path in declared.diagnostics.items():
+            d = at(r, path)
+            if d:
+                rows.append({**base, "cost": name, "spearman": d["spearman"], "auc": d["auc_future_vs_negative"],
+                             "spearman_hand_distance": d.get("spearman_hand_distance")})
+        v = at(r, declared.video) if declared.video else None
+        if v:
             rows.append({**base, "cost": "video model", "psnr": float(np.mean(v["psnr"])),
                          "psnr_copy": float(np.mean(v["psnr_copy"])), "psnr_step13": v["psnr"][-1],
                          "psnr_copy_step13": v["psnr_copy"][-1], "seconds_per_plan": r["seconds_per_plan"]})
@@ -216,32 +205,15 @@ def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> 
     return "\n".join(lines) + "\n"
 
 
-# the learned model whose training curve a notebook's record keeps
-_CURVES = {"a1_distance": "MBOLD Q-distance", "a2_mpc": "video model", "b3_gcbc": "GCBC",
-           "b4_sorb": "SoRB distributional Q", "b1_rig": "RIG soft Q (critic loss)",
-           "b2_dreamer": "Dreamer world model",
-           "c1_vae_distance": "VAE distance", "c2_temporal_distance": "temporal distance regression",
-           "c3_q_policy": "random-shooting Q"}
-CURVE_MODELS = list(_CURVES.values())  # the order the figure shows them in
-
-
 def learning_curves(records: list[dict]) -> pd.DataFrame:
-    """One row per point of every learning curve the records keep (``train.curve``):
-    model, task, seed, metric, update, value."""
+    """One row per point of every learning curve the records keep (``train.curve``),
+    where their notebooks' declarations say (``NOTEBOOK[...].curves``): model, task,
+    seed, metric, update, value."""
     rows = []
     for r in records:
-        nb = r.get("notebook")
-        if nb == "a2_mpc":
-            curves = [(_CURVES[nb], r["video"].get("learning_curve"))]
-        elif nb == "a1_ablations":
-            curves = [(f"Q-distance, {k}", run.get("learning_curve")) for k, run in r["runs"].items()]
-        elif nb in _CURVES:
-            curves = [(_CURVES[nb], r.get("learning_curve"))]
-        else:
-            curves = []
-        if nb == "a1_distance" and r.get("diagnostics_curve"):  # validation Spearman along training
-            curves.append((f"{_CURVES[nb]}, validation", r["diagnostics_curve"]["spearman"]))
-        for model, c in curves:
+        declared = NOTEBOOK.get(r.get("notebook"))
+        for model, path in (declared.curves if declared else {}).items():
+            c = at(r, path)
             if c:
                 rows += [{"model": model, "task": r["task"], "seed": r["seed"], "metric": c["metric"],
                           "update": u, "value": v} for u, v in zip(c["update"], c["value"])]
@@ -289,22 +261,3 @@ def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | No
                  f"{diag['auc_future_vs_negative']:.2f} against {mbold_diag['auc_future_vs_negative']:.2f}")
     ahead = ". MBOLD ahead, as in the paper: " if paper_has_mbold_ahead else ". MBOLD ahead: "
     return said + ahead + ("yes." if m > o else "no: a tie." if m == o else "no.")
-
-
-def policy_table(results_dir, task: str, seed: int, dataset_seed: int, runs: dict) -> tuple[pd.DataFrame, dict]:
-    """A notebook's policies beside the references on the test goals: each of ``runs``
-    (name -> per-goal rows of ``mbold.evaluate``) on all goals and on the goals MBOLD
-    planned for, the a3 notebook's reference controllers, and MBOLD (the a2 record).
-    Returns (the table, MBOLD's summary)."""
-    from mbold import results
-    from mbold.evaluate import summarise
-
-    a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
-    mbold = summarise(mbold_run(results.read_record(results_dir, "a2_mpc", task, seed))["per_goal"])
-    table = pd.DataFrame({name: summarise(rows) for name, rows in runs.items()}).T
-    for ctrl, o in a3["controllers"].items():
-        table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
-    for name, rows in runs.items():
-        table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:mbold["n_goals"]]))
-    table.loc["mbold (a2)"] = pd.Series(mbold)
-    return table, mbold

@@ -33,7 +33,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from mbold import cache, train
+from mbold import cache, settings, train
 
 WINDOW = 15  # frames per training window: 2 context + 13 predicted
 
@@ -56,8 +56,9 @@ class VideoConfig:
     checkpoint_every: int = 1000  # updates per checkpoint
 
     def __post_init__(self):
-        if self.precision not in train.PRECISIONS:
-            raise ValueError(f"VideoConfig.precision must be one of {train.PRECISIONS}, got {self.precision!r}")
+        settings.check(self, at_least_1=("width", "kernel_size", "context", "horizon", "batch_size", "iterations",
+                                         "log_every", "checkpoint_every"), at_least_0=("cdna_kernels",),
+                       positive=("lr", "sampling_k"), choices={"precision": train.PRECISIONS})
 
 
 class ConvLSTM(nn.Module):

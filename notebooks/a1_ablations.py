@@ -24,41 +24,27 @@
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
-seed = 0  # training seed, and the seed of the MBOLD runs compared with
-preset = "smoke"
-results_dir = "results/smoke"
+seed = 0  # training seed, and the seed of the a1 and a2 runs it changes
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-eval_goals: int | None = None  # plan on the first eval_goals of them only (None: all), as in a2
-goal_seed = 2021  # seed of the test goals
-variants = ["no_cql", "rewards_0_1"]  # which ablations to run
-eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
-n_gifs = 1  # episode GIFs per variant
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
+ablations: dict | None = None  # which of A.1's ablations (mbold.distances.qfunction.Ablations)
+evaluation: dict | None = None  # validation pairs, GIFs per variant (mbold.evaluate.Evaluation)
 
 # %%
 import numpy as np
 import pandas as pd
 
-from mbold import results, tables, train, video
-from mbold.data import CollectConfig, collect
+from mbold import tables, train
 from mbold.distances import diagnostics, qfunction
-from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import summarise
-from mbold.planning import CEMConfig, run_on_goals
+from mbold.notebook import Session
 
-CHANGES = {"no_cql": {"cql": False}, "rewards_0_1": {"r_step": 0.0, "r_goal": 1.0}}
-unknown = sorted(set(variants) - set(CHANGES))
-if unknown or not variants:
-    raise ValueError(f"a1_ablations: variants must be some of {sorted(CHANGES)}, got {variants}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-a1 = results.read_record(results_dir, "a1_distance", task, seed)
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-vid = video.from_record(ds, a2, device=device)
-cem_cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
+nb = Session("a1_ablations", task, seed, preset, results_dir, record_path, study=study, ablations=ablations,
+             evaluation=evaluation)
+ds, variants, eval_pairs = nb.dataset, nb.config("ablations").variants, nb.evaluation.eval_pairs
+a1, (a2, _, _) = nb.read("a1_distance"), nb.mbold  # MBOLD's distance, video model and planner
 
 # %% [markdown]
 # ## Train, check and plan with each variant
@@ -66,12 +52,11 @@ cem_cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
 # %%
 runs = {}
 for name in variants:
-    cfg = qfunction.QConfig(**{**a1["config"], **CHANGES[name]})
-    q, log = qfunction.fit(task, ds, cfg, seed=seed, device=device)
+    cfg = qfunction.QConfig(**{**a1["config"], **qfunction.ABLATIONS[name]})
+    q, log = qfunction.fit(task, ds, cfg, seed=seed, device=nb.device)
     diag = diagnostics.summary(lambda o, g: q.cost(o, g).cpu().numpy(), ds, "val", n=eval_pairs, p=cfg.p, seed=seed)
-    out = run_on_goals(task, vid.imagine, q.cost, goals, cem_cfg, seed=seed, name=f"mbold_{name}", limit=eval_goals,
-                       gifs=n_gifs, gif_dir=f"{results_dir}/gifs/a1_ablations-{task}-s{seed}-{name}")
-    runs[name] = {**out, "change": CHANGES[name], "diagnostics": diag,
+    out = nb.plan(q.cost, f"mbold_{name}", gif_suffix=f"-{name}")
+    runs[name] = {**out, "change": qfunction.ABLATIONS[name], "diagnostics": diag,
                   "train_seconds": float(log["seconds"].iloc[-1]), "learning_curve": train.curve(log, "critic/bellman")}
 
 # %%
@@ -103,6 +88,5 @@ table
 # a difference, not its significance; the tables notebook gathers the seeds.
 
 # %%
-if record_path:
-    results.write_record(record_path, runs=runs, n_goals=n, summary=said,
-                         video_record=f"a2_mpc-{task}-s{seed}", distance_record=f"a1_distance-{task}-s{seed}")
+nb.close(runs=runs, n_goals=n, summary=said, video_record=f"a2_mpc-{task}-s{seed}",
+         distance_record=f"a1_distance-{task}-s{seed}")

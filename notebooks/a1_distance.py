@@ -28,40 +28,13 @@
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
-seed = 0  # training seed (the dataset is the a3 notebook's, seed 0)
-preset = "smoke"
-results_dir = "results/smoke"
+seed = 0  # training seed (the dataset is the study's)
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-iterations = 20  # updates (paper: 93,750)
-batch_size = 64  # Table 2: 32 future + 32 negative goals
-knn_frames = 200_000  # frames in the k-NN index (A.1: 200,000)
-p = 0.3  # future-goal relabeling parameter
-gamma = 0.8  # discount
-lr = 3e-4  # Adam, critics and actor
-polyak = 0.995  # target network Polyak factor
-policy_noise = 0.1  # target policy smoothing noise std
-noise_clip = 0.2  # its clip
-cql = True  # Lagrangian CQL (ablation: off)
-cql_actions = 10  # random actions per state in the CQL term
-cql_tau = {"reach": 3.0, "push": 3.0, "door": 10.0}  # CQL slack per task
-alpha_lr = 1e-3  # Adam on the CQL multiplier
-cql_gap = "release"  # "release": logsumexp - log N, averaged over the critics; "density": CQL(H)'s, per critic
-negative_goals = {"reach": False, "push": True, "door": True}  # k-NN negatives per task (release: none for reaching)
-negatives_share_transitions = True  # negatives reuse the future half's transitions, goal swapped (release)
-action_join = "fc1"  # the action enters after the critic's first linear layer (release) or with the "features"
-encoder = "appendix"  # A.1's encoder, or the "release" variant (4th conv stride 1)
-image_range = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
-r_step = 1.0  # reward per step (ablation: 0)
-r_goal = 10.0  # reward on reaching the goal (ablation: 1)
-clip_target = False  # clip Bellman targets to [Q_far, r_goal], the values a return can take (TD3: off)
-log_every = 5  # updates per row of the training log
-checkpoint_every = 10  # updates per checkpoint
-eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
-diagnostics_every = 10  # updates between the diagnostics logged along training (0: never)
-diagnostics_pairs = 100  # validation pairs for each of those
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): the dataset, the device
+method: dict | None = None  # the Q-distance (mbold.distances.qfunction.QConfig: Table 2)
+evaluation: dict | None = None  # validation pairs of the diagnostics (mbold.evaluate.Evaluation)
 
 # %%
 import time
@@ -71,34 +44,27 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, train
-from mbold.data import CollectConfig, collect
+from mbold import train
 from mbold.distances import diagnostics, qfunction
 from mbold.goals import GoalSampler, batch_arrays
+from mbold.notebook import Session
 
-figs = results.Figures(results_dir, f"a1_distance-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-cfg = qfunction.QConfig(gamma=gamma, lr=lr, polyak=polyak, policy_noise=policy_noise, noise_clip=noise_clip,
-                        r_step=r_step, r_goal=r_goal, cql=cql, cql_actions=cql_actions,
-                        cql_tau=float(cql_tau[task]), cql_gap=cql_gap, alpha_lr=alpha_lr, iterations=iterations,
-                        batch_size=batch_size, p=p, negative_goals=bool(negative_goals[task]),
-                        negatives_share_transitions=negatives_share_transitions, knn_frames=knn_frames,
-                        action_join=action_join, encoder=encoder, image_range=image_range, log_every=log_every,
-                        checkpoint_every=checkpoint_every, diagnostics_every=diagnostics_every,
-                        diagnostics_pairs=diagnostics_pairs, clip_target=clip_target)
-pd.Series(asdict(cfg), name="value").to_frame()
+nb = Session("a1_distance", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
+figs, ds, cfg = nb.figs, nb.dataset, nb.config("method")
+p, iterations, eval_pairs = cfg.p, cfg.iterations, nb.evaluation.eval_pairs
+pd.Series({**asdict(cfg), "cql_tau": cfg.tau(task), "negative_goals": cfg.negatives(task)}, name="value").to_frame()
 
 # %% [markdown]
 # ## The goals it learns from
 # Top row: a state and a future goal of its own trajectory. Bottom row: the same
 # state with a negative goal, the frame of another trajectory whose arm pose is
 # nearest to the future goal's: the arm agrees, the objects do not. (Whether the
-# learner is trained with negatives is the task's `negative_goals`; the release
-# trains reaching without them, since in a scene with nothing but the arm a frame
-# with the goal's arm pose is the goal.)
+# learner is trained with negatives is `negative_goals`, by default per task as in
+# the release, which trains reaching without them: in a scene with nothing but the
+# arm, a frame with the goal's arm pose is the goal.)
 
 # %%
-sampler = GoalSampler(ds, "train", p=p, knn_frames=knn_frames, seed=seed)
+sampler = GoalSampler(ds, "train", p=p, knn_frames=cfg.knn_frames, seed=seed)
 rng = np.random.default_rng(seed)
 n_show = 4
 fut = sampler.future(rng, n_show)
@@ -125,7 +91,7 @@ print(f"future goals: P(reached on this step) = {gaps['reached'].mean():.3f} (p 
 
 # %%
 t0 = time.perf_counter()
-learner, log = qfunction.fit(task, ds, cfg, seed=seed, device=device)
+learner, log = qfunction.fit(task, ds, cfg, seed=seed, device=nb.device)
 fit_seconds = time.perf_counter() - t0
 train_seconds = float(log["seconds"].iloc[-1])
 ms_per_update = 1000 * train_seconds / iterations
@@ -149,7 +115,7 @@ if len(along):  # A.1's diagnostics on validation pairs along training
     ax.set(xlabel="update", title="validation diagnostics along training", ylim=(0, 1)); ax.legend()
     fig.tight_layout()
     figs.save(fig, "diagnostics-along-training")
-if cql:
+if cfg.cql:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3))
     axes[0].plot(log["update"], log["cql/alpha"]); axes[0].set(title="CQL alpha", xlabel="update", yscale="log")
     axes[1].plot(log["update"], log["cql/gap1"], label="critic 1")
@@ -251,14 +217,10 @@ print({"updates": int(log["update"].iloc[-1]), "bellman": round(float(log["criti
        "spearman": round(float(diag["spearman"]), 2), "auc": round(float(diag["auc_future_vs_negative"]), 2)})
 
 # %%
-if record_path:
-    last = log.iloc[-1].to_dict()
-    results.write_record(
-        record_path, config=asdict(cfg), tau=learner.tau, device=str(learner.device),
-        iterations=iterations, train_seconds=train_seconds, fit_seconds=fit_seconds,
-        ms_per_update=ms_per_update, final_log={k: float(v) for k, v in last.items()},
-        learning_curve=train.curve(log, "critic/bellman"),
-        diagnostics_curve=({m: train.curve(log, f"diag/{m}") for m in ("spearman", "auc")} if len(along) else None),
-        diagnostics=diag, workspace=basin, dataset={"episodes": len(ds), "train": len(ds.split("train")),
-                                                    "val": len(val)},
-        figures=figs.saved)
+nb.close(config=asdict(cfg), tau=learner.tau, device=str(learner.device), iterations=iterations,
+         train_seconds=train_seconds, fit_seconds=fit_seconds, ms_per_update=ms_per_update,
+         final_log={k: float(v) for k, v in log.iloc[-1].to_dict().items()},
+         learning_curve=train.curve(log, "critic/bellman"),
+         diagnostics_curve={m: train.curve(log, f"diag/{m}") for m in ("spearman", "auc")} if len(along) else None,
+         diagnostics=diag, workspace=basin,
+         dataset={"episodes": len(ds), "train": len(ds.split("train")), "val": len(val)})

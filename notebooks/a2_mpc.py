@@ -29,36 +29,13 @@
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
 seed = 0  # the Q-distance's training seed (a1 notebook) and the planner's
-preset = "smoke"
-results_dir = "results/smoke"
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-eval_goals: int | None = None  # plan on the first eval_goals of them only (None: all)
-goal_seed = 2021  # seed of the test goals
-video_width = 4  # channels of the video model's first layer
-cdna_kernels = 4  # CDNA-transformed candidates per frame
-video_iterations = 10  # video model updates
-video_batch_size = 16  # reference notes: batch 16
-video_lr = 1e-3  # reference notes: Adam 1e-3
-sampling_k = 2000.0  # scheduled sampling's inverse-sigmoid parameter
-video_seed = 0  # one video model per task, shared by the seeds
-video_eval_windows = 16  # validation windows for PSNR and SSIM
-samples = 200  # Table 3: CEM samples per iteration
-cem_iterations = 3  # Table 3
-elites = 10  # Table 3
-horizon = 13  # Table 3
-execute = 6  # Table 3: actions executed per plan
-cem_clip_to_episode = True  # no plan imagines past the episode's last step (the release's rule)
-cem_executed = "best"  # execute the "best" sample of the last iteration (release) or the final "mean"
-cem_refit_std = False  # refit the std to the elites (release: no)
-cem_elite_weights = "exp"  # the elites' mean weighted by "exp" of minus the cost (release) or "uniform"
-cem_zero_first_action = True  # a zero action at t = 0, then plans from two real frames (release)
-replan_ablation = True  # also plan every 13 steps (A.2's ablation)
-ladder_goals = 1  # first goals also planned with the true simulator (the ladder's first two rungs)
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
+video_model: dict | None = None  # the video model (mbold.video.VideoConfig)
+planner: dict | None = None  # CEM (mbold.planning.CEMConfig: Table 3)
+evaluation: dict | None = None  # video metrics, replanning ablation, ladder, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 from dataclasses import asdict, replace
@@ -68,26 +45,25 @@ from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold import results, tables, train, video
-from mbold.data import CollectConfig, collect
+from mbold import tables, train, video
 from mbold.distances import qfunction
 from mbold.envs import make
-from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import summarise
-from mbold.planning import CEMConfig, SimulatorModel, TrueCost, run_on_goals
+from mbold.notebook import Session
+from mbold.planning import SimulatorModel, TrueCost, run_on_goals
 
-figs = results.Figures(results_dir, f"a2_mpc-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-a1 = results.read_record(results_dir, "a1_distance", task, seed)
+nb = Session("a2_mpc", task, seed, preset, results_dir, record_path, study=study, video_model=video_model,
+             planner=planner, evaluation=evaluation)
+figs, ds, goals, ev, device = nb.figs, nb.dataset, nb.goals, nb.evaluation, nb.device
+a1 = nb.read("a1_distance")
 qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device)
-vcfg = video.VideoConfig(width=video_width, cdna_kernels=cdna_kernels, iterations=video_iterations,
-                         batch_size=video_batch_size, lr=video_lr, sampling_k=sampling_k)
+vcfg = nb.config("video_model")
+video_seed = 0  # one video model per task, shared by the seeds and by every cost that plans with it
 vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
 video_seconds = float(vlog["seconds"].iloc[-1])
 inference_dtype = str(vid.inference_dtype).removeprefix("torch.")  # what the planner imagines in
 print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} parameters, "
-      f"{video_iterations} updates in {video_seconds:.0f} s on {vid.device}; the planner imagines in {inference_dtype}")
+      f"{vcfg.iterations} updates in {video_seconds:.0f} s on {vid.device}; the planner imagines in {inference_dtype}")
 
 # %% [markdown]
 # ## The video model
@@ -96,7 +72,7 @@ print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} paramete
 # that learned the dynamics beats the copy, most of all where things move.
 
 # %%
-pred = video.evaluate_prediction(vid, ds, "val", n=video_eval_windows, seed=seed)
+pred = video.evaluate_prediction(vid, ds, "val", n=ev.video_eval_windows, seed=seed)
 fig, axes = plt.subplots(1, 3, figsize=(15, 3.2))
 axes[0].plot(vlog["update"], vlog["video/l1"]); axes[0].set(title="L1 training loss", xlabel="update", yscale="log")
 steps_ahead = np.arange(1, len(pred["psnr"]) + 1)
@@ -125,19 +101,18 @@ pd.DataFrame({k: [np.mean(v)] for k, v in video_metrics.items()}, index=["mean o
 
 # %%
 env = make(task)
-cem_cfg = CEMConfig(samples=samples, iterations=cem_iterations, elites=elites, horizon=horizon, execute=execute,
-                    clip_to_episode=cem_clip_to_episode, executed=cem_executed, refit_std=cem_refit_std,
-                    elite_weights=cem_elite_weights, zero_first_action=cem_zero_first_action)
+cem_cfg = nb.config("planner")
+execute = cem_cfg.execute
 runs = {f"mbold (replan every {execute})": cem_cfg}
-if replan_ablation:
+if ev.replan_ablation:
     runs["mbold (replan every 13)"] = replace(cem_cfg, execute=13)
 outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
-                                limit=eval_goals, gifs=n_gifs if cfg is cem_cfg else 0,
-                                gif_dir=f"{results_dir}/gifs/a2_mpc-{task}-s{seed}-mbold")
+                                limit=nb.eval_goals, gifs=ev.n_gifs if cfg is cem_cfg else 0,
+                                gif_dir=nb.gif_dir("-mbold"))
             for label, cfg in runs.items()}
 table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
-a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
+a3 = nb.read("a3_environments", seed=nb.config("dataset").seed)  # a3 runs once per dataset
 for name, o in a3["controllers"].items():  # the a3 references on the same goals
     ref = summarise(o["per_goal"][:int(table["n_goals"].iloc[0])])
     table.loc[f"{name} (a3)", ["success_rate", "n_goals", "mean_final_distance"]] = [
@@ -157,6 +132,7 @@ table
 
 # %%
 ladder = {}
+ladder_goals = ev.ladder_goals
 if ladder_goals:
     true_sim = SimulatorModel(task, render=False)
     ceiling = run_on_goals(task, true_sim.imagine, TrueCost(task), goals, cem_cfg, seed=seed, name="ceiling",
@@ -186,7 +162,7 @@ said = [f"MBOLD reaches {main['success_rate']:.0%} of {n} {task} goals; the scri
         f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame "
         f"(mean over the 13 steps; {video_metrics['psnr'][-1]:.1f} against {video_metrics['psnr_copy'][-1]:.1f} dB "
         f"at the 13th)."]
-if replan_ablation:
+if ev.replan_ablation:
     r13 = outcomes["mbold (replan every 13)"]["success_rate"]
     said.append(f"Replanning every {execute} steps: {main['success_rate']:.0%}; every 13: {r13:.0%}.")
 if ladder:
@@ -201,13 +177,10 @@ print("\n".join(said))
 # notebook for the comparison across seeds).
 
 # %%
-if record_path:
-    results.write_record(
-        record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
-        mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
-        planner=asdict(cem_cfg), runs=outcomes, ladder=ladder, video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
-                              "parameters": sum(p.numel() for p in vid.model.parameters()),
-                              "inference_dtype": inference_dtype, "learning_curve": train.curve(vlog, "video/l1"),
-                              **video_metrics},
-        distance_record=f"a1_distance-{task}-s{seed}", summary=said, figures=figs.saved)
+nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_distance=main["mean_final_distance"],
+         seconds_per_plan=main["seconds_per_plan"], planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
+         video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
+                "parameters": sum(p.numel() for p in vid.model.parameters()), "inference_dtype": inference_dtype,
+                "learning_curve": train.curve(vlog, "video/l1"), **video_metrics},
+         distance_record=f"a1_distance-{task}-s{seed}", summary=said)
 env.close()

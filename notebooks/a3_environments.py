@@ -27,15 +27,12 @@
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
-seed = 0  # dataset seed
-preset = "smoke"
-results_dir = "results/smoke"
+seed = 0  # the run's seed (the start state shown; the dataset's seed is the study's)
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # random-policy episodes (paper: 10,000)
-workers = 0  # collection processes (0: one per core)
-n_goals = 5  # test goals (paper: 100)
-goal_seed = 2021  # seed of the test goals, shared by every method
-n_gifs = 2  # episode GIFs written per reference controller
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset and test goals
+evaluation: dict | None = None  # collection workers, GIFs per reference controller (mbold.evaluate.Evaluation)
 
 # %%
 import time
@@ -44,14 +41,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results
-from mbold.data import CollectConfig, collect
 from mbold.envs import SPECS, make
-from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import evaluate, summarise
+from mbold.notebook import Session
 from mbold.policies.scripted import NoOp, Scripted
 
-figs = results.Figures(results_dir, f"a3_environments-{task}-s{seed}")
+nb = Session("a3_environments", task, seed, preset, results_dir, record_path, study=study, evaluation=evaluation)
+figs = nb.figs
 spec = SPECS[task]
 env = make(task)
 pd.DataFrame({"value": [spec.action_scale, spec.hand_low, spec.hand_high, spec.noise_std,
@@ -78,9 +74,8 @@ figs.save(fig, "camera")
 # in the cache; a second run with the same parameters loads them.
 
 # %%
-cfg = CollectConfig(task=task, episodes=episodes, seed=seed)
 t0 = time.perf_counter()
-ds = collect(cfg, workers=workers or None)
+ds = nb.dataset
 load_seconds = time.perf_counter() - t0
 frames = ds.images.shape[0] * ds.images.shape[1]
 fps = frames * ds.meta["collected_episodes"] / max(len(ds), 1) / ds.meta["collect_seconds"] \
@@ -143,7 +138,8 @@ coverage
 # method in the study.
 
 # %%
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
+goals = nb.goals
+n_goals = nb.config("goals").n_goals
 n_show = min(4, n_goals)
 fig, axes = plt.subplots(2, n_show, figsize=(2.4 * n_show, 5), squeeze=False)
 for i in range(n_show):
@@ -176,8 +172,7 @@ goal_stats
 # %%
 outcomes = {}
 for controller in (NoOp(), Scripted()):
-    rows = evaluate(task, controller, goals, env=env, gifs=n_gifs,
-                    gif_dir=f"{results_dir}/gifs/a3_environments-{task}-s{seed}-{controller.name}")
+    rows = evaluate(task, controller, goals, env=env, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{controller.name}"))
     outcomes[controller.name] = {**summarise(rows), "per_goal": rows}
 table = pd.DataFrame({name: {"success rate": o["success_rate"], "mean final distance (m)": o["mean_final_distance"],
                              **({"success, every box within 5 cm": o["success_rate_every_box"]}
@@ -216,12 +211,7 @@ print({"episodes": len(ds), "images": list(ds.images.shape), "splits": {k: len(d
        **{f"{name}_distance": round(o["mean_final_distance"], 3) for name, o in outcomes.items()}})
 
 # %%
-if record_path:
-    results.write_record(
-        record_path,
-        dataset={"episodes": len(ds), "frames": int(frames), "collect_fps": fps,
-                 "collect_workers": ds.meta["workers"], "splits": {k: len(ds.split(k)) for k in ("train", "val", "test")}},
-        coverage=coverage, test_goals=goal_stats,
-        controllers={name: {k: v for k, v in o.items()} for name, o in outcomes.items()},
-        figures=figs.saved)
+nb.close(dataset={"episodes": len(ds), "frames": int(frames), "collect_fps": fps, "collect_workers": ds.meta["workers"],
+                 "splits": {k: len(ds.split(k)) for k in ("train", "val", "test")}},
+         coverage=coverage, test_goals=goal_stats, controllers={name: dict(o) for name, o in outcomes.items()})
 env.close()

@@ -26,29 +26,13 @@
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
 seed = 0  # training seed (VAE and SAC), and the seed of the MBOLD run compared with
-preset = "smoke"
-results_dir = "results/smoke"
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-goal_seed = 2021  # seed of the test goals
-latent = 8  # B.1: VAE latent size
-kl_weight = 1e-3  # B.1: weight of the KL term
-vae_iterations = 20  # VAE updates (B.1 does not say; C.1's VAE: 1,000 epochs)
-vae_batch_size = 32  # as C.1's VAE
-lr = 3e-4  # the VAE's Adam (as C.1) and SAC's (RLKit's and SB3's default)
-env_steps = 300  # SAC's online steps (B.1: 600 epochs of 1,000)
-layers = 6  # B.1: hidden layers of every MLP
-gamma = 0.95  # B.1
-learning_starts = 60  # random-action steps before the first update (RLKit: 1,000)
-curve_every = 150  # env steps between learning-curve points (a multiple of 30)
-curve_goals = 2  # test goals each learning-curve point acts on
-checkpoint_every = 150  # env steps between checkpoints (a multiple of 30)
-log_every = 5  # VAE updates per row of its training log
-vae_checkpoint_every = 10  # VAE updates per checkpoint
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
+vae_model: dict | None = None  # B.1's VAE (mbold.policies.rig.VAEConfig)
+method: dict | None = None  # B.1's latent MDP and SAC (mbold.policies.rig.RIGConfig)
+evaluation: dict | None = None  # GIFs (mbold.evaluate.Evaluation)
 
 # %%
 import time
@@ -58,21 +42,20 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, tables, train
-from mbold.data import CollectConfig, collect
+from mbold import tables, train
 from mbold.distances import vae
-from mbold.envs.testgoals import GoalConfig, load_or_make
 from mbold.evaluate import evaluate, summarise
+from mbold.notebook import Session
 from mbold.policies import rig
 
-figs = results.Figures(results_dir, f"b1_rig-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-vae_cfg = vae.VAEConfig(latent=latent, kl_weight=kl_weight, lr=lr, batch_size=vae_batch_size,
-                        iterations=vae_iterations, log_every=log_every, checkpoint_every=vae_checkpoint_every)
+nb = Session("b1_rig", task, seed, preset, results_dir, record_path, study=study, vae_model=vae_model, method=method,
+             evaluation=evaluation)
+figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+vae_cfg, cfg = nb.config("vae_model"), nb.config("method")
+latent, env_steps = vae_cfg.latent, cfg.env_steps
 encoder, vae_log = vae.fit(ds, vae_cfg, seed=seed, device=device)
 vae_seconds = float(vae_log["seconds"].iloc[-1])
-print(f"VAE: {vae_iterations} updates in {vae_seconds:.0f} s on {encoder.device}")
+print(f"VAE: {vae_cfg.iterations} updates in {vae_seconds:.0f} s on {encoder.device}")
 
 # %% [markdown]
 # ## The VAE and its latent space
@@ -111,8 +94,6 @@ latent_spread
 
 # %%
 step_seconds = rig.seconds_per_env_step(task, encoder, seed=seed)
-cfg = rig.RIGConfig(env_steps=env_steps, layers=layers, gamma=gamma, learning_starts=learning_starts, lr=lr,
-                    eval_every=curve_every, eval_goals=curve_goals, checkpoint_every=checkpoint_every)
 policy, log = rig.fit(task, encoder, ds, goals, cfg, seed=seed, device=device)
 train_seconds = float(log["seconds"].iloc[-1])
 throughput = {"env_steps": env_steps, "train_seconds": train_seconds,
@@ -124,7 +105,7 @@ print(f"SAC: {env_steps} env steps in {train_seconds:.0f} s ({throughput['env_st
 fig, axes = plt.subplots(1, 3, figsize=(12, 3))
 axes[0].plot(log["env_steps"], log["return"]); axes[0].set(title="return (last 10 episodes, prior goals)")
 axes[1].plot(log["env_steps"], log["test_success"], marker="o")
-axes[1].set(title=f"success on the first {curve_goals} test goals", ylim=(-0.05, 1.05))
+axes[1].set(title=f"success on the first {cfg.eval_goals} test goals", ylim=(-0.05, 1.05))
 axes[2].plot(log["env_steps"], log["critic_loss"]); axes[2].set(title="critic loss", yscale="log")
 for ax in axes:
     ax.set_xlabel("env steps")
@@ -139,10 +120,10 @@ pd.DataFrame([throughput])
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b1_rig-{task}-s{seed}")
+rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir())
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
-table, mbold = tables.policy_table(results_dir, task, seed, dataset_seed, {"rig": rows})
+table, mbold = nb.beside_references({"rig": rows})
 same = summarise(rows[:mbold["n_goals"]])
 verdict = (f"RIG reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals after {env_steps:,} "
            f"online steps. " + tables.beside_mbold("RIG", task, same, mbold))
@@ -159,10 +140,8 @@ table
 # the two spread apart). The sentence above sets ours beside MBOLD's.
 
 # %%
-if record_path:
-    results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), vae_config=asdict(vae_cfg),
-                         vae_seconds=vae_seconds, train_seconds=train_seconds, eval_seconds=eval_seconds,
-                         throughput=throughput, latent_spread=latent_spread,
-                         test_curve={"env_steps": log["env_steps"].tolist(), "success": log["test_success"].tolist(),
-                                     "goals": curve_goals},
-                         learning_curve=train.curve(log, "critic_loss"), figures=figs.saved, summary=verdict)
+nb.close(**out, per_goal=rows, config=asdict(cfg), vae_config=asdict(vae_cfg), vae_seconds=vae_seconds,
+         train_seconds=train_seconds, eval_seconds=eval_seconds, throughput=throughput, latent_spread=latent_spread,
+         test_curve={"env_steps": log["env_steps"].tolist(), "success": log["test_success"].tolist(),
+                     "goals": cfg.eval_goals},
+         learning_curve=train.curve(log, "critic_loss"), summary=verdict)

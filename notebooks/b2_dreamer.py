@@ -26,50 +26,36 @@
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
 seed = 0  # training seed, and the seed of the MBOLD run compared with
-preset = "smoke"
-results_dir = "results/smoke"
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-goal_seed = 2021  # seed of the test goals
-iterations = 4  # updates of model, actor and value (B.2: 2,000)
-batch_size = 4  # sequences per batch (Dreamer: 50)
-batch_length = 10  # frames per sequence (Dreamer: 50; trajectories have 31)
-imagine_starts = 0  # posterior states imagination starts from (0: all, as Dreamer)
-hand_reward = True  # on reaching, also B.2's end-effector distance reward
-log_every = 2  # updates per row of the training log
-checkpoint_every = 2  # updates per checkpoint
-curve_every = 2  # updates between learning-curve evaluations (a multiple of log_every)
-curve_goals = 1  # test goals each learning-curve evaluation acts on
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
+method: dict | None = None  # B.2's Dreamer (mbold.policies.dreamer.DreamerConfig; its reward is set per run below)
+evaluation: dict | None = None  # learning curve, the end-effector reward run, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from mbold import results, tables, train, video
-from mbold.data import CollectConfig, collect
-from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold import tables, train, video
 from mbold.evaluate import evaluate, summarise
+from mbold.notebook import Session
 from mbold.policies import dreamer
 
-figs = results.Figures(results_dir, f"b2_dreamer-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-rewards = ["pixel_mse"] + (["ee_distance"] if task == "reach" and hand_reward else [])
+nb = Session("b2_dreamer", task, seed, preset, results_dir, record_path, study=study, method=method,
+             evaluation=evaluation)
+figs, ds, goals, ev = nb.figs, nb.dataset, nb.goals, nb.evaluation
+iterations = nb.config("method").iterations
+rewards = ["pixel_mse"] + (["ee_distance"] if task == "reach" and ev.hand_reward else [])
 learners, logs, configs = {}, {}, {}
 for reward in rewards:
-    configs[reward] = dreamer.DreamerConfig(reward=reward, iterations=iterations, batch_size=batch_size,
-                                            batch_length=batch_length, imagine_starts=imagine_starts,
-                                            log_every=log_every, checkpoint_every=checkpoint_every)
-    learners[reward], logs[reward] = dreamer.fit(ds, configs[reward], seed=seed, device=device, goals=goals,
-                                                 curve_goals=curve_goals, curve_every=curve_every)
+    configs[reward] = replace(nb.config("method"), reward=reward)
+    learners[reward], logs[reward] = dreamer.fit(ds, configs[reward], seed=seed, device=nb.device, goals=goals,
+                                                 curve_goals=ev.curve_goals, curve_every=ev.curve_every)
     seconds = float(logs[reward]["seconds"].iloc[-1])
     print(f"{reward}: {iterations} updates in {seconds:.0f} s ({seconds / iterations:.2f} s each) "
           f"on {learners[reward].device}")
@@ -83,7 +69,7 @@ for reward in rewards:
 # %%
 panels = [("model/image_nll", "image NLL", "log"), ("model/reward_nll", "reward NLL", "log"),
           ("model/kl", "KL (free nats 3)", "linear"), ("imagined/return", "imagined return", "linear"),
-          ("value/loss", "value loss", "log"), ("test_success", f"success, first {curve_goals} test goals", "linear")]
+          ("value/loss", "value loss", "log"), ("test_success", f"success, first {ev.curve_goals} test goals", "linear")]
 fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3))
 for reward, log in logs.items():
     for ax, (col, title, scale) in zip(axes, panels):
@@ -140,15 +126,13 @@ runs, rows_of = {}, {}
 t0 = time.perf_counter()
 for reward, learner in learners.items():
     rows_of[reward] = evaluate(task, dreamer.DreamerPolicy(learner), goals, progress=True,
-                               gifs=n_gifs if reward == "pixel_mse" else 0,
-                               gif_dir=f"{results_dir}/gifs/b2_dreamer-{task}-s{seed}")
+                               gifs=ev.n_gifs if reward == "pixel_mse" else 0, gif_dir=nb.gif_dir())
     runs[reward] = {**summarise(rows_of[reward]), "per_goal": rows_of[reward], "config": asdict(configs[reward]),
                     "train_seconds": float(logs[reward]["seconds"].iloc[-1]),
                     "learning_curve": train.curve(logs[reward], "model/loss"),
                     "test_curve": train.curve(logs[reward], "test_success") if "test_success" in logs[reward] else None}
 eval_seconds = time.perf_counter() - t0
-table, mbold = tables.policy_table(results_dir, task, seed, dataset_seed,
-                                   {f"dreamer ({r})": rows for r, rows in rows_of.items()})
+table, mbold = nb.beside_references({f"dreamer ({r})": rows for r, rows in rows_of.items()})
 main = runs["pixel_mse"]
 verdict = (f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
            + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs else "")
@@ -164,8 +148,6 @@ table
 # which reads the true state, does better. The sentence above sets ours beside MBOLD's.
 
 # %%
-if record_path:
-    results.write_record(record_path, success_rate=main["success_rate"], n_goals=main["n_goals"],
-                         mean_final_distance=main["mean_final_distance"], runs=runs, open_loop=open_loop,
-                         eval_seconds=eval_seconds, learning_curve=main["learning_curve"], figures=figs.saved,
-                         summary=verdict)
+nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_distance=main["mean_final_distance"],
+         runs=runs, open_loop=open_loop, eval_seconds=eval_seconds, learning_curve=main["learning_curve"],
+         summary=verdict)

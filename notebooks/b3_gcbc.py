@@ -23,21 +23,12 @@
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
 seed = 0  # training seed
-preset = "smoke"
-results_dir = "results/smoke"
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-goal_seed = 2021  # seed of the test goals
-iterations = 20  # updates (B.3: 3,125,000, 1,000 epochs)
-batch_size = 32  # B.3
-lr = 3e-4  # B.3: the Q-distance's optimiser and learning rate
-log_every = 5  # updates per row of the training log
-checkpoint_every = 10  # updates per checkpoint
-eval_pairs = 200  # validation pairs for the action error
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
+method: dict | None = None  # B.3's training (mbold.policies.gcbc.GCBCConfig)
+evaluation: dict | None = None  # validation pairs of the action error, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 import time
@@ -45,23 +36,18 @@ from dataclasses import asdict
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 
-from mbold import results, tables, train
-from mbold.data import CollectConfig, collect
-from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold import tables, train
 from mbold.evaluate import evaluate, summarise
 from mbold.goals import uniform_pairs
+from mbold.notebook import Session
 from mbold.policies import gcbc
 
-figs = results.Figures(results_dir, f"b3_gcbc-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-cfg = gcbc.GCBCConfig(lr=lr, batch_size=batch_size, iterations=iterations, log_every=log_every,
-                      checkpoint_every=checkpoint_every)
-policy, log = gcbc.fit(ds, cfg, seed=seed, device=device)
+nb = Session("b3_gcbc", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
+figs, ds, goals, cfg = nb.figs, nb.dataset, nb.goals, nb.config("method")
+policy, log = gcbc.fit(ds, cfg, seed=seed, device=nb.device)
 train_seconds = float(log["seconds"].iloc[-1])
-print(f"{iterations} updates in {train_seconds:.0f} s on {policy.device}")
+print(f"{cfg.iterations} updates in {train_seconds:.0f} s on {policy.device}")
 
 # %% [markdown]
 # ## Training and held-out action error
@@ -71,7 +57,7 @@ print(f"{iterations} updates in {train_seconds:.0f} s on {policy.device}")
 # about which way the goal lies.
 
 # %%
-val = uniform_pairs(ds, "val", np.random.default_rng(seed), eval_pairs)
+val = uniform_pairs(ds, "val", np.random.default_rng(seed), nb.evaluation.eval_pairs)
 pred = policy.policy(val["obs"], val["goal"])
 err = {"val_mse": float(((pred - val["action"]) ** 2).mean()), "zero_action_mse": float((val["action"] ** 2).mean())}
 fig, ax = plt.subplots(figsize=(5, 3))
@@ -89,18 +75,11 @@ err
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b3_gcbc-{task}-s{seed}")
+rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir())
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
-table = pd.DataFrame({"gcbc": out}).T
-a3 = results.read_record(results_dir, "a3_environments", task, dataset_seed)
-for ctrl, o in a3["controllers"].items():
-    table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-mbold = summarise(tables.mbold_run(a2)["per_goal"])
+table, mbold = nb.beside_references({"gcbc": rows})
 same = summarise(rows[:mbold["n_goals"]])
-table.loc["gcbc (MBOLD's goals)"] = pd.Series(same)
-table.loc["mbold (a2)"] = pd.Series(mbold)
 verdict = (f"GCBC reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals. "
            + tables.beside_mbold("GCBC", task, same, mbold))
 print(verdict)
@@ -114,7 +93,5 @@ table
 # MBOLD's; the tables notebook gathers the seeds.
 
 # %%
-if record_path:
-    results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds,
-                         eval_seconds=eval_seconds, action_error=err, figures=figs.saved,
-                         learning_curve=train.curve(log, "gcbc/mse"), summary=verdict)
+nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
+         action_error=err, learning_curve=train.curve(log, "gcbc/mse"), summary=verdict)

@@ -24,22 +24,13 @@
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
-seed = 0  # training seed (the a1 and b3 notebooks' seed)
-preset = "smoke"
-results_dir = "results/smoke"
+seed = 0  # training seed, and the seed of the a1, b3 and MBOLD runs it reads
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-goal_seed = 2021  # seed of the test goals
-eval_goals: int | None = None  # act on the first eval_goals of them only (None: all), as the planners
-iterations = 20  # critic updates (B.4: 300 epochs, as MBOLD's distance)
-bins = 10  # B.4: distance bins
-graph_size = 20  # B.4: dataset frames in the graph (2,000)
-maxdist = 4.0  # B.4: longest edge, in steps
-eval_pairs = 200  # validation pairs for the distance's diagnostics
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
+method: dict | None = None  # B.4's critic and graph over the a1 run's Q-learning (mbold.policies.sorb.SoRBConfig)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 import time
@@ -49,24 +40,23 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import results, tables, train
-from mbold.data import CollectConfig, collect
+from mbold import settings, tables, train
 from mbold.distances import diagnostics, qfunction
 from mbold.envs import make
-from mbold.envs.testgoals import GoalConfig, goal, load_or_make
+from mbold.envs.testgoals import goal
 from mbold.evaluate import evaluate, summarise
+from mbold.notebook import Session
 from mbold.policies import gcbc, sorb
 
-figs = results.Figures(results_dir, f"b4_sorb-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-a1 = results.read_record(results_dir, "a1_distance", task, seed)
-b3 = results.read_record(results_dir, "b3_gcbc", task, seed)
-base = {k: v for k, v in a1["config"].items() if k not in ("cql", "iterations")}
-cfg = sorb.SoRBConfig(**base, cql=False, iterations=iterations, bins=bins, graph_size=graph_size, maxdist=maxdist)
+nb = Session("b4_sorb", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
+figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+a1, b3 = nb.read("a1_distance"), nb.read("b3_gcbc")
+base = {k: v for k, v in a1["config"].items() if k not in ("cql", "iterations")}  # A.1's Q-learning, as the a1 run's
+cfg = settings.build(sorb.SoRBConfig, {**base, **nb.params["method"]}, task)
+iterations, maxdist = cfg.iterations, cfg.maxdist
 policy_net, _ = gcbc.fit(ds, gcbc.GCBCConfig(**b3["config"]), seed=seed, device=device)  # the b3 policy, cached
-pd.Series({k: v for k, v in asdict(cfg).items() if k in ("bins", "iterations", "batch_size", "graph_size", "maxdist",
-                                                          "negative_goals", "lr")}, name="value").to_frame()
+shown = ("bins", "iterations", "batch_size", "graph_size", "maxdist", "lr")
+pd.Series({**{k: getattr(cfg, k) for k in shown}, "negative_goals": cfg.negatives(task)}, name="value").to_frame()
 
 # %% [markdown]
 # ## The distributional distance
@@ -87,7 +77,7 @@ axes[1].set(title="expected distance of the batch (steps)", xlabel="update"); ax
 fig.tight_layout()
 figs.save(fig, "training")
 cost = lambda obs, g: critic.cost(obs, g).cpu().numpy()  # noqa: E731
-diag = diagnostics.summary(cost, ds, "val", n=eval_pairs, p=cfg.p, seed=seed)
+diag = diagnostics.summary(cost, ds, "val", n=nb.evaluation.eval_pairs, p=cfg.p, seed=seed)
 diag
 
 # %% [markdown]
@@ -123,8 +113,8 @@ graph_stats
 # %%
 controller = sorb.SoRBPolicy(critic, graph, policy_net)
 t0 = time.perf_counter()
-rows = evaluate(task, controller, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/b4_sorb-{task}-s{seed}",
-                limit=eval_goals)
+rows = evaluate(task, controller, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+                limit=nb.eval_goals)
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 g0 = goal(goals, 0)  # the first episode again (the same actions: GCBC and the simulator are deterministic)
@@ -149,8 +139,7 @@ for ax in axes.ravel():
 figs.save(fig, "waypoints")
 via_graph = float(np.mean([s["node"] is not None for s in replay.log]))
 table = pd.DataFrame({"sorb": out}).T
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-mbold = summarise(tables.mbold_run(a2)["per_goal"])
+mbold = summarise(tables.mbold_run(nb.read("a2_mpc"))["per_goal"])
 same = summarise(rows[:mbold["n_goals"]])
 table.loc["sorb (MBOLD's goals)"] = pd.Series(same)
 table.loc["gcbc (b3)"] = pd.Series(summarise(b3["per_goal"]))
@@ -168,7 +157,6 @@ table
 # sentence above sets this run beside MBOLD's and GCBC's on the same goals.
 
 # %%
-if record_path:
-    results.write_record(record_path, **out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds,
-                         eval_seconds=eval_seconds, diagnostics=diag, graph=graph_stats, via_graph=via_graph,
-                         learning_curve=train.curve(log, "critic/cross_entropy"), figures=figs.saved, summary=verdict)
+nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
+         diagnostics=diag, graph=graph_stats, via_graph=via_graph,
+         learning_curve=train.curve(log, "critic/cross_entropy"), summary=verdict)

@@ -24,48 +24,29 @@
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
 seed = 0  # training seed, and the seed of the MBOLD run compared with
-preset = "smoke"
-results_dir = "results/smoke"
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-eval_goals: int | None = None  # plan on the first eval_goals of them only (None: all), as in a2
-goal_seed = 2021  # seed of the test goals
-latent = 256  # C.1: latent size
-kl_weight = 1e-5  # C.1: weight of the KL term
-iterations = 20  # updates (C.1: 3,125,000, 1,000 epochs)
-batch_size = 32  # C.1
-lr = 3e-4  # C.1: the Q-distance's optimiser and learning rate
-log_every = 5  # updates per row of the training log
-checkpoint_every = 10  # updates per checkpoint
-eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
-p = 0.3  # future-goal parameter of the AUC's positives (as A.1)
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
+method: dict | None = None  # C.1's beta-VAE (mbold.distances.vae.VAEConfig)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 from dataclasses import asdict
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 
-from mbold import results, tables, train, video
-from mbold.data import CollectConfig, collect
-from mbold.distances import diagnostics, vae
-from mbold.envs.testgoals import GoalConfig, load_or_make
-from mbold.evaluate import summarise
-from mbold.planning import CEMConfig, run_on_goals
+from mbold import train
+from mbold.distances import vae
+from mbold.notebook import Session
 
-figs = results.Figures(results_dir, f"c1_vae_distance-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-cfg = vae.VAEConfig(latent=latent, kl_weight=kl_weight, lr=lr, batch_size=batch_size, iterations=iterations,
-                    log_every=log_every, checkpoint_every=checkpoint_every)
-model, log = vae.fit(ds, cfg, seed=seed, device=device)
+nb = Session("c1_vae_distance", task, seed, preset, results_dir, record_path, study=study, method=method,
+             evaluation=evaluation)
+figs, ds, cfg = nb.figs, nb.dataset, nb.config("method")
+model, log = vae.fit(ds, cfg, seed=seed, device=nb.device)
 train_seconds = float(log["seconds"].iloc[-1])
-print(f"{iterations} updates in {train_seconds:.0f} s on {model.device}")
+print(f"{cfg.iterations} updates in {train_seconds:.0f} s on {model.device}")
 
 # %% [markdown]
 # ## Training and reconstructions
@@ -96,9 +77,8 @@ figs.save(fig, "reconstructions")
 # negative goals (frames with the same arm pose from other trajectories).
 
 # %%
-diag = diagnostics.summary(model.distance, ds, "val", n=eval_pairs, p=p, seed=seed)
-a1 = results.read_record(results_dir, "a1_distance", task, seed)
-pd.DataFrame({"vae latent distance": diag, "mbold Q-distance (a1)": {k: a1["diagnostics"][k] for k in diag}}).T
+diag, table = nb.diagnostics(model.distance, "vae latent distance")
+table
 
 # %% [markdown]
 # ## Planning with it
@@ -106,16 +86,9 @@ pd.DataFrame({"vae latent distance": diag, "mbold Q-distance (a1)": {k: a1["diag
 # the goal as the cost.
 
 # %%
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-vid = video.from_record(ds, a2, device=device)
-cem_cfg = CEMConfig(**a2["planner"])  # the planner MBOLD used (a2)
-out = run_on_goals(task, vid.imagine, model.cost, goals, cem_cfg, seed=seed, name="vae_distance",
-                   limit=eval_goals, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c1_vae_distance-{task}-s{seed}")
-mbold = summarise(tables.mbold_run(a2)["per_goal"][:out["n_goals"]])
-ours = summarise(out["per_goal"])
-verdict = tables.beside_mbold("the VAE latent distance", task, ours, mbold, diag, a1["diagnostics"])
+out, verdict, table = nb.beside_mbold(model.cost, "vae_distance", "the VAE latent distance", diag)
 print(verdict)
-pd.DataFrame({"vae distance": ours, "mbold (a2, same goals)": mbold}).T
+table
 
 # %% [markdown]
 # ## Beside the paper
@@ -126,8 +99,5 @@ pd.DataFrame({"vae distance": ours, "mbold (a2, same goals)": mbold}).T
 # door. The sentence above sets ours beside that.
 
 # %%
-if record_path:
-    results.write_record(record_path, **out,
-                         config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
-                         learning_curve=train.curve(log, "vae/loss"),
-                         video_record=f"a2_mpc-{task}-s{seed}", figures=figs.saved, summary=verdict)
+nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+         learning_curve=train.curve(log, "vae/loss"), video_record=f"a2_mpc-{task}-s{seed}", summary=verdict)

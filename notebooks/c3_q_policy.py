@@ -24,19 +24,13 @@
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
-seed = 0  # training seed, and the seed of the MBOLD runs compared with
-preset = "smoke"
-results_dir = "results/smoke"
+seed = 0  # training seed, and the seed of the MBOLD run compared with
+preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
-episodes = 20  # dataset episodes, as in the a3 notebook (paper: 10,000)
-dataset_seed = 0  # the dataset's seed
-n_goals = 5  # test goals, as in the a3 notebook (paper: 100)
-goal_seed = 2021  # seed of the test goals
-shooting_actions = 100  # C.3: uniform actions in the target's and the policy's maximum
-iterations: int | None = None  # updates; None: as many as MBOLD's distance (the a1 record)
-eval_pairs = 200  # validation pairs for the Spearman and AUC diagnostics
-n_gifs = 2  # episode GIFs
-device = "auto"  # auto: CUDA when available
+study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
+method: dict | None = None  # C.3's Q-learning over the a1 run's (mbold.policies.qpolicy.QShootingConfig)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
 
 # %%
 from dataclasses import asdict
@@ -44,19 +38,17 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from mbold import results, tables, train
-from mbold.data import CollectConfig, collect
-from mbold.distances import diagnostics, qfunction
-from mbold.envs.testgoals import GoalConfig, load_or_make
+from mbold import settings, tables, train
+from mbold.distances import qfunction
 from mbold.evaluate import evaluate, summarise
+from mbold.notebook import Session
 from mbold.policies import qpolicy
 
-figs = results.Figures(results_dir, f"c3_q_policy-{task}-s{seed}")
-ds = collect(CollectConfig(task=task, episodes=episodes, seed=dataset_seed))
-goals = load_or_make(GoalConfig(task=task, n_goals=n_goals, seed=goal_seed))
-a1 = results.read_record(results_dir, "a1_distance", task, seed)
-base = dict(a1["config"], **({"iterations": iterations} if iterations else {}))
-cfg = qpolicy.QShootingConfig(**base, shooting_actions=shooting_actions)
+nb = Session("c3_q_policy", task, seed, preset, results_dir, record_path, study=study, method=method,
+             evaluation=evaluation)
+figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+a1 = nb.read("a1_distance")
+cfg = settings.build(qpolicy.QShootingConfig, {**a1["config"], **nb.params["method"]}, task)  # the a1 run's, changed
 q, log = qfunction.fit(task, ds, cfg, seed=seed, device=device, kind=qpolicy.QShooting)
 mbold_q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device)
 train_seconds = float(log["seconds"].iloc[-1])
@@ -78,8 +70,8 @@ for ax in axes:
     ax.set_xlabel("update")
 fig.tight_layout()
 figs.save(fig, "training")
-diag = diagnostics.summary(lambda o, g: q.cost(o, g).cpu().numpy(), ds, "val", n=eval_pairs, p=cfg.p, seed=seed)
-pd.DataFrame({"random-shooting Q": diag, "mbold Q-distance (a1)": {k: a1["diagnostics"][k] for k in diag}}).T
+diag, table = nb.diagnostics(lambda o, g: q.cost(o, g).cpu().numpy(), "random-shooting Q")
+table
 
 # %% [markdown]
 # ## The policies on the test goals
@@ -90,10 +82,9 @@ pd.DataFrame({"random-shooting Q": diag, "mbold Q-distance (a1)": {k: a1["diagno
 # %%
 runs = {}
 for name, ctrl in (("q_policy", qpolicy.QPolicy(q.eval(), seed=seed)), ("mbold_actor", qpolicy.ActorPolicy(mbold_q))):
-    rows = evaluate(task, ctrl, goals, progress=True, gifs=n_gifs, gif_dir=f"{results_dir}/gifs/c3_q_policy-{task}-s{seed}-{name}")
+    rows = evaluate(task, ctrl, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"))
     runs[name] = {**summarise(rows), "per_goal": rows}
-a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-main = tables.mbold_run(a2)
+main = tables.mbold_run(nb.read("a2_mpc"))
 n = main["n_goals"]
 table = pd.DataFrame({k: summarise(v["per_goal"][:n]) for k, v in runs.items()}).T
 table.loc["mbold planner (a2)"] = pd.Series(summarise(main["per_goal"]))
@@ -114,7 +105,6 @@ table
 # same goals.
 
 # %%
-if record_path:
-    results.write_record(record_path, **runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds,
-                         diagnostics=diag, distance_record=f"a1_distance-{task}-s{seed}", figures=figs.saved,
-                         learning_curve=train.curve(log, "critic/bellman"), summary=verdict)
+nb.close(**runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+         distance_record=f"a1_distance-{task}-s{seed}", learning_curve=train.curve(log, "critic/bellman"),
+         summary=verdict)

@@ -23,7 +23,7 @@
 
 # %% tags=["parameters"]
 preset = "smoke"
-results_dir = "results/smoke"
+results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 
 # %%
@@ -37,6 +37,7 @@ import pandas as pd
 from mbold import cache, results, tables
 from mbold.study import NOTEBOOKS
 
+results_dir = results_dir or f"results/{preset}"
 records = [r for r in results.read_records(results_dir) if r.get("notebook") != "tables"]
 out_dir = Path(results_dir) / "tables"
 figs = results.Figures(results_dir, "tables")

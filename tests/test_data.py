@@ -49,7 +49,7 @@ def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
 # The sha256 of each field of two episodes of seed 0 (mbold.cache.checksum of its .npy), the
 # rendered images included. Measured on AMD EPYC (AVX2); the cpu preset's reaching dataset
 # collected there agrees with the committed Intel AMX run in every statistic of its states
-# and test goals and in every frame of its GIFs and figures (README, "Reproducibility").
+# and test goals and in every frame of its GIFs and figures (docs/machines.md).
 SAME_ON_EVERY_CPU = {
     "reach": {"images": "fd5029f6058e7d7b", "actions": "b4ce66d0df37c90e", "state": "c5a9870395aa1043"},
     "push": {"images": "c05613c05c028b3a", "actions": "b4ce66d0df37c90e", "state": "68c9c544af01e7be"},

@@ -56,10 +56,10 @@ def test_unknown_key_names_file_and_key(root):
 
 
 def test_wrong_type_names_file_and_key(root):
-    path = write(root, "smoke", "a3_environments", "episodes: many\n")
+    path = write(root, "smoke", "study", "dataset: {episodes: many}\n")
     with pytest.raises(StudyError) as e:
         Study(root).plan("smoke")
-    assert str(path) in str(e.value) and "key 'episodes' must be of type int" in str(e.value)
+    assert str(e.value) == f"{path}: key 'dataset': CollectConfig.episodes must be an integer, got 'many'"
 
 
 def test_the_library_accepts_exactly_the_allowed_values():
@@ -79,7 +79,6 @@ def test_the_library_accepts_exactly_the_allowed_values():
             CEMConfig(**{field: value})
         with pytest.raises(ValueError, match=f"CEMConfig.{field} must be one of"):
             CEMConfig(**{field: "bogus"})
-    assert set(options.PARAMETERS) <= {k for n in NOTEBOOKS for k in Study().notebook_defaults(n)}
 
 
 @pytest.mark.parametrize("text,key", [("tasks: [reach, fly]\n", "tasks"), ("seeds: [0, one]\n", "seeds"),
@@ -92,7 +91,7 @@ def test_runner_keys_are_checked(root, text, key):
 
 def test_missing_parameter_file(root):
     (root / "params" / "cpu" / "a3_environments.yaml").unlink()
-    with pytest.raises(StudyError, match="has no parameter file for notebook 'a3_environments'"):
+    with pytest.raises(StudyError, match="preset 'cpu' has no file a3_environments.yaml"):
         Study(root).plan("cpu")
 
 
@@ -117,31 +116,74 @@ def test_a_selection_that_matches_no_run_is_an_error(root):
 
 
 @pytest.mark.parametrize("name,text,message", [
-    ("a1_distance", "iterations: 0\n", "'iterations' must be at least 1, got 0"),
-    ("a3_environments", "episodes: -3\n", "'episodes' must be at least 1, got -3"),
-    ("a2_mpc", "ladder_goals: -1\n", "'ladder_goals' must be at least 0"),
-    ("a1_distance", "gamma: 1.5\n", "'gamma' must be in (0, 1]"),
-    ("a2_mpc", "eval_goals: many\n", "'eval_goals' must be int | None"),
-    ("c3_q_policy", "iterations: 2.5\n", "'iterations' must be int | None"),
-    ("a1_distance", 'cql_gap: "bogus"\n', "key 'cql_gap' must be one of ['release', 'density'], got 'bogus'"),
-    ("a2_mpc", "cem_executed: all\n", "key 'cem_executed' must be one of ['best', 'mean'], got 'all'"),
-    ("b3_gcbc", "device: gpu\n", "key 'device' must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'gpu'"),
-    ("a1_distance", "cql_tau: {reach: 3.0, fly: 1.0}\n", "key 'cql_tau' holds a value per task: 'fly' is not one of"),
-    ("a1_distance", "negative_goals: {push: maybe}\n", "key 'negative_goals': the value of 'push' must be of type bool"),
+    ("a1_distance", "method: {iterations: 0}\n", "key 'method': QConfig.iterations must be at least 1, got 0"),
+    ("study", "dataset: {episodes: -3}\n", "key 'dataset': CollectConfig.episodes must be at least 1, got -3"),
+    ("a2_mpc", "evaluation: {ladder_goals: -1}\n", "key 'evaluation': Evaluation.ladder_goals must be at least 0"),
+    ("a1_distance", "method: {gamma: 1.5}\n", "QConfig.gamma must be in (0, 1], got 1.5"),
+    ("study", "eval_goals: many\n", "key 'eval_goals' must be a positive integer or null"),
+    ("c3_q_policy", "method: {iterations: 2.5}\n", "QShootingConfig.iterations must be an integer, got 2.5"),
+    ("a1_distance", "method: {cql_gap: bogus}\n", "QConfig.cql_gap must be one of ['release', 'density'], got 'bogus'"),
+    ("a2_mpc", "planner: {executed: all}\n", "CEMConfig.executed must be one of ['best', 'mean'], got 'all'"),
+    ("a2_mpc", "planner: {samples: 5, elites: 10}\n", "CEMConfig.elites (10) exceeds samples (5)"),
+    ("a2_mpc", "planner: {sampels: 5}\n", "CEMConfig has no setting 'sampels'; its settings are ['samples'"),
+    ("a2_mpc", "planner: 200\n", "key 'planner' must be a mapping of settings, got 200"),
+    ("study", "device: gpu\n", "key 'device' must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'gpu'"),
+    ("a1_distance", "method: {cql_tau: {reach: 3.0, fly: 1.0}}\n", "QConfig.cql_tau holds a value per task: 'fly' is not"),
+    ("a1_distance", "method: {cql_tau: {push: 3.0}}\n", "QConfig.cql_tau holds a value per task, but none for 'reach'"),
+    ("a1_distance", "method: {negative_goals: {reach: maybe, push: true, door: true}}\n",
+     "QConfig.negative_goals must be true or false or None, got 'maybe'"),
+    ("b3_gcbc", "evaluation: {ladder_goals: 3}\n", "notebook 'b3_gcbc' reads ['eval_pairs', 'n_gifs'] of it, not 'ladder_goals'"),
+    ("a2_mpc", "episodes: 30\n", "unknown key 'episodes'; notebook 'a2_mpc' takes ['video_model', 'planner', 'evaluation']"),
+    ("a2_mpc", "dataset: {episodes: 30}\n", "key 'dataset' is shared by the preset's notebooks: set it in study.yaml"),
+    ("study", "goals: {task: push}\n", "key 'goals': 'task' is each run's own, not a setting"),
 ])
-def test_ranges_declared_types_and_allowed_values_are_checked_up_front(root, name, text, message):
-    """Before any kernel starts: ranges, declared types, enumerated settings, per-task values."""
+def test_settings_are_checked_up_front_by_their_configs(root, name, text, message):
+    """Before any kernel starts, each setting is built into its config dataclass, which
+    checks its type, range and allowed values; the error names the file and the key."""
     path = write(root, "smoke", name, text)
     with pytest.raises(StudyError) as e:
-        Study(root).plan("smoke")
-    assert str(path) in str(e.value) and message in str(e.value)
+        Study(root).plan("smoke", ["a3_environments"])  # every file is checked, whatever the selection
+    assert str(e.value).startswith(f"{path}: ") and message in str(e.value), str(e.value)
 
 
-def test_a_shared_parameter_must_agree_across_notebooks(root):
-    path = write(root, "smoke", "a2_mpc", "episodes: 30\n")
-    with pytest.raises(StudyError) as e:
-        Study(root).plan("smoke", ["a3_environments"])  # checked whatever the selection
-    assert str(path) in str(e.value) and "episodes = 30" in str(e.value) and "share it" in str(e.value)
+def test_a_value_per_task_is_the_run_tasks_own():
+    from mbold import settings
+    from mbold.distances.qfunction import QConfig
+
+    values = {"cql_tau": {"reach": 3.0, "push": 3.0, "door": 10.0}, "iterations": 5}
+    assert settings.build(QConfig, values, "door").cql_tau == 10.0
+    assert settings.build(QConfig, values, "push").tau("push") == 3.0
+
+
+def test_a_notebook_run_by_hand_takes_its_preset_and_the_overrides_given():
+    """None is the preset's mapping; a given mapping overrides the preset's keys it names."""
+    from mbold.notebook import Session
+
+    nb = Session("a2_mpc", "push", 0, "cpu", planner={"samples": 50}, study={"dataset": {"seed": 1}})
+    assert nb.config("planner").samples == 50 and nb.config("planner").elites == 10  # Table 3 otherwise
+    assert nb.config("video_model").iterations == 4500  # the cpu preset's
+    assert (nb.config("dataset").episodes, nb.config("dataset").seed, nb.eval_goals) == (3000, 1, 20)
+    with pytest.raises(ValueError, match="CEMConfig.horizon must be at least 1, got 0"):
+        Session("a2_mpc", "push", 0, "cpu", planner={"horizon": 0})
+    with pytest.raises(ValueError, match="notebook 'a2_mpc' has no settings 'vae'"):
+        Session("a2_mpc", "push", 0, "cpu", vae={})
+
+
+def test_each_notebook_declares_the_settings_the_runner_gives_it():
+    """The parameters cell names every mapping of the notebook's declaration, and no
+    parameter besides them and the runner's."""
+    from mbold.presets import INJECTED, NOTEBOOK
+
+    for name, nb in NOTEBOOK.items():
+        groups = {*nb.settings, *(["evaluation"] if nb.evaluation else []), *(["study"] if nb.shared else [])}
+        runner = set(INJECTED[2:] if nb.study_wide else INJECTED)
+        assert set(Study().notebook_defaults(name)) == groups | runner, name
+
+
+def test_the_configs_tasks_are_the_simulators():
+    from mbold import envs, settings
+
+    assert settings.TASKS == tuple(envs.TASKS)
 
 
 def fake_records(study, runs, changed=()):
@@ -168,7 +210,7 @@ def test_a_changed_earlier_notebook_makes_every_later_one_stale(root):
     fake_records(study, runs)
     assert not any(study.status(runs).values())  # all up to date, tables included
     assert study.run("smoke", progress=False) == []
-    write(root, "smoke", "a1_distance", "lr: 0.001\n")
+    write(root, "smoke", "a1_distance", "method: {lr: 0.001}\n")
     runs = study.plan("smoke")
     why = study.status(runs)
     assert why["a1_distance-reach-s0"] == "parameters or notebook changed"
@@ -235,9 +277,13 @@ def test_each_notebook_declares_the_records_it_reads():
     assert set(READS) == set(NOTEBOOKS) - set(STUDY_WIDE)
     for name, reads in READS.items():
         text = (Study().root / "notebooks" / f"{name}.py").read_text()
-        found = set(re.findall(r'read_record\(results_dir, "(\w+)"', text))
-        if "tables.policy_table(" in text:  # the a3 references and MBOLD's a2 run
+        found = set(re.findall(r'nb\.read\("(\w+)"', text))
+        if "nb.beside_references(" in text:  # the a3 references and MBOLD's a2 run
             found |= {"a3_environments", "a2_mpc"}
+        if re.search(r"nb\.(plan|beside_mbold)\(|nb\.mbold\b", text):  # MBOLD's video model and planner
+            found.add("a2_mpc")
+        if "nb.diagnostics(" in text:  # beside the Q-distance's diagnostics
+            found.add("a1_distance")
         assert set(reads) == (found | {"a3_environments"}) - {name}, name
         assert all(NOTEBOOKS.index(r) < NOTEBOOKS.index(name) for r in reads), name
 
@@ -338,7 +384,7 @@ def test_a3_notebook_under_smoke_preset(smoke):
         assert (out / "notebooks" / f"a3_environments-{task}-s0.ipynb").exists()
         assert all((out / "figures" / f).exists() for f in rec["figures"])
         saved = json.loads((out / "records" / f"a3_environments-{task}-s0.json").read_text())
-        assert saved["wall_seconds"] > 0 and saved["params"]["episodes"] == 40
+        assert saved["wall_seconds"] > 0 and saved["params"]["study"]["dataset"]["episodes"] == 40
         ctrl = saved["controllers"]
         assert ctrl["noop"]["success_rate"] == 0.0  # test goals need real motion
         assert len(ctrl["scripted"]["per_goal"]) == saved["test_goals"]["n_goals"] == 4
@@ -495,7 +541,7 @@ def test_up_to_date_runs_are_skipped(smoke):
 
 def test_changed_parameters_change_the_fingerprint(root):
     before = Study(root).plan("smoke", tasks=["reach"])[0].fingerprint()
-    write(root, "smoke", "a3_environments", "tasks: [reach]\nn_gifs: 0\n")
+    write(root, "smoke", "a3_environments", "tasks: [reach]\nevaluation: {n_gifs: 0}\n")
     after = Study(root).plan("smoke", tasks=["reach"])[0].fingerprint()
     assert before != after
 
@@ -677,14 +723,6 @@ def test_a_relative_results_folder_is_made_absolute_once(tmp_path, monkeypatch):
     assert study.results == tmp_path / "rel-res"
 
 
-def _everywhere(root, preset, text):
-    """``text`` appended to every parameter file of ``preset`` whose notebook has its key."""
-    key = text.split(":")[0]
-    for name in NOTEBOOKS:
-        if key in Study(root).notebook_defaults(name):
-            write(root, preset, name, text)
-
-
 @pytest.fixture
 def no_kernels(monkeypatch):
     """Fails the test if the runner gets as far as starting a run."""
@@ -696,12 +734,12 @@ def no_kernels(monkeypatch):
 
 
 def test_a_dataset_too_large_for_the_disk_is_refused_before_any_kernel_starts(root, no_kernels, capsys):
-    _everywhere(root, "smoke", "episodes: 1000000000\n")
+    write(root, "smoke", "study", "dataset: {episodes: 1000000000}\n")
     study = Study(root, results=root / "results")
     with pytest.raises(StudyError) as e:
         study.run("smoke", progress=False)
-    path = root / "params" / "smoke" / "a3_environments.yaml"
-    assert re.match(re.escape(f"{path}: episodes = 1000000000: the datasets to collect need ") + r"[\d.]+ TB in the "
+    path = root / "params" / "smoke" / "study.yaml"
+    assert re.match(re.escape(f"{path}: dataset.episodes = 1000000000: the datasets to collect need ") + r"[\d.]+ TB in the "
                     r"cache \(.+\), and [\d.]+ [kMGT]?B are free", str(e.value)), str(e.value)
     assert not no_kernels
     assert "TB to write to the cache" in capsys.readouterr().out

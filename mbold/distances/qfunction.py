@@ -40,7 +40,7 @@ Defaults are Table 2's. Where A.1 is silent they are the authors' release's, eac
 a ``QConfig`` field: the CQL gap above; a negative goal reuses the transition of
 a future-goal example, only the goal swapped (``negatives_share_transitions``),
 so each state sees one real and one negative goal; negatives are used or not per
-task (the release has none for reaching: the notebook's ``negative_goals``); the
+task (the release has none for reaching: ``NEGATIVES``, ``negative_goals``); the
 action joins the critic after its first linear layer (``action_join``); images
 enter in [-1, 1] (``image_range``). The release's encoder differs from A.1's
 (``encoder``; A.1 stands, see ``mbold.nets``). Our own choices where both are
@@ -58,10 +58,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, nets, options, train
+from mbold import cache, nets, options, settings, train
 from mbold.goals import GoalSampler
 
 TAU = {"reach": 3.0, "push": 3.0, "door": 10.0}  # Table 2: CQL slack per task
+NEGATIVES = {"reach": False, "push": True, "door": True}  # k-NN negative goals per task (release: none for reaching)
 
 
 @dataclass
@@ -88,7 +89,7 @@ class QConfig:
     batch_size: int = 64  # half future goals, half negative goals
     p: float = 0.3  # geometric parameter of future-goal relabeling
     future_goals: bool = True  # draw future goals
-    negative_goals: bool = True  # draw k-NN negative goals (release: not for reaching)
+    negative_goals: bool | None = None  # draw k-NN negative goals; None: per task as the release (NEGATIVES)
     negatives_share_transitions: bool = True  # negatives reuse the future half's transitions (release)
     knn_frames: int = 200_000  # dataset frames in the k-NN index
     # networks where A.1 is silent or differs from the release (mbold.nets)
@@ -104,15 +105,33 @@ class QConfig:
     def tau(self, task: str) -> float:
         return self.cql_tau or TAU[task]
 
+    def negatives(self, task: str) -> bool:
+        return NEGATIVES[task] if self.negative_goals is None else self.negative_goals
+
     def __post_init__(self):
-        choices = {"cql_gap": options.CQL_GAPS, "action_join": options.ACTION_JOINS, "encoder": options.ENCODERS,
-                   "image_range": options.IMAGE_RANGES, "precision": options.PRECISIONS}
-        for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"QConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        for name in ("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"QConfig.{name} must be at least 1, got {getattr(self, name)}")
+        settings.check(self, at_least_1=("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames",
+                                         "cql_actions", "policy_delay", "diagnostics_pairs"),
+                       at_least_0=("diagnostics_every", "cql_tau", "noise_clip", "policy_noise"),
+                       positive=("lr", "alpha_lr"), unit=("gamma", "polyak", "p"),
+                       choices={"cql_gap": options.CQL_GAPS, "action_join": options.ACTION_JOINS,
+                                "encoder": options.ENCODERS, "image_range": options.IMAGE_RANGES,
+                                "precision": options.PRECISIONS})
+
+
+ABLATIONS = {"no_cql": {"cql": False}, "rewards_0_1": {"r_step": 0.0, "r_goal": 1.0}}  # A.1's, as QConfig changes
+
+
+@dataclass
+class Ablations:
+    """Which of A.1's ablations to train and plan with (``ABLATIONS``)."""
+
+    variants: tuple = tuple(ABLATIONS)
+
+    def __post_init__(self):
+        settings.check(self)
+        wrong = [v for v in self.variants if v not in ABLATIONS]
+        if wrong or not self.variants:
+            raise ValueError(f"Ablations.variants must be some of {list(ABLATIONS)}, got {list(self.variants)}")
 
 
 def q_far(gamma: float, r_step: float) -> float:
@@ -355,7 +374,7 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
                          code=("mbold.distances.qfunction", kind.__module__, "mbold.nets", "mbold.goals", "mbold.train"))
     torch.manual_seed(seed)  # the networks' initialisation
     learner = kind(task, cfg, train.device(device))
-    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negative_goals,
+    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives(task),
                           knn_frames=cfg.knn_frames, seed=seed, shared=cfg.negatives_share_transitions)
     evaluate = None
     if cfg.diagnostics_every:

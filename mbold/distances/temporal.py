@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import nets, train
+from mbold import nets, settings, train
 from mbold.goals import uniform_pairs
 
 
@@ -34,6 +34,10 @@ class TemporalConfig:
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("maxdist", "batch_size", "iterations", "log_every", "checkpoint_every"),
+                       positive=("lr",), choices={"precision": train.PRECISIONS})
 
 
 def label(steps, maxdist: int = 10) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import nets, train
+from mbold import nets, settings, train
 
 
 @dataclass
@@ -39,6 +39,10 @@ class VAEConfig:
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("latent", "batch_size", "iterations", "log_every", "checkpoint_every"),
+                       positive=("lr",), at_least_0=("kl_weight",), choices={"precision": train.PRECISIONS})
 
 
 def decoder_convs() -> nn.Sequential:

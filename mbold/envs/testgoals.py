@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from mbold import cache
+from mbold import cache, settings
 from mbold.data import EPISODE_STEPS, filtered_noise
 from mbold.envs.sawyer import ENV_VERSION, SPECS
 
@@ -44,6 +44,10 @@ class GoalConfig:
     max_tries: int = 200_000  # random episodes tried before giving up
     push_min_move: float = 0.15  # push: the moved box's displacement (m); reference notes 0.075
     push_hand_clearance: float = 0.125  # push: the hand's final xy distance from the moved box (m, release)
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("n_goals", "max_tries"), at_least_0=("seed",),
+                       positive=("push_min_move", "push_hand_clearance"), choices={"task": tuple(SPECS)})
 
     def key(self) -> dict:
         return {**asdict(self), "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}

@@ -44,7 +44,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, train
+from mbold import cache, settings, train
 
 ACTION = 4  # the tasks' action size
 FRAMES = 31  # frames per dataset trajectory (30 steps)
@@ -83,8 +83,11 @@ class DreamerConfig:
     precision: str = "auto"  # the world model's forward pass (mbold.train.autocast)
 
     def __post_init__(self):
-        if self.reward not in REWARDS:
-            raise ValueError(f"DreamerConfig.reward must be one of {REWARDS}, got {self.reward!r}")
+        settings.check(self, at_least_1=("iterations", "batch_size", "deter", "stoch", "hidden", "units",
+                                         "reward_layers", "value_layers", "actor_layers", "depth", "log_every",
+                                         "checkpoint_every"), at_least_0=("imagine_starts", "free_nats"),
+                       positive=("kl_scale", "model_lr", "actor_lr", "value_lr", "grad_clip", "action_init_std"),
+                       choices={"reward": REWARDS, "precision": train.PRECISIONS})
         if not 2 <= self.batch_length <= FRAMES:
             raise ValueError(f"DreamerConfig.batch_length must lie in [2, {FRAMES}], got {self.batch_length}")
         if self.horizon < 2:

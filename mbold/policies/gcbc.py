@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold import nets, train
+from mbold import nets, settings, train
 from mbold.goals import uniform_pairs
 
 
@@ -31,6 +31,10 @@ class GCBCConfig:
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     precision: str = "float32"  # the loss's forward pass (mbold.train.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("batch_size", "iterations", "log_every", "checkpoint_every"),
+                       positive=("lr",), choices={"precision": train.PRECISIONS})
 
 
 class GCBC(train.Learner):

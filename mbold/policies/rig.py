@@ -29,7 +29,8 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from mbold import cache, train
+from mbold import cache, settings, train
+from mbold.distances import vae
 from mbold.envs import make
 from mbold.evaluate import evaluate, summarise
 
@@ -56,10 +57,9 @@ class RIGConfig:
     checkpoint_every: int = 10_020  # env steps between checkpoints (a multiple of 30: an episode's end)
 
     def __post_init__(self):
-        for name in ("env_steps", "layers", "width", "relabeled", "train_freq", "gradient_steps",
-                     "batch_size", "buffer_size", "eval_every", "eval_goals", "checkpoint_every"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"RIGConfig.{name} must be at least 1, got {getattr(self, name)}")
+        settings.check(self, at_least_1=("env_steps", "layers", "width", "relabeled", "train_freq", "gradient_steps",
+                                         "batch_size", "buffer_size", "eval_every", "eval_goals", "checkpoint_every"),
+                       at_least_0=("learning_starts",), positive=("lr",))
         for name in ("eval_every", "checkpoint_every"):
             if getattr(self, name) % EPISODE:
                 raise ValueError(f"RIGConfig.{name} ({getattr(self, name)}) must be a multiple of the "
@@ -69,6 +69,14 @@ class RIGConfig:
 
 
 EPISODE = 30  # steps per episode (A.3)
+
+
+@dataclass
+class VAEConfig(vae.VAEConfig):
+    """B.1's VAE: C.1's with a latent of 8 and a KL weight of 1e-3."""
+
+    latent: int = 8
+    kl_weight: float = 1e-3
 
 
 def latent(vae, frames) -> np.ndarray:

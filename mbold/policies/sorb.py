@@ -52,7 +52,7 @@ class SoRBConfig(QConfig):
     graph_seed: int = 0  # which dataset frames the graph holds
 
     def __post_init__(self):
-        super().__post_init__()
+        super().__post_init__()  # settings.check reads every field, these too
         if self.bins < 2 or self.graph_size < 2 or self.maxdist <= 0:
             raise ValueError(f"SoRBConfig: bins ({self.bins}) and graph_size ({self.graph_size}) must be at "
                              f"least 2 and maxdist ({self.maxdist}) positive")

@@ -1,10 +1,4 @@
-# cpu preset: the ablations on door sliding, where the paper reports CQL's effect; the a2
-# notebook's 20 goals.
+# cpu preset: the ablations on door sliding, where the paper reports CQL's effect.
 tasks: [door]
-seeds: [0]
-episodes: 3000
-n_goals: 100
-eval_goals: 20
-variants: [no_cql, rewards_0_1]
-eval_pairs: 2000
-n_gifs: 1
+evaluation:
+  n_gifs: 1

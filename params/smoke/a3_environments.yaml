@@ -1,7 +1,4 @@
 # Smoke preset: seconds per task, for the tests.
-tasks: [reach, push, door]
-seeds: [0]
-episodes: 40
-workers: 2
-n_goals: 4
-n_gifs: 1
+evaluation:
+  workers: 2
+  n_gifs: 1

@@ -1,13 +1,11 @@
 # Smoke preset: seconds per task, for the tests.
-tasks: [reach, push, door]
-seeds: [0]
-episodes: 40
-n_goals: 4
-iterations: 4
-batch_size: 4
-batch_length: 10
-log_every: 2
-checkpoint_every: 2
-curve_every: 2
-curve_goals: 1
-n_gifs: 1
+method:
+  iterations: 4
+  batch_size: 4
+  batch_length: 10
+  log_every: 2
+  checkpoint_every: 2
+evaluation:
+  curve_every: 2
+  curve_goals: 1
+  n_gifs: 1

@@ -1,8 +1,6 @@
 # Smoke preset: seconds per task, for the tests.
-tasks: [reach, push, door]
-seeds: [0]
-episodes: 40
-n_goals: 4
-shooting_actions: 10
-eval_pairs: 50
-n_gifs: 1
+method:
+  shooting_actions: 10
+evaluation:
+  eval_pairs: 50
+  n_gifs: 1

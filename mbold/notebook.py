@@ -1,0 +1,173 @@
+"""What every notebook opens and closes with: its settings, dataset, test goals,
+figures and record.
+
+A notebook's parameters cell names the run (``task``, ``seed``, ``preset``) and one
+mapping per config (``planner``, ``evaluation``, ... and ``study``, the preset's
+shared settings). The runner injects them from the preset's files; run by hand, a
+mapping left ``None`` is the preset's (``params/<preset>/``) and a given one
+overrides the preset's settings it names::
+
+    nb = Session("c1_vae_distance", task, seed, preset, results_dir, record_path,
+                 study=study, vae=vae, evaluation=evaluation)
+    cfg = nb.config("vae")            # a VAEConfig
+    nb.dataset, nb.goals, nb.figs     # the a3 dataset, the test goals, the figure saver
+    nb.close(**metrics)               # the record, where the runner asked for one
+"""
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+from mbold import presets, results, settings
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Session:
+    def __init__(self, name: str, task: str | None = None, seed: int | None = None, preset: str = "smoke",
+                 results_dir: str = "", record_path: str = "", **given):
+        self.name, self.task, self.seed, self.preset = name, task, seed, preset
+        self.declared = presets.NOTEBOOK[name]
+        self.results_dir = results_dir or f"results/{preset}"
+        self.record_path = record_path
+        self.stem = name if task is None else f"{name}-{task}-s{seed}"
+        self.params = _with_preset(name, preset, given)
+        study = self.params.get("study", {})
+        self.device = study.get("device", "auto")
+        self.eval_goals = study.get("eval_goals")
+        self.figs = results.Figures(self.results_dir, self.stem)
+        self.configs = {}  # built now, so that a wrong setting stops the first cell
+        for group in [*(g for g in presets.SHARED if g in study), *self.params]:
+            if group in presets.SHARED:
+                ref, values = presets.SHARED[group], {**study[group], "task": task}
+            elif group != "study":
+                ref = "mbold.evaluate:Evaluation" if group == "evaluation" else self.declared.settings[group]
+                values = self.params[group]
+            else:
+                continue
+            self.configs[group] = settings.build(presets.config_class(ref), values, task)
+
+    def config(self, group: str):
+        """The config dataclass of one of the notebook's settings (``dataset`` and
+        ``goals``: the study's), for the run's task."""
+        return self.configs[group]
+
+    @property
+    def evaluation(self):
+        return self.config("evaluation")
+
+    @functools.cached_property
+    def dataset(self):
+        from mbold.data import collect
+
+        workers = self.evaluation.workers if "workers" in self.declared.evaluation else 0
+        return collect(self.config("dataset"), workers=workers or None)
+
+    @functools.cached_property
+    def goals(self):
+        from mbold.envs.testgoals import load_or_make
+
+        return load_or_make(self.config("goals"))
+
+    def gif_dir(self, suffix: str = "") -> str:
+        return f"{self.results_dir}/gifs/{self.stem}{suffix}"
+
+    def read(self, notebook: str, seed: int | None = None) -> dict:
+        """The record of another notebook's run of this task and seed (or ``seed``)."""
+        return results.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
+
+    def diagnostics(self, distance, label: str):
+        """A.1's diagnostics of ``distance`` on the a1 notebook's validation pairs, and a
+        table of them beside the Q-distance's: (diagnostics, table)."""
+        import pandas as pd
+
+        from mbold.distances import diagnostics
+
+        a1 = self.read("a1_distance")
+        diag = diagnostics.summary(distance, self.dataset, "val", n=self.evaluation.eval_pairs, p=a1["config"]["p"],
+                                   seed=self.seed)
+        return diag, pd.DataFrame({label: diag, "mbold Q-distance (a1)": {k: a1["diagnostics"][k] for k in diag}}).T
+
+    def beside_references(self, runs: dict):
+        """The notebook's policies beside the references on the test goals: each of
+        ``runs`` (name -> per-goal rows of ``mbold.evaluate``) on all goals and on the
+        goals MBOLD planned for, the a3 notebook's reference controllers, and MBOLD (the
+        a2 record). Returns (the table, MBOLD's summary)."""
+        import pandas as pd
+
+        from mbold import tables
+        from mbold.evaluate import summarise
+
+        a3 = self.read("a3_environments", seed=self.config("dataset").seed)  # a3 runs once per dataset
+        mbold = summarise(tables.mbold_run(self.read("a2_mpc"))["per_goal"])
+        table = pd.DataFrame({name: summarise(rows) for name, rows in runs.items()}).T
+        for ctrl, o in a3["controllers"].items():
+            table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
+        for name, rows in runs.items():
+            table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:mbold["n_goals"]]))
+        table.loc["mbold (a2)"] = pd.Series(mbold)
+        return table, mbold
+
+    @functools.cached_property
+    def mbold(self) -> tuple:
+        """What MBOLD planned with, from the a2 record: (record, video model, CEMConfig)."""
+        from mbold import video
+        from mbold.planning import CEMConfig
+
+        a2 = self.read("a2_mpc")
+        return a2, video.from_record(self.dataset, a2, device=self.device), CEMConfig(**a2["planner"])
+
+    def plan(self, cost, name: str, gif_suffix: str = "", gifs: int | None = None, **kw) -> dict:
+        """CEM with MBOLD's video model and planner and ``cost`` on the goals the study
+        plans for (``planning.run_on_goals``)."""
+        from mbold.planning import run_on_goals
+
+        _, vid, cem_cfg = self.mbold
+        return run_on_goals(self.task, vid.imagine, cost, self.goals, cem_cfg, seed=self.seed, name=name,
+                            limit=self.eval_goals, gifs=self.evaluation.n_gifs if gifs is None else gifs,
+                            gif_dir=self.gif_dir(gif_suffix), **kw)
+
+    def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **kw):
+        """``plan`` with ``cost``, then its success beside MBOLD's on the same goals (and,
+        for a learned cost, its diagnostics beside the Q-distance's): (outcome, verdict,
+        table)."""
+        import pandas as pd
+
+        from mbold import tables
+        from mbold.evaluate import summarise
+
+        out = self.plan(cost, name, **kw.pop("plan", {}))
+        ours, mbold = summarise(out["per_goal"]), summarise(tables.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]])
+        mbold_diag = self.read("a1_distance")["diagnostics"] if diag is not None else None
+        verdict = tables.beside_mbold(label, self.task, ours, mbold, diag, mbold_diag, **kw)
+        return out, verdict, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
+
+    def close(self, **metrics) -> dict:
+        """Write the run's record (with its figures) where the runner asked for it."""
+        record = {**metrics, "figures": self.figs.saved}
+        if self.record_path:
+            results.write_record(self.record_path, **record)
+        return record
+
+
+def _with_preset(name: str, preset: str, given: dict) -> dict:
+    """The run's settings: each given mapping over the preset's; a None one, the preset's."""
+    declared = presets.NOTEBOOK[name]
+    groups = [*(["study"] if declared.shared else []), *declared.settings,
+              *(["evaluation"] if declared.evaluation else [])]
+    unknown = sorted(set(given) - set(groups))
+    if unknown:
+        raise ValueError(f"notebook {name!r} has no settings {unknown[0]!r}; it takes {groups}")
+    if all(given.get(g) is not None for g in groups):
+        return {g: given[g] for g in groups}
+    _, from_file, _, _ = presets.Presets(ROOT).load_params(preset, name)
+    return {g: _over(from_file.get(g, {}), given.get(g)) for g in groups}
+
+
+def _over(base: dict, given: dict | None) -> dict:
+    if given is None:
+        return base
+    out = dict(base)
+    for key, value in given.items():
+        out[key] = _over(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
+    return out

@@ -1,0 +1,123 @@
+"""Each notebook's facts, declared once: what it reads, its settings, where it runs,
+and what its record offers the tables.
+
+The runner (``mbold.presets``, ``mbold.study``), the notebooks' opening
+(``mbold.notebook.Session``) and the tables (``mbold.tables``) read ``NOTEBOOK``
+and nothing else about a notebook.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+SHARED = {"dataset": "mbold.data:CollectConfig", "goals": "mbold.envs.testgoals:GoalConfig"}  # study.yaml's configs
+MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagnostic"  # the tables' groups
+
+
+@dataclass(frozen=True)
+class Notebook:
+    """What the study knows of a notebook:
+
+    - ``reads``: the notebooks whose records or artifacts it reads (a run waits for
+      these alone, and is stale when one of them is);
+    - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
+    - ``evaluation``: the fields of ``mbold.evaluate.Evaluation`` it reads;
+    - ``shared``: the settings of the preset's ``study.yaml`` it reads;
+    - ``outcomes``: method -> (where its outcome lies in the record, its group); a
+      path is dot-separated keys, formatted with the record first
+      (``{planner[execute]}``), ``""`` the record itself;
+    - ``curves``: model -> where its learning curve (``train.curve``) lies;
+    - ``diagnostics``: cost -> where its A.1 diagnostics lie;
+    - ``video``: where its video model's prediction metrics lie;
+    - ``device``: whether it computes on a device (a GPU where the cluster has them);
+    - ``study_wide``: whether it runs once per preset, after every other run, rather
+      than per (task, seed)."""
+
+    reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
+    settings: dict = field(default_factory=dict)
+    evaluation: tuple = ("n_gifs",)
+    shared: tuple = ("dataset", "goals", "device")
+    outcomes: dict = field(default_factory=dict)
+    curves: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+    video: str | None = None
+    device: bool = True
+    study_wide: bool = False
+
+
+A2 = ("a3_environments", "a1_distance", "a2_mpc")
+PLANS = ("dataset", "goals", "eval_goals", "device")  # a notebook that plans on the first eval_goals test goals
+MBOLD_RUN = "runs.mbold (replan every {planner[execute]})"  # the a2 run that replans as its planner says
+# In execution order: a notebook may use the artifacts of the ones before it.
+NOTEBOOK = {
+    "a3_environments": Notebook(
+        reads=(), evaluation=("workers", "n_gifs"), shared=("dataset", "goals"), device=False,
+        outcomes={"no-op": ("controllers.noop", REFERENCE), "scripted (true state)": ("controllers.scripted", REFERENCE)}),
+    "a1_distance": Notebook(
+        settings={"method": "mbold.distances.qfunction:QConfig"}, evaluation=("eval_pairs",), shared=("dataset", "device"),
+        curves={"MBOLD Q-distance": "learning_curve", "MBOLD Q-distance, validation": "diagnostics_curve.spearman"},
+        diagnostics={"MBOLD Q-distance": "diagnostics"}),
+    "a2_mpc": Notebook(
+        reads=A2[:2], settings={"video_model": "mbold.video:VideoConfig", "planner": "mbold.planning:CEMConfig"},
+        evaluation=("video_eval_windows", "replan_ablation", "ladder_goals", "n_gifs"), shared=PLANS,
+        outcomes={"MBOLD": (MBOLD_RUN, MAIN), "MBOLD, replan every 13": ("runs.mbold (replan every 13)", ABLATION),
+                  "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
+                  "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC)},
+        curves={"video model": "video.learning_curve"}, video="video"),
+    "b5_visual_foresight": Notebook(reads=("a3_environments", "a2_mpc"), shared=PLANS,
+                                    outcomes={"Visual Foresight": ("", MAIN)}),
+    "b3_gcbc": Notebook(reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.gcbc:GCBCConfig"},
+                        evaluation=("eval_pairs", "n_gifs"), outcomes={"GCBC": ("", MAIN)},
+                        curves={"GCBC": "learning_curve"}),
+    "b4_sorb": Notebook(reads=(*A2, "b3_gcbc"), settings={"method": "mbold.policies.sorb:SoRBConfig"},
+                        evaluation=("eval_pairs", "n_gifs"), shared=PLANS, outcomes={"SoRB": ("", MAIN)},
+                        curves={"SoRB distributional Q": "learning_curve"},
+                        diagnostics={"SoRB distributional Q": "diagnostics"}),
+    "c1_vae_distance": Notebook(reads=A2, settings={"method": "mbold.distances.vae:VAEConfig"},
+                                evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
+                                outcomes={"VAE distance": ("", ABLATION)}, curves={"VAE distance": "learning_curve"},
+                                diagnostics={"VAE distance": "diagnostics"}),
+    "c2_temporal_distance": Notebook(reads=A2, settings={"method": "mbold.distances.temporal:TemporalConfig"},
+                                     evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
+                                     outcomes={"temporal distance regression": ("", ABLATION)},
+                                     curves={"temporal distance regression": "learning_curve"},
+                                     diagnostics={"temporal distance regression": "diagnostics"}),
+    "c3_q_policy": Notebook(reads=A2, settings={"method": "mbold.policies.qpolicy:QShootingConfig"},
+                            evaluation=("eval_pairs", "n_gifs"),
+                            outcomes={"Q-function policy": ("runs.q_policy", ABLATION),
+                                      "MBOLD's actor as policy": ("runs.mbold_actor", ABLATION)},
+                            curves={"random-shooting Q": "learning_curve"},
+                            diagnostics={"random-shooting Q": "diagnostics"}),
+    "a1_ablations": Notebook(reads=A2, settings={"ablations": "mbold.distances.qfunction:Ablations"},
+                             evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
+                             outcomes={"MBOLD without CQL": ("runs.no_cql", ABLATION),
+                                       "MBOLD, rewards (0, 1)": ("runs.rewards_0_1", ABLATION)},
+                             curves={"Q-distance, no_cql": "runs.no_cql.learning_curve",
+                                     "Q-distance, rewards_0_1": "runs.rewards_0_1.learning_curve"},
+                             diagnostics={"Q-distance, no_cql": "runs.no_cql.diagnostics",
+                                          "Q-distance, rewards_0_1": "runs.rewards_0_1.diagnostics"}),
+    "b1_rig": Notebook(reads=("a3_environments", "a2_mpc"),
+                       settings={"vae_model": "mbold.policies.rig:VAEConfig", "method": "mbold.policies.rig:RIGConfig"},
+                       outcomes={"RIG": ("", MAIN)}, curves={"RIG soft Q (critic loss)": "learning_curve"}),
+    "b2_dreamer": Notebook(reads=("a3_environments", "a2_mpc"),
+                           settings={"method": "mbold.policies.dreamer:DreamerConfig"},
+                           evaluation=("curve_every", "curve_goals", "hand_reward", "n_gifs"),
+                           outcomes={"Dreamer": ("runs.pixel_mse", MAIN),
+                                     "Dreamer, end-effector reward": ("runs.ee_distance", MAIN)},
+                           curves={"Dreamer world model": "learning_curve"}),
+    "tables": Notebook(reads=(), evaluation=(), shared=(), device=False, study_wide=True),  # reads every record
+}
+NOTEBOOKS = tuple(NOTEBOOK)
+READS = {name: nb.reads for name, nb in NOTEBOOK.items() if not nb.study_wide}
+STUDY_WIDE = tuple(name for name, nb in NOTEBOOK.items() if nb.study_wide)
+CURVE_MODELS = [model for nb in NOTEBOOK.values() for model in nb.curves]  # the order the figures show them in
+
+
+def at(record: dict, path: str):
+    """What lies at ``path`` (an ``outcomes`` or ``curves`` path) in ``record``, or None."""
+    try:
+        value = record
+        for key in path.format_map(record).split(".") if path else []:
+            value = value[key]
+    except (KeyError, TypeError, IndexError):
+        return None
+    return value

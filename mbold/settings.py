@@ -1,0 +1,91 @@
+"""A method's settings are one config dataclass, and the dataclass checks them.
+
+Each config (``CEMConfig``, ``QConfig``, ...) calls ``check`` from ``__post_init__``:
+every field against its declared type, the counts and rates against their ranges,
+the enumerated ones against ``mbold.options``. ``build`` makes a config from a
+parameter file's mapping: it names an unknown key, turns YAML lists into tuples and
+resolves a value given per task (``{reach: 3.0, push: 3.0, door: 10.0}``) to the
+run's task. Every error is one line naming the config and the field.
+"""
+from __future__ import annotations
+
+import types
+import typing
+from dataclasses import fields
+
+TASKS = ("reach", "push", "door")  # mbold.envs.TASKS, without importing the simulator
+
+
+def check(obj, *, at_least_1=(), at_least_0=(), positive=(), unit=(), choices=None) -> None:
+    """Raise ValueError naming ``obj``'s first field of the wrong type or out of range:
+    ``at_least_1``/``at_least_0`` counts, ``positive`` reals, ``unit`` in (0, 1],
+    ``choices`` {field: allowed values}; a None value skips the range checks."""
+    name = type(obj).__name__
+    hints = typing.get_type_hints(type(obj))
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if not _is(value, hints[f.name]):
+            raise ValueError(f"{name}.{f.name} must be {_describe(hints[f.name])}, got {value!r}")
+    rules = [(at_least_1, lambda v: v >= 1, "at least 1"), (at_least_0, lambda v: v >= 0, "at least 0"),
+             (positive, lambda v: v > 0, "positive"), (unit, lambda v: 0 < v <= 1, "in (0, 1]")]
+    for names, ok, need in rules:
+        for field in names:
+            value = getattr(obj, field)
+            if value is not None and not ok(value):
+                raise ValueError(f"{name}.{field} must be {need}, got {value!r}")
+    for field, allowed in (choices or {}).items():
+        if getattr(obj, field) not in allowed:
+            raise ValueError(f"{name}.{field} must be one of {list(allowed)}, got {getattr(obj, field)!r}")
+
+
+def build(cls, values: dict | None = None, task: str | None = None):
+    """``cls(**values)`` for a mapping read from a parameter file."""
+    values = dict(values or {})
+    hints = typing.get_type_hints(cls)
+    known = [f.name for f in fields(cls) if f.init]
+    for key, value in values.items():
+        if key not in known:
+            raise ValueError(f"{cls.__name__} has no setting {key!r}; its settings are {known}")
+        if isinstance(value, dict) and hints[key] is not dict:
+            values[key] = value = _of_task(cls, key, value, task)
+        if isinstance(value, list) and _is((), hints[key]):
+            values[key] = tuple(value)
+    return cls(**values)
+
+
+def names(cls) -> list[str]:
+    return [f.name for f in fields(cls) if f.init]
+
+
+def _of_task(cls, key: str, value: dict, task: str | None):
+    wrong = [k for k in value if k not in TASKS]
+    if wrong:
+        raise ValueError(f"{cls.__name__}.{key} holds a value per task: {wrong[0]!r} is not one of {list(TASKS)}")
+    if task is None:
+        raise ValueError(f"{cls.__name__}.{key} holds a value per task, but the run has no task")
+    if task not in value:
+        raise ValueError(f"{cls.__name__}.{key} holds a value per task, but none for {task!r}")
+    return value[task]
+
+
+def _is(value, hint) -> bool:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_is(value, h) for h in typing.get_args(hint))
+    hint = typing.get_origin(hint) or hint
+    if hint is type(None):
+        return value is None
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is typing.Any:
+        return True
+    return isinstance(value, hint)
+
+
+def _describe(hint) -> str:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return " or ".join(_describe(h) for h in typing.get_args(hint))
+    hint = typing.get_origin(hint) or hint
+    return {type(None): "None", int: "an integer", float: "a number", bool: "true or false", str: "a string",
+            tuple: "a list", dict: "a mapping"}.get(hint, getattr(hint, "__name__", str(hint)))
