@@ -10,6 +10,7 @@ nothing) into ``build/site/``. The browser check is ``docs/check.py``.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -54,6 +55,25 @@ def stage(preset: str, src: Path) -> None:
             shutil.copy2(first[0], src / "gifs" / f"{folder.name}.gif")
             gifs += [f"## {folder.name}", "", f"![{folder.name}, {first[0].stem}](gifs/{folder.name}.gif)", ""]
     (src / "gifs.md").write_text("\n".join(gifs))
+    (src / "findings.md").write_text(findings(results, preset))
+
+
+def findings(results: Path, preset: str) -> str:
+    """What each run's notebook concluded, in its own words (the records' ``summary``)."""
+    records = [json.loads(p.read_text()) for p in sorted((results / "records").glob("*.json"))]
+    lines = [f"# Findings ({preset} preset)", "", "Each run's conclusions as its notebook computed them from its "
+             "results (the record's `summary`); the tables and the executed notebooks hold the numbers behind them.",
+             ""]
+    for prefix, title in SECTIONS.items():
+        mine = [r for r in records if r.get("notebook", "").split("_")[0] == prefix and r.get("summary")]
+        if not mine:
+            continue
+        lines += [f"## {title}", ""]
+        for r in mine:
+            said = r["summary"] if isinstance(r["summary"], list) else [r["summary"]]
+            lines += [f"- **{r['notebook']}, {r.get('task')}, seed {r.get('seed')}**: " + " ".join(said)]
+        lines.append("")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
