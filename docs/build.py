@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -31,6 +32,10 @@ def stage(preset: str, src: Path) -> None:
     if src.exists():
         shutil.rmtree(src)
     shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("build.py", "check.py", "__pycache__"))
+    for page in src.glob("*.md"):  # the committed figures a page shows, at the paths it names
+        for path in re.findall(r"\]\((results/[^)]+)\)", page.read_text()):
+            (src / path).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / path, src / path)
     notebooks = sorted(p for p in (results / "notebooks").glob("*.ipynb") if not p.name.endswith(".failed.ipynb"))
     (src / "notebooks").mkdir()
     for nb in notebooks:
@@ -62,8 +67,9 @@ def findings(results: Path, preset: str) -> str:
     """What each run's notebook concluded, in its own words (the records' ``summary``)."""
     records = [json.loads(p.read_text()) for p in sorted((results / "records").glob("*.json"))]
     lines = [f"# Findings ({preset} preset)", "", "Each run's conclusions as its notebook computed them from its "
-             "results (the record's `summary`); the tables and the executed notebooks hold the numbers behind them.",
-             ""]
+             "results (the record's `summary`); the tables and the executed notebooks hold the numbers behind them. "
+             "Each sentence compares point estimates of one run; whether a difference is more than chance is for the "
+             "intervals and paired tests over seeds and goals (the README's result table gives the intervals).", ""]
     for prefix, title in SECTIONS.items():
         mine = [r for r in records if r.get("notebook", "").split("_")[0] == prefix and r.get("summary")]
         if not mine:
