@@ -25,20 +25,19 @@ from pathlib import Path
 import mbold  # noqa: F401  (before torch: its thread settings)
 import numpy as np
 import torch
-import yaml
 
 from mbold import bench
 from mbold.distances.qfunction import QDistance
 from mbold.planning import CEMConfig, CEMPlanner
-from mbold.study import ROOT
+from mbold.notebook import ROOT, Session
 from mbold.train import fast_dtype
 from mbold.video import VideoConfig, VideoLearner
 
 
 def preset_model(preset: str) -> dict:
-    """The video model's size in a preset's a2 parameters (the notebook's defaults otherwise)."""
-    p = yaml.safe_load((ROOT / "params" / preset / "a2_mpc.yaml").read_text())
-    return {"width": p["video_width"], "cdna_kernels": p.get("cdna_kernels", VideoConfig.cdna_kernels)}
+    """The video model's size in a preset's a2 settings (``VideoConfig``'s defaults otherwise)."""
+    cfg = Session("a2_mpc", "reach", 0, preset).config("video_model")
+    return {"width": cfg.width, "cdna_kernels": cfg.cdna_kernels}
 
 
 def planner(model: dict, cfg: CEMConfig, dtype=None) -> CEMPlanner:
@@ -100,12 +99,12 @@ def trained_fidelity(task: str, steps: int = 5) -> dict:
     from scipy.stats import spearmanr
 
     from mbold import results, video
-    from mbold.data import CollectConfig, collect
+    from mbold.data import collect
     from mbold.distances import qfunction
 
     a2 = results.read_record(ROOT / "results" / "cpu", "a2_mpc", task, 0)
     a1 = results.read_record(ROOT / "results" / "cpu", "a1_distance", task, 0)
-    ds = collect(CollectConfig(task=task, episodes=a2["params"]["episodes"], seed=0))
+    ds = collect(Session("a2_mpc", task, 0, "cpu").config("dataset"))
     vid = video.from_record(ds, a2)
     q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=0)
     rng, val = np.random.default_rng(0), ds.split("val")

@@ -36,18 +36,16 @@ LOSS = {"q_distance": "critic/bellman", "q_shooting": "critic/bellman", "sorb": 
 
 def make(kind: str, precision: str, data: Path):
     """(learner, batch function) of ``kind`` at the cpu preset's sizes."""
-    import yaml
-
     from mbold import goals, video
     from mbold.data import Dataset
     from mbold.distances import qfunction, temporal, vae
     from mbold.policies import gcbc, qpolicy, sorb
-    from mbold.study import ROOT
+    from mbold.notebook import Session
 
     ds = Dataset(data)
     if kind == "video":
-        a2 = yaml.safe_load((ROOT / "params" / "cpu" / "a2_mpc.yaml").read_text())
-        cfg = video.VideoConfig(width=a2["video_width"], cdna_kernels=a2["cdna_kernels"], precision=precision)
+        size = Session("a2_mpc", "push", 0, "cpu").config("video_model")
+        cfg = video.VideoConfig(width=size.width, cdna_kernels=size.cdna_kernels, precision=precision)
         return video.VideoLearner(cfg), lambda rng: video.windows(ds, "train", rng, cfg.batch_size)
     if kind in ("q_distance", "q_shooting", "sorb"):
         cls, conf = {"q_distance": (qfunction.QDistance, qfunction.QConfig),

@@ -212,12 +212,7 @@ def dataset_folder(cfg: CollectConfig) -> Path:
 
 def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = None,
             progress: bool = True) -> Dataset:
-    """Collect (or resume collecting, or load) the dataset of ``cfg``."""
-    if cfg.task not in SPECS:
-        raise ValueError(f"CollectConfig.task: unknown task {cfg.task!r}; expected one of {sorted(SPECS)}")
-    if cfg.episodes < 1 or cfg.shard_size < 1:
-        raise ValueError(f"CollectConfig: episodes ({cfg.episodes}) and shard_size "
-                         f"({cfg.shard_size}) must be positive")
+    """Collect (or resume collecting, or load) the dataset of ``cfg`` (checked when made)."""
     root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key(), code=CODE)
     if (root / "meta.json").exists():
         try:

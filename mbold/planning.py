@@ -45,6 +45,7 @@ import torch
 from mbold import options, settings
 from mbold.data import filtered_noise
 from mbold.envs import SPECS
+from mbold.video import HORIZON
 
 
 @dataclass
@@ -54,7 +55,7 @@ class CEMConfig:
     samples: int = 200  # action sequences per CEM iteration
     iterations: int = 3  # CEM iterations per replanning step
     elites: int = 10  # sequences the Gaussian is refitted to (5% of 200)
-    horizon: int = 13  # planned (and imagined) steps
+    horizon: int = HORIZON  # planned (and imagined) steps
     execute: int = 6  # actions executed before replanning
     beta: float = 0.5  # filtered-noise coefficient (A.3)
     # where A.2 is silent (the release's choice in brackets)
@@ -73,7 +74,7 @@ class CEMConfig:
             raise ValueError(f"CEMConfig.elites ({self.elites}) exceeds samples ({self.samples})")
 
 
-RELEASE = {"executed": "best", "refit_std": False, "elite_weights": "exp", "zero_first_action": True}
+RELEASE = {k: getattr(CEMConfig(), k) for k in ("executed", "refit_std", "elite_weights", "zero_first_action")}
 """The authors' release's CEM choices where A.2 is silent: ``CEMConfig``'s defaults."""
 CLASSIC = {"executed": "mean", "refit_std": True, "elite_weights": "uniform", "zero_first_action": False}
 """Textbook CEM instead: refit mean and std to the elites, execute the mean."""

@@ -3,13 +3,14 @@
 A preset is a folder: ``study.yaml`` holds what several notebooks share (the runs'
 ``tasks`` and ``seeds``, the ``dataset``, the test ``goals``, the ``eval_goals``
 planned for, the ``device``), and one file per notebook its own settings, one
-mapping per config dataclass (``planner: {samples: 200}`` is ``CEMConfig(samples=200)``),
-(``method``: the notebook's method; ``evaluation``: what it measures), with ``tasks`` and ``seeds`` where its runs differ from the study's. A setting left
-out is the dataclass's default: the appendix's value, or the authors' release's
-where the appendix is silent. Each notebook's facts are one ``Notebook``
-declaration (``mbold.notebooks``). ``Presets(root).plan(preset)`` loads and checks every file of
-the preset once (the dataclasses check the values) and returns its runs in
-execution order; ``upstream`` says which runs a run reads.
+mapping per config dataclass (``planner: {samples: 200}`` is
+``CEMConfig(samples=200)``; ``method`` is the notebook's method, ``evaluation``
+what it measures), with ``tasks`` and ``seeds`` where its runs differ from the
+study's. A setting left out is the dataclass's default: the appendix's value, or
+the authors' release's where the appendix is silent. Which settings a notebook
+takes is its declaration's (``mbold.notebooks``). ``Presets(root).plan(preset)``
+loads and checks every file of the preset once (the dataclasses check the values)
+and returns its runs in execution order; ``upstream`` says which runs a run reads.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import functools
 import hashlib
 import importlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -28,8 +29,6 @@ from mbold.notebooks import NOTEBOOK, NOTEBOOKS, READS, SHARED, STUDY_WIDE  # no
 TASKS = settings.TASKS
 STUDY_FILE = "study.yaml"
 DEFAULT_SEEDS = [0]
-
-
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
 INJECTED = ("task", "seed", "preset", "results_dir", "record_path")

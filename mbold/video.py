@@ -35,6 +35,8 @@ from torch.nn import functional as F
 
 from mbold import cache, settings, train
 
+HORIZON = 13  # Table 3: the planning horizon, the frames the model predicts (CEMConfig's horizon reads it)
+
 WINDOW = 15  # frames per training window: 2 context + 13 predicted
 
 
@@ -46,7 +48,7 @@ class VideoConfig:
     cdna_kernels: int = 4  # CDNA-transformed copies of the previous frame
     kernel_size: int = 5  # CDNA kernel size
     context: int = 2  # context frames
-    horizon: int = 13  # predicted frames (Table 3's planning horizon)
+    horizon: int = HORIZON  # predicted frames: Table 3's planning horizon
     lr: float = 1e-3  # Adam
     batch_size: int = 16  # training windows per update
     iterations: int = 110_000  # updates (the release: about 110k-200k)

@@ -142,11 +142,11 @@ def test_split_is_by_trajectory():
     assert sorted(s["train"] + s["val"] + s["test"]) == list(range(200))
 
 
-def test_bad_config_fails_before_collecting(tmp_path):
-    with pytest.raises(ValueError, match="unknown task 'fly'"):
-        collect(CollectConfig(task="fly"), tmp_path)
-    with pytest.raises(ValueError, match="episodes"):
-        collect(CollectConfig(episodes=0), tmp_path)
+def test_bad_config_fails_before_collecting():
+    with pytest.raises(ValueError, match=r"CollectConfig.task must be one of \['reach', 'push', 'door'\], got 'fly'"):
+        CollectConfig(task="fly")
+    with pytest.raises(ValueError, match="CollectConfig.episodes must be at least 1, got 0"):
+        CollectConfig(episodes=0)
 
 
 def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, caplog):

@@ -111,8 +111,8 @@ class QConfig:
     def __post_init__(self):
         settings.check(self, at_least_1=("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames",
                                          "cql_actions", "policy_delay", "diagnostics_pairs"),
-                       at_least_0=("diagnostics_every", "cql_tau", "noise_clip", "policy_noise"),
-                       positive=("lr", "alpha_lr"), unit=("gamma", "polyak", "p"),
+                       at_least_0=("diagnostics_every", "cql_tau", "noise_clip", "policy_noise", "alpha_lr"),
+                       positive=("lr",), unit=("gamma", "polyak", "p"),
                        choices={"cql_gap": options.CQL_GAPS, "action_join": options.ACTION_JOINS,
                                 "encoder": options.ENCODERS, "image_range": options.IMAGE_RANGES,
                                 "precision": options.PRECISIONS})
