@@ -32,6 +32,11 @@ def stage(preset: str, src: Path) -> None:
     if src.exists():
         shutil.rmtree(src)
     shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("build.py", "check.py", "__pycache__"))
+    for page in src.glob("*.md"):  # a benchmark's table, made from its committed JSON
+        text = page.read_text()
+        for name in re.findall(r"<!-- benchmark: (\w+) -->", text):
+            text = text.replace(f"<!-- benchmark: {name} -->", BENCHMARKS[name](ROOT / "results" / "benchmarks" / f"{name}.json"))
+        page.write_text(text)
     for page in src.glob("*.md"):  # the committed figures a page shows, at the paths it names
         for path in re.findall(r"\]\((results/[^)]+)\)", page.read_text()):
             (src / path).parent.mkdir(parents=True, exist_ok=True)
@@ -61,6 +66,59 @@ def stage(preset: str, src: Path) -> None:
             gifs += [f"## {folder.name}", "", f"![{folder.name}, {first[0].stem}](gifs/{folder.name}.gif)", ""]
     (src / "gifs.md").write_text("\n".join(gifs))
     (src / "findings.md").write_text(findings(results, preset))
+
+
+LEARNERS = {"q_distance": "Q-distance (A.1)", "q_shooting": "Q-shooting (C.3)", "sorb": "SoRB's distributional Q (B.4)",
+            "video": "video model (A.2)", "vae": "VAE (C.1)", "temporal": "temporal regression (C.2)", "gcbc": "GCBC (B.3)"}
+
+
+def train_step(path: Path) -> str:
+    """``benchmarks/train_step.py``'s JSON as a table: ms per update, float32 and bfloat16, alone and two at once."""
+    d = json.loads(path.read_text())
+    lines = [f"Measured on {d['machine']['cpu']} ({d['machine']['cores']} cores), `{path.relative_to(ROOT)}`:", "",
+             "| learner | float32 ms (alone) | bfloat16 ms | x | float32 ms (two at a time) | bfloat16 ms | x "
+             "| mean loss float32 / bfloat16 | losses match |", "|---|---|---|---|---|---|---|---|---|"]
+    for key, name in LEARNERS.items():
+        r = d["learners"][key]
+        f, b = r["float32"], r["bfloat16"]
+        lines.append(f"| {name} | {1e3 * f['alone']:.1f} | {1e3 * b['alone']:.1f} | {r['speedup_alone']:.2f} "
+                     f"| {1e3 * f['two_at_a_time']:.1f} | {1e3 * b['two_at_a_time']:.1f} | {r['speedup_two_at_a_time']:.2f} "
+                     f"| {f['check_mean_loss']:.4g} / {b['check_mean_loss']:.4g} | {'yes' if r['losses_match'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def cross_path(path: Path) -> str:
+    """``benchmarks/cross_path.py``'s JSON as a table: the committed records' numbers beside another machine's."""
+    d = json.loads(path.read_text())
+    same = lambda ok: "identical" if ok else "differ"  # noqa: E731
+    both = lambda x, f="{:.3f}": (f.format(x["reference"]), f.format(x["ours"]))  # noqa: E731
+    data, dist, vid, plan = d["data"], d["distance"], d["video"], d["planning"]
+    frames = data["gif_frames"], data["figures_of_dataset_frames"]
+    rows = [("dataset: shape, coverage", "", same(data["dataset_shape_equal"] and data["coverage_equal"])),
+            ("test goals and the reference controllers' outcomes", "",
+             same(data["test_goals_equal"] and data["controllers_equal"])),
+            (f"rendered frames: {frames[0]['compared']} GIFs, {frames[1]['compared']} figures of dataset frames", "",
+             same(not frames[0]["differ"] and not frames[1]["differ"]))]
+    for key, name in (("spearman", "A.1 Spearman against steps"), ("auc_future_vs_negative", "A.1 AUC future vs negatives"),
+                      ("median_predicted_steps_at_1", "A.1 median predicted steps of one-step pairs"),
+                      ("final_bellman", "A.1 final Bellman error"), ("ms_per_update", "A.1 ms per update")):
+        rows.append((name, *both(dist[key], "{:.1f}" if key == "ms_per_update" else "{:.3f}")))
+    for key in ("psnr", "ssim"):
+        rows.append((f"A.2 video model {key.upper()} at predicted steps 1 / 13",
+                     *(f"{vid[key][w][0]:.3f} / {vid[key][w][-1]:.3f}" for w in ("reference", "ours"))))
+    rows.append(("A.2 the planner imagines in", vid["inference_dtype"]["reference"], vid["inference_dtype"]["ours"]))
+    for name, r in plan["runs"].items():
+        ci = lambda w: f"{r[w]:.2f} [{r[w + '_95'][0]:.2f}, {r[w + '_95'][1]:.2f}]"  # noqa: E731
+        rows.append((f"{name}: success on the first {r['goals']} goals [95% Wilson]", ci("reference"),
+                     f"{ci('ours')}; same outcome on {r['same_outcome']}, {r['only_ours']} won only here, "
+                     f"{r['only_reference']} only there (McNemar exact p = {r['mcnemar_p']:.2f})"))
+    rows.append(("A.2 seconds per replanning step", *both(plan["seconds_per_plan"], "{:.2f}")))
+    lines = [f"From `{path.relative_to(ROOT)}` (task {d['task']}):", "", "| | committed records | the other machine |",
+             "|---|---|---|"] + [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(lines) + "\n"
+
+
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path}
 
 
 def findings(results: Path, preset: str) -> str:
