@@ -68,15 +68,11 @@ def client(jobs: int, scheduler: str | None = None):
     import dask
     from distributed import Client, LocalCluster, Nanny, SpecCluster
 
-    # a worker holds no more runs than it has threads, so that a run starts where a
-    # thread is free and the scheduler, not a worker's queue, picks by priority; and
-    # the workers' environment is ours alone: Dask's default sets OMP_NUM_THREADS=1 and
-    # MALLOC_TRIM_THRESHOLD_=65536, which the notebooks' kernels inherit, and the latter
-    # has glibc hand freed memory back at once, so that training spends half its time
-    # in page faults (0.65 to 0.72 s per cpu video-model update against 0.385 s); and the
-    # processes wake less: Dask's statistical profiler samples each worker every 10 ms
-    # and every event loop ticks every 20 ms, which with two workers took 9.8 % of a core
-    # from the runs, against 2.2 % with both slowed (benchmarks/dask_overhead.py)
+    # a worker holds no more runs than it has threads, so that the scheduler, not a
+    # worker's queue, picks by priority; the workers' environment is ours alone (Dask's
+    # MALLOC_TRIM_THRESHOLD_, inherited by the kernels, has training spend its time in
+    # page faults); Dask's profiler and fast event-loop ticks take CPU from the runs
+    # (benchmarks/dask_overhead.py measures both)
     dask.config.set(CONFIG)
     if scheduler:
         with Client(scheduler) as c:

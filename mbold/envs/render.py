@@ -1,8 +1,8 @@
 """Fast 64x64 offscreen rendering of the Sawyer scenes.
 
-Meta-World's default offscreen path (shadows, 4x multisampling, reflections) costs
-about 100 ms per 64x64 frame on a software (Mesa) renderer; at that size the image
-is dominated by the triangle count of the Sawyer meshes, not by pixels. The fast
+Meta-World's default offscreen path (shadows, 4x multisampling, reflections) is slow
+on a software (Mesa) renderer; at 64x64 the cost is the triangle count of the
+Sawyer meshes, not the pixels. The fast
 path turns shadows, reflections, the skybox and multisampling off and replaces
 each visual mesh by a vertex-clustered copy (``decimate``). Visual meshes of the
 Sawyer never collide and carry no inertia (Meta-World computes inertia from
