@@ -36,16 +36,11 @@ class Session:
         self.device = study.get("device", "auto")
         self.eval_goals = study.get("eval_goals")
         self.figs = results.Figures(self.results_dir, self.stem)
-        self.configs = {}  # built now, so that a wrong setting stops the first cell
-        for group in [*(g for g in presets.SHARED if g in study), *self.params]:
-            if group in presets.SHARED:
-                ref, values = presets.SHARED[group], {**study[group], "task": task}
-            elif group != "study":
-                ref = "mbold.evaluate:Evaluation" if group == "evaluation" else self.declared.settings[group]
-                values = self.params[group]
-            else:
-                continue
-            self.configs[group] = settings.build(presets.config_class(ref), values, task)
+        # built now, so that a wrong setting stops the first cell
+        shared = {g: (ref, {**study[g], "task": task}) for g, ref in presets.SHARED.items() if g in study}
+        own = {g: (ref, self.params[g]) for g, ref in self.declared.configs().items()}
+        self.configs = {g: settings.build(presets.config_class(ref), values, task)
+                        for g, (ref, values) in {**shared, **own}.items()}
 
     def config(self, group: str):
         """The config dataclass of one of the notebook's settings (``dataset`` and
@@ -152,9 +147,7 @@ class Session:
 
 def _with_preset(name: str, preset: str, given: dict) -> dict:
     """The run's settings: each given mapping over the preset's; a None one, the preset's."""
-    declared = presets.NOTEBOOK[name]
-    groups = [*(["study"] if declared.shared else []), *declared.settings,
-              *(["evaluation"] if declared.evaluation else [])]
+    groups = presets.NOTEBOOK[name].groups()
     unknown = sorted(set(given) - set(groups))
     if unknown:
         raise ValueError(f"notebook {name!r} has no settings {unknown[0]!r}; it takes {groups}")

@@ -43,6 +43,15 @@ class Notebook:
     device: bool = True
     study_wide: bool = False
 
+    def configs(self) -> dict:
+        """Each of the notebook's own settings and the config dataclass it maps onto."""
+        return {**self.settings, **({"evaluation": "mbold.evaluate:Evaluation"} if self.evaluation else {})}
+
+    def groups(self) -> list:
+        """The mappings its parameters cell takes: ``study`` (the shared settings it reads)
+        and its own settings."""
+        return [*(["study"] if self.shared else []), *self.configs()]
+
 
 A2 = ("a3_environments", "a1_distance", "a2_mpc")
 PLANS = ("dataset", "goals", "eval_goals", "device")  # a notebook that plans on the first eval_goals test goals

@@ -28,6 +28,7 @@ from mbold.notebooks import NOTEBOOK, NOTEBOOKS, READS, SHARED, STUDY_WIDE  # no
 
 TASKS = settings.TASKS
 STUDY_FILE = "study.yaml"
+STUDY_KEYS = (*SHARED, "eval_goals", "device")  # study.yaml's settings besides the runs' tasks and seeds
 DEFAULT_SEEDS = [0]
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
@@ -113,10 +114,10 @@ class Presets:
         """``study.yaml`` of ``preset``, checked: (path, shared settings, tasks, seeds)."""
         path, raw = self._read(preset, STUDY_FILE)
         tasks, seeds = _runs(path, raw, list(TASKS), DEFAULT_SEEDS)
-        known = [*SHARED, "eval_goals", "device"]
         for key, value in raw.items():
-            if key not in known:
-                raise StudyError(f"{path}: unknown key {key!r}; {STUDY_FILE} takes {known} and {list(RUNNER_KEYS)}")
+            if key not in STUDY_KEYS:
+                raise StudyError(f"{path}: unknown key {key!r}; {STUDY_FILE} takes {list(STUDY_KEYS)} and "
+                                 f"{list(RUNNER_KEYS)}")
             if key in SHARED:
                 if "task" in _mapping(path, key, value):
                     raise StudyError(f"{path}: key {key!r}: 'task' is each run's own, not a setting")
@@ -129,7 +130,7 @@ class Presets:
         why = options.check_device(raw.setdefault("device", "auto"))
         if why:
             raise StudyError(f"{path}: key 'device' {why}")
-        return path, {k: raw.get(k, {}) for k in known}, tasks, seeds
+        return path, {k: raw.get(k, {}) for k in STUDY_KEYS}, tasks, seeds
 
     def load_params(self, preset: str, name: str, study=None) -> tuple[Path, dict, list, list]:
         """Notebook ``name``'s file of ``preset``, checked: (path, the run's parameters
@@ -140,15 +141,15 @@ class Presets:
         _, shared, study_tasks, study_seeds = study or self.study(preset)
         path, raw = self._read(preset, f"{name}.yaml")
         tasks, seeds = _runs(path, raw, study_tasks, study_seeds)
-        groups = [*nb.settings, "evaluation"] if nb.evaluation else list(nb.settings)
+        groups = nb.configs()
         params = {"study": {k: shared[k] for k in nb.shared}} if nb.shared else {}
         for key, value in raw.items():
             if key in INJECTED:
                 raise StudyError(f"{path}: key {key!r} is set by the runner, not by a parameter file")
-            if key in SHARED or key in ("eval_goals", "device"):
+            if key in STUDY_KEYS:
                 raise StudyError(f"{path}: key {key!r} is shared by the preset's notebooks: set it in {STUDY_FILE}")
             if key not in groups:
-                raise StudyError(f"{path}: unknown key {key!r}; notebook {name!r} takes {groups} "
+                raise StudyError(f"{path}: unknown key {key!r}; notebook {name!r} takes {list(groups)} "
                                  f"(and the runner's {list(RUNNER_KEYS)})")
             value = _mapping(path, key, value)
             if key == "evaluation":
@@ -156,7 +157,7 @@ class Presets:
                 if wrong:
                     raise StudyError(f"{path}: key 'evaluation': notebook {name!r} reads {list(nb.evaluation)} "
                                      f"of it, not {wrong[0]!r}")
-            cls = config_class("mbold.evaluate:Evaluation" if key == "evaluation" else nb.settings[key])
+            cls = config_class(groups[key])
             for task in tasks:
                 _build(path, key, cls, value, task)
         params.update({key: dict(raw.get(key) or {}) for key in groups})

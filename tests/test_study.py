@@ -175,9 +175,8 @@ def test_each_notebook_declares_the_settings_the_runner_gives_it():
     from mbold.presets import INJECTED, NOTEBOOK
 
     for name, nb in NOTEBOOK.items():
-        groups = {*nb.settings, *(["evaluation"] if nb.evaluation else []), *(["study"] if nb.shared else [])}
         runner = set(INJECTED[2:] if nb.study_wide else INJECTED)
-        assert set(Study().notebook_defaults(name)) == groups | runner, name
+        assert set(Study().notebook_defaults(name)) == set(nb.groups()) | runner, name
 
 
 def test_the_configs_tasks_are_the_simulators():
