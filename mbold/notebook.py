@@ -122,20 +122,20 @@ class Session:
                             limit=self.eval_goals, gifs=self.evaluation.n_gifs if gifs is None else gifs,
                             gif_dir=self.gif_dir(gif_suffix), **kw)
 
-    def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **kw):
+    def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **verdict):
         """``plan`` with ``cost``, then its success beside MBOLD's on the same goals (and,
         for a learned cost, its diagnostics beside the Q-distance's): (outcome, verdict,
-        table)."""
+        table); ``verdict`` goes to ``tables.beside_mbold``."""
         import pandas as pd
 
         from mbold import tables
         from mbold.evaluate import summarise
 
-        out = self.plan(cost, name, **kw.pop("plan", {}))
+        out = self.plan(cost, name)
         ours, mbold = summarise(out["per_goal"]), summarise(tables.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]])
         mbold_diag = self.read("a1_distance")["diagnostics"] if diag is not None else None
-        verdict = tables.beside_mbold(label, self.task, ours, mbold, diag, mbold_diag, **kw)
-        return out, verdict, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
+        said = tables.beside_mbold(label, self.task, ours, mbold, diag, mbold_diag, **verdict)
+        return out, said, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
 
     def close(self, **metrics) -> dict:
         """Write the run's record (with its figures) where the runner asked for it."""
