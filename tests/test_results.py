@@ -1,8 +1,12 @@
-"""The committed results are what their runs wrote: every record under results/<preset>/
-belongs to a run of the preset and holds what its run wrote (its seal, where it has
-one). Whether a record is still of today's parameters, notebooks and code is
-``python -m mbold plan``'s to say, naming the reason (tests/test_study.py tests
-that); a committed record is a result of the commit it names (``commit``)."""
+"""The committed results are of today's parameters and notebooks: every record under
+results/<preset>/ was written by a run of the preset with the parameters and notebook
+source it has today and holds what its run wrote (its seal, where it has one), so a
+change that would make a committed result stale fails here until the run is made
+again, or until the preset is listed in ``KNOWN_STALE`` with the reason; a listing
+fails once none of the preset's records is stale any more. The library's code is not
+checked here: a committed record is a result of the commit it names (``commit``),
+and ``python -m mbold plan`` marks it to do, naming the modules, once the code it ran
+with has changed (tests/test_study.py tests that)."""
 import json
 import shutil
 
@@ -13,33 +17,51 @@ from mbold import provenance
 from mbold.study import ROOT, Study
 
 
+# preset -> why its committed records are not of today's parameters and notebooks
+KNOWN_STALE = {"cpu": "made before the settings became one mapping per config dataclass (commit d50ea3e); "
+                      "the next clean-cache run of the preset remakes them"}
+
+
 def committed_presets() -> list[str]:
     return sorted(p.parent.name for p in (ROOT / "results").glob("*/records") if any(p.glob("*.json")))
 
 
-def broken_records(study: Study, preset: str) -> dict[str, str]:
-    """Each record file of ``preset`` that no run of the preset writes, or that was
-    changed after its run wrote it, with why."""
+def stale_records(study: Study, preset: str) -> dict[str, str]:
+    """Each record file of ``preset`` whose run's parameters or notebook differ from
+    today's, or that was changed after its run wrote it, with why (runs without a
+    record are not listed: a preset may be partly run)."""
     runs = {r.stem: r for r in study.plan(preset)}
     out = {}
     for path in sorted((study.results / preset / "records").glob("*.json")):
         rec, run = json.loads(path.read_text()), runs.get(path.stem)
+        # a record from before records kept their code has its inputs' hash as its fingerprint
+        inputs = rec.get("inputs", None if "code" in rec else rec.get("fingerprint"))
         if run is None:
             out[path.stem] = f"no run of preset {preset!r} writes {path.name}"
         elif provenance.sealed(rec) is False:
             out[path.stem] = "the record was changed after its run wrote it"
+        elif inputs != run.inputs():
+            out[path.stem] = "parameters or notebook changed"
     return out
 
 
 @pytest.mark.parametrize("preset", committed_presets())
-def test_every_committed_record_is_what_a_run_of_its_preset_wrote(preset):
-    broken = broken_records(Study(), preset)
-    assert not broken, (f"results/{preset}/records: " + "; ".join(f"{k}: {v}" for k, v in broken.items()))
+def test_every_committed_record_is_of_todays_parameters_and_notebooks(preset):
+    stale = stale_records(Study(), preset)
+    broken = {k: v for k, v in stale.items() if v != "parameters or notebook changed"}
+    assert not broken, f"results/{preset}/records: " + "; ".join(f"{k}: {v}" for k, v in broken.items())
+    if preset in KNOWN_STALE:
+        assert stale, (f"no record of results/{preset} is stale any more: remove {preset!r} from KNOWN_STALE "
+                       f"({KNOWN_STALE[preset]})")
+        return
+    assert not stale, (f"results/{preset}/records are stale (`python -m mbold plan --preset {preset}`; run them again "
+                       f"or remove them): " + "; ".join(f"{k}: {v}" for k, v in stale.items()))
 
 
-def test_the_check_sees_an_edited_record_and_one_no_run_writes(tmp_path):
-    """The check above can fail: beside sealed records of a3 and a1, a hand-edited a1
-    record is named, and so is a record no run writes."""
+def test_the_check_sees_a_changed_notebook_and_an_edited_record(tmp_path):
+    """The check above can fail: with up-to-date records of a3 and a1, one changed line
+    of the a3 notebook marks its records stale, a hand-edited a1 record is named, and
+    so is a record no run writes."""
     for d in ("notebooks", "params"):
         shutil.copytree(ROOT / d, tmp_path / d)
     study = Study(tmp_path)
@@ -51,13 +73,17 @@ def test_the_check_sees_an_edited_record_and_one_no_run_writes(tmp_path):
         nb_path.write_text("{}")
         ups = {u.stem: json.loads(study.paths(u)[1].read_text())["fingerprint"] for u in study.upstream(run, runs)}
         runner_writes(rec_path, **run_record(run, ups, success_rate=0.5))
-    assert not broken_records(study, "cpu")
+    assert not stale_records(study, "cpu")
+    assert not any(study.status(study.plan("cpu", ["a3_environments", "a1_distance"])).values())
+    source = tmp_path / "notebooks" / "a3_environments.py"
+    source.write_text(source.read_text() + "\n# %%\nprint('changed')\n")
     edited = study.paths(runs[-1])[1]
     edited.write_text(edited.read_text().replace('"success_rate": 0.5', '"success_rate": 0.95'))
     (tmp_path / "results" / "cpu" / "records" / "a9_old-reach-s0.json").write_text("{}")
-    broken = broken_records(study, "cpu")
-    assert broken == {runs[-1].stem: "the record was changed after its run wrote it",
-                      "a9_old-reach-s0": "no run of preset 'cpu' writes a9_old-reach-s0.json"}
+    stale = stale_records(study, "cpu")
+    assert {stale[r.stem] for r in runs if r.notebook == "a3_environments"} == {"parameters or notebook changed"}
+    assert stale[runs[-1].stem] == "the record was changed after its run wrote it"
+    assert stale["a9_old-reach-s0"] == "no run of preset 'cpu' writes a9_old-reach-s0.json"
 
 
 def test_the_readme_result_table_is_the_cpu_records():
