@@ -108,7 +108,7 @@ def parts(model: VideoModel, args: tuple, repeats: int) -> dict:
     def after(name):
         return lambda *_: times.__setitem__(name, times.get(name, 0.0) + time.perf_counter() - start[name])
 
-    hooks = [h for name, m in model.named_children() if m is not None
+    hooks = [h for name, m in model.named_children()
              for h in (m.register_forward_pre_hook(before(name)), m.register_forward_hook(after(name)))]
     frame, action, first, h2, c2, h3, c3 = args
     with torch.no_grad():

@@ -32,13 +32,12 @@ def stage(preset: str, src: Path) -> None:
     if src.exists():
         shutil.rmtree(src)
     shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("build.py", "check.py", "__pycache__"))
-    for page in src.glob("*.md"):  # a benchmark's table, made from its committed JSON
+    for page in src.glob("*.md"):
         text = page.read_text()
-        for name in re.findall(r"<!-- benchmark: (\w+) -->", text):
+        for name in re.findall(r"<!-- benchmark: (\w+) -->", text):  # its table, made from its committed JSON
             text = text.replace(f"<!-- benchmark: {name} -->", BENCHMARKS[name](ROOT / "results" / "benchmarks" / f"{name}.json"))
         page.write_text(text)
-    for page in src.glob("*.md"):  # the committed figures a page shows, at the paths it names
-        for path in re.findall(r"\]\((results/[^)]+)\)", page.read_text()):
+        for path in re.findall(r"\]\((results/[^)]+)\)", text):  # the committed figures it shows, where it names them
             (src / path).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / path, src / path)
     notebooks = sorted(p for p in (results / "notebooks").glob("*.ipynb") if not p.name.endswith(".failed.ipynb"))

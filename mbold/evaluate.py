@@ -21,7 +21,7 @@ from mbold.envs.testgoals import count, goal
 @dataclass
 class Evaluation:
     """What a notebook measures and shows beside its method's settings; each notebook
-    reads the fields its declaration names (``mbold.presets.NOTEBOOK``)."""
+    reads the fields its declaration names (``mbold.notebooks.NOTEBOOK``)."""
 
     eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
     n_gifs: int = 3  # episode GIFs

@@ -19,6 +19,7 @@ import functools
 from pathlib import Path
 
 from mbold import presets, results, settings
+from mbold.notebooks import NOTEBOOK, SHARED
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,7 +28,7 @@ class Session:
     def __init__(self, name: str, task: str | None = None, seed: int | None = None, preset: str = "smoke",
                  results_dir: str = "", record_path: str = "", **given):
         self.name, self.task, self.seed, self.preset = name, task, seed, preset
-        self.declared = presets.NOTEBOOK[name]
+        self.declared = NOTEBOOK[name]
         self.results_dir = results_dir or f"results/{preset}"
         self.record_path = record_path
         self.stem = name if task is None else f"{name}-{task}-s{seed}"
@@ -37,7 +38,7 @@ class Session:
         self.eval_goals = study.get("eval_goals")
         self.figs = results.Figures(self.results_dir, self.stem)
         # built now, so that a wrong setting stops the first cell
-        shared = {g: (ref, {**study[g], "task": task}) for g, ref in presets.SHARED.items() if g in study}
+        shared = {g: (ref, {**study[g], "task": task}) for g, ref in SHARED.items() if g in study}
         own = {g: (ref, self.params[g]) for g, ref in self.declared.configs().items()}
         self.configs = {g: settings.build(presets.config_class(ref), values, task)
                         for g, (ref, values) in {**shared, **own}.items()}
@@ -147,7 +148,7 @@ class Session:
 
 def _with_preset(name: str, preset: str, given: dict) -> dict:
     """The run's settings: each given mapping over the preset's; a None one, the preset's."""
-    groups = presets.NOTEBOOK[name].groups()
+    groups = NOTEBOOK[name].groups()
     unknown = sorted(set(given) - set(groups))
     if unknown:
         raise ValueError(f"notebook {name!r} has no settings {unknown[0]!r}; it takes {groups}")
