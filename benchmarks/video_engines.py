@@ -52,11 +52,6 @@ def inputs(model: VideoModel) -> tuple:
     return frame, action, first, h2, c2, h3, c3
 
 
-def peak_gflops(repeats: int) -> float:
-    a, b = torch.rand(2048, 2048), torch.rand(2048, 2048)
-    return 2 * 2048 ** 3 / bench.best_of(lambda: a @ b, repeats) / 1e9
-
-
 def step_flops(step: Step, args: tuple) -> int:
     from torch.utils.flop_counter import FlopCounterMode
 
@@ -152,7 +147,7 @@ def main() -> None:
     ap.add_argument("--out", default="results/benchmarks/video_engines.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    peak = peak_gflops(args.repeats)
+    peak = bench.peak_gflops(repeats=args.repeats)
     sizes = {p: Session("a2_mpc", "reach", 0, p).config("video_model") for p in ("cpu", "paper")}
     results = {p: {"width": c.width, "cdna_kernels": c.cdna_kernels,
                    **measure(VideoConfig(width=c.width, cdna_kernels=c.cdna_kernels), args.repeats, peak)}

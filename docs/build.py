@@ -117,7 +117,14 @@ def cross_path(path: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-BENCHMARKS = {"train_step": train_step, "cross_path": cross_path}
+def plan(path: Path) -> str:
+    """``benchmarks/plan.py``'s JSON as a table (``mbold.bench.plan_table``)."""
+    from mbold import bench
+
+    return bench.plan_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
+
+
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan}
 
 
 def findings(results: Path, preset: str) -> str:

@@ -32,6 +32,16 @@ def best_of(fn, repeats: int = 5, number: int = 1) -> float:
     return best
 
 
+def peak_gflops(dtype=None, repeats: int = 5, n: int = 2048) -> float:
+    """This core's practical peak: GFLOP/s of an n x n matrix product in torch, in
+    ``dtype`` (float32 by default), with torch's current thread count."""
+    import torch
+
+    a, b = torch.rand(n, n, dtype=dtype), torch.rand(n, n, dtype=dtype)
+    a @ b
+    return 2 * n ** 3 / best_of(lambda: a @ b, repeats) / 1e9
+
+
 def launch(cmd: list[str], n: int = 1, what: str = "worker") -> list:
     """Run ``n`` copies of ``cmd`` at once (a benchmark's worker processes); each
     prints its result as JSON on its last line."""
@@ -43,6 +53,27 @@ def launch(cmd: list[str], n: int = 1, what: str = "worker") -> list:
     if any(p.returncode for p in procs):
         raise RuntimeError(f"a {what} failed: {out}")
     return [json.loads(o.strip().splitlines()[-1]) for o in out]
+
+
+PLANNERS = {"mbold": "MBOLD (video model + Q-distance)", "visual_foresight": "Visual Foresight (video model + pixels)",
+            "simulator": "simulator rung (MuJoCo + render + Q-distance)"}
+
+
+def plan_table(record: dict, source: str = "results/benchmarks/plan.json") -> str:
+    """``benchmarks/plan.py``'s record as a Markdown table: per precision path and
+    planner, seconds per replanning step, the torch FLOPs and the rate against the peak."""
+    m = record["machine"]
+    lines = [f"Measured on {m['cpu']} ({m['cores']} cores; one thread beside a busy one), `{source}`:", "",
+             "| path | planner | s per plan | of which model | GFLOP per plan | GFLOP/s | of peak |",
+             "|---|---|---|---|---|---|---|"]
+    for path, r in record["paths"].items():
+        name = f"{path} ({r['inference_dtype']}, peak {r['peak_gflops']:.0f} GFLOP/s)"
+        rows = {**{k: (v, r["planners"][k]) for k, v in PLANNERS.items()},
+                "paper": ("MBOLD, paper preset's video model", r["paper_model"])}
+        for label, p in rows.values():
+            lines.append(f"| {name} | {label} | {p['s']:.2f} | {p['model_s']:.2f} | {p['gflop']:.0f} "
+                         f"| {p['gflops']:.1f} | {p['of_peak']:.0%} |")
+    return "\n".join(lines) + "\n"
 
 
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,

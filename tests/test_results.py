@@ -96,3 +96,16 @@ def test_the_readme_result_table_is_the_cpu_records():
     block = text[text.index("\n", start) + 1:text.index("<!-- end result-table -->")]
     records = [r for r in results.read_records(ROOT / "results" / "cpu") if r.get("notebook") != "tables"]
     assert block == tables.front_markdown(records)
+
+
+def test_the_readme_performance_table_is_the_plan_benchmark():
+    """The README's planning-speed table is ``bench.plan_table`` of the committed
+    ``results/benchmarks/plan.json``, cell for cell."""
+    import json
+
+    from mbold import bench
+
+    text = (ROOT / "README.md").read_text()
+    start = text.index("<!-- benchmark: plan -->")
+    block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
+    assert block == bench.plan_table(json.loads((ROOT / "results" / "benchmarks" / "plan.json").read_text()))
