@@ -67,10 +67,11 @@ NOTEBOOK = {
         diagnostics={"MBOLD Q-distance": "diagnostics"}),
     "a2_mpc": Notebook(
         reads=A2[:2], settings={"video_model": "mbold.video:VideoConfig", "planner": "mbold.planning:CEMConfig"},
-        evaluation=("video_eval_windows", "replan_ablation", "ladder_goals", "n_gifs"), shared=PLANS,
+        evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "ladder_goals", "n_gifs"), shared=PLANS,
         outcomes={"MBOLD": (MBOLD_RUN, MAIN), "MBOLD, replan every 13": ("runs.mbold (replan every 13)", ABLATION),
                   "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
-                  "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC)},
+                  "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC),
+                  "Visual Foresight, true simulator as model": ("ladder.simulator_pixel_cost", DIAGNOSTIC)},
         curves={"video model": "video.learning_curve"}, video="video"),
     "b5_visual_foresight": Notebook(reads=("a3_environments", "a2_mpc"), shared=PLANS,
                                     outcomes={"Visual Foresight": ("", MAIN)}),

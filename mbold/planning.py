@@ -216,6 +216,44 @@ class TrueCost:
                              self.goal["goal_obj_pos"])
 
 
+def ranking_agreement(task: str, imagine, costs: dict, dataset, cfg: CEMConfig, starts: int = 8,
+                      seed: int = 0) -> dict:
+    """How far planning can trust the model: whether it ranks the planner's own
+    samples as the simulator does. From ``starts`` validation start states (two real
+    frames of a validation trajectory, the goal its frame ``cfg.horizon`` steps after
+    the second), the ``cfg.samples`` sequences CEM's first iteration draws are
+    imagined with ``imagine`` and replayed in the true simulator. Per start and per
+    cost of ``costs`` (name -> cost): the Spearman correlation between the costs of
+    the imagined and of the real final frames, and whether the sequence the model
+    scores best is among the simulator's ``cfg.elites`` best (10 of 200 in Table 3:
+    5% by chance). Returns, per cost, the lists over the starts and their means."""
+    from scipy.stats import spearmanr
+
+    from mbold.data import filtered_noise
+
+    rng, sim, top = np.random.default_rng(seed), SimulatorModel(task), cfg.elites
+    val, frames = dataset.split("val"), dataset.images.shape[1]
+    h = min(cfg.horizon, frames - 2)
+    std = np.tile(np.asarray(SPECS[task].noise_std, dtype=np.float64), (h, 1))  # the samples' spread (CEM's s / shrink)
+    out = {name: {"spearman": [], "best_in_top": []} for name in costs}
+    for _ in range(starts):
+        traj, t = int(rng.choice(val)), int(rng.integers(0, frames - 1 - h))
+        ctx, goal = dataset.images[traj, t:t + 2], dataset.images[traj, t + 1 + h]
+        acts = np.clip(filtered_noise(rng, h, std, cfg.beta, mean=np.zeros((h, std.shape[1])),
+                                      shape=(cfg.samples,)), -1.0, 1.0)
+        imagined = imagine(ctx, np.asarray(dataset.actions[traj, t:t + 1], np.float32), acts)
+        sim.observe({"state": dataset.state[traj, t + 1]})
+        real = sim.imagine(None, None, acts)
+        for name, cost in costs.items():
+            model_c, real_c = (np.asarray(torch.as_tensor(cost(f, goal)).float().cpu()) for f in (imagined, real))
+            out[name]["spearman"].append(float(spearmanr(model_c, real_c)[0]))
+            out[name]["best_in_top"].append(bool(np.argmin(model_c) in np.argsort(real_c)[:top]))
+    for r in out.values():
+        r.update(mean_spearman=float(np.mean(r["spearman"])), best_in_top_rate=float(np.mean(r["best_in_top"])),
+                 starts=starts, top=top)
+    return out
+
+
 def pixel_cost(frames, goal) -> np.ndarray:
     """Visual Foresight's cost (B.5): l2 distance between images in [0, 1]."""
     f = np.asarray(frames, dtype=np.float32) / 255.0

@@ -50,7 +50,7 @@ from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.evaluate import summarise
 from mbold.notebook import Session
-from mbold.planning import SimulatorModel, TrueCost, run_on_goals
+from mbold.planning import SimulatorModel, TrueCost, pixel_cost, ranking_agreement, run_on_goals
 
 nb = Session("a2_mpc", task, seed, preset, results_dir, record_path, study=study, video_model=video_model,
              planner=planner, evaluation=evaluation)
@@ -95,6 +95,24 @@ video_metrics = {k: [float(v) for v in pred[k]] for k in ("psnr", "ssim", "psnr_
 pd.DataFrame({k: [np.mean(v)] for k, v in video_metrics.items()}, index=["mean over steps"])
 
 # %% [markdown]
+# ## Does the model rank plans as the simulator does?
+# Pixel metrics are not what planning needs: CEM only asks which of its samples is
+# best. From `ranking_starts` validation start states, the 200 sequences CEM's first
+# iteration draws go through the video model and through the true simulator; per
+# cost, the rank correlation (Spearman) of the costs of the imagined against the
+# real final frames, and how often the model's best sequence is among the
+# simulator's best `elites` (10 of 200 in Table 3: 5% by chance). This is the
+# question between rungs (ii) and (iii) of the ladder below.
+
+# %%
+ranking = {}
+if ev.ranking_starts:
+    ranking = ranking_agreement(task, vid.imagine, {"learned distance": qdist.cost, "pixel cost": pixel_cost}, ds,
+                                nb.config("planner"), starts=ev.ranking_starts, seed=seed)
+    display(pd.DataFrame({k: {"mean Spearman": v["mean_spearman"], "best among the simulator's elites": v["best_in_top_rate"],
+                              "start states": v["starts"]} for k, v in ranking.items()}).T)
+
+# %% [markdown]
 # ## MBOLD on the test goals
 # The planner's cost is minus the Q-distance of the final imagined frame: -min(Q1,
 # Q2)(s_13, pi(s_13, g), g). Each episode lasts 30 steps from the goal's start state.
@@ -126,9 +144,11 @@ table
 # own distance): the planner's ceiling; (ii) the true simulator and the learned
 # distance: what the distance costs; (iii) the video model and the learned
 # distance: MBOLD; (iv) the video model and the pixel cost, Visual Foresight, which
-# the b5 notebook runs on the same goals (the tables notebook puts the four side
-# by side). A drop from (i) to (ii) is the distance's, from (ii) to (iii) the
-# video model's.
+# the b5 notebook runs on the same goals; (v) the true simulator and the pixel
+# cost: both costs with both models (the tables notebook puts the five side by
+# side). A drop from (i) to (ii) is the distance's, from (ii) to (iii) the video
+# model's; (ii) against (v) says what the learned distance gains over pixels with a
+# perfect model, (iii) against (iv) what is left of that with ours.
 
 # %%
 ladder = {}
@@ -140,10 +160,13 @@ if ladder_goals:
     sim = SimulatorModel(task)
     sim_q = run_on_goals(task, sim.imagine, qdist.cost, goals, cem_cfg, seed=seed, name="mbold_true_model",
                          env=env, limit=ladder_goals, observe=sim.observe)
+    sim_px = run_on_goals(task, sim.imagine, pixel_cost, goals, cem_cfg, seed=seed, name="pixel_true_model",
+                          env=env, limit=ladder_goals, observe=sim.observe)
     same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:ladder_goals]
     ladder = {"goals": ladder_goals,
               "simulator_true_cost": {**summarise(ceiling["per_goal"]), "per_goal": ceiling["per_goal"]},
               "simulator_learned_distance": {**summarise(sim_q["per_goal"]), "per_goal": sim_q["per_goal"]},
+              "simulator_pixel_cost": {**summarise(sim_px["per_goal"]), "per_goal": sim_px["per_goal"]},
               "video_learned_distance": summarise(same)}
     display(pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance")}
                           for k, v in ladder.items() if k != "goals"}).T)
@@ -162,6 +185,12 @@ said = [f"MBOLD reaches {main['success_rate']:.0%} of {n} {task} goals; the scri
         f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame "
         f"(mean over the 13 steps; {video_metrics['psnr'][-1]:.1f} against {video_metrics['psnr_copy'][-1]:.1f} dB "
         f"at the 13th)."]
+if ranking:
+    q, px = ranking["learned distance"], ranking["pixel cost"]
+    said.append(f"On {q['starts']} validation start states the model ranks CEM's samples as the simulator does with "
+                f"a rank correlation of {q['mean_spearman']:.2f} under the learned distance ({px['mean_spearman']:.2f} "
+                f"under the pixel cost); its best sequence is among the simulator's best {q['top']} in "
+                f"{q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
 if ev.replan_ablation:
     r13 = outcomes["mbold (replan every 13)"]["success_rate"]
     said.append(f"Replanning every {execute} steps: {main['success_rate']:.0%}; every 13: {r13:.0%}.")
@@ -181,6 +210,6 @@ nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_
          seconds_per_plan=main["seconds_per_plan"], planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
          video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                 "parameters": sum(p.numel() for p in vid.model.parameters()), "inference_dtype": inference_dtype,
-                "learning_curve": train.curve(vlog, "video/l1"), **video_metrics},
+                "learning_curve": train.curve(vlog, "video/l1"), "ranking": ranking, **video_metrics},
          distance_record=f"a1_distance-{task}-s{seed}", summary=said)
 env.close()

@@ -215,3 +215,40 @@ def test_imagined_costs_and_the_chosen_plan_do_not_depend_on_the_batch_or_thread
         assert np.argmin(c) in (3, 28)
         assert np.sort(c)[2] - c[3] > 2 * COST_TOLERANCE  # the choice is not a near tie
     assert np.abs(costs[0] - costs[1]).max() <= COST_TOLERANCE
+
+
+class _Trajectories:
+    """A validation split of real reach trajectories, as ``ranking_agreement`` reads a dataset."""
+
+    def __init__(self, env, n=2, steps=15, seed=0):
+        rng = np.random.default_rng(seed)
+        images, actions, states = [], [], []
+        for i in range(n):
+            obs, info = env.reset(seed=seed + i)
+            traj, acts, st = [obs], rng.uniform(-1, 1, (steps, 4)), [info["state"]]
+            for a in acts:
+                obs, _, _, _, info = env.step(a)
+                traj.append(obs), st.append(info["state"])
+            images.append(traj), actions.append(acts), states.append(st)
+        self.images, self.actions, self.state = np.array(images), np.array(actions), np.array(states)
+
+    def split(self, name):
+        return np.arange(len(self.images))
+
+
+def test_ranking_agreement_tells_a_perfect_model_from_a_shuffled_one(envs):
+    from mbold.planning import SimulatorModel, ranking_agreement
+
+    ds, sim = _Trajectories(envs["reach"]), SimulatorModel("reach")
+
+    def perfect(ctx, ctx_actions, acts):  # the simulator itself, from the state the context frames came from
+        i, t = np.argwhere((ds.images == ctx[1]).all(axis=(2, 3, 4)))[0]
+        sim.observe({"state": ds.state[i, t]})
+        return sim.imagine(None, None, acts)
+
+    shuffle = np.random.default_rng(1).permutation(40)
+    cfg = CEMConfig(samples=40, elites=4)
+    good = ranking_agreement("reach", perfect, {"pixel": pixel_cost}, ds, cfg, starts=2)["pixel"]
+    assert good["spearman"] == [1.0, 1.0] and good["best_in_top"] == [True, True] and good["top"] == 4
+    bad = ranking_agreement("reach", lambda *a: perfect(*a)[shuffle], {"pixel": pixel_cost}, ds, cfg, starts=2)["pixel"]
+    assert bad["mean_spearman"] < 0.5

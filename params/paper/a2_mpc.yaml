@@ -9,6 +9,7 @@ evaluation:
   video_eval_windows: 256
   replan_ablation: true  # A.2: replanning every 6 against every 13 steps
   ladder_goals: 100  # the planning ladder (a diagnostic, not in the paper) on every goal
+  ranking_starts: 32  # the model's ranking of CEM's samples against the simulator's (a diagnostic)
   n_gifs: 5
 planner:
   samples: 200  # Table 3: samples per CEM iteration

@@ -5,6 +5,7 @@ video_model:
 evaluation:
   video_eval_windows: 8
   ladder_goals: 1
+  ranking_starts: 1
   n_gifs: 1
 planner:
   samples: 16
