@@ -18,7 +18,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from mbold import presets, results, settings
+from mbold import presets, results, settings, train
 from mbold.notebooks import NOTEBOOK, SHARED
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +42,7 @@ class Session:
         own = {g: (ref, self.params[g]) for g, ref in self.declared.configs().items()}
         self.configs = {g: settings.build(presets.config_class(ref), values, task)
                         for g, (ref, values) in {**shared, **own}.items()}
+        self._learners_before = len(train.measured())
 
     def config(self, group: str):
         """The config dataclass of one of the notebook's settings (``dataset`` and
@@ -139,11 +140,27 @@ class Session:
         return out, said, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
 
     def close(self, **metrics) -> dict:
-        """Write the run's record (with its figures) where the runner asked for it."""
-        record = {**metrics, "figures": self.figs.saved}
+        """Write the run's record (with its figures and ``resources``: what each
+        learner of the run cost, ``mbold.train.measure``, and the process's peak host
+        and device memory) where the runner asked for it."""
+        record = {**metrics, "figures": self.figs.saved, "resources": resources(self._learners_before)}
         if self.record_path:
             results.write_record(self.record_path, **record)
         return record
+
+
+def resources(learners_before: int = 0) -> dict:
+    """The learners measured in this process since the ``learners_before``-th, and its
+    peak resident memory (MB) and, with CUDA, its peak allocated device memory (MB)."""
+    import resource
+    import sys
+
+    import torch
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux, bytes on macOS
+    peak_bytes = peak if sys.platform == "darwin" else peak * 1024
+    return {"learners": train.measured()[learners_before:], "peak_host_mb": peak_bytes / 2 ** 20,
+            "peak_device_mb": torch.cuda.max_memory_allocated() / 2 ** 20 if torch.cuda.is_available() else None}
 
 
 def _with_preset(name: str, preset: str, given: dict) -> dict:

@@ -8,7 +8,12 @@ mapping per config dataclass (``planner: {samples: 200}`` is
 what it measures), with ``tasks`` and ``seeds`` where its runs differ from the
 study's. A setting left out is the dataclass's default: the appendix's value, or
 the authors' release's where the appendix is silent. Which settings a notebook
-takes is its declaration's (``mbold.notebooks``). ``Presets(root).plan(preset)``
+takes is its declaration's (``mbold.notebooks``).
+
+A preset may derive from another: ``base: paper`` in its ``study.yaml`` makes every
+file the base preset's, with this preset's file of the same name (where there is
+one) laid over it: a key's mapping of settings is merged field by field, any other
+value replaced. ``paper-dry`` is the paper preset with its long counts cut. ``Presets(root).plan(preset)``
 loads and checks every file of the preset once (the dataclasses check the values)
 and returns its runs in execution order; ``upstream`` says which runs a run reads.
 """
@@ -29,6 +34,7 @@ from mbold.notebooks import NOTEBOOK, NOTEBOOKS, READS, SHARED, STUDY_WIDE  # no
 TASKS = settings.TASKS
 STUDY_FILE = "study.yaml"
 STUDY_KEYS = (*SHARED, "eval_goals", "device")  # study.yaml's settings besides the runs' tasks and seeds
+BASE_KEY = "base"  # study.yaml: the preset this one derives from
 DEFAULT_SEEDS = [0]
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
@@ -95,20 +101,35 @@ class Presets:
             raise StudyError(f"notebook {name!r} not found: {source}")
         return source
 
-    def _read(self, preset: str, filename: str) -> tuple[Path, dict]:
+    def base(self, preset: str) -> str | None:
+        """The preset ``preset`` derives from (``base`` in its study.yaml), or None."""
+        path = self._folder(preset) / STUDY_FILE
+        base = _yaml(path).get(BASE_KEY) if path.exists() else None
+        if base is None:
+            return None
+        if base not in self.presets() or base == preset:
+            raise StudyError(f"{path}: key {BASE_KEY!r}: {base!r} is not another preset of {self.presets()}")
+        if self.base(base) is not None:
+            raise StudyError(f"{path}: key {BASE_KEY!r}: preset {base!r} derives from another itself")
+        return base
+
+    def _folder(self, preset: str) -> Path:
         if preset not in self.presets():
             raise StudyError(f"unknown preset {preset!r}: expected one of {self.presets()} "
                              f"(the folders of {self.root / 'params'})")
-        path = self.root / "params" / preset / filename
-        if not path.exists():
+        return self.root / "params" / preset
+
+    def _read(self, preset: str, filename: str) -> tuple[Path, dict]:
+        path, base = self._folder(preset) / filename, self.base(preset)
+        if base is None and not path.exists():
             raise StudyError(f"preset {preset!r} has no file {filename}: {path}")
-        try:
-            raw = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as e:
-            raise StudyError(f"{path}: not valid YAML: {e}") from e
-        if not isinstance(raw, dict):
-            raise StudyError(f"{path}: expected a mapping of keys to values")
-        return path, raw
+        raw = {k: v for k, v in _yaml(path).items() if k != BASE_KEY} if path.exists() else {}
+        if base is None:
+            return path, raw
+        base_path, under = self._read(base, filename)
+        merged = {**under, **{k: {**under[k], **v} if isinstance(v, dict) and isinstance(under.get(k), dict) else v
+                              for k, v in raw.items()}}
+        return (path if path.exists() else base_path), merged
 
     def study(self, preset: str) -> tuple[Path, dict, list, list]:
         """``study.yaml`` of ``preset``, checked: (path, shared settings, tasks, seeds)."""
@@ -214,6 +235,16 @@ class Presets:
             mine = [r for r in same if r.seed == run.seed]
             out += mine or same
         return out
+
+
+def _yaml(path: Path) -> dict:
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise StudyError(f"{path}: not valid YAML: {e}") from e
+    if not isinstance(raw, dict):
+        raise StudyError(f"{path}: expected a mapping of keys to values")
+    return raw
 
 
 def _parameters_cell(source: Path) -> dict:

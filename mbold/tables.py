@@ -151,13 +151,15 @@ def diagnostics_table(records: list[dict]) -> pd.DataFrame:
 
 
 LADDER = ("(i) true simulator, true-state cost", "(ii) true simulator, learned distance",
-          "(iii) video model, learned distance (MBOLD)", "(iv) video model, pixel cost (Visual Foresight)")
+          "(iii) video model, learned distance (MBOLD)", "(iv) video model, pixel cost (Visual Foresight)",
+          "(v) true simulator, pixel cost")
 
 
 def ladder_table(records: list[dict]) -> pd.DataFrame:
     """Per task and seed, the planning ladder on the a2 record's ladder goals: the
     success rate of each rung (rows of ``LADDER``; (iv) from the b5 record's runs on
-    the same goals). A rung without a record is NaN."""
+    the same goals). A rung without a record (or, for (v), a record from before it) is
+    NaN, and a rung no task has is left out."""
     b5 = {(r["task"], r["seed"]): r for r in records if r.get("notebook") == "b5_visual_foresight"}
     rows = []
     for r in records:
@@ -168,7 +170,7 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
         rates = [lad["simulator_true_cost"]["success_rate"], lad["simulator_learned_distance"]["success_rate"],
                  float(np.mean([g["success"] for g in mbold_run(r)["per_goal"][:n]])),
                  float(np.mean([g["success"] for g in vf["per_goal"][:n]])) if vf and len(vf["per_goal"]) >= n
-                 else float("nan")]
+                 else float("nan"), lad.get("simulator_pixel_cost", {}).get("success_rate", float("nan"))]
         rows += [{"task": r["task"], "seed": r["seed"], "goals": n, "rung": rung, "success_rate": v}
                  for rung, v in zip(LADDER, rates)]
     if not rows:
@@ -178,7 +180,9 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
 
 
 def ladder_sentence(task: str, ladder: dict) -> str:
-    """Which rung of an a2 record's ladder (i)-(iii) loses the most goals, in words."""
+    """Which rung of an a2 record's ladder (i)-(iii) loses the most goals, and what
+    the learned distance gains over the pixel cost with the true simulator ((ii)
+    against (v)), in words."""
     n = ladder["goals"]
     i, ii, iii = (ladder[k]["success_rate"] for k in ("simulator_true_cost", "simulator_learned_distance",
                                                         "video_learned_distance"))
@@ -186,7 +190,11 @@ def ladder_sentence(task: str, ladder: dict) -> str:
             f"the true simulator with the learned distance {ii:.0%}, MBOLD (video model, learned distance) {iii:.0%}")
     losses = {"the planner itself": 1.0 - i, "the learned distance": i - ii, "the video model": ii - iii}
     stage, lost = max(losses.items(), key=lambda kv: kv[1])
-    return said + (f": {stage} loses the most ({lost:.0%} of the goals)." if lost > 0 else ": no stage loses goals.")
+    said += f": {stage} loses the most ({lost:.0%} of the goals)." if lost > 0 else ": no stage loses goals."
+    if "simulator_pixel_cost" in ladder:
+        said += (f" With the true simulator the pixel cost reaches {ladder['simulator_pixel_cost']['success_rate']:.0%}"
+                 f" against the learned distance's {ii:.0%}.")
+    return said
 
 
 def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> str:
@@ -261,3 +269,85 @@ def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | No
                  f"{diag['auc_future_vs_negative']:.2f} against {mbold_diag['auc_future_vs_negative']:.2f}")
     ahead = ". MBOLD ahead, as in the paper: " if paper_has_mbold_ahead else ". MBOLD ahead: "
     return said + ahead + ("yes." if m > o else "no: a tie." if m == o else "no.")
+
+
+PER_TASK = ("VideoConfig",)  # learners trained once per task and shared by the seeds (A.2's video model)
+
+
+def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """What the preset ``preset`` derives from (``paper`` for ``paper-dry``) would cost
+    on the machine that ran these records: (per learner, per notebook).
+
+    Per learner a run trained: its seconds per update times the base preset's count
+    of the same config field (``iterations``, RIG's ``env_steps``). Per run, the rest
+    of its wall time (collection, evaluation, planning) scaled by the base preset's
+    work: the a3 notebook's by its episodes, a planning notebook's by its goals
+    planned for. Per notebook, the runs' mean times the base preset's runs of it (its
+    tasks times its seeds; a learner of ``PER_TASK`` once per task). Peak memory is
+    the largest of the notebook's runs."""
+    from mbold import presets, settings
+
+    p = presets.Presets(root)
+    base = p.base(preset)
+    if base is None:
+        raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
+    study_base, study_dry = p.study(base), p.study(preset)
+
+    def goals(study):
+        shared = study[1]
+        return shared["eval_goals"] or shared["goals"].get("n_goals", 100)
+
+    def base_count(nb: str, m: dict, task: str) -> int:
+        """The base preset's value of a learner's count, from the settings of its
+        notebook (or of the first notebook with a config of its class: a1_ablations
+        trains with a1's)."""
+        for name in (nb, *NOTEBOOK):
+            for group, ref in NOTEBOOK[name].configs().items():
+                if ref.endswith(":" + m["config"]):
+                    params = p.load_params(base, name, study_base)[1]
+                    return getattr(settings.build(presets.config_class(ref), params[group], task), m["count"])
+        raise ValueError(f"{nb}: learner {m['learner']!r} has config {m['config']}, which no notebook's settings have")
+
+    goal_ratio = goals(study_base) / goals(study_dry)
+    episode_ratio = study_base[1]["dataset"]["episodes"] / study_dry[1]["dataset"]["episodes"]
+    learners, notebooks = [], {}
+    for r in records:
+        nb = r["notebook"]
+        if nb == "tables" or "resources" not in r:
+            continue
+        _, _, tasks, seeds = p.load_params(base, nb, study_base)
+        trained = [m for m in r["resources"]["learners"] if m["trained_here"]]
+        learner_s = per_task_s = 0.0
+        for m in trained:
+            full = base_count(nb, m, r["task"])
+            seconds = m["seconds_per_update"] * full
+            learners.append({"notebook": nb, "learner": m["learner"], "parameters": m["parameters"],
+                             "s per update": m["seconds_per_update"], f"{base} updates": full,
+                             f"{base} hours": seconds / 3600})
+            if m["config"] in PER_TASK:
+                per_task_s += seconds
+            else:
+                learner_s += seconds
+        rest = r["wall_seconds"] - sum(m["seconds"] for m in trained)
+        scale = episode_ratio if nb == "a3_environments" else goal_ratio if "eval_goals" in NOTEBOOK[nb].shared else 1.0
+        row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "peak_host_mb": 0.0, "peak_device_mb": None,
+                                        "base_runs": len(tasks) * len(seeds), "tasks": len(tasks)})
+        row["runs"].append(learner_s + max(rest, 0.0) * scale)
+        row["per_task"].append(per_task_s)
+        row["peak_host_mb"] = max(row["peak_host_mb"], r["resources"]["peak_host_mb"])
+        dev = r["resources"]["peak_device_mb"]
+        if dev is not None:
+            row["peak_device_mb"] = max(row["peak_device_mb"] or 0.0, dev)
+    rows = [{"notebook": nb, f"{base} runs": v["base_runs"], "dry runs": len(v["runs"]),
+             f"{base} hours": (np.mean(v["runs"]) * v["base_runs"] + np.mean(v["per_task"]) * v["tasks"]) / 3600,
+             "peak host MB": v["peak_host_mb"], "peak device MB": v["peak_device_mb"]}
+            for nb, v in notebooks.items()]
+    per_nb = pd.DataFrame(rows)
+    if len(per_nb):
+        per_nb = pd.concat([per_nb, pd.DataFrame([{"notebook": "total", f"{base} runs": per_nb[f"{base} runs"].sum(),
+                                                   "dry runs": per_nb["dry runs"].sum(),
+                                                   f"{base} hours": per_nb[f"{base} hours"].sum(),
+                                                   "peak host MB": per_nb["peak host MB"].max(),
+                                                   "peak device MB": per_nb["peak device MB"].max()}])],
+                           ignore_index=True)
+    return pd.DataFrame(learners), per_nb

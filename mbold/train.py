@@ -122,13 +122,54 @@ def _load(path: Path, map_location):
         return None
 
 
+_MEASURED: list[dict] = []
+
+
+def measure(name: str, cfg, count: str, rows, parameters: int, trained: bool, column: str = "update") -> None:
+    """Note what one learner costs, from its training log ``rows`` (``seconds`` of
+    training at each logged ``column``, measured when it was trained, also when it
+    is loaded from the cache): the updates of its config's ``count`` field, the
+    seconds, the seconds per update after the first logged row (the steady rate,
+    without the first updates' warm-up; over all of them with one row), its trained
+    ``parameters`` and whether this process ``trained`` it."""
+    rows = pd.DataFrame(rows)
+    done, seconds = int(rows[column].iloc[-1]), float(rows["seconds"].iloc[-1])
+    if len(rows) > 1:
+        rate = (seconds - rows["seconds"].iloc[0]) / max(1, done - int(rows[column].iloc[0]))
+    else:
+        rate = seconds / max(1, done)
+    _MEASURED.append({"learner": name, "config": type(cfg).__name__, "count": count, "updates": done,
+                      "seconds": seconds, "seconds_per_update": float(rate), "parameters": int(parameters),
+                      "trained_here": bool(trained)})
+
+
+def measured() -> list[dict]:
+    """Every learner ``measure`` noted in this process, in order (a notebook's record
+    keeps its own: ``mbold.notebook.Session.close``)."""
+    return [dict(m) for m in _MEASURED]
+
+
+def trained_parameters(*objects) -> int:
+    """The parameters that the optimisers among the attributes of ``objects`` (or in
+    a dict attribute) update, each counted once."""
+    seen = {}
+    for obj in objects:
+        values = list(vars(obj).values())
+        values += [v for d in values if isinstance(d, dict) for v in d.values()]
+        for opt in (v for v in values if isinstance(v, torch.optim.Optimizer)):
+            seen.update({id(p): p.numel() for g in opt.param_groups for p in g["params"]})
+    return sum(seen.values())
+
+
 def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
         progress: bool = True, desc: str = "train", evaluate: Callable[[], dict] | None = None,
-        evaluate_every: int = 0) -> pd.DataFrame:
+        evaluate_every: int = 0, config=None) -> pd.DataFrame:
     """Train ``learner`` for ``iterations`` updates in ``run_dir``; returns the log.
 
-    A finished run (``model.pt`` present) is loaded instead of trained again."""
+    A finished run (``model.pt`` present) is loaded instead of trained again. Either
+    way ``measure`` notes its cost under ``config`` (default: ``learner.cfg``)."""
+    config = config if config is not None else getattr(learner, "cfg", None)
     if iterations < 1 or log_every < 1 or checkpoint_every < 1:
         raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
                          f"checkpoint_every ({checkpoint_every}) must be positive")
@@ -141,7 +182,9 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     done = _load(final, learner.device)
     if done is not None and log_path.exists():
         learner.restore(done["learner"])
-        return pd.read_csv(log_path)
+        logged = pd.read_csv(log_path)
+        measure(desc, config, "iterations", logged, trained_parameters(learner), trained=False)
+        return logged
 
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
@@ -195,6 +238,7 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     bar.close()
     save(final, iterations)
     ckpt_path.unlink(missing_ok=True)
+    measure(desc, config, "iterations", rows, trained_parameters(learner), trained=True)
     return pd.DataFrame(rows)
 
 
@@ -259,6 +303,7 @@ def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0
     run_dir = cache.path(kind, f"{name}-{dataset.task}", key,
                          code=(type(learner).__module__, "mbold.nets", "mbold.goals", "mbold.train"))
     log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
-              checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}")
+              checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}",
+              config=cfg)
     learner.net.eval()
     return learner, log

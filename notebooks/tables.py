@@ -30,6 +30,7 @@ record_path = ""  # where the runner wants the record; empty when run by hand
 import json
 from pathlib import Path
 
+from IPython.display import display
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -246,6 +247,30 @@ if len(paper):
     print(f"{holds} of the {len(paper)} statements that these records can test hold.")
 save("paper", paper, tables.frame_markdown(paper, index=False) if len(paper) else "no comparable records yet\n")
 paper
+
+# %% [markdown]
+# ## What the base preset would cost
+# For a preset derived from another (`paper-dry` from `paper`: the same model and
+# batch sizes, the long counts cut), each learner's seconds per update times the
+# base preset's updates, and each run's other work scaled by the base preset's
+# episodes or goals, on the machine that ran these records (`mbold.tables.projection`).
+
+# %%
+from mbold.notebook import ROOT
+from mbold.presets import Presets
+
+base = Presets(ROOT).base(preset)
+if base:
+    per_learner, per_notebook = tables.projection(records, ROOT, preset)
+    machine = next((r["machine"] for r in records if "machine" in r), {})
+    where = f"{machine.get('device', '?')} ({machine.get('cpu', '?')}, {machine.get('torch_threads', '?')} thread(s))"
+    save("projection", per_notebook, f"Projected on {where}:\n\n" + tables.frame_markdown(per_notebook, index=False, digits=2)
+         + "\n" + tables.frame_markdown(per_learner, index=False, digits=4))
+    said.append(f"The {base} preset would take about {per_notebook[f'{base} hours'].iloc[-1]:.0f} h "
+                f"of one {where}, one run at a time.")
+    print(said[-1])
+    display(per_notebook)
+    display(per_learner)
 
 # %%
 if record_path:

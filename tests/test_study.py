@@ -32,14 +32,14 @@ def write(root, preset, name, text):
 
 def test_every_preset_has_a_file_for_every_notebook():
     study = Study()
-    assert {"smoke", "cpu", "paper"} <= set(study.presets())
-    for preset in ("smoke", "cpu", "paper"):
+    assert {"smoke", "cpu", "paper", "paper-dry"} <= set(study.presets())
+    for preset in ("smoke", "cpu", "paper", "paper-dry"):
         for name in NOTEBOOKS:
             assert study.plan(preset, [name]), (preset, name)
 
 
 def test_unknown_preset(root):
-    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'smoke'\]"):
+    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'paper-dry', 'smoke'\]"):
         Study(root).plan("fast")
 
 
@@ -53,6 +53,37 @@ def test_unknown_key_names_file_and_key(root):
     with pytest.raises(StudyError) as e:
         Study(root).plan("smoke")
     assert str(path) in str(e.value) and "unknown key 'episods'" in str(e.value)
+
+
+def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
+    from mbold.presets import Presets
+
+    p = Presets(ROOT)
+    assert p.base("paper-dry") == "paper" and p.base("paper") is None
+    _, dry, dry_tasks, dry_seeds = p.load_params("paper-dry", "a2_mpc")
+    _, paper, tasks, seeds = p.load_params("paper", "a2_mpc")
+    assert dry["video_model"] == {**paper["video_model"], "iterations": 6, "log_every": 2, "checkpoint_every": 2}
+    assert dry["planner"] == paper["planner"]  # Table 3 as it is
+    assert dry["evaluation"]["replan_ablation"] is True and dry["evaluation"]["n_gifs"] == 1  # merged key by key
+    assert dry["study"]["dataset"] == {"episodes": 40} and dry["study"]["device"] == paper["study"]["device"]
+    assert dry_tasks == tasks and dry_seeds == [0] and seeds == [0, 1, 2, 3, 4]
+    _, dry_b5, _, _ = p.load_params("paper-dry", "b5_visual_foresight")
+    _, paper_b5, _, _ = p.load_params("paper", "b5_visual_foresight")
+    assert dry_b5["evaluation"] == {**paper_b5["evaluation"], "n_gifs": 1}
+
+
+@pytest.mark.parametrize("base, message", [("nosuch", "'nosuch' is not another preset"),
+                                           ("paper-dry", "'paper-dry' is not another preset"),
+                                           ("smoke", None)])
+def test_a_preset_derives_from_one_other_preset_only(root, base, message):
+    path = root / "params" / "paper-dry" / "study.yaml"
+    path.write_text(path.read_text().replace("base: paper", f"base: {base}"))
+    if message is None:  # any other preset will do; the merged files are checked as any
+        assert Study(root).plan("paper-dry", ["a2_mpc"])
+        return
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("paper-dry")
+    assert str(e.value).startswith(f"{path}: key 'base': ") and message in str(e.value)
 
 
 def test_wrong_type_names_file_and_key(root):
@@ -436,7 +467,9 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
         assert a2["ladder"]["simulator_true_cost"]["n_goals"] == a2["ladder"]["goals"] == 1
-        assert a2["ladder"]["simulator_learned_distance"]["n_goals"] == 1
+        assert a2["ladder"]["simulator_learned_distance"]["n_goals"] == a2["ladder"]["simulator_pixel_cost"]["n_goals"] == 1
+        for r in a2["video"]["ranking"].values():  # the smoke preset ranks from one start state
+            assert r["starts"] == len(r["spearman"]) == len(r["best_in_top"]) == 1 and r["top"] == 4  # the smoke planner's elites
         assert a2["video"]["inference_dtype"] in ("bfloat16", "float32")
         b5 = records["b5_visual_foresight", task]
         assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4 and b5["seconds_per_plan"] > 0

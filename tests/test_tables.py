@@ -122,15 +122,19 @@ def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
     goals = lambda *ok: [{"success": bool(x)} for x in ok]  # noqa: E731
     ladder = {"goals": 2, "simulator_true_cost": {"success_rate": 1.0, "n_goals": 2},
               "simulator_learned_distance": {"success_rate": 0.5, "n_goals": 2},
-              "video_learned_distance": {"success_rate": 0.5, "n_goals": 2}}
+              "video_learned_distance": {"success_rate": 0.5, "n_goals": 2},
+              "simulator_pixel_cost": {"success_rate": 0.0, "n_goals": 2}}
     a2rec = rec("a2_mpc", "push", 0, planner={"execute": 6}, ladder=ladder,
                 runs={"mbold (replan every 6)": {"execute": 6, "success_rate": 0.25, "n_goals": 4,
                                                  "per_goal": goals(1, 0, 0, 0)}})
     b5rec = rec("b5_visual_foresight", "push", 0, success_rate=0.5, n_goals=4, per_goal=goals(0, 0, 1, 1))
     t = tables.ladder_table([a2rec, b5rec])
-    assert t["push"].tolist() == [1.0, 0.5, 0.5, 0.0]  # (iii) and (iv) on the first 2 goals only
+    assert t["push"].tolist() == [1.0, 0.5, 0.5, 0.0, 0.0]  # (iii) and (iv) on the first 2 goals only
     said = tables.ladder_sentence("push", ladder)
     assert "the learned distance loses the most (50%" in said
+    assert "the pixel cost reaches 0% against the learned distance's 50%" in said
+    del a2rec["ladder"]["simulator_pixel_cost"]  # a record from before rung (v)
+    assert tables.ladder_table([a2rec, b5rec]).index[-1] == tables.LADDER[3]  # no row (v)
 
 
 def test_every_method_of_a_task_is_scored_on_the_same_goals():
@@ -164,3 +168,31 @@ def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
         read_records(tmp_path)
     with pytest.raises(ValueError, match="changed after its run wrote it"):
         read_record(tmp_path, "a2_mpc", "reach", 0)
+
+
+def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
+    from mbold.notebook import ROOT
+
+    def learner(config, rate, seconds):
+        return {"learner": config, "config": config, "count": "iterations", "updates": 6, "seconds": seconds,
+                "seconds_per_update": rate, "parameters": 10, "trained_here": True}
+
+    def run(notebook, wall, learners, host=100.0):
+        return rec(notebook, "reach", 0, preset="paper-dry", wall_seconds=wall,
+                   resources={"learners": learners, "peak_host_mb": host, "peak_device_mb": None})
+
+    a1 = run("a1_distance", 10.0, [learner("QConfig", 0.5, 3.0)])
+    a2 = run("a2_mpc", 100.0, [learner("VideoConfig", 2.0, 12.0)], host=900.0)
+    loaded = {**learner("QConfig", 0.5, 3.0), "trained_here": False}  # trained in a1's run, not counted again
+    a2["resources"]["learners"].append(loaded)
+    per_learner, per_nb = tables.projection([a1, a2], ROOT, "paper-dry")
+    assert per_learner["paper updates"].tolist() == [93_750, 110_000]  # Table 2; the reference notes
+    hours = per_nb.set_index("notebook")["paper hours"]
+    # a1: 15 paper runs (3 tasks x 5 seeds) of 93,750 updates x 0.5 s and 7 s of the rest, not planned
+    assert hours["a1_distance"] == pytest.approx(15 * (93_750 * 0.5 + 7.0) / 3600)
+    # a2: one video model per task; the rest of its wall time scaled by 100 goals against 1
+    assert hours["a2_mpc"] == pytest.approx((3 * 110_000 * 2.0 + 15 * 88.0 * 100) / 3600)
+    assert hours["total"] == pytest.approx(hours["a1_distance"] + hours["a2_mpc"])
+    assert per_nb.set_index("notebook").loc["total", "peak host MB"] == 900.0
+    with pytest.raises(ValueError, match="preset 'paper' derives from no other preset"):
+        tables.projection([a1], ROOT, "paper")

@@ -208,8 +208,15 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     final, ckpt, buffer, log_path = (run_dir / "model.zip", run_dir / "checkpoint.zip", run_dir / "buffer.pkl",
                                      run_dir / "log.csv")
     env = LatentGoalEnv(task, vae)
+
+    def measured(model, rows, trained):
+        params = sum(p.numel() for p in model.policy.parameters() if p.requires_grad)
+        train.measure(f"RIG's SAC {task} s{seed}", cfg, "env_steps", rows, params, trained, column="env_steps")
+
     if final.exists() and log_path.exists():
-        return RIG(SAC.load(final, env=env, device=dev), vae), pd.read_csv(log_path)
+        model, rows = SAC.load(final, env=env, device=dev), pd.read_csv(log_path)
+        measured(model, rows, trained=False)
+        return RIG(model, vae), rows
 
     rows: list[dict] = []
     if ckpt.exists() and buffer.exists() and log_path.exists():
@@ -266,4 +273,5 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     ckpt.unlink(missing_ok=True)
     buffer.unlink(missing_ok=True)
     eval_env.close()
+    measured(model, rows, trained=True)
     return controller, pd.DataFrame(rows)

@@ -1,0 +1,3 @@
+vae_model: {iterations: 6, log_every: 2, checkpoint_every: 2}
+method: {env_steps: 120, learning_starts: 60, eval_every: 60, eval_goals: 1, checkpoint_every: 60}
+evaluation: {n_gifs: 1}

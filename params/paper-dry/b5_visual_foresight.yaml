@@ -1,0 +1,1 @@
+evaluation: {n_gifs: 1}

@@ -1,0 +1,1 @@
+evaluation: {eval_pairs: 100, n_gifs: 1}
