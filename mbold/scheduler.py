@@ -42,13 +42,13 @@ CONFIG = {"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre
           "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 
 
-def _executing(c) -> set:
-    """Keys the workers are computing now (``Client.processing`` also lists the ones
-    queued on a worker)."""
+def _executing(c) -> dict:
+    """Keys the workers are computing now, each with its worker's name
+    (``Client.processing`` also lists the ones queued on a worker)."""
     def keys(dask_worker):
-        return [ts.key for ts in dask_worker.state.executing]
+        return [(ts.key, str(dask_worker.name)) for ts in dask_worker.state.executing]
 
-    return {k for ks in c.run(keys, on_error="ignore").values() if isinstance(ks, list) for k in ks}
+    return {k: w for ks in c.run(keys, on_error="ignore").values() if isinstance(ks, list) for k, w in ks}
 
 
 def gpus() -> int:
@@ -180,11 +180,11 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                                priority=prio[run.stem],
                                resources={"GPU": 1} if gpu and run.stem in on_device else None)
                 futures[run.stem], by_key[fut.key] = fut, run
-            for key in _executing(c):
+            for key, worker in _executing(c).items():
                 run = by_key.get(key)
                 if run is not None and run.stem not in started:
                     started[run.stem] = time.time()
-                    print(f"[{len(started)}/{len(todo)}] {run.stem} ...", flush=True)
+                    print(f"[{len(started)}/{len(todo)}] {run.stem} ... on worker {worker}", flush=True)
             finished = [r for r in todo if r.stem in futures and r.stem not in done and futures[r.stem].done()]
             for run in finished:
                 done.add(run.stem)

@@ -1,0 +1,98 @@
+"""The cluster path as a user who outgrows one machine takes it, on the part of the
+paper preset's dry run that fits CI's budget: a scheduler and two workers started
+with Dask's own command line on loopback, one holding a ``GPU`` resource as the
+SLURM recipe gives it (docs/running.md), and the paper-dry preset's a3 and a1 runs
+of one task (the appendix's dataset, Q-network and batch sizes, a few updates) run
+through ``--scheduler`` with one cache and one results folder for all. Its records
+are a local run's, the runs that ask for a device go to the GPU worker, and the
+records carry what the projection of the paper preset reads."""
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mbold.study import ROOT
+
+DASK = Path(sys.executable).with_name("dask")
+PRESET = "paper-dry"
+RUNS = ["--preset", PRESET, "--notebook", "a3_environments", "a1_distance", "--tasks", "reach"]
+
+
+def runner(args: list, env: dict) -> str:
+    out = subprocess.run([sys.executable, "-m", "mbold", "run", *RUNS, *args], env=env, cwd=ROOT, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=900)
+    assert out.returncode == 0, out.stdout[-3000:]
+    return out.stdout
+
+
+def records(results: Path) -> tuple[dict, dict]:
+    return tuple(json.loads((results / PRESET / "records" / f"{nb}-reach-s0.json").read_text())
+                 for nb in ("a3_environments", "a1_distance"))
+
+
+def compared(results: Path) -> dict:
+    """What a run computed, without its timings and provenance."""
+    a3, a1 = records(results)
+    return {"controllers": a3["controllers"], "dataset_episodes": a3["dataset"]["episodes"],
+            "diagnostics": a1["diagnostics"],
+            "final_log": {k: v for k, v in a1["final_log"].items() if k != "seconds"}}
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A scheduler and two one-thread workers, ``cpu0`` and ``gpu0`` (``GPU=1``)."""
+    env = {**os.environ, "MBOLD_CACHE": str(tmp_path / "shared-cache"), "OMP_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(file)], env=env, cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.time() + 60
+        while not file.exists() and time.time() < deadline:
+            time.sleep(0.2)
+        address = json.loads(file.read_text())["address"]
+        for name, extra in (("cpu0", []), ("gpu0", ["--resources", "GPU=1"])):
+            procs.append(subprocess.Popen([DASK, "worker", "--scheduler-file", str(file), "--name", name,
+                                           "--nthreads", "1", "--memory-limit", "0", "--no-dashboard", *extra],
+                                          env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(2, timeout=120)
+        yield address, env
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def test_a_run_through_the_cluster_is_a_local_run_with_device_runs_on_the_gpu_worker(cluster, tmp_path):
+    address, env = cluster
+    log = runner(["--scheduler", address, "--results", str(tmp_path / "shared-results")], env)
+    on = dict(re.findall(r"\] (\S+) \.\.\. on worker (\S+)", log))
+    assert on["a1_distance-reach-s0"] == "gpu0", log  # it trains: the plan asks for a device
+    assert set(on) == {"a3_environments-reach-s0", "a1_distance-reach-s0"}, log
+    local_env = {**env, "MBOLD_CACHE": str(tmp_path / "local-cache")}
+    runner(["--jobs", "1", "--results", str(tmp_path / "local-results")], local_env)
+    assert compared(tmp_path / "shared-results") == compared(tmp_path / "local-results")
+
+    from mbold import tables
+
+    a3, a1 = records(tmp_path / "shared-results")
+    (q,) = a1["resources"]["learners"]
+    assert q["config"] == "QConfig" and q["trained_here"] and q["updates"] == 6 and q["seconds_per_update"] > 0
+    assert q["parameters"] == 796_431  # Table 2's critics and actor
+    assert a1["resources"]["peak_host_mb"] > 100 and a1["resources"]["peak_device_mb"] is None
+    per_learner, per_nb = tables.projection([a3, a1], ROOT, PRESET)
+    assert per_learner["paper updates"].tolist() == [93_750]
+    hours = per_nb.set_index("notebook")["paper hours"]
+    assert hours["a1_distance"] > 15 * 93_750 * q["seconds_per_update"] / 3600 > 0  # 15 runs: 3 tasks x 5 seeds
+    assert hours["a3_environments"] > 0
