@@ -25,6 +25,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mbold import stats  # noqa: E402
+
 
 def record(folder: Path, notebook: str, task: str) -> dict:
     return json.loads((folder / "records" / f"{notebook}-{task}-s0.json").read_text())
@@ -49,10 +51,7 @@ def same_pictures(ours: Path, ref: Path, paths: list[str]) -> dict:
 
 
 def wilson(successes: int, n: int) -> list[float]:
-    from scipy.stats import binomtest
-
-    ci = binomtest(successes, n).proportion_ci(0.95, method="wilson")
-    return [round(float(ci.low), 3), round(float(ci.high), 3)]
+    return [round(x, 3) for x in stats.wilson(successes, n)]
 
 
 def paired(ours: list[dict], ref: list[dict]) -> dict:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from mbold import stats
 from mbold.notebooks import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
@@ -88,14 +89,6 @@ def cell(mean: float, std: float, seeds, goals) -> str:
     return f"{mean:.2f}{spread} ({int(seeds)} x {int(goals)})"
 
 
-def wilson(successes: int, n: int) -> tuple[float, float]:
-    """The 95% Wilson interval of a success rate of ``successes`` in ``n``."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(successes), int(n)).proportion_ci(0.95, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
 def front_markdown(records: list[dict], tasks=("reach", "push", "door")) -> str:
     """The README's result table: each main method and reference per task on the
     task's common goals, its success over every seed and goal with the 95% Wilson
@@ -112,7 +105,7 @@ def front_markdown(records: list[dict], tasks=("reach", "push", "door")) -> str:
                 cells.append("—")
                 continue
             k, n = int(round(rows["successes"].sum())), int(rows["n_goals"].sum())
-            lo, hi = wilson(k, n)
+            lo, hi = stats.wilson(k, n)
             cells.append(f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({rows['seed'].nunique()} x {rows['n_goals'].min()})")
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -351,3 +344,37 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
                                                    "peak device MB": per_nb["peak device MB"].max()}])],
                            ignore_index=True)
     return pd.DataFrame(learners), per_nb
+
+
+def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, list]:
+    """Per seed that both methods ran on ``task`` (rows of ``outcomes``), their
+    outcomes on the goals both ran, in goal order: the input of ``stats.paired``."""
+    rows = df[df["task"] == task]
+    got = [{r.seed: r.per_goal for r in rows[rows["method"] == m].itertuples()} for m in (a, b)]
+    xs, ys = [], []
+    for seed in sorted(set(got[0]) & set(got[1])):
+        pa, pb = got[0][seed], got[1][seed]
+        if pa is None or pb is None:
+            raise ValueError(f"{a if pa is None else b} on {task} (seed {seed}): no per-goal outcomes to pair")
+        goals = sorted(set(pa) & set(pb))
+        xs.append([pa[g] for g in goals])
+        ys.append([pb[g] for g in goals])
+    return xs, ys
+
+
+def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_effect: float | None = None,
+          same: bool = False) -> dict | None:
+    """One of the paper's statements about methods ``a`` and ``b`` on ``task`` judged
+    on the goals and seeds both ran (``stats.paired``, ``stats.verdict``); None where
+    they share none."""
+    xs, ys = paired_outcomes(df, a, b, task)
+    if not any(len(x) for x in xs):
+        return None
+    ra, rb, d = stats.rate(xs), stats.rate(ys), stats.paired(xs, ys)
+    v = stats.verdict(d, paper_effect, same)
+    p = "" if d["mcnemar_p"] is None else f"; McNemar p = {d['mcnemar_p']:.2g}"
+    return {"the paper says": statement,
+            "ours": f"{ra['rate']:.2f} [{ra['low']:.2f}, {ra['high']:.2f}] against {rb['rate']:.2f} "
+                    f"[{rb['low']:.2f}, {rb['high']:.2f}] ({d['seeds']} x {d['goals']})",
+            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]{p}",
+            "verdict": v["verdict"], "why": v["why"]}

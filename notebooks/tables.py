@@ -202,46 +202,27 @@ wall
 
 # %% [markdown]
 # ## Beside the paper
-# The appendix states three outcomes in numbers or words; each is checked against
-# ours where the records allow.
+# The appendix states outcomes in numbers or words; each is judged on the goals and
+# seeds both methods ran, from the paired difference's 95% interval
+# (`mbold.stats`): *holds* where it lies on the paper's side of zero (and does not
+# exclude the paper's own effect where the paper gives one), *does not hold* where
+# it lies on the other side or below the paper's effect, *inconclusive* otherwise,
+# with about how many goals per seed would decide it. "The same" holds where the
+# interval lies within ±0.1.
 
 # %%
-def rate(method, task):
-    m = df[(df["method"] == method) & (df["task"] == task)]["success_rate"]
-    return (float(m.mean()), float(m.std(ddof=1)) if len(m) > 1 else float("nan"), len(m)) if len(m) else None
-
-
-def verdict(ours: float, theirs: float) -> str:
-    """Whether the first success rate is above the second, as the paper says it is."""
-    return "holds" if ours > theirs else "tie" if ours == theirs else "does not hold"
-
-
-claims = []
-with_cql, without = rate("MBOLD", "door"), rate("MBOLD without CQL", "door")
-if with_cql and without:
-    claims.append(("CQL raises door-sliding success (paper: 41% without, 58% with)",
-                   f"{without[0]:.0%} without, {with_cql[0]:.0%} with ({with_cql[2]} seed(s))",
-                   verdict(with_cql[0], without[0])))
+statements = [("CQL raises door-sliding success (paper: 41% without, 58% with)", "MBOLD", "MBOLD without CQL",
+               "door", 0.58 - 0.41, False)]
 for task in ("reach", "push", "door"):
-    a, b = rate("MBOLD", task), rate("MBOLD, rewards (0, 1)", task)
-    if a and b:
-        spread = np.nanmax([a[1], b[1], 0.0])
-        same = abs(a[0] - b[0]) <= spread if spread > 0 else None
-        claims.append((f"{task}: rewards (1, 10) and (0, 1) within one std",
-                       f"{a[0]:.0%} and {b[0]:.0%}", "one seed: no std" if same is None else
-                       ("holds" if same else "does not hold")))
-    a, b = rate("MBOLD", task), rate("MBOLD, replan every 13", task)
-    if a and b:
-        claims.append((f"{task}: replanning every 6 steps slightly better than every 13",
-                       f"{a[0]:.0%} against {b[0]:.0%}", verdict(a[0], b[0])))
-    a, b = rate("MBOLD", task), rate("Visual Foresight", task)
-    if a and b and task in ("push", "door"):
-        claims.append((f"{task}: MBOLD beats Visual Foresight", f"{a[0]:.0%} against {b[0]:.0%}", verdict(a[0], b[0])))
-    a, b = rate("MBOLD", task), rate("Q-function policy", task)
-    if a and b:
-        claims.append((f"{task}: the Q-function policy does far worse than planning",
-                       f"{b[0]:.0%} against MBOLD's {a[0]:.0%}", verdict(a[0], b[0])))
-paper = pd.DataFrame(claims, columns=["the paper says", "ours", "verdict"])
+    statements += [(f"{task}: rewards (1, 10) and (0, 1) do the same", "MBOLD", "MBOLD, rewards (0, 1)", task, None, True),
+                   (f"{task}: replanning every 6 steps slightly better than every 13", "MBOLD",
+                    "MBOLD, replan every 13", task, None, False),
+                   (f"{task}: planning does far better than the Q-function policy", "MBOLD", "Q-function policy", task,
+                    None, False)]
+    if task in ("push", "door"):
+        statements.append((f"{task}: MBOLD beats Visual Foresight", "MBOLD", "Visual Foresight", task, None, False))
+claims = [c for c in (tables.claim(all_goals, *s) for s in statements) if c]
+paper = pd.DataFrame(claims, columns=["the paper says", "ours", "difference", "verdict", "why"])
 if len(paper):
     holds = int((paper["verdict"] == "holds").sum())
     print(f"{holds} of the {len(paper)} statements that these records can test hold.")
