@@ -89,20 +89,20 @@ class Session:
         """The notebook's policies beside the references on the test goals: each of
         ``runs`` (name -> per-goal rows of ``mbold.evaluate``) on all goals and on the
         goals MBOLD planned for, the a3 notebook's reference controllers, and MBOLD (the
-        a2 record). Returns (the table, MBOLD's summary)."""
+        a2 record). Returns (the table, MBOLD's per-goal rows)."""
         import pandas as pd
 
-        from mbold import tables
+        from mbold import compare
         from mbold.evaluate import summarise
 
         a3 = self.read("a3_environments", seed=self.config("dataset").seed)  # a3 runs once per dataset
-        mbold = summarise(tables.mbold_run(self.read("a2_mpc"))["per_goal"])
+        mbold = compare.mbold_run(self.read("a2_mpc"))["per_goal"]
         table = pd.DataFrame({name: summarise(rows) for name, rows in runs.items()}).T
         for ctrl, o in a3["controllers"].items():
             table.loc[f"{ctrl} (a3)"] = pd.Series(summarise(o["per_goal"]))
         for name, rows in runs.items():
-            table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:mbold["n_goals"]]))
-        table.loc["mbold (a2)"] = pd.Series(mbold)
+            table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:len(mbold)]))
+        table.loc["mbold (a2)"] = pd.Series(summarise(mbold))
         return table, mbold
 
     @functools.cached_property
@@ -127,16 +127,17 @@ class Session:
     def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **verdict):
         """``plan`` with ``cost``, then its success beside MBOLD's on the same goals (and,
         for a learned cost, its diagnostics beside the Q-distance's): (outcome, verdict,
-        table); ``verdict`` goes to ``tables.beside_mbold``."""
+        table); ``verdict`` goes to ``compare.beside_mbold``."""
         import pandas as pd
 
-        from mbold import tables
+        from mbold import compare
         from mbold.evaluate import summarise
 
         out = self.plan(cost, name)
-        ours, mbold = summarise(out["per_goal"]), summarise(tables.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]])
+        mbold = compare.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]]
         mbold_diag = self.read("a1_distance")["diagnostics"] if diag is not None else None
-        said = tables.beside_mbold(label, self.task, ours, mbold, diag, mbold_diag, **verdict)
+        said = compare.beside_mbold(label, self.task, out["per_goal"], mbold, diag, mbold_diag, **verdict)
+        ours, mbold = summarise(out["per_goal"]), summarise(mbold)
         return out, said, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
 
     def close(self, **metrics) -> dict:

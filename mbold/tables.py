@@ -5,8 +5,9 @@ records into one row per (method, task, seed) with the success rate and the
 number of goals; ``on_common_goals`` scores every row of a task on the goals all
 its methods were evaluated on (the cpu preset plans on the first 20 of the 100
 test goals, the policies act on all of them); ``success_table`` gives per method
-and task the mean and standard deviation over seeds, with the number of seeds and
-goals. A method without a record for a task is missing there (NaN), never 0.
+and task the success rate with its 95% interval (``mbold.stats.rate``), the
+standard deviation over seeds, and the number of seeds and goals. A method without
+a record for a task is missing there (NaN), never 0.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from mbold import stats
+from mbold.compare import mbold_run
 from mbold.notebooks import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
@@ -21,12 +23,6 @@ def _summary(d: dict) -> dict:
     per_goal = d.get("per_goal")
     return {"success_rate": d["success_rate"], "n_goals": d["n_goals"],
             "per_goal": {g["goal"]: bool(g["success"]) for g in per_goal} if per_goal else None}
-
-
-def mbold_run(a2_record: dict) -> dict:
-    """MBOLD's own run in an a2 record: the one that replans as the planner's settings
-    say (the others are the replanning ablation)."""
-    return next(run for run in a2_record["runs"].values() if run["execute"] == a2_record["planner"]["execute"])
 
 
 def record_outcomes(rec: dict) -> list[dict]:
@@ -65,58 +61,58 @@ def on_common_goals(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+STATS = ("mean", "low", "high", "std", "seeds", "goals")
+
+
+def _interval(rows: pd.DataFrame) -> tuple[float, float]:
+    """The 95% interval of the success over ``rows`` (one per seed), from each seed's
+    count of goals reached: a rate's interval, Wilson's or the bootstrap stratified by
+    seed, depends on no more than that."""
+    counts = [(int(round(r * n)), int(n)) for r, n in zip(rows["success_rate"], rows["n_goals"])]
+    r = stats.rate([[1] * k + [0] * (n - k) for k, n in counts])
+    return r["low"], r["high"]
+
+
 def success_table(df: pd.DataFrame, tasks=("reach", "push", "door")) -> pd.DataFrame:
-    """Per method (rows) and task: mean and std over seeds of the success rate, the
-    number of seeds and of goals per seed (columns ``(task, stat)``). The std of a
-    single seed is NaN."""
+    """Per method (rows) and task: the mean over seeds of the success rate, its 95%
+    interval over every seed's goals (``low``, ``high``), the std over seeds (NaN for
+    one seed), the number of seeds and of goals per seed (columns ``(task, stat)``)."""
     g = df.groupby(["method", "task"])
-    stats = pd.DataFrame({"mean": g["success_rate"].mean(), "std": g["success_rate"].std(ddof=1),
-                          "seeds": g["seed"].nunique(), "goals": g["n_goals"].min()})
-    wide = stats.unstack("task")
+    intervals = g[["success_rate", "n_goals"]].apply(_interval)
+    table = pd.DataFrame({"mean": g["success_rate"].mean(), "low": intervals.str[0], "high": intervals.str[1],
+                          "std": g["success_rate"].std(ddof=1), "seeds": g["seed"].nunique(), "goals": g["n_goals"].min()})
+    wide = table.unstack("task")
     wide.columns = wide.columns.swaplevel(0, 1)
-    order = [(t, s) for t in tasks for s in ("mean", "std", "seeds", "goals")]
+    order = [(t, s) for t in tasks for s in STATS]
     wide = wide.reindex(columns=pd.MultiIndex.from_tuples(order))
     groups = df.drop_duplicates("method").set_index("method")["group"]
     rank = {MAIN: 0, REFERENCE: 1, ABLATION: 2, DIAGNOSTIC: 3}
     return wide.loc[sorted(wide.index, key=lambda m: (rank.get(groups[m], 9), m))]
 
 
-def cell(mean: float, std: float, seeds, goals) -> str:
-    """'0.57 ± 0.05 (3 x 100)', '0.57 (1 x 30)' for one seed, '—' when missing."""
+def cell(mean: float, low: float, high: float, std: float, seeds, goals) -> str:
+    """'0.57 ± 0.05 [0.50, 0.64] (3 x 100)': the mean, the std over seeds, the 95%
+    interval, seeds x goals per seed; '0.90 [0.70, 0.97] (1 x 20)' for one seed; '—'
+    when missing."""
     if mean is None or np.isnan(mean):
         return "—"
     spread = "" if std is None or np.isnan(std) else f" ± {std:.2f}"
-    return f"{mean:.2f}{spread} ({int(seeds)} x {int(goals)})"
+    return f"{mean:.2f}{spread} [{low:.2f}, {high:.2f}] ({int(seeds)} x {int(goals)})"
 
 
 def front_markdown(records: list[dict], tasks=("reach", "push", "door")) -> str:
-    """The README's result table: each main method and reference per task on the
-    task's common goals, its success over every seed and goal with the 95% Wilson
-    interval: '0.90 [0.70, 0.97] (1 x 20)'."""
+    """The README's result table: the main methods and references on each task's
+    common goals (``markdown`` of their ``success_table``)."""
     df = on_common_goals(outcomes(records))
-    df = df[df["group"].isin([MAIN, REFERENCE])].assign(successes=lambda d: d["success_rate"] * d["n_goals"])
-    lines = ["| method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
-    rank = {MAIN: 0, REFERENCE: 1}
-    for method in sorted(df["method"].unique(), key=lambda m: (rank[df[df["method"] == m]["group"].iloc[0]], m)):
-        cells = []
-        for task in tasks:
-            rows = df[(df["method"] == method) & (df["task"] == task)]
-            if rows.empty:
-                cells.append("—")
-                continue
-            k, n = int(round(rows["successes"].sum())), int(rows["n_goals"].sum())
-            lo, hi = stats.wilson(k, n)
-            cells.append(f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({rows['seed'].nunique()} x {rows['n_goals'].min()})")
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return markdown(success_table(df[df["group"].isin([MAIN, REFERENCE])], tasks))
 
 
-def markdown(table: pd.DataFrame) -> str:
+def markdown(table: pd.DataFrame, label: str = "method") -> str:
     """A success table as Markdown: one column per task, cells from ``cell``."""
     tasks = list(dict.fromkeys(t for t, _ in table.columns))
-    lines = ["| method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
+    lines = [f"| {label} | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
     for method, row in table.iterrows():
-        cells = [cell(row[(t, "mean")], row[(t, "std")], row[(t, "seeds")], row[(t, "goals")]) for t in tasks]
+        cells = [cell(*(row[(t, s)] for s in STATS)) for t in tasks]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -149,10 +145,10 @@ LADDER = ("(i) true simulator, true-state cost", "(ii) true simulator, learned d
 
 
 def ladder_table(records: list[dict]) -> pd.DataFrame:
-    """Per task and seed, the planning ladder on the a2 record's ladder goals: the
-    success rate of each rung (rows of ``LADDER``; (iv) from the b5 record's runs on
-    the same goals). A rung without a record (or, for (v), a record from before it) is
-    NaN, and a rung no task has is left out."""
+    """The planning ladder per task on the a2 records' ladder goals, as a
+    ``success_table`` of its rungs (rows of ``LADDER``; (iv) from the b5 record's runs
+    on the same goals). A rung without a record (or, for (v), a record from before
+    it) is NaN, and a rung no task has is left out."""
     b5 = {(r["task"], r["seed"]): r for r in records if r.get("notebook") == "b5_visual_foresight"}
     rows = []
     for r in records:
@@ -164,30 +160,28 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
                  float(np.mean([g["success"] for g in mbold_run(r)["per_goal"][:n]])),
                  float(np.mean([g["success"] for g in vf["per_goal"][:n]])) if vf and len(vf["per_goal"]) >= n
                  else float("nan"), lad.get("simulator_pixel_cost", {}).get("success_rate", float("nan"))]
-        rows += [{"task": r["task"], "seed": r["seed"], "goals": n, "rung": rung, "success_rate": v}
-                 for rung, v in zip(LADDER, rates)]
+        rows += [{"method": rung, "group": DIAGNOSTIC, "task": r["task"], "seed": r["seed"], "n_goals": n,
+                  "success_rate": v} for rung, v in zip(LADDER, rates) if not np.isnan(v)]
     if not rows:
         return pd.DataFrame()
-    t = pd.DataFrame(rows).pivot_table(index="rung", columns="task", values="success_rate", aggfunc="mean")
-    return t.reindex([x for x in LADDER if x in t.index])[[c for c in ("reach", "push", "door") if c in t.columns]]
+    df = pd.DataFrame(rows)
+    t = success_table(df, [c for c in ("reach", "push", "door") if c in set(df["task"])])
+    return t.reindex([x for x in LADDER if x in t.index])
 
 
-def ladder_sentence(task: str, ladder: dict) -> str:
-    """Which rung of an a2 record's ladder (i)-(iii) loses the most goals, and what
-    the learned distance gains over the pixel cost with the true simulator ((ii)
-    against (v)), in words."""
-    n = ladder["goals"]
-    i, ii, iii = (ladder[k]["success_rate"] for k in ("simulator_true_cost", "simulator_learned_distance",
-                                                        "video_learned_distance"))
-    said = (f"On the first {n} {task} goals the planner's ceiling (true simulator, true-state cost) reaches {i:.0%}, "
-            f"the true simulator with the learned distance {ii:.0%}, MBOLD (video model, learned distance) {iii:.0%}")
-    losses = {"the planner itself": 1.0 - i, "the learned distance": i - ii, "the video model": ii - iii}
-    stage, lost = max(losses.items(), key=lambda kv: kv[1])
-    said += f": {stage} loses the most ({lost:.0%} of the goals)." if lost > 0 else ": no stage loses goals."
-    if "simulator_pixel_cost" in ladder:
-        said += (f" With the true simulator the pixel cost reaches {ladder['simulator_pixel_cost']['success_rate']:.0%}"
-                 f" against the learned distance's {ii:.0%}.")
-    return said
+def interval_bars(table: pd.DataFrame, ax, title: str = "") -> None:
+    """A ``success_table`` as grouped bars on ``ax``: one group per task, one bar per
+    row, each with its 95% interval."""
+    tasks = list(dict.fromkeys(t for t, _ in table.columns))
+    width = 0.8 / max(len(table), 1)
+    for i, (name, row) in enumerate(table.iterrows()):
+        mean = np.array([row[(t, "mean")] for t in tasks], dtype=float)
+        low, high = (np.array([row[(t, s)] for t in tasks], dtype=float) for s in ("low", "high"))
+        err = np.nan_to_num(np.vstack([mean - low, high - mean]))
+        ax.bar(np.arange(len(tasks)) + i * width, np.nan_to_num(mean), width, yerr=err, capsize=2, label=name)
+    ax.set_xticks(np.arange(len(tasks)) + 0.4 - width / 2, tasks)
+    ax.set(ylabel="success rate (95% interval)", ylim=(0, 1), title=title)
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.1))  # below: the bars reach 1
 
 
 def frame_markdown(frame: pd.DataFrame, index: bool = True, digits: int = 3) -> str:
@@ -247,21 +241,6 @@ def runner_time(log: dict) -> dict:
     used = log.get("invocations", [])
     return {"minutes": sum(i["seconds"] for i in used) / 60.0, "invocations": len(used),
             "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used)}
-
-
-def beside_mbold(label: str, task: str, ours: dict, mbold: dict, diag: dict | None = None,
-                 mbold_diag: dict | None = None, paper_has_mbold_ahead: bool = True) -> str:
-    """One sentence setting a method's success (``evaluate.summarise`` of the goals
-    MBOLD planned for) beside MBOLD's, and, for a learned cost, its A.1 diagnostics
-    beside the Q-distance's; it ends with whether MBOLD is ahead (as in the paper,
-    where the paper has it so)."""
-    m, o = mbold["success_rate"], ours["success_rate"]
-    said = f"On the same {ours['n_goals']} {task} goals {label} reaches {o:.0%}, MBOLD {m:.0%}"
-    if diag is not None and mbold_diag is not None:
-        said += (f"; Spearman {diag['spearman']:.2f} against {mbold_diag['spearman']:.2f}, AUC against negatives "
-                 f"{diag['auc_future_vs_negative']:.2f} against {mbold_diag['auc_future_vs_negative']:.2f}")
-    ahead = ". MBOLD ahead, as in the paper: " if paper_has_mbold_ahead else ". MBOLD ahead: "
-    return said + ahead + ("yes." if m > o else "no: a tie." if m == o else "no.")
 
 
 PER_TASK = ("VideoConfig",)  # learners trained once per task and shared by the seeds (A.2's video model)

@@ -33,10 +33,9 @@ ablations: dict | None = None  # which of A.1's ablations (mbold.distances.qfunc
 evaluation: dict | None = None  # validation pairs, GIFs per variant (mbold.evaluate.Evaluation)
 
 # %%
-import numpy as np
 import pandas as pd
 
-from mbold import tables, train
+from mbold import compare, train
 from mbold.distances import diagnostics, qfunction
 from mbold.evaluate import summarise
 from mbold.notebook import Session
@@ -62,30 +61,29 @@ for name in variants:
 # %%
 n = runs[variants[0]]["n_goals"]  # every variant plans on the same goals
 keys = ("spearman", "auc_future_vs_negative")
-mbold = tables.mbold_run(a2)["per_goal"][:n]
+mbold = compare.mbold_run(a2)["per_goal"][:n]
 rows = {"mbold (a1, a2)": {**summarise(mbold), **{k: a1["diagnostics"][k] for k in keys}}}
 rows.update({name: {**summarise(r["per_goal"]), **{k: r["diagnostics"][k] for k in keys}} for name, r in runs.items()})
 table = pd.DataFrame(rows).T
-base = rows["mbold (a1, a2)"]["success_rate"]
-se = float(np.sqrt(max(base * (1 - base), 1.0 / n) / n))  # a rate's binomial standard error on n goals
 said = []
-if "no_cql" in runs:
-    off = rows["no_cql"]["success_rate"]
-    said.append(f"Without CQL {off:.0%}, with it {base:.0%} on {n} {task} goals (paper, door sliding: 41% without, "
-                f"58% with): CQL " + ("helps here." if base > off else "does not help here."))
-if "rewards_0_1" in runs:
-    r01 = rows["rewards_0_1"]["success_rate"]
-    said.append(f"Rewards (0, 1) {r01:.0%} against (1, 10) {base:.0%} (paper: within one std over seeds); with one "
-                f"seed the yardstick is a rate's standard error on {n} goals, {se:.2f}: the difference is "
-                + ("within it." if abs(r01 - base) <= se else "larger."))
+if "no_cql" in runs:  # the paper, door sliding: 41% without CQL, 58% with
+    p = compare.paired(mbold, runs["no_cql"]["per_goal"], paper_effect=compare.CQL_EFFECT_DOOR if task == "door" else None)
+    said.append(f"On {n} {task} goals without CQL {compare.rate(runs['no_cql']['per_goal'])}, with it "
+                f"{compare.rate(mbold)} (paper, door sliding: 41% and 58%). "
+                + compare.judged("CQL raises success", "with", "without", p))
+if "rewards_0_1" in runs:  # the paper: within one standard deviation over seeds
+    p = compare.paired(runs["rewards_0_1"]["per_goal"], mbold, same=True)
+    said.append(f"Rewards (0, 1) {compare.rate(runs['rewards_0_1']['per_goal'])} against (1, 10) {compare.rate(mbold)}. "
+                + compare.judged("the two reward schemes do the same", "(0, 1)", "(1, 10)", p))
 print("\n".join(said))
 table
 
 # %% [markdown]
 # ## Beside the paper
 # Door sliding: 41% without CQL against 58% with it; the two reward schemes within
-# one standard deviation. With one seed the cpu preset can show the direction of
-# a difference, not its significance; the tables notebook gathers the seeds.
+# one standard deviation. The sentences above judge both on this run's goals by
+# `mbold.stats`' rule (a paired difference's 95% interval); the tables notebook
+# judges them on every seed's goals.
 
 # %%
 nb.close(runs=runs, n_goals=n, summary=said, video_record=f"a2_mpc-{task}-s{seed}",

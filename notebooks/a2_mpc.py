@@ -45,7 +45,7 @@ from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold import tables, train, video
+from mbold import compare, train, video
 from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.evaluate import summarise
@@ -167,7 +167,7 @@ if ladder_goals:
               "simulator_true_cost": {**summarise(ceiling["per_goal"]), "per_goal": ceiling["per_goal"]},
               "simulator_learned_distance": {**summarise(sim_q["per_goal"]), "per_goal": sim_q["per_goal"]},
               "simulator_pixel_cost": {**summarise(sim_px["per_goal"]), "per_goal": sim_px["per_goal"]},
-              "video_learned_distance": summarise(same)}
+              "video_learned_distance": {**summarise(same), "per_goal": same}}
     display(pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance")}
                           for k, v in ladder.items() if k != "goals"}).T)
 
@@ -178,10 +178,10 @@ if ladder_goals:
 # %%
 main = outcomes[f"mbold (replan every {execute})"]
 n = main["n_goals"]
-scripted = summarise(a3["controllers"]["scripted"]["per_goal"][:n])
+scripted = a3["controllers"]["scripted"]["per_goal"][:n]
 gain = float(np.mean(np.subtract(video_metrics["psnr"], video_metrics["psnr_copy"])))
-said = [f"MBOLD reaches {main['success_rate']:.0%} of {n} {task} goals; the scripted controller, which reads "
-        f"the true state, {scripted['success_rate']:.0%}.",
+said = [f"MBOLD reaches {compare.rate(main['per_goal'])} of {n} {task} goals; the scripted controller, which "
+        f"reads the true state, {compare.rate(scripted)}.",
         f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame "
         f"(mean over the 13 steps; {video_metrics['psnr'][-1]:.1f} against {video_metrics['psnr_copy'][-1]:.1f} dB "
         f"at the 13th)."]
@@ -192,10 +192,12 @@ if ranking:
                 f"under the pixel cost); its best sequence is among the simulator's best {q['top']} in "
                 f"{q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
 if ev.replan_ablation:
-    r13 = outcomes["mbold (replan every 13)"]["success_rate"]
-    said.append(f"Replanning every {execute} steps: {main['success_rate']:.0%}; every 13: {r13:.0%}.")
+    r13 = outcomes["mbold (replan every 13)"]["per_goal"]
+    said.append(f"Replanning every {execute} steps: {compare.rate(main['per_goal'])}; every 13: {compare.rate(r13)}. "
+                + compare.judged(f"replanning every {execute} steps beats every 13", str(execute), "13",
+                                 compare.paired(main["per_goal"], r13)))
 if ladder:
-    said.append(tables.ladder_sentence(task, ladder))
+    said.append(compare.ladder_sentence(task, ladder))
 print("\n".join(said))
 
 # %% [markdown]

@@ -42,7 +42,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import tables, train
+from mbold import compare, train
 from mbold.distances import vae
 from mbold.evaluate import evaluate, summarise
 from mbold.notebook import Session
@@ -124,9 +124,8 @@ rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, g
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 table, mbold = nb.beside_references({"rig": rows})
-same = summarise(rows[:mbold["n_goals"]])
 verdict = (f"RIG reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals after {env_steps:,} "
-           f"online steps. " + tables.beside_mbold("RIG", task, same, mbold))
+           f"online steps. " + compare.beside_mbold("RIG", task, rows, mbold))
 print(verdict)
 table
 

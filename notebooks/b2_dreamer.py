@@ -41,7 +41,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from mbold import tables, train, video
+from mbold import compare, train, video
 from mbold.evaluate import evaluate, summarise
 from mbold.notebook import Session
 from mbold.policies import dreamer
@@ -137,7 +137,7 @@ main = runs["pixel_mse"]
 verdict = (f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
            + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs else "")
            + f", after {iterations:,} updates. "
-           + tables.beside_mbold("Dreamer", task, summarise(rows_of["pixel_mse"][:mbold["n_goals"]]), mbold))
+           + compare.beside_mbold("Dreamer", task, rows_of["pixel_mse"], mbold))
 print(verdict)
 table
 

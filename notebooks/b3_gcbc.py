@@ -37,7 +37,7 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mbold import tables, train
+from mbold import compare, train
 from mbold.evaluate import evaluate, summarise
 from mbold.goals import uniform_pairs
 from mbold.notebook import Session
@@ -79,9 +79,8 @@ rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, g
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 table, mbold = nb.beside_references({"gcbc": rows})
-same = summarise(rows[:mbold["n_goals"]])
 verdict = (f"GCBC reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals. "
-           + tables.beside_mbold("GCBC", task, same, mbold))
+           + compare.beside_mbold("GCBC", task, rows, mbold))
 print(verdict)
 table
 

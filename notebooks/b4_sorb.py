@@ -40,7 +40,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import settings, tables, train
+from mbold import compare, settings, train
 from mbold.distances import diagnostics, qfunction
 from mbold.envs import make
 from mbold.envs.testgoals import goal
@@ -139,14 +139,13 @@ for ax in axes.ravel():
 figs.save(fig, "waypoints")
 via_graph = float(np.mean([s["node"] is not None for s in replay.log]))
 table = pd.DataFrame({"sorb": out}).T
-mbold = summarise(tables.mbold_run(nb.read("a2_mpc"))["per_goal"])
-same = summarise(rows[:mbold["n_goals"]])
-table.loc["sorb (MBOLD's goals)"] = pd.Series(same)
+mbold = compare.mbold_run(nb.read("a2_mpc"))["per_goal"]
+table.loc["sorb (MBOLD's goals)"] = pd.Series(summarise(rows[:len(mbold)]))
 table.loc["gcbc (b3)"] = pd.Series(summarise(b3["per_goal"]))
-table.loc["mbold (a2)"] = pd.Series(mbold)
+table.loc["mbold (a2)"] = pd.Series(summarise(mbold))
 verdict = (f"SoRB reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals (GCBC alone "
            f"{summarise(b3['per_goal'])['success_rate']:.0%}); in the first episode it headed for a graph waypoint on "
-           f"{via_graph:.0%} of the steps. " + tables.beside_mbold("SoRB", task, same, mbold, diag, a1["diagnostics"]))
+           f"{via_graph:.0%} of the steps. " + compare.beside_mbold("SoRB", task, rows, mbold, diag, a1["diagnostics"]))
 print(verdict)
 table
 

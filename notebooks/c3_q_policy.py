@@ -38,7 +38,7 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from mbold import settings, tables, train
+from mbold import compare, settings, train
 from mbold.distances import qfunction
 from mbold.evaluate import evaluate, summarise
 from mbold.notebook import Session
@@ -84,16 +84,17 @@ runs = {}
 for name, ctrl in (("q_policy", qpolicy.QPolicy(q.eval(), seed=seed)), ("mbold_actor", qpolicy.ActorPolicy(mbold_q))):
     rows = evaluate(task, ctrl, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"))
     runs[name] = {**summarise(rows), "per_goal": rows}
-main = tables.mbold_run(nb.read("a2_mpc"))
+main = compare.mbold_run(nb.read("a2_mpc"))
 n = main["n_goals"]
 table = pd.DataFrame({k: summarise(v["per_goal"][:n]) for k, v in runs.items()}).T
 table.loc["mbold planner (a2)"] = pd.Series(summarise(main["per_goal"]))
 table.loc["q_policy (all goals)"] = pd.Series(summarise(runs["q_policy"]["per_goal"]))
-planner, qp, actor = (table.loc[k, "success_rate"] for k in ("mbold planner (a2)", "q_policy", "mbold_actor"))
-order = "holds" if planner > qp > actor else "does not hold"
-verdict = (f"On the same {n} {task} goals: MBOLD's planner {planner:.0%}, the random-shooting Q-policy {qp:.0%}, "
-           f"MBOLD's actor {actor:.0%}. The paper's order (planner far ahead, then the Q-policy, the actor last) "
-           f"{order} here.")
+planner, qp, actor = main["per_goal"], runs["q_policy"]["per_goal"][:n], runs["mbold_actor"]["per_goal"][:n]
+verdict = (f"On the same {n} {task} goals: MBOLD's planner {compare.rate(planner)}, the random-shooting Q-policy "
+           f"{compare.rate(qp)}, MBOLD's actor {compare.rate(actor)}. The paper's order, planner first, then the "
+           "Q-policy, the actor last: "
+           + compare.judged("the planner beats the Q-policy", "planner", "Q-policy", compare.paired(planner, qp)) + " "
+           + compare.judged("the Q-policy beats the actor", "Q-policy", "actor", compare.paired(qp, actor)))
 print(verdict)
 table
 

@@ -35,7 +35,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import cache, results, tables
+from mbold import cache, compare, results, tables
 from mbold.study import NOTEBOOKS
 
 results_dir = results_dir or f"results/{preset}"
@@ -57,8 +57,10 @@ print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(
 
 # %% [markdown]
 # ## Main comparison
-# Success rate on the fixed test goals: mean ± std over seeds (seeds x goals per
-# seed). "—" is a method that has no record for a task. Every method of a task is
+# Success rate on the fixed test goals: the mean over seeds, ± the std over seeds
+# where there are several, the 95% interval over every seed's goals (Wilson's for
+# one seed, the bootstrap over goals stratified by seed for several;
+# `mbold.stats.rate`), and seeds x goals per seed. "—" is a method that has no record for a task. Every method of a task is
 # scored on the same goals, the first n of the 100 test goals where n is the fewest
 # any of them was evaluated on (the planners plan on a prefix of the goals on the
 # cpu preset); the second table gives each method on all the goals it was
@@ -73,39 +75,35 @@ save("main_all_goals", main_all, tables.markdown(main_all))
 print(tables.markdown(main_all))
 
 # %%
-fig, ax = plt.subplots(figsize=(9, 3.6))
-task_names = list(dict.fromkeys(t for t, _ in main.columns))
-width = 0.8 / max(len(main), 1)
-for i, (method, row) in enumerate(main.iterrows()):
-    means = [row[(t, "mean")] for t in task_names]
-    stds = [0 if np.isnan(row[(t, "std")]) else row[(t, "std")] for t in task_names]
-    ax.bar(np.arange(len(task_names)) + i * width, np.nan_to_num(means), width, yerr=stds, label=method)
-ax.set_xticks(np.arange(len(task_names)) + 0.4 - width / 2, task_names)
-ax.set(ylabel="success rate", ylim=(0, 1), title=f"{preset} preset"); ax.legend(fontsize=7, ncol=2)
+fig, ax = plt.subplots(figsize=(9, 4.6))
+tables.interval_bars(main, ax, f"{preset} preset: each task's common goals")
 fig.tight_layout()
 figs.save(fig, "main")
+task_names = list(dict.fromkeys(t for t, _ in main.columns))
 
 # %%
 def ran(table, task, methods):
-    """The methods of ``methods`` with a record for ``task``, and their mean success."""
-    means = {m: table.loc[m, (task, "mean")] for m in methods if m in table.index}
-    return {m: v for m, v in means.items() if not np.isnan(v)}
+    """The methods of ``methods`` with a record for ``task``: (mean, low, high) of each."""
+    found = {m: tuple(table.loc[m, (task, s)] for s in ("mean", "low", "high")) for m in methods if m in table.index}
+    return {m: v for m, v in found.items() if not np.isnan(v[0])}
+
+
+def pct(v):
+    return f"{v[0]:.0%} [{v[1]:.0%}, {v[2]:.0%}]"
 
 
 main_methods = list(df.loc[df["group"] == tables.MAIN, "method"].unique())
 said = []
 for task in task_names:
-    means = ran(main, task, main_methods)
-    if len(means) > 1:
-        order = sorted(means, key=means.get, reverse=True)
-        said.append(f"{task}: " + " > ".join(f"{m} ({means[m]:.0%})" for m in order) +
-                    (" (the paper has MBOLD ahead of Visual Foresight here)" if task in ("push", "door") else ""))
-    elif means:
-        (m, v), = means.items()
-        said.append(f"{task}: only {m} has a record ({v:.0%})")
+    rates = ran(main, task, main_methods)
+    if rates:
+        order = sorted(rates, key=lambda m: rates[m][0], reverse=True)
+        said.append(f"{task}: " + ", ".join(f"{m} {pct(rates[m])}" for m in order) + ".")
 if "MBOLD" in main.index and "reach" in task_names and not np.isnan(main.loc["MBOLD", ("reach", "mean")]):
-    said.append(f"MBOLD reaches {main.loc['MBOLD', ('reach', 'mean')]:.0%} of the reaching goals; the paper's "
+    said.append(f"MBOLD reaches {pct(ran(main, 'reach', ['MBOLD'])['MBOLD'])} of the reaching goals; the paper's "
                 "reaches most of them.")
+said.append("Which differences hold is judged below (Beside the paper), paired on the goals and seeds both "
+            "methods ran.")
 print("\n".join(said) or "no main-method records yet")
 
 # %% [markdown]
@@ -125,12 +123,19 @@ print(tables.markdown(abl))
 # Per task, the same CEM on the a2 notebook's ladder goals with, from the top: the
 # true simulator and the true-state cost (the planner's ceiling), the true
 # simulator and the learned distance, the video model and the learned distance
-# (MBOLD), the video model and the pixel cost (Visual Foresight). The rung where
-# success drops most is the stage that loses the goals.
+# (MBOLD), the video model and the pixel cost (Visual Foresight), the true
+# simulator and the pixel cost. The rung where success drops most is the stage that
+# loses the goals; each rate carries its 95% interval, and the a2 notebook gives
+# each stage's loss as a paired difference.
 
 # %%
 ladder = tables.ladder_table(records)
-save("ladder", ladder, tables.frame_markdown(ladder, digits=2) if len(ladder) else "no ladder yet\n")
+save("ladder", ladder, tables.markdown(ladder, "rung") if len(ladder) else "no ladder yet\n")
+if len(ladder):
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    tables.interval_bars(ladder, ax, f"{preset} preset: the planning ladder on the a2 notebook's ladder goals")
+    fig.tight_layout()
+    figs.save(fig, "ladder")
 ladder
 
 # %% [markdown]
@@ -212,7 +217,7 @@ wall
 
 # %%
 statements = [("CQL raises door-sliding success (paper: 41% without, 58% with)", "MBOLD", "MBOLD without CQL",
-               "door", 0.58 - 0.41, False)]
+               "door", compare.CQL_EFFECT_DOOR, False)]
 for task in ("reach", "push", "door"):
     statements += [(f"{task}: rewards (1, 10) and (0, 1) do the same", "MBOLD", "MBOLD, rewards (0, 1)", task, None, True),
                    (f"{task}: replanning every 6 steps slightly better than every 13", "MBOLD",

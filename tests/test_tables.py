@@ -29,6 +29,9 @@ def test_means_and_stds_over_seeds():
     assert t.loc["MBOLD, replan every 13", ("reach", "std")] == 0.0
     assert np.isnan(t.loc["Visual Foresight", ("reach", "std")])  # one seed: no spread
     assert list(t.index[:2]) == ["MBOLD", "Visual Foresight"]  # main methods first
+    # three seeds: the bootstrap over goals stratified by seed, far narrower than one seed's Wilson
+    assert 0.6 < t.loc["MBOLD", ("reach", "low")] < 0.65 and 0.75 < t.loc["MBOLD", ("reach", "high")] < 0.8
+    assert tables.markdown(t).splitlines()[2].startswith("| MBOLD | 0.70 ± 0.20 [0.61, 0.79] (3 x 30) |")
 
 
 def test_a_method_missing_a_task_is_missing_not_zero():
@@ -39,8 +42,8 @@ def test_a_method_missing_a_task_is_missing_not_zero():
     assert np.isnan(t.loc["MBOLD", ("door", "mean")])  # no task run at all
     md = tables.markdown(t)
     row = next(line for line in md.splitlines() if line.startswith("| Visual Foresight"))
-    assert row == "| Visual Foresight | 0.20 (1 x 30) | — | — |"
-    assert "| MBOLD | 0.50 (1 x 30) | 0.00 (1 x 30) | — |" in md
+    assert row == "| Visual Foresight | 0.20 [0.10, 0.37] (1 x 30) | — | — |"  # Wilson's interval of 6 in 30
+    assert "| MBOLD | 0.50 [0.33, 0.67] (1 x 30) | 0.00 [0.00, 0.11] (1 x 30) | — |" in md
 
 
 def test_every_notebook_record_kind_is_read():
@@ -97,23 +100,9 @@ def test_runner_time_sums_every_invocation_interrupted_ones_included():
     assert tables.runner_time(log) == {"minutes": 80.0, "invocations": 3, "jobs": [1, 2], "runs": 3}
 
 
-def test_beside_mbold_says_who_is_ahead():
-    d = {"spearman": 0.5, "auc_future_vs_negative": 0.9}
-    s = tables.beside_mbold("the VAE distance", "door", {"success_rate": 0.1, "n_goals": 30},
-                            {"success_rate": 0.2, "n_goals": 30}, d, {"spearman": 0.6, "auc_future_vs_negative": 0.95})
-    assert s == ("On the same 30 door goals the VAE distance reaches 10%, MBOLD 20%; Spearman 0.50 against 0.60, "
-                 "AUC against negatives 0.90 against 0.95. MBOLD ahead, as in the paper: yes.")
-    tie = tables.beside_mbold("GCBC", "push", {"success_rate": 0.0, "n_goals": 30}, {"success_rate": 0.0})
-    assert tie.endswith("reaches 0%, MBOLD 0%. MBOLD ahead, as in the paper: no: a tie.")
-    close = tables.beside_mbold("VF", "reach", {"success_rate": 0.5, "n_goals": 30}, {"success_rate": 0.3},
-                                paper_has_mbold_ahead=False)
-    assert close.endswith("MBOLD 30%. MBOLD ahead: no.")
-
-
 def test_mbold_run_is_the_one_that_replans_as_the_planner_says_whatever_the_key_order():
     r = a2("push", 0, 0.1, 0.3)
     r["runs"] = dict(reversed(list(r["runs"].items())))  # records keep their keys sorted: 13 before 6
-    assert tables.mbold_run(r)["success_rate"] == 0.1
     df = tables.outcomes([r])
     assert df.set_index("method").loc["MBOLD", "success_rate"] == 0.1
 
@@ -129,10 +118,8 @@ def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
                                                  "per_goal": goals(1, 0, 0, 0)}})
     b5rec = rec("b5_visual_foresight", "push", 0, success_rate=0.5, n_goals=4, per_goal=goals(0, 0, 1, 1))
     t = tables.ladder_table([a2rec, b5rec])
-    assert t["push"].tolist() == [1.0, 0.5, 0.5, 0.0, 0.0]  # (iii) and (iv) on the first 2 goals only
-    said = tables.ladder_sentence("push", ladder)
-    assert "the learned distance loses the most (50%" in said
-    assert "the pixel cost reaches 0% against the learned distance's 50%" in said
+    assert t[("push", "mean")].tolist() == [1.0, 0.5, 0.5, 0.0, 0.0]  # (iii) and (iv) on the first 2 goals only
+    assert t.loc[tables.LADDER[4], ("push", "high")] == pytest.approx(0.658, abs=1e-3)  # Wilson's, 0 of 2
     del a2rec["ladder"]["simulator_pixel_cost"]  # a record from before rung (v)
     assert tables.ladder_table([a2rec, b5rec]).index[-1] == tables.LADDER[3]  # no row (v)
 
