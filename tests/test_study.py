@@ -298,6 +298,7 @@ def test_a_notebooks_modules_are_what_it_imports_and_what_they_import():
     assert {"mbold", "mbold.distances.qfunction", "mbold.nets", "mbold.train", "mbold.envs", "mbold.envs.sawyer",
             "mbold.envs.render", "mbold.goals", "mbold.data", "mbold.cache"} <= set(found)
     assert "mbold.policies.dreamer" not in found and "mbold.study" not in found
+    assert "mbold.tables" not in found  # a change to the tables' layout leaves a1's records up to date
     assert "mbold.study" in provenance.modules((ROOT / "notebooks" / "tables.py").read_text())
 
 
