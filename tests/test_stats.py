@@ -37,6 +37,14 @@ def test_a_paired_difference_and_mcnemars_exact_test():
     d = stats.paired([a], [b])
     assert d["difference"] == pytest.approx(0.3) and d["mcnemar_p"] == pytest.approx(0.109375)
     assert d["low"] < 0.3 < d["high"]
+    # 4 goals only a reaches of 20: the percentile bootstrap lies above 0, McNemar's p is 2 x 0.5^4
+    few = stats.paired([[1] * 4 + [0] * 16], [[0] * 20])
+    assert few["low"] > 0 and few["mcnemar_p"] == pytest.approx(0.125)
+    v = stats.verdict(few)
+    assert v["verdict"] == "inconclusive" and "McNemar's exact test gives p = 0.12" in v["why"]
+    assert stats.verdict({**few, "low": -few["high"], "high": -few["low"]})["verdict"] == "inconclusive"
+    # several seeds: McNemar's test on the goals only one reached, pooled over the seeds
+    assert stats.paired([[1, 0], [1, 1]], [[0, 0], [0, 1]])["mcnemar_p"] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="not on the same seeds and goals"):
         stats.paired([a], [b[:-1]])
 
