@@ -70,8 +70,8 @@ def rate(outcomes: list) -> dict:
 
 def paired(a: list, b: list) -> dict:
     """``a``, ``b``: per seed, the outcomes of two methods on the same goals (in the
-    same order). The mean difference a - b, its 95% interval and, of one seed,
-    McNemar's exact p-value of the goals only one of them reached, pooled over seeds."""
+    same order). The mean difference a - b, its 95% interval and McNemar's exact
+    p-value of the goals only one of them reached, pooled over seeds."""
     if len(a) != len(b) or any(len(x) != len(y) for x, y in zip(a, b)):
         raise ValueError("stats.paired: the two methods' outcomes are not on the same seeds and goals")
     diffs = [np.asarray(x, dtype=float) - np.asarray(y, dtype=float) for x, y in zip(a, b) if len(x)]
