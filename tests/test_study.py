@@ -518,14 +518,16 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     study, records, out = smoke
     rec = records["tables", None]
     assert rec["records"] == len(records) - 1
-    for name in ("main", "main_all_goals", "ablations", "diagnostics", "paper", "wall_times"):
+    for name in ("main", "main_all_goals", "ablations", "ladder", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
-    assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
+    assert {"tables-learning-curves.png", "tables-main.png", "tables-ladder.png"} <= set(rec["figures"]) and rec["summary"]
+    rung = next(line for line in (out / "tables" / "ladder.md").read_text().splitlines() if line.startswith("| (i) "))
+    assert rung.count("] (1 x 1) |") == 3  # every task's rung with its interval, one seed x one ladder goal
     wall = (out / "tables" / "wall_times.md").read_text()
     assert "| a2_mpc |" in wall and "| total |" in wall and "The runner took" in wall
     assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= len(records) - 1
     main = (out / "tables" / "main.md").read_text()
-    assert "| MBOLD |" in main and "| scripted (true state) | 1.00 (1 x 4) |" in main
+    assert "| MBOLD |" in main and "| scripted (true state) | 1.00 [0.51, 1.00] (1 x 4) |" in main
     assert "| RIG |" in main and "| SoRB |" in main and "| Dreamer |" in main
     assert "| Dreamer, end-effector reward |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
