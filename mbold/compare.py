@@ -42,8 +42,7 @@ def paired(a_rows: list[dict], b_rows: list[dict], paper_effect: float | None = 
 
 def difference(a: str, b: str, p: dict) -> str:
     """``p`` (``paired``) in words: ``MBOLD - RIG: +0.30 [+0.05, +0.55], McNemar p = 0.03``."""
-    mcnemar = f", McNemar p = {p['mcnemar_p']:.2g}" if p.get("mcnemar_p") is not None else ""
-    return f"{a} - {b}: {p['difference']:+.2f} [{p['low']:+.2f}, {p['high']:+.2f}]{mcnemar}"
+    return f"{a} - {b}: {p['difference']:+.2f} [{p['low']:+.2f}, {p['high']:+.2f}], McNemar p = {p['mcnemar_p']:.2g}"
 
 
 def judged(statement: str, a: str, b: str, p: dict) -> str:

@@ -351,9 +351,8 @@ def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_eff
         return None
     ra, rb, d = stats.rate(xs), stats.rate(ys), stats.paired(xs, ys)
     v = stats.verdict(d, paper_effect, same)
-    p = "" if d["mcnemar_p"] is None else f"; McNemar p = {d['mcnemar_p']:.2g}"
     return {"the paper says": statement,
             "ours": f"{ra['rate']:.2f} [{ra['low']:.2f}, {ra['high']:.2f}] against {rb['rate']:.2f} "
                     f"[{rb['low']:.2f}, {rb['high']:.2f}] ({d['seeds']} x {d['goals']})",
-            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]{p}",
+            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]; McNemar p = {d['mcnemar_p']:.2g}",
             "verdict": v["verdict"], "why": v["why"]}
