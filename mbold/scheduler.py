@@ -125,6 +125,22 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
     return out
 
 
+def time_left(todo: list, done: set, took: dict, jobs: int) -> str:
+    """The time the runs of ``todo`` not ``done`` should take over ``jobs`` workers,
+    in words: each run's seconds in ``took`` (expected, or its wall time once it
+    ended), else its notebook's mean of them, else every run's (``budget.fill``),
+    naming how many runs are of notebooks that no run has timed yet."""
+    from mbold.budget import fill
+
+    pending, seconds = [r for r in todo if r.stem not in done], fill(took, todo)
+    left = sum(seconds[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
+    timed = {r.notebook for r in todo if took.get(r.stem)}
+    guessed = sum(r.notebook not in timed for r in pending)
+    return f"about {left / 60:.0f} min left" + (
+        f" ({guessed} of the {len(pending)} runs to go are of notebooks not timed yet, counted at the mean run)"
+        if guessed else "")
+
+
 def _threads_now(c) -> int:
     """Worker threads the cluster has now (workers may come and go)."""
     return sum(w.get("nthreads", 1) for w in c.scheduler_info()["workers"].values())
@@ -142,7 +158,9 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
-    returning its record; ``expected``: each run's seconds; ``log``: the invocation's
+    returning its record; ``expected``: each run's seconds where known (None where
+    not: ``mbold.budget.fill`` gives it its notebook's mean, of the runs finished so
+    far as they finish); ``log``: the invocation's
     ``RunnerLog`` (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the
     runs that compute on a device.
 
@@ -157,11 +175,14 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     from distributed import wait
 
     records, failed, done = [], {}, set()
+    took = dict(expected)  # the expected seconds, each replaced by the wall time once its run ends
     with client(jobs, scheduler) as c:
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
-        prio = priorities(todo, expected, ups)
+        from mbold.budget import fill
+
+        prio = priorities(todo, fill(expected, todo), ups)
         waiting = list(todo)
         futures, by_key = {}, {}
         started, shown, beat = {}, time.time(), time.time()
@@ -197,10 +218,9 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                 rec = fut.result()
                 records.append(rec)
                 log.done(run.stem, rec["wall_seconds"])
-                pending = [r for r in todo if r.stem not in done]
-                left = sum(expected[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
+                took[run.stem] = rec["wall_seconds"]
                 print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
-                      f"about {left / 60:.0f} min left", flush=True)
+                      f"{time_left(todo, done, took, jobs)}", flush=True)
             running = [f for stem, f in futures.items() if stem not in done]
             if not finished and running:
                 with contextlib.suppress(TimeoutError):  # wakes at the first run to end

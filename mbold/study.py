@@ -112,7 +112,7 @@ class Study:
         task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads)
         log = RunnerLog(self.results / preset / "runner.json", jobs)
         try:
-            return dask_runs.run_graph(todo, ups, task, jobs, budget.fill(est.expected, todo), log, scheduler,
+            return dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler,
                                        STATUS_EVERY, on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device})
         finally:
             log.beat()

@@ -591,6 +591,20 @@ def test_a_run_of_unknown_time_counts_as_its_notebooks_mean_else_every_runs(root
     assert set(fill({}, runs).values()) == {1.0}  # nothing known: each run counts the same
 
 
+def test_the_time_left_counts_each_run_at_its_wall_time_once_it_ended(root):
+    from mbold.scheduler import time_left
+
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    took = dict.fromkeys((r.stem for r in runs), None)  # a new results folder: nothing known
+    assert time_left(runs, set(), took, 2) == \
+        "about 0 min left (4 of the 4 runs to go are of notebooks not timed yet, counted at the mean run)"
+    took[runs[0].stem] = 600.0  # a3 reach ended after 10 min: a3 push counts the same, a1's runs too
+    assert time_left(runs, {runs[0].stem}, took, 2) == \
+        "about 15 min left (2 of the 3 runs to go are of notebooks not timed yet, counted at the mean run)"
+    took[runs[2].stem] = 120.0  # a1 reach ended after 2 min: a1 push is counted at a1's mean
+    assert time_left(runs, {runs[0].stem, runs[2].stem}, took, 2) == "about 6 min left"
+
+
 def test_previous_wall_time_falls_back_to_the_checkouts_record(root, tmp_path):
     """In a new results folder the checkout's own (committed) records still say which
     runs are long; the results folder's record comes first."""
