@@ -11,6 +11,8 @@ a record for a task is missing there (NaN), never 0.
 """
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pandas as pd
 
@@ -255,8 +257,10 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
     of its wall time (collection, evaluation, planning) scaled by the base preset's
     work: the a3 notebook's by its episodes, a planning notebook's by its goals
     planned for. Per notebook, the runs' mean times the base preset's runs of it (its
-    tasks times its seeds; a learner of ``PER_TASK`` once per task). Peak memory is
-    the largest of the notebook's runs."""
+    tasks times its seeds; a learner of ``PER_TASK`` once per task). A planning
+    notebook's seconds per plan are its runs' mean (at the base preset's sizes
+    already: a plan's work does not depend on the counts cut). Peak memory is the
+    largest of the notebook's runs."""
     from mbold import presets, settings
 
     p = presets.Presets(root)
@@ -302,16 +306,20 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
                 learner_s += seconds
         rest = r["wall_seconds"] - sum(m["seconds"] for m in trained)
         scale = episode_ratio if nb == "a3_environments" else goal_ratio if "eval_goals" in NOTEBOOK[nb].shared else 1.0
-        row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "peak_host_mb": 0.0, "peak_device_mb": None,
-                                        "base_runs": len(tasks) * len(seeds), "tasks": len(tasks)})
+        row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "per_plan": [], "peak_host_mb": 0.0,
+                                        "peak_device_mb": None, "base_runs": len(tasks) * len(seeds),
+                                        "tasks": len(tasks)})
         row["runs"].append(learner_s + max(rest, 0.0) * scale)
         row["per_task"].append(per_task_s)
+        if "seconds_per_plan" in r:
+            row["per_plan"].append(r["seconds_per_plan"])
         row["peak_host_mb"] = max(row["peak_host_mb"], r["resources"]["peak_host_mb"])
         dev = r["resources"]["peak_device_mb"]
         if dev is not None:
             row["peak_device_mb"] = max(row["peak_device_mb"] or 0.0, dev)
     rows = [{"notebook": nb, f"{base} runs": v["base_runs"], "dry runs": len(v["runs"]),
              f"{base} hours": (np.mean(v["runs"]) * v["base_runs"] + np.mean(v["per_task"]) * v["tasks"]) / 3600,
+             "s per plan": float(np.mean(v["per_plan"])) if v["per_plan"] else None,
              "peak host MB": v["peak_host_mb"], "peak device MB": v["peak_device_mb"]}
             for nb, v in notebooks.items()]
     per_nb = pd.DataFrame(rows)
@@ -323,6 +331,17 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
                                                    "peak device MB": per_nb["peak device MB"].max()}])],
                            ignore_index=True)
     return pd.DataFrame(learners), per_nb
+
+
+def machines(records: list[dict]) -> str:
+    """Where the records ran, in words: each distinct device, CPU and thread count,
+    with how many records ran on it where there is more than one."""
+    seen = Counter(tuple(r["machine"].get(k, "?") for k in ("device", "cpu", "torch_threads"))
+                   for r in records if "machine" in r)
+    words = [f"{d} ({c}, {t} thread{'' if t == 1 else 's'})" for d, c, t in seen]
+    if len(seen) <= 1:
+        return words[0] if words else "an unknown machine"
+    return "; ".join(f"{w} for {n} record{'' if n == 1 else 's'}" for w, n in zip(words, seen.values()))
 
 
 def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, list]:

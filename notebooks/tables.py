@@ -248,12 +248,11 @@ from mbold.presets import Presets
 base = Presets(ROOT).base(preset)
 if base:
     per_learner, per_notebook = tables.projection(records, ROOT, preset)
-    machine = next((r["machine"] for r in records if "machine" in r), {})
-    where = f"{machine.get('device', '?')} ({machine.get('cpu', '?')}, {machine.get('torch_threads', '?')} thread(s))"
+    where = tables.machines([r for r in records if "resources" in r])
     save("projection", per_notebook, f"Projected on {where}:\n\n" + tables.frame_markdown(per_notebook, index=False, digits=2)
          + "\n" + tables.frame_markdown(per_learner, index=False, digits=4))
     said.append(f"The {base} preset would take about {per_notebook[f'{base} hours'].iloc[-1]:.0f} h "
-                f"of one {where}, one run at a time.")
+                f"on {where}, one run at a time.")
     print(said[-1])
     display(per_notebook)
     display(per_learner)

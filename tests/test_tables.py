@@ -170,6 +170,7 @@ def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
 
     a1 = run("a1_distance", 10.0, [learner("QConfig", 0.5, 3.0)])
     a2 = run("a2_mpc", 100.0, [learner("VideoConfig", 2.0, 12.0)], host=900.0)
+    a2["seconds_per_plan"] = 9.0
     loaded = {**learner("QConfig", 0.5, 3.0), "trained_here": False}  # trained in a1's run, not counted again
     a2["resources"]["learners"].append(loaded)
     per_learner, per_nb = tables.projection([a1, a2], ROOT, "paper-dry")
@@ -180,6 +181,16 @@ def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
     # a2: one video model per task; the rest of its wall time scaled by 100 goals against 1
     assert hours["a2_mpc"] == pytest.approx((3 * 110_000 * 2.0 + 15 * 88.0 * 100) / 3600)
     assert hours["total"] == pytest.approx(hours["a1_distance"] + hours["a2_mpc"])
+    per_plan = per_nb.set_index("notebook")["s per plan"]
+    assert per_plan["a2_mpc"] == 9.0 and per_plan[["a1_distance", "total"]].isna().all()
     assert per_nb.set_index("notebook").loc["total", "peak host MB"] == 900.0
     with pytest.raises(ValueError, match="preset 'paper' derives from no other preset"):
         tables.projection([a1], ROOT, "paper")
+
+
+def test_the_projection_names_every_machine_its_records_ran_on():
+    amd = {"device": "cpu", "cpu": "AMD EPYC", "torch_threads": 1}
+    one = [rec("a1_distance", t, 0, machine=amd) for t in ("reach", "push")]
+    assert tables.machines(one) == "cpu (AMD EPYC, 1 thread)"
+    mixed = one + [rec("a2_mpc", "reach", 0, machine={**amd, "torch_threads": 2})]
+    assert tables.machines(mixed) == "cpu (AMD EPYC, 1 thread) for 2 records; cpu (AMD EPYC, 2 threads) for 1 record"
