@@ -248,19 +248,34 @@ def runner_time(log: dict) -> dict:
 PER_TASK = ("VideoConfig",)  # learners trained once per task and shared by the seeds (A.2's video model)
 
 
+def evaluation_seconds(r: dict) -> float:
+    """The seconds a record says its run spent on the test goals: its
+    ``eval_seconds``, else the sum of its planners' ``seconds`` (``runs``), else its
+    planner's own (``seconds`` beside ``seconds_per_plan``), else 0."""
+    if "eval_seconds" in r:
+        return r["eval_seconds"]
+    runs = [v["seconds"] for v in (r.get("runs") or {}).values() if isinstance(v, dict) and "seconds" in v]
+    if runs:
+        return float(sum(runs))
+    return r.get("seconds", 0.0) if "seconds_per_plan" in r else 0.0
+
+
 def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     """What the preset ``preset`` derives from (``paper`` for ``paper-dry``) would cost
     on the machine that ran these records: (per learner, per notebook).
 
     Per learner a run trained: its seconds per update times the base preset's count
     of the same config field (``iterations``, RIG's ``env_steps``). Per run, the rest
-    of its wall time (collection, evaluation, planning) scaled by the base preset's
-    work: the a3 notebook's by its episodes, a planning notebook's by its goals
-    planned for. Per notebook, the runs' mean times the base preset's runs of it (its
-    tasks times its seeds; a learner of ``PER_TASK`` once per task). A planning
-    notebook's seconds per plan are its runs' mean (at the base preset's sizes
-    already: a plan's work does not depend on the counts cut). Peak memory is the
-    largest of the notebook's runs."""
+    of its wall time in parts: the a3 notebook's all scaled by the base preset's
+    episodes; the time on test goals (``evaluation_seconds``) by the base preset's
+    goals against the run's (``eval_goals`` where the notebook plans on those, else
+    the test goals); SoRB's search graph by the base preset's pairs of graph frames
+    against the pairs scored; the remainder (loading, diagnostics, a2's ladder and
+    ranking, c3's evaluation: times the records do not give apart) as it was. Per notebook, the
+    runs' mean times the base preset's runs of it (its tasks times its seeds; a
+    learner of ``PER_TASK`` once per task). A planning notebook's seconds per plan
+    are its runs' mean (at the base preset's sizes already: a plan's work does not
+    depend on the counts cut). Peak memory is the largest of the notebook's runs."""
     from mbold import presets, settings
 
     p = presets.Presets(root)
@@ -269,22 +284,23 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
         raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
     study_base, study_dry = p.study(base), p.study(preset)
 
-    def goals(study):
+    def goals(study, planned: bool):
         shared = study[1]
-        return shared["eval_goals"] or shared["goals"].get("n_goals", 100)
+        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
 
-    def base_count(nb: str, m: dict, task: str) -> int:
-        """The base preset's value of a learner's count, from the settings of its
-        notebook (or of the first notebook with a config of its class: a1_ablations
-        trains with a1's)."""
+    def base_config(nb: str, config: str, task: str):
+        """The base preset's config of class ``config`` from the settings of ``nb`` (or
+        of the first notebook with a config of that class: a1_ablations trains with a1's)."""
         for name in (nb, *NOTEBOOK):
             for group, ref in NOTEBOOK[name].configs().items():
-                if ref.endswith(":" + m["config"]):
+                if ref.endswith(":" + config):
                     params = p.load_params(base, name, study_base)[1]
-                    return getattr(settings.build(presets.config_class(ref), params[group], task), m["count"])
-        raise ValueError(f"{nb}: learner {m['learner']!r} has config {m['config']}, which no notebook's settings have")
+                    return settings.build(presets.config_class(ref), params[group], task)
+        raise ValueError(f"{nb}: no notebook's settings have a config {config}")
 
-    goal_ratio = goals(study_base) / goals(study_dry)
+    def base_count(nb: str, m: dict, task: str) -> int:
+        return getattr(base_config(nb, m["config"], task), m["count"])
+
     episode_ratio = study_base[1]["dataset"]["episodes"] / study_dry[1]["dataset"]["episodes"]
     learners, notebooks = [], {}
     for r in records:
@@ -304,12 +320,22 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
                 per_task_s += seconds
             else:
                 learner_s += seconds
-        rest = r["wall_seconds"] - sum(m["seconds"] for m in trained)
-        scale = episode_ratio if nb == "a3_environments" else goal_ratio if "eval_goals" in NOTEBOOK[nb].shared else 1.0
+        rest = max(r["wall_seconds"] - sum(m["seconds"] for m in trained), 0.0)
+        if nb == "a3_environments":
+            rest *= episode_ratio
+        else:
+            planned = "eval_goals" in NOTEBOOK[nb].shared
+            on_goals = min(evaluation_seconds(r), rest)
+            graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
+            search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
+            other = rest - on_goals - search
+            rest = other + on_goals * goals(study_base, planned) / goals(study_dry, planned)
+            if search:
+                rest += search * base_config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
         row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "per_plan": [], "peak_host_mb": 0.0,
                                         "peak_device_mb": None, "base_runs": len(tasks) * len(seeds),
                                         "tasks": len(tasks)})
-        row["runs"].append(learner_s + max(rest, 0.0) * scale)
+        row["runs"].append(learner_s + rest)
         row["per_task"].append(per_task_s)
         if "seconds_per_plan" in r:
             row["per_plan"].append(r["seconds_per_plan"])

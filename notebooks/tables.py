@@ -249,8 +249,10 @@ base = Presets(ROOT).base(preset)
 if base:
     per_learner, per_notebook = tables.projection(records, ROOT, preset)
     where = tables.machines([r for r in records if "resources" in r])
-    save("projection", per_notebook, f"Projected on {where}:\n\n" + tables.frame_markdown(per_notebook, index=False, digits=2)
-         + "\n" + tables.frame_markdown(per_learner, index=False, digits=4))
+    save("projection", per_notebook, f"Projected on {where}, per notebook:\n\n"
+         + tables.frame_markdown(per_notebook, index=False, digits=2))
+    save("projection_learners", per_learner, f"Projected on {where}, per learner trained:\n\n"
+         + tables.frame_markdown(per_learner, index=False, digits=4))
     said.append(f"The {base} preset would take about {per_notebook[f'{base} hours'].iloc[-1]:.0f} h "
                 f"on {where}, one run at a time.")
     print(said[-1])

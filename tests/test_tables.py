@@ -171,16 +171,22 @@ def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
     a1 = run("a1_distance", 10.0, [learner("QConfig", 0.5, 3.0)])
     a2 = run("a2_mpc", 100.0, [learner("VideoConfig", 2.0, 12.0)], host=900.0)
     a2["seconds_per_plan"] = 9.0
+    a2["runs"] = {"mbold (replan every 6)": {"seconds": 50.0}, "mbold (replan every 13)": {"seconds": 30.0}}
+    b4 = run("b4_sorb", 70.0, [learner("SoRBConfig", 0.25, 1.5)])
+    b4.update(eval_seconds=8.0, graph={"distance_seconds": 60.0, "pairs_scored": 1000 ** 2})
     loaded = {**learner("QConfig", 0.5, 3.0), "trained_here": False}  # trained in a1's run, not counted again
     a2["resources"]["learners"].append(loaded)
-    per_learner, per_nb = tables.projection([a1, a2], ROOT, "paper-dry")
-    assert per_learner["paper updates"].tolist() == [93_750, 110_000]  # Table 2; the reference notes
+    per_learner, per_nb = tables.projection([a1, a2, b4], ROOT, "paper-dry")
+    assert per_learner["paper updates"].tolist()[:2] == [93_750, 110_000]  # Table 2; the reference notes
     hours = per_nb.set_index("notebook")["paper hours"]
     # a1: 15 paper runs (3 tasks x 5 seeds) of 93,750 updates x 0.5 s and 7 s of the rest, not planned
     assert hours["a1_distance"] == pytest.approx(15 * (93_750 * 0.5 + 7.0) / 3600)
-    # a2: one video model per task; the rest of its wall time scaled by 100 goals against 1
-    assert hours["a2_mpc"] == pytest.approx((3 * 110_000 * 2.0 + 15 * 88.0 * 100) / 3600)
-    assert hours["total"] == pytest.approx(hours["a1_distance"] + hours["a2_mpc"])
+    # a2: one video model per task; its planners' 80 s scaled by 100 goals against 1, the other 8 s as they were
+    assert hours["a2_mpc"] == pytest.approx((3 * 110_000 * 2.0 + 15 * (80.0 * 100 + 8.0)) / 3600)
+    # b4: its graph of 2,000 frames scores 4x the pairs of the dry run's 1,000
+    b4_updates = per_learner["paper updates"].iloc[2]
+    assert hours["b4_sorb"] == pytest.approx(15 * (b4_updates * 0.25 + 8.0 * 100 + 60.0 * 4 + 0.5) / 3600)
+    assert hours["total"] == pytest.approx(hours["a1_distance"] + hours["a2_mpc"] + hours["b4_sorb"])
     per_plan = per_nb.set_index("notebook")["s per plan"]
     assert per_plan["a2_mpc"] == 9.0 and per_plan[["a1_distance", "total"]].isna().all()
     assert per_nb.set_index("notebook").loc["total", "peak host MB"] == 900.0
@@ -194,3 +200,10 @@ def test_the_projection_names_every_machine_its_records_ran_on():
     assert tables.machines(one) == "cpu (AMD EPYC, 1 thread)"
     mixed = one + [rec("a2_mpc", "reach", 0, machine={**amd, "torch_threads": 2})]
     assert tables.machines(mixed) == "cpu (AMD EPYC, 1 thread) for 2 records; cpu (AMD EPYC, 2 threads) for 1 record"
+
+
+def test_a_runs_time_on_the_test_goals_is_the_one_its_record_names():
+    assert tables.evaluation_seconds({"eval_seconds": 3.0, "runs": {"q": {"seconds": 9.0}}}) == 3.0
+    assert tables.evaluation_seconds({"runs": {"every 6": {"seconds": 2.0}, "every 13": {"seconds": 3.0}}}) == 5.0
+    assert tables.evaluation_seconds({"seconds": 4.0, "seconds_per_plan": 1.0}) == 4.0  # b5, c1, c2
+    assert tables.evaluation_seconds({"wall_seconds": 4.0}) == 0.0
