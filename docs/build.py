@@ -36,6 +36,8 @@ def stage(preset: str, src: Path) -> None:
         text = page.read_text()
         for name in re.findall(r"<!-- benchmark: (\w+) -->", text):  # its table, made from its committed JSON
             text = text.replace(f"<!-- benchmark: {name} -->", BENCHMARKS[name](ROOT / "results" / "benchmarks" / f"{name}.json"))
+        for path in re.findall(r"<!-- include: (results/\S+\.md) -->", text):  # a committed table, as it is
+            text = text.replace(f"<!-- include: {path} -->", (ROOT / path).read_text())
         page.write_text(text)
         for path in re.findall(r"\]\((results/[^)]+)\)", text):  # the committed figures it shows, where it names them
             (src / path).parent.mkdir(parents=True, exist_ok=True)
