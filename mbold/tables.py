@@ -346,7 +346,8 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
     rows = [{"notebook": nb, f"{base} runs": v["base_runs"], "dry runs": len(v["runs"]),
              f"{base} hours": (np.mean(v["runs"]) * v["base_runs"] + np.mean(v["per_task"]) * v["tasks"]) / 3600,
              "s per plan": float(np.mean(v["per_plan"])) if v["per_plan"] else None,
-             "peak host MB": v["peak_host_mb"], "peak device MB": v["peak_device_mb"]}
+             "peak host MB": v["peak_host_mb"],
+             "peak device MB": np.nan if v["peak_device_mb"] is None else v["peak_device_mb"]}
             for nb, v in notebooks.items()]
     per_nb = pd.DataFrame(rows)
     if len(per_nb):
