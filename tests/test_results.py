@@ -109,3 +109,13 @@ def test_the_readme_performance_table_is_the_plan_benchmark():
     start = text.index("<!-- benchmark: plan -->")
     block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
     assert block == bench.plan_table(json.loads((ROOT / "results" / "benchmarks" / "plan.json").read_text()))
+
+
+def test_the_readme_projection_is_the_paper_dry_tables():
+    """The README's projection of the paper preset is the paper-dry preset's
+    ``tables/projection.md``, as the tables notebook wrote it."""
+    text = (ROOT / "README.md").read_text()
+    marker = "<!-- projection: results/paper-dry/tables/projection.md -->"
+    start = text.index(marker) + len(marker) + 1
+    block = text[start:text.index("<!-- end projection -->", start)]
+    assert block == (ROOT / "results" / "paper-dry" / "tables" / "projection.md").read_text()
