@@ -35,6 +35,8 @@ import importlib.util
 import os
 import time
 
+from mbold.budget import fill
+
 TICK = 5.0  # seconds between looks at what the cluster is doing
 LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
 # Dask's settings for the runner's clusters (``client`` says why)
@@ -130,8 +132,6 @@ def time_left(todo: list, done: set, took: dict, jobs: int) -> str:
     in words: each run's seconds in ``took`` (expected, or its wall time once it
     ended), else its notebook's mean of them, else every run's (``budget.fill``),
     naming how many runs are of notebooks that no run has timed yet."""
-    from mbold.budget import fill
-
     pending, seconds = [r for r in todo if r.stem not in done], fill(took, todo)
     left = sum(seconds[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
     timed = {r.notebook for r in todo if took.get(r.stem)}
@@ -180,8 +180,6 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
-        from mbold.budget import fill
-
         prio = priorities(todo, fill(expected, todo), ups)
         waiting = list(todo)
         futures, by_key = {}, {}
