@@ -79,20 +79,6 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     return est
 
 
-def fill(expected: dict, todo: list) -> dict:
-    """Seconds for every run of ``todo``: ``expected``'s where known, else the mean of
-    its notebook's known ones (another task or seed), else of every known one, else
-    one second (nothing known: each run counts the same)."""
-    known: dict[str, list[float]] = {}
-    for run in todo:
-        if expected.get(run.stem):
-            known.setdefault(run.notebook, []).append(expected[run.stem])
-    every = [t for times in known.values() for t in times]
-    default = sum(every) / len(every) if every else 1.0
-    return {run.stem: expected.get(run.stem) or (sum(known[run.notebook]) / len(known[run.notebook])
-                                                 if run.notebook in known else default) for run in todo}
-
-
 def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
     """The estimate of ``todo``, printed; a ``StudyError`` naming the parameter file
     when it needs more disk or memory than there is, or more than ``MAX_HOURS``

@@ -16,7 +16,7 @@ thread is free, executed on Dask workers.
   others go to any worker.
 - Among the runs ready, the one of highest priority starts first: the run on the
   longest remaining path of work through the runs that read it, in the seconds the
-  runner expects of each (``mbold.budget.fill``).
+  runner expects of each (``fill``).
 - The scheduler is given the plan (the runs, what each waits for, their expected
   seconds, the task a worker runs) and knows nothing else of the study.
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
@@ -35,7 +35,6 @@ import importlib.util
 import os
 import time
 
-from mbold.budget import fill
 
 TICK = 5.0  # seconds between looks at what the cluster is doing
 LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
@@ -111,10 +110,24 @@ def has_gpu_workers(c) -> bool:
     return any("GPU" in (w.get("resources") or {}) for w in c.scheduler_info()["workers"].values())
 
 
+def fill(expected: dict, todo: list) -> dict:
+    """Seconds for every run of ``todo``: ``expected``'s where known, else the mean of
+    its notebook's known ones (another task or seed), else of every known one, else
+    one second (nothing known: each run counts the same)."""
+    known: dict[str, list[float]] = {}
+    for run in todo:
+        if expected.get(run.stem):
+            known.setdefault(run.notebook, []).append(expected[run.stem])
+    every = [t for times in known.values() for t in times]
+    default = sum(every) / len(every) if every else 1.0
+    return {run.stem: expected.get(run.stem) or (sum(known[run.notebook]) / len(known[run.notebook])
+                                                 if run.notebook in known else default) for run in todo}
+
+
 def priorities(todo: list, expected: dict, ups: dict) -> dict:
     """Each run's priority: the longest path of work from it to the end of the plan
     through the runs that read it (``ups``: each run's upstream runs, by stem), in the
-    seconds ``expected`` gives each run (``mbold.budget.fill``). The run on the longest
+    seconds ``expected`` gives each run (``fill``). The run on the longest
     remaining path goes first, so that a long run that nothing waits for still starts
     early."""
     readers: dict[str, list] = {run.stem: [] for run in todo}
@@ -130,7 +143,7 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
 def time_left(todo: list, done: set, took: dict, jobs: int) -> str:
     """The time the runs of ``todo`` not ``done`` should take over ``jobs`` workers,
     in words: each run's seconds in ``took`` (expected, or its wall time once it
-    ended), else its notebook's mean of them, else every run's (``budget.fill``),
+    ended), else its notebook's mean of them, else every run's (``fill``),
     naming how many runs are of notebooks that no run has timed yet."""
     pending, seconds = [r for r in todo if r.stem not in done], fill(took, todo)
     left = sum(seconds[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
@@ -159,7 +172,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
-    not: ``mbold.budget.fill`` gives it its notebook's mean, of the runs finished so
+    not: ``fill`` gives it its notebook's mean, of the runs finished so
     far as they finish); ``log``: the invocation's
     ``RunnerLog`` (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the
     runs that compute on a device.

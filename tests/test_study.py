@@ -10,8 +10,7 @@ import pytest
 
 from fakes import run_record, runner_writes
 from mbold import provenance
-from mbold.scheduler import _executing, client, priorities, to_start
-from mbold.budget import fill
+from mbold.scheduler import _executing, client, fill, priorities, to_start
 from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main
 
 
