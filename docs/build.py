@@ -126,7 +126,14 @@ def plan(path: Path) -> str:
     return bench.plan_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
 
 
-BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan}
+def video_candidates(path: Path) -> str:
+    """``benchmarks/video_candidates.py``'s JSON as a table (``mbold.bench.video_candidates_table``)."""
+    from mbold import bench
+
+    return bench.video_candidates_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
+
+
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan, "video_candidates": video_candidates}
 
 
 def findings(results: Path, preset: str) -> str:

@@ -76,6 +76,39 @@ def plan_table(record: dict, source: str = "results/benchmarks/plan.json") -> st
     return "\n".join(lines) + "\n"
 
 
+def video_candidates_table(record: dict, source: str = "results/benchmarks/video_candidates.json") -> str:
+    """``benchmarks/video_candidates.py``'s record as a Markdown table: per task and
+    candidate video model, MBOLD's and Visual Foresight's success with their Wilson
+    intervals, MBOLD's paired differences from the first candidate's MBOLD and from
+    Visual Foresight, how the model ranks CEM's samples, its last step's PSNR and
+    closed-loop validation L1, and what it costs."""
+    from mbold import stats
+
+    def rate(per_goal):
+        r = stats.rate([per_goal])
+        return f"{r['rate']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
+
+    def diff(d):
+        return f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}], p = {d['mcnemar_p']:.2g}" if d else "—"
+
+    m = record["machine"]
+    lines = [f"Measured on {m['cpu']} ({m['cores']} cores, one task per core), `{source}`:", "",
+             "| task | video model | MBOLD | MBOLD - the first | Visual Foresight | MBOLD - Visual Foresight | "
+             "ranking Spearman | best among the simulator's 10 best | PSNR at +13 (copy) | closed-loop val L1 | "
+             "training min | s per plan |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(record["rows"], key=lambda r: (r["task"], r["config"]["iterations"], r["candidate"])):
+        q, val = r["ranking"]["learned distance"], r["validation_curve"]["l1"]
+        what = ", ".join(f"{k} {v:g}" for k, v in r["overrides"].items()) or "the preset's"
+        lines.append(f"| {r['task']} | {r['candidate']} ({what}) | {rate(r['per_goal'])} ({r['n_goals']}) | "
+                     f"{diff(r.get('against_first'))} | {rate(r['visual_foresight']['per_goal'])} | "
+                     f"{diff(r.get('mbold_against_visual_foresight'))} | {q['mean_spearman']:.2f} | "
+                     f"{q['best_in_top_rate']:.0%} of {q['starts']} | {r['psnr'][-1]:.1f} ({r['psnr_copy'][-1]:.1f}) | "
+                     f"{f'{val[-1]:.4f}' if val else '—'} | {r['train_seconds'] / 60:.0f} | "
+                     f"{r['seconds_per_plan']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,
           **extra) -> dict:
     """``ratio`` says how many times better ours is: baseline / ours for costs,

@@ -161,6 +161,24 @@ def trained_parameters(*objects) -> int:
     return sum(seen.values())
 
 
+def continue_from(finished, run_dir) -> bool:
+    """Start the run in ``run_dir`` from the final state of the finished run in
+    ``finished`` (the same learner, settings and seed, with fewer updates): ``fit``
+    resumes from there as from a checkpoint, and where the updates depend only on the
+    update count (a constant learning rate and schedules of the count), the run it
+    finishes is the one a longer run from scratch makes. False, and nothing done,
+    where ``run_dir`` has a state already or ``finished`` is not finished."""
+    finished, run_dir = Path(finished), Path(run_dir)
+    if (run_dir / "model.pt").exists() or (run_dir / "checkpoint.pt").exists():
+        return False
+    if not ((finished / "model.pt").exists() and (finished / "log.csv").exists()):
+        return False
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cache.atomic_write_bytes(run_dir / "checkpoint.pt", (finished / "model.pt").read_bytes())
+    cache.atomic_write_text(run_dir / "log.csv", (finished / "log.csv").read_text())
+    return True
+
+
 def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
         progress: bool = True, desc: str = "train", evaluate: Callable[[], dict] | None = None,

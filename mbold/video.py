@@ -56,11 +56,17 @@ class VideoConfig:
     precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.train.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
+    validate_every: int = 500  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
+    validate_windows: int = 32  # validation windows that curve predicts, the same ones each time
 
     def __post_init__(self):
         settings.check(self, at_least_1=("width", "kernel_size", "context", "horizon", "batch_size", "iterations",
-                                         "log_every", "checkpoint_every"), at_least_0=("cdna_kernels",),
+                                         "log_every", "checkpoint_every", "validate_windows"),
+                       at_least_0=("cdna_kernels", "validate_every"),
                        positive=("lr", "sampling_k"), choices={"precision": train.PRECISIONS})
+        if self.validate_every % self.log_every:
+            raise ValueError(f"VideoConfig.validate_every ({self.validate_every}) must be a multiple of "
+                             f"log_every ({self.log_every})")
 
 
 class ConvLSTM(nn.Module):
@@ -268,19 +274,45 @@ def windows(dataset, split: str, rng: np.random.Generator, n: int) -> dict:
             "actions": np.asarray(dataset.actions[traj[:, None], idx[:, :-1]], np.float32)}
 
 
+@torch.no_grad()
+def closed_loop(learner: VideoLearner, w: dict) -> dict:
+    """The model's fully closed-loop predictions of windows ``w`` (each frame after the
+    context predicted from its own previous prediction, as the planner imagines), in
+    float32: their mean L1 and the PSNR of the last predicted frame, as the training
+    log's ``val/l1`` and ``val/psnr_last``."""
+    frames = to_float(torch.as_tensor(w["images"], device=learner.device))
+    actions = torch.as_tensor(w["actions"], device=learner.device)
+    learner.model.eval()
+    c = learner.cfg.context
+    pred = learner.model.rollout(frames, actions)[:, c - 1:].clamp(0, 1)
+    true = frames[:, c:]
+    return {"val/l1": float((pred - true).abs().mean()), "val/psnr_last": float(psnr(pred[:, -1], true[:, -1]).mean())}
+
+
 def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "auto",
         progress: bool = True) -> tuple[VideoLearner, object]:
-    """The video model of ``cfg`` trained on the train split (or loaded from the cache)."""
+    """The video model of ``cfg`` trained on the train split (or loaded from the cache).
+    Every ``cfg.validate_every`` updates the log gains a row of ``closed_loop`` on
+    ``cfg.validate_windows`` validation windows drawn once: the training loss cannot say
+    how the model predicts from its own frames while scheduled sampling still feeds it
+    true ones."""
     cfg = cfg or VideoConfig()
-    key = train.cache_key(cfg, dataset, seed, train.device(device))
-    run_dir = cache.path("video", dataset.task, key, code=("mbold.video", "mbold.train"))
     torch.manual_seed(seed)
     learner = VideoLearner(cfg, train.device(device))
+    val = windows(dataset, "val", np.random.default_rng(seed), cfg.validate_windows) if cfg.validate_every else None
     log = train.fit(learner, lambda rng: windows(dataset, "train", rng, cfg.batch_size), cfg.iterations,
-                    run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
-                    progress=progress, desc=f"video {dataset.task} s{seed}")
+                    run_dir(dataset, cfg, seed, device), seed=seed, log_every=cfg.log_every,
+                    checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"video {dataset.task} s{seed}",
+                    evaluate=(lambda: closed_loop(learner, val)) if val else None, evaluate_every=cfg.validate_every)
     learner.model.eval()
     return learner, log
+
+
+def run_dir(dataset, cfg: VideoConfig, seed: int = 0, device: str = "auto", make: bool = True):
+    """The cache folder of the video model ``fit`` trains for these arguments (with
+    ``make=False`` only its path, nothing created)."""
+    key = train.cache_key(cfg, dataset, seed, train.device(device))
+    return (cache.path if make else cache.folder)("video", dataset.task, key, code=("mbold.video", "mbold.train"))
 
 
 def psnr(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:

@@ -67,14 +67,21 @@ print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} paramete
 
 # %% [markdown]
 # ## The video model
-# Its training loss, then per predicted step the PSNR and SSIM of its open-loop
-# predictions on validation windows, against copying the last real frame: a model
-# that learned the dynamics beats the copy, most of all where things move.
+# Its training loss beside its closed-loop validation loss (every frame predicted
+# from its own previous predictions, as the planner imagines: the training loss
+# mixes in true frames while scheduled sampling lasts), then per predicted step the
+# PSNR and SSIM of its open-loop predictions on validation windows, against
+# copying the last real frame: a model that learned the dynamics beats the copy,
+# most of all where things move.
 
 # %%
 pred = video.evaluate_prediction(vid, ds, "val", n=ev.video_eval_windows, seed=seed)
 fig, axes = plt.subplots(1, 3, figsize=(15, 3.2))
-axes[0].plot(vlog["update"], vlog["video/l1"]); axes[0].set(title="L1 training loss", xlabel="update", yscale="log")
+axes[0].plot(vlog["update"], vlog["video/l1"], label="training (scheduled sampling)")
+if "val/l1" in vlog:
+    val = vlog[vlog["val/l1"].notna()]
+    axes[0].plot(val["update"], val["val/l1"], "o-", label="validation, closed loop")
+axes[0].set(title="L1 loss", xlabel="update", yscale="log"); axes[0].legend()
 steps_ahead = np.arange(1, len(pred["psnr"]) + 1)
 for ax, m in zip(axes[1:], ("psnr", "ssim")):
     ax.plot(steps_ahead, pred[m], "o-", label="video model")
@@ -212,6 +219,8 @@ nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_
          seconds_per_plan=main["seconds_per_plan"], planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
          video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
                 "parameters": sum(p.numel() for p in vid.model.parameters()), "inference_dtype": inference_dtype,
-                "learning_curve": train.curve(vlog, "video/l1"), "ranking": ranking, **video_metrics},
+                "learning_curve": train.curve(vlog, "video/l1"),
+                "validation_curve": train.curve(vlog, "val/l1") if "val/l1" in vlog else None,
+                "ranking": ranking, **video_metrics},
          distance_record=f"a1_distance-{task}-s{seed}", summary=said)
 env.close()

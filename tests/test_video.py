@@ -97,3 +97,40 @@ def test_windows_are_consecutive_frames_with_their_actions():
     assert np.all(np.diff(f, axis=1) == 1)
     assert np.all(w["actions"][:, :, 0] == f[:, :-1] - (f[:, :1] // 31) * 1)  # a_t goes with frame t
     assert set((f[:, 0] // 31).tolist()) <= {0, 2}
+
+
+class KeyedDataset(TinyDataset):
+    task = "reach"
+    meta = {"key": {"tiny": 1}}
+
+
+def test_fit_logs_a_closed_loop_validation_curve_and_continues_a_shorter_run_as_a_longer_one(tmp_path):
+    from dataclasses import replace
+
+    from mbold import train, video
+
+    ds = KeyedDataset()
+    cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=4, sampling_k=2.0, precision="float32",
+                      log_every=1, checkpoint_every=2, validate_every=2, validate_windows=3)
+    short, log = video.fit(ds, cfg, device="cpu", progress=False)
+    assert log.loc[log["val/l1"].notna(), "update"].tolist() == [2, 4]
+    assert (log["val/l1"].dropna() > 0).all() and log["val/psnr_last"].notna().sum() == 2
+    longer = replace(cfg, iterations=8)
+    target = video.run_dir(ds, longer, device="cpu", make=False)
+    assert not train.continue_from(tmp_path / "never-trained", target)
+    assert train.continue_from(video.run_dir(ds, cfg, device="cpu", make=False), target)
+    assert not train.continue_from(video.run_dir(ds, cfg, device="cpu", make=False), target)  # it has a state now
+    continued, log8 = video.fit(ds, longer, device="cpu", progress=False)
+    assert log8["update"].tolist() == list(range(1, 9))
+    scratch, _ = video.fit(ds, replace(longer, log_every=2), device="cpu", progress=False)  # 8 updates from scratch
+    for a, b in zip(continued.model.state_dict().values(), scratch.model.state_dict().values()):
+        assert torch.equal(a, b)
+    assert any(not torch.equal(a, b) for a, b in zip(short.model.state_dict().values(),
+                                                      continued.model.state_dict().values()))
+
+
+def test_validate_every_must_be_a_multiple_of_log_every():
+    import pytest
+
+    with pytest.raises(ValueError, match="validate_every"):
+        VideoConfig(log_every=50, validate_every=120)

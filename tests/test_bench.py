@@ -1,0 +1,26 @@
+"""The benchmark scripts' tables, on hand-made records whose cells are known."""
+from mbold import bench, compare
+
+
+def candidate(name, per_goal, iterations, overrides, val_l1):
+    return {"task": "push", "candidate": name, "overrides": overrides, "config": {"iterations": iterations},
+            "per_goal": per_goal, "n_goals": len(per_goal),
+            "ranking": {"learned distance": {"mean_spearman": 0.5, "best_in_top_rate": 0.25, "starts": 8}},
+            "psnr": [30.0, 24.04], "psnr_copy": [25.0, 19.0], "validation_curve": {"l1": val_l1},
+            "train_seconds": 1830.0, "seconds_per_plan": 3.126,
+            "visual_foresight": {"per_goal": [True] * 9 + [False] * 11}}
+
+
+def test_video_candidates_table_gives_each_rate_its_interval_and_the_paired_difference():
+    base = candidate("preset", [True] * 8 + [False] * 12, 4500, {}, [0.02, 0.0131])
+    longer = candidate("k200-9000", [True] * 14 + [False] * 6, 9000, {"sampling_k": 200.0, "iterations": 9000}, [])
+    longer["against_first"] = compare.paired([{"success": s} for s in longer["per_goal"]],
+                                             [{"success": s} for s in base["per_goal"]])
+    table = bench.video_candidates_table({"machine": {"cpu": "Some CPU", "cores": 2}, "rows": [longer, base]})
+    lines = table.splitlines()
+    assert lines[0].startswith("Measured on Some CPU (2 cores")
+    first, second = lines[4], lines[5]  # sorted by update count: the preset's row first
+    assert first.startswith("| push | preset (the preset's) | 0.40 [0.22, 0.61] (20) | — | 0.45 [0.26, 0.66] | — | "
+                            "0.50 | 25% of 8 | 24.0 (19.0) | 0.0131 | 30 | 3.13 |")
+    assert "k200-9000 (sampling_k 200, iterations 9000) | 0.70 [0.48, 0.85] (20) | +0.30 [" in second
+    assert "| — | 30 | 3.13 |" in second  # no validation curve: a dash, not a dropped row
