@@ -20,8 +20,9 @@ alone, so the result is the run a longer training from scratch makes.
 
     python benchmarks/video_candidates.py --results R [--preset cpu] [--tasks push door]
         [--candidates NAME ...]   ->   results/benchmarks/video_candidates.json
-        (rows of other tasks and candidates kept; written after each row, so one
-        process per task can run beside another)
+        (every model trained first, then each measured in the order given; rows of
+        other tasks and candidates kept; written after each row, so one process per
+        task can run beside another)
 """
 import argparse
 import dataclasses
@@ -54,21 +55,32 @@ def warm_start(ds, cfg, seed: int, device: str) -> str | None:
     return None
 
 
-def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str, seed: int) -> dict:
+def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int):
+    """The candidate's video model (trained, or from the cache), the notebook session
+    it was made in, and the finished run it continued (or None)."""
+    from mbold import video
+    from mbold.notebook import Session
+
+    nb = Session("a2_mpc", task, seed, preset, results_dir)
+    ds = nb.dataset
+    cfg = dataclasses.replace(nb.config("video_model"), **overrides)
+    resumed = warm_start(ds, cfg, 0, nb.device)
+    vid, vlog = video.fit(ds, cfg, seed=0, device=nb.device, progress=False)
+    return nb, cfg, vid, vlog, resumed
+
+
+def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str, seed: int,
+            resumed: str | None = None) -> dict:
     from mbold import train, video
     from mbold.distances import qfunction
     from mbold.envs import make
-    from mbold.notebook import Session
     from mbold.planning import pixel_cost, ranking_agreement, run_on_goals
 
-    nb = Session("a2_mpc", task, seed, preset, results_dir)
+    nb, cfg, vid, vlog, _ = trained(task, overrides, preset, results_dir, seed)
     ds, goals, ev = nb.dataset, nb.goals, nb.evaluation
-    cfg = dataclasses.replace(nb.config("video_model"), **overrides)
     a1 = nb.read("a1_distance")
     qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=nb.device)
-    resumed = warm_start(ds, cfg, 0, nb.device)
     t0 = time.perf_counter()
-    vid, vlog = video.fit(ds, cfg, seed=0, device=nb.device, progress=False)
     pred = video.evaluate_prediction(vid, ds, "val", n=ev.video_eval_windows, seed=seed)
     planner = nb.config("planner")
     ranking = ranking_agreement(task, vid.imagine, {"learned distance": qdist.cost, "pixel cost": pixel_cost}, ds,
@@ -108,28 +120,33 @@ def main() -> None:
 
     from mbold import bench, cache, compare
 
-    out = Path(args.out)
-    first = next(iter(CANDIDATES))
+    out, first = Path(args.out), next(iter(CANDIDATES))
     for task in args.tasks:
+        resumed = {}  # every model first, shorter ones before the longer ones that continue them
+        for name in sorted(args.candidates, key=lambda n: CANDIDATES[n].get("iterations", 0)):
+            resumed[name] = trained(task, CANDIDATES[name], args.preset, args.results, args.seed)[-1]
         for name in args.candidates:
-            row = {**measure(task, name, CANDIDATES[name], args.preset, args.results, args.seed), "preset": args.preset}
+            row = {**measure(task, name, CANDIDATES[name], args.preset, args.results, args.seed, resumed[name]),
+                   "preset": args.preset}
+            row["mbold_against_visual_foresight"] = compare.paired(
+                [{"success": s} for s in row["per_goal"]], [{"success": s} for s in row["visual_foresight"]["per_goal"]])
             with FileLock(str(out) + ".lock"):  # one process per task may write here at once
                 doc = json.loads(out.read_text()) if out.exists() else {}
                 rows = {(r["task"], r["candidate"]): r for r in doc.get("rows", [])}
-                base = rows.get((task, first))
-                if base is not None and name != first:
-                    row["against_first"] = compare.paired([{"success": s} for s in row["per_goal"]],
-                                                          [{"success": s} for s in base["per_goal"]])
-                row["mbold_against_visual_foresight"] = compare.paired(
-                    [{"success": s} for s in row["per_goal"]], [{"success": s} for s in row["visual_foresight"]["per_goal"]])
                 rows[(task, name)] = row
+                base = rows.get((task, first))
+                for (t, n), r in rows.items():  # each against the first candidate, where that one is measured
+                    if t == task and n != first and base is not None:
+                        r["against_first"] = compare.paired([{"success": s} for s in r["per_goal"]],
+                                                            [{"success": s} for s in base["per_goal"]])
                 cache.atomic_write_text(out, json.dumps({"machine": bench.machine(), "rows": list(rows.values())},
                                                         indent=1, default=float))
             r = row["ranking"]["learned distance"]
             print(f"{task} {name}: MBOLD {compare.rate([{'success': s} for s in row['per_goal']])} of "
-                  f"{row['n_goals']}, Visual Foresight {row['visual_foresight']['success_rate']:.2f}; ranking Spearman {r['mean_spearman']:.2f}, best among the simulator's elites "
-                  f"{r['best_in_top_rate']:.0%}; PSNR at +13 {row['psnr'][-1]:.1f} dB; "
-                  f"train {row['train_seconds']:.0f} s, {row['seconds_per_plan']:.2f} s per plan", flush=True)
+                  f"{row['n_goals']}, Visual Foresight {row['visual_foresight']['success_rate']:.2f}; ranking "
+                  f"Spearman {r['mean_spearman']:.2f}, best among the simulator's elites {r['best_in_top_rate']:.0%}; "
+                  f"PSNR at +13 {row['psnr'][-1]:.1f} dB; train {row['train_seconds']:.0f} s, "
+                  f"{row['seconds_per_plan']:.2f} s per plan", flush=True)
 
 if __name__ == "__main__":
     main()
