@@ -466,6 +466,8 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
+        val = a2["video"]["validation_curve"]  # the closed-loop validation curve: at the end of so short a training
+        assert val["metric"] == "val/l1" and val["update"] == [a2["video"]["config"]["iterations"]] and val["value"][0] > 0
         assert a2["ladder"]["simulator_true_cost"]["n_goals"] == a2["ladder"]["goals"] == 1
         assert a2["ladder"]["simulator_learned_distance"]["n_goals"] == a2["ladder"]["simulator_pixel_cost"]["n_goals"] == 1
         for r in a2["video"]["ranking"].values():  # the smoke preset ranks from one start state
