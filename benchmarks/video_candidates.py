@@ -40,14 +40,14 @@ CANDIDATES = {
 }
 
 
-def warm_start(ds, cfg, seed: int, device: str) -> str | None:
+def warm_start(ds, base, cfg, seed: int, device: str) -> str | None:
     """Start ``cfg``'s run from the longest finished run, of the iteration counts the
-    candidates name, that differs from it only in fewer ``iterations``
-    (``train.continue_from``); returns that run's folder."""
+    candidates over ``base`` (the preset's config) train for, that differs from it
+    only in fewer ``iterations`` (``train.continue_from``); returns that run's folder."""
     from mbold import train, video
 
     target = video.run_dir(ds, cfg, seed, device, make=False)
-    counts = {c.get("iterations", cfg.iterations) for c in CANDIDATES.values()} | {video.VideoConfig.iterations}
+    counts = {c.get("iterations", base.iterations) for c in CANDIDATES.values()}
     for n in sorted((n for n in counts if n < cfg.iterations), reverse=True):
         shorter = video.run_dir(ds, dataclasses.replace(cfg, iterations=n), seed, device, make=False)
         if train.continue_from(shorter, target):
@@ -63,8 +63,9 @@ def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int
 
     nb = Session("a2_mpc", task, seed, preset, results_dir)
     ds = nb.dataset
-    cfg = dataclasses.replace(nb.config("video_model"), **overrides)
-    resumed = warm_start(ds, cfg, 0, nb.device)
+    base = nb.config("video_model")
+    cfg = dataclasses.replace(base, **overrides)
+    resumed = warm_start(ds, base, cfg, 0, nb.device)
     vid, vlog = video.fit(ds, cfg, seed=0, device=nb.device, progress=False)
     return nb, cfg, vid, vlog, resumed
 
