@@ -113,6 +113,20 @@ def test_the_readme_performance_table_is_the_plan_benchmark():
     assert block == bench.plan_table(json.loads((ROOT / "results" / "benchmarks" / "plan.json").read_text()))
 
 
+def test_the_readme_video_model_table_is_its_benchmark():
+    """The README's table of video-model candidates is ``bench.video_candidates_table``
+    of the committed ``results/benchmarks/video_candidates.json``, cell for cell."""
+    import json
+
+    from mbold import bench
+
+    text = (ROOT / "README.md").read_text()
+    start = text.index("<!-- benchmark: video_candidates -->")
+    block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
+    record = json.loads((ROOT / "results" / "benchmarks" / "video_candidates.json").read_text())
+    assert block == bench.video_candidates_table(record)
+
+
 def test_the_readme_projection_is_the_paper_dry_tables():
     """The README's projection of the paper preset is the paper-dry preset's
     ``tables/projection.md``, as the tables notebook wrote it."""
