@@ -299,11 +299,17 @@ def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "a
     cfg = cfg or VideoConfig()
     torch.manual_seed(seed)
     learner = VideoLearner(cfg, train.device(device))
-    val = windows(dataset, "val", np.random.default_rng(seed), cfg.validate_windows) if cfg.validate_every else None
+    val: dict = {}  # drawn at the first validation, so that a model loaded from the cache reads none
+
+    def validate() -> dict:
+        if not val:
+            val.update(windows(dataset, "val", np.random.default_rng(seed), cfg.validate_windows))
+        return closed_loop(learner, val)
+
     log = train.fit(learner, lambda rng: windows(dataset, "train", rng, cfg.batch_size), cfg.iterations,
                     run_dir(dataset, cfg, seed, device), seed=seed, log_every=cfg.log_every,
                     checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"video {dataset.task} s{seed}",
-                    evaluate=(lambda: closed_loop(learner, val)) if val else None, evaluate_every=cfg.validate_every)
+                    evaluate=validate if cfg.validate_every else None, evaluate_every=cfg.validate_every)
     learner.model.eval()
     return learner, log
 
