@@ -37,6 +37,8 @@ CANDIDATES = {
     "preset": {},  # the preset's video model as params/<preset>/a2_mpc.yaml has it
     "k200": {"sampling_k": 200.0},  # its own predictions replace the true frames by update ~1,500 of 4,500
     "k200-9000": {"sampling_k": 200.0, "iterations": 9000},  # the same, twice the updates
+    "cdna4": {"cdna_kernels": 4},  # the release's composite: 4 CDNA-kernel copies of the previous frame join
+    "actions-every-layer": {"actions_at": "every_layer"},  # the action enters every layer, not the 8 x 8 one alone
 }
 
 

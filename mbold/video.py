@@ -9,7 +9,8 @@ x_{t-1} and the action a_{t-1} and composes the next frame from candidates:
 where ``flow`` is a predicted per-pixel displacement, K_1..K_K are predicted
 normalised 5 x 5 CDNA kernels, x_first is the first context frame and the masks
 m are a per-pixel softmax. The recurrent state lives in two conv-LSTMs (at 16 x 16
-and at 8 x 8, where the tiled action joins); transposed convolutions with skip
+and at 8 x 8, where the tiled action joins, or with ``actions_at="every_layer"``
+the input of every layer after the first); transposed convolutions with skip
 connections decode to 32 x 32, where one convolution predicts the flow and the
 masks, upsampled bilinearly to 64 x 64 (a full-resolution decoder layer would cost
 the most of any layer for little: flow and masks are smooth); the kernels come
@@ -38,6 +39,7 @@ from mbold import cache, settings, train
 HORIZON = 13  # Table 3: the planning horizon, the frames the model predicts (CEMConfig's horizon reads it)
 
 WINDOW = 15  # frames per training window: 2 context + 13 predicted
+ACTIONS_AT = ("bottleneck", "every_layer")  # VideoConfig.actions_at
 
 
 @dataclass
@@ -58,12 +60,14 @@ class VideoConfig:
     checkpoint_every: int = 1000  # updates per checkpoint
     validate_every: int = 500  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
     validate_windows: int = 32  # validation windows that curve predicts, the same ones each time
+    actions_at: str = "bottleneck"  # where the action enters: the 8 x 8 ConvLSTM only, or "every_layer" after the first
 
     def __post_init__(self):
         settings.check(self, at_least_1=("width", "kernel_size", "context", "horizon", "batch_size", "iterations",
                                          "log_every", "checkpoint_every", "validate_windows"),
                        at_least_0=("cdna_kernels", "validate_every"),
-                       positive=("lr", "sampling_k"), choices={"precision": train.PRECISIONS})
+                       positive=("lr", "sampling_k"),
+                       choices={"precision": train.PRECISIONS, "actions_at": ACTIONS_AT})
         if self.validate_every % self.log_every:
             raise ValueError(f"VideoConfig.validate_every ({self.validate_every}) must be a multiple of "
                              f"log_every ({self.log_every})")
@@ -87,6 +91,12 @@ class ConvLSTM(nn.Module):
         return h, (h, c)
 
 
+def _tile(h: torch.Tensor, a: torch.Tensor | None) -> torch.Tensor:
+    """``h`` (B, C, H, W) with the action ``a`` (B, A) tiled over it as A more channels
+    (``h`` itself where ``a`` is None)."""
+    return h if a is None else torch.cat([h, a[:, :, None, None].expand(-1, -1, *h.shape[2:])], 1)
+
+
 def _grid(size: int, device) -> torch.Tensor:
     r = torch.linspace(-1.0, 1.0, size, device=device)
     yy, xx = torch.meshgrid(r, r, indexing="ij")
@@ -100,16 +110,17 @@ class VideoModel(nn.Module):
     def __init__(self, cfg: VideoConfig, action_dim: int = 4):
         super().__init__()
         w, self.cfg = cfg.width, cfg
+        a = action_dim if cfg.actions_at == "every_layer" else 0  # action channels of the layers after e1
         self.e1 = nn.Conv2d(3, w, 4, 2, 1)  # 32 x 32
-        self.e2 = nn.Conv2d(w, 2 * w, 4, 2, 1)  # 16 x 16
-        self.l2 = ConvLSTM(2 * w, 2 * w)
-        self.e3 = nn.Conv2d(2 * w, 4 * w, 4, 2, 1)  # 8 x 8
+        self.e2 = nn.Conv2d(w + a, 2 * w, 4, 2, 1)  # 16 x 16
+        self.l2 = ConvLSTM(2 * w + a, 2 * w)
+        self.e3 = nn.Conv2d(2 * w + a, 4 * w, 4, 2, 1)  # 8 x 8
         self.l3 = ConvLSTM(4 * w + action_dim, 4 * w)
-        self.d2 = nn.ConvTranspose2d(4 * w, 2 * w, 4, 2, 1)  # 16 x 16
-        self.d1 = nn.ConvTranspose2d(4 * w, w, 4, 2, 1)  # 32 x 32 (after the 16 x 16 skip)
+        self.d2 = nn.ConvTranspose2d(4 * w + a, 2 * w, 4, 2, 1)  # 16 x 16
+        self.d1 = nn.ConvTranspose2d(4 * w + a, w, 4, 2, 1)  # 32 x 32 (after the 16 x 16 skip)
         k, n = cfg.kernel_size, cfg.cdna_kernels
         # flow (2) and mask logits (n + 2) at 32 x 32 (after the 32 x 32 skip), upsampled
-        self.head = nn.Conv2d(2 * w, 2 + n + 2, 3, padding=1)
+        self.head = nn.Conv2d(2 * w + a, 2 + n + 2, 3, padding=1)
         self.kernels = nn.Linear(4 * w * 8 * 8, n * k * k) if n else None
         with torch.no_grad():
             self.head.weight[:2].zero_()  # start from zero flow
@@ -118,19 +129,20 @@ class VideoModel(nn.Module):
     def step(self, frame, action, first, state=None):
         s2, s3 = state if state is not None else (None, None)
         dt = self.e1.weight.dtype  # the network's dtype; the frames stay float32
+        act = action.to(dt)
+        a = act if self.cfg.actions_at == "every_layer" else None  # the action of every layer but l3's
         h1 = F.relu(self.e1(frame.to(dt)))
-        h2, s2 = self.l2(F.relu(self.e2(h1)), s2)
-        h3 = F.relu(self.e3(h2))
-        a = action.to(dt)[:, :, None, None].expand(-1, -1, *h3.shape[2:])
-        h3, s3 = self.l3(torch.cat([h3, a], 1), s3)
-        u2 = F.relu(self.d2(h3))
-        u1 = F.relu(self.d1(torch.cat([u2, h2], 1)))
+        h2, s2 = self.l2(_tile(F.relu(self.e2(_tile(h1, a))), a), s2)
+        h3 = F.relu(self.e3(_tile(h2, a)))
+        h3, s3 = self.l3(_tile(h3, act), s3)
+        u2 = F.relu(self.d2(_tile(h3, a)))
+        u1 = F.relu(self.d1(_tile(torch.cat([u2, h2], 1), a)))
         b, _, hgt, wid = frame.shape
         # flow (bounded, in pixels) and mask weights at 32 x 32, upsampled bilinearly: an
         # interpolation of softmax weights is still non-negative and sums to 1. Channels-last
         # is the fast layout for this few-channel convolution and the upsampling, and gives
         # the flow's (x, y) pairs contiguous.
-        h = self.head(torch.cat([u1, h1], 1).contiguous(memory_format=torch.channels_last)).float()
+        h = self.head(_tile(torch.cat([u1, h1], 1), a).contiguous(memory_format=torch.channels_last)).float()
         low = torch.cat([torch.tanh(h)[:, :2] * (8.0 * 2.0 / wid), F.softmax(h[:, 2:], 1)], 1)
         out = F.interpolate(low.contiguous(memory_format=torch.channels_last), size=(hgt, wid),
                             mode="bilinear", align_corners=False)

@@ -30,9 +30,9 @@ def test_shapes_of_rollout_and_predict():
 def test_predict_reads_the_context_as_the_training_rollout_does():
     """predict reads the shared context once at batch 1; the frames it imagines are the
     training rollout's for the same window, for both kinds of model."""
-    for kernels in (0, 2):
+    for kernels, at in ((0, "bottleneck"), (2, "bottleneck"), (0, "every_layer")):
         torch.manual_seed(0)
-        v = VideoLearner(VideoConfig(width=4, cdna_kernels=kernels), inference_dtype=torch.float32)
+        v = VideoLearner(VideoConfig(width=4, cdna_kernels=kernels, actions_at=at), inference_dtype=torch.float32)
         v.model.eval()
         b = batch(3)
         acts = b["actions"][:, 1:]  # each sample's own 13 actions after the shared context
@@ -43,6 +43,25 @@ def test_predict_reads_the_context_as_the_training_rollout_does():
             expected = to_uint8(v.model.rollout(frames, actions)[:, 1:])
         out = v.predict(b["images"][0, :2], b["actions"][0, :1], acts)
         assert (out.int() - expected.int()).abs().max() <= 1
+
+
+def test_actions_at_every_layer_reach_the_frame_past_the_bottleneck():
+    """With the 8 x 8 ConvLSTM's action weights zeroed, the first predicted frame
+    no longer depends on the action where it enters there alone, and still does where
+    it enters every layer; the bottleneck model keeps its layers' shapes."""
+    b = batch(1)
+    frames = to_float(torch.as_tensor(b["images"][:, :2]))
+    first = {}
+    for at in ("bottleneck", "every_layer"):
+        torch.manual_seed(0)
+        m = VideoLearner(VideoConfig(width=4, cdna_kernels=0, actions_at=at)).model.eval()
+        with torch.no_grad():
+            m.l3.conv.weight[:, 16:20].zero_()  # the action's 4 channels after the 4 * width features
+            preds = [m.step(frames[:, 1], torch.full((1, 4), v), frames[:, 0])[0] for v in (-1.0, 1.0)]
+        first[at] = (preds[0] - preds[1]).abs().max().item()
+        if at == "bottleneck":
+            assert m.e2.in_channels == 4 and m.head.in_channels == 8
+    assert first["bottleneck"] == 0.0 and first["every_layer"] > 1e-4, first
 
 
 def test_bfloat16_imagination_stays_within_a_few_levels_of_float32():
