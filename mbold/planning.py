@@ -124,6 +124,7 @@ class CEMPlanner:
         self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
         self.rng = np.random.default_rng(seed)
         self.plan_seconds: list[float] = []  # wall time of every plan, over all episodes
+        self.episode = -1
         if name:
             self.name = name
 
@@ -133,6 +134,7 @@ class CEMPlanner:
             self.cost.reset(goal)
         self.frames, self.last_action, self.queue = [], np.zeros(len(self.std0)), []
         self.plans, self.log = 0, []
+        self.episode += 1  # the index of this episode among the planner's
 
     def plan(self) -> np.ndarray:
         """Actions from the current step on: ``horizon`` of them, or as many as the
@@ -252,6 +254,87 @@ def ranking_agreement(task: str, imagine, costs: dict, dataset, cfg: CEMConfig, 
         r.update(mean_spearman=float(np.mean(r["spearman"])), best_in_top_rate=float(np.mean(r["best_in_top"])),
                  starts=starts, top=top)
     return out
+
+
+class Audit:
+    """A model's ``imagine`` that, on every call the planner makes, also replays the
+    same samples in the true simulator from the real current state and scores both
+    final frames with the planner's cost: whether the model ranks the planner's own
+    samples (every CEM iteration, every replanning step of its own episodes, on the
+    test goals) as the simulator would. It returns the model's frames, so a planner
+    of ``audit.imagine`` acts exactly as one of ``imagine``. Use it as
+    ``audit.attach(CEMPlanner(task, audit.imagine, cost, cfg, observe=audit.observe))``;
+    ``rows`` gains one row per call: the goal, the step, the iteration, the Spearman
+    correlation of the two costs, whether the model's cheapest sample is among the
+    simulator's ``cfg.elites`` cheapest, that sample's rank under the simulator and
+    its regret (its real cost minus the real cheapest)."""
+
+    def __init__(self, task: str, imagine, cost, cfg: CEMConfig):
+        self.sim, self.model_imagine, self.cost, self.cfg = SimulatorModel(task), imagine, cost, cfg
+        self.planner, self.rows, self._last = None, [], None
+
+    def attach(self, planner: "CEMPlanner") -> "CEMPlanner":
+        self.planner = planner
+        return planner
+
+    def observe(self, info: dict) -> None:
+        self.sim.observe(info)
+
+    def imagine(self, context, context_actions, actions):
+        from scipy.stats import spearmanr
+
+        final = self.model_imagine(context, context_actions, actions)
+        real = self.sim.imagine(None, None, actions)
+        goal = self.planner.goal_image
+        model_c, real_c = (np.asarray(torch.as_tensor(self.cost(f, goal)).float().cpu(), np.float64)
+                           for f in (final, real))
+        step, goal_index = len(self.planner.frames) - 1, self.planner.episode
+        key = (goal_index, step)
+        iteration = self._last[1] + 1 if self._last is not None and self._last[0] == key else 0
+        self._last = (key, iteration)
+        pick, order = int(np.argmin(model_c)), np.argsort(real_c, kind="stable")
+        rank = int(np.flatnonzero(order == pick)[0])
+        self.rows.append({"goal": goal_index, "step": step, "iteration": iteration,
+                          "spearman": float(spearmanr(model_c, real_c)[0]), "best_in_top": rank < self.cfg.elites,
+                          "rank": rank, "regret": float(real_c[pick] - real_c.min())})
+        return final
+
+
+def audit_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: int = 0, limit: int | None = None,
+                   env=None, observe=None) -> dict:
+    """``run_on_goals``'s episodes of ``imagine`` and ``cost`` (the same outcomes, the
+    planner's generator untouched), audited by ``Audit``: the per-goal rows, the
+    audit's rows, and their means per CEM iteration, per replanning step and by the
+    episode's outcome.
+    ``observe``, if given, also sees every step's true measurements (a model that
+    reads the true state)."""
+    from mbold.evaluate import evaluate, summarise
+
+    audit = Audit(task, imagine, cost, cfg)
+
+    def seen(info):
+        audit.observe(info)
+        if observe is not None:
+            observe(info)
+
+    planner = audit.attach(CEMPlanner(task, audit.imagine, cost, cfg, seed=seed, name="audited", observe=seen))
+    rows = evaluate(task, planner, goals, env=env, progress=True, limit=limit)
+    success = {r["goal"]: bool(r["success"]) for r in rows}
+
+    def means(sel):
+        sel = list(sel)
+        return {"calls": len(sel), "mean_spearman": float(np.mean([r["spearman"] for r in sel])),
+                "best_in_top_rate": float(np.mean([r["best_in_top"] for r in sel])),
+                "median_rank": float(np.median([r["rank"] for r in sel])),
+                "mean_regret": float(np.mean([r["regret"] for r in sel]))} if sel else {"calls": 0}
+
+    a = audit.rows
+    return {**summarise(rows), "per_goal": rows, "audit": a, "top": cfg.elites, "samples": cfg.samples,
+            "by_iteration": {str(i): means(r for r in a if r["iteration"] == i) for i in range(cfg.iterations)},
+            "by_step": {str(t): means(r for r in a if r["step"] == t) for t in sorted({r["step"] for r in a})},
+            "by_outcome": {k: means(r for r in a if success[r["goal"]] is v) for k, v in (("reached", True),
+                                                                                          ("missed", False))},
+            "all": means(a)}
 
 
 def pixel_cost(frames, goal) -> np.ndarray:

@@ -252,3 +252,31 @@ def test_ranking_agreement_tells_a_perfect_model_from_a_shuffled_one(envs):
     assert good["spearman"] == [1.0, 1.0] and good["best_in_top"] == [True, True] and good["top"] == 4
     bad = ranking_agreement("reach", lambda *a: perfect(*a)[shuffle], {"pixel": pixel_cost}, ds, cfg, starts=2)["pixel"]
     assert bad["mean_spearman"] < 0.5
+
+
+def test_the_audit_finds_a_perfect_model_perfect_and_a_shuffled_one_not(envs):
+    """Along the planner's own episodes, a model that is the simulator ranks every
+    call's samples as the simulator does; one that returns them shuffled does not;
+    and the audit leaves the episodes as an unaudited planner's."""
+    from mbold.evaluate import evaluate
+    from mbold.planning import SimulatorModel, audit_on_goals
+
+    env = envs["reach"]
+    _, start = env.reset(seed=5)
+    for _ in range(8):
+        info = env.simulate(np.array([0.8, 0.5, 0.0, 0.0]))
+    goals = {"start_state": start["state"][None], "goal_image": env.render()[None],
+             "goal_ee_pos": info["ee_pos"][None], "goal_obj_pos": info["obj_pos"][None]}
+    cfg = CEMConfig(samples=20, iterations=2, elites=4)
+    twin = SimulatorModel("reach")
+    good = audit_on_goals("reach", twin.imagine, pixel_cost, goals, cfg, env=env, observe=twin.observe)
+    assert good["all"]["calls"] == 10 and good["by_iteration"]["1"]["calls"] == 5  # 5 plans of 2 iterations
+    assert good["all"]["mean_spearman"] == 1.0 and good["all"]["best_in_top_rate"] == 1.0
+    assert good["all"]["mean_regret"] == 0.0 and {r["step"] for r in good["audit"]} == {1, 7, 13, 19, 25}
+    plain = evaluate("reach", CEMPlanner("reach", twin.imagine, pixel_cost, cfg, observe=twin.observe), goals, env=env)
+    # the same episode: its final distance to rounding (the simulator's warm start carries the last episode's)
+    assert np.allclose([r["distance"] for r in plain], [r["distance"] for r in good["per_goal"]], rtol=0, atol=1e-9)
+    shuffle = np.random.default_rng(1).permutation(20)
+    bad = audit_on_goals("reach", lambda *a: twin.imagine(*a)[shuffle], pixel_cost, goals, cfg, env=env,
+                         observe=twin.observe)
+    assert bad["all"]["mean_spearman"] < 0.5 and bad["all"]["mean_regret"] > 0
