@@ -133,7 +133,15 @@ def video_candidates(path: Path) -> str:
     return bench.video_candidates_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
 
 
-BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan, "video_candidates": video_candidates}
+def planning_audit(path: Path) -> str:
+    """``benchmarks/planning_audit.py``'s JSON as a table (``mbold.bench.planning_audit_table``)."""
+    from mbold import bench
+
+    return bench.planning_audit_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
+
+
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan, "video_candidates": video_candidates,
+              "planning_audit": planning_audit}
 
 
 def findings(results: Path, preset: str) -> str:

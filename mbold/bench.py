@@ -109,6 +109,37 @@ def video_candidates_table(record: dict, source: str = "results/benchmarks/video
     return "\n".join(lines) + "\n"
 
 
+def planning_audit_table(record: dict, source: str = "results/benchmarks/planning_audit.json") -> str:
+    """``benchmarks/planning_audit.py``'s record as a Markdown table: per task, MBOLD's
+    success with its Wilson interval, and over the calls its planner made to the video
+    model, how often the sample the model scored cheapest was among the simulator's
+    cheapest, overall, per CEM iteration, per replanning step and by the episode's
+    outcome, with the costs' Spearman correlation and the pick's median rank."""
+    from mbold import stats
+
+    def top(d):
+        return f"{d['best_in_top_rate']:.0%}" if d.get("calls") else "—"
+
+    m = record["machine"]
+    rows = sorted(record["rows"], key=lambda r: r["task"])
+    steps = sorted({int(t) for r in rows for t in r["by_step"]})
+    k = rows[0]["top"] if rows else 10
+    lines = [f"Measured on {m['cpu']} ({m['cores']} cores, one task per core), `{source}`:", "",
+             f"| task | MBOLD | calls | Spearman | pick among the simulator's {k} cheapest | by CEM iteration | "
+             f"by step ({', '.join(map(str, steps))}) | reached / missed episodes | median rank of the pick |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rate = stats.rate([[bool(g["success"]) for g in r["per_goal"]]])
+        a = r["all"]
+        lines.append(f"| {r['task']} | {rate['rate']:.2f} [{rate['low']:.2f}, {rate['high']:.2f}] ({r['n_goals']}) | "
+                     f"{a['calls']} | {a['mean_spearman']:.2f} | {top(a)} | "
+                     f"{' / '.join(top(v) for v in r['by_iteration'].values())} | "
+                     f"{' / '.join(top(r['by_step'].get(str(t), {})) for t in steps)} | "
+                     f"{top(r['by_outcome']['reached'])} / {top(r['by_outcome']['missed'])} | "
+                     f"{a['median_rank']:.0f} of {r['samples']} |")
+    return "\n".join(lines) + "\n"
+
+
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,
           **extra) -> dict:
     """``ratio`` says how many times better ours is: baseline / ours for costs,

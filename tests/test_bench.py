@@ -24,3 +24,19 @@ def test_video_candidates_table_gives_each_rate_its_interval_and_the_paired_diff
                             "0.50 | 25% of 8 | 24.0 (19.0) | 0.0131 | 30 | 3.13 |")
     assert "k200-9000 (sampling_k 200, iterations 9000) | 0.70 [0.48, 0.85] (20) | +0.30 [" in second
     assert "| — | 30 | 3.13 |" in second  # no validation curve: a dash, not a dropped row
+
+
+def test_planning_audit_table_reads_the_audit_by_iteration_step_and_outcome():
+    def means(rate):
+        return {"calls": 4, "mean_spearman": 0.6, "best_in_top_rate": rate, "median_rank": 12.0, "mean_regret": 0.1}
+
+    row = {"task": "door", "per_goal": [{"success": s} for s in [True] * 4 + [False] * 16], "n_goals": 20,
+           "top": 10, "samples": 200, "all": means(0.3),
+           "by_iteration": {"0": means(0.2), "1": means(0.3), "2": means(0.4)},
+           "by_step": {"1": means(0.5), "7": means(0.25), "25": means(0.125)},
+           "by_outcome": {"reached": means(0.75), "missed": {"calls": 0}}}
+    table = bench.planning_audit_table({"machine": {"cpu": "Some CPU", "cores": 2}, "rows": [row]})
+    lines = table.splitlines()
+    assert "by step (1, 7, 25)" in lines[2]
+    assert lines[4] == ("| door | 0.20 [0.08, 0.42] (20) | 4 | 0.60 | 30% | 20% / 30% / 40% | 50% / 25% / 12% | "
+                        "75% / — | 12 of 200 |")
