@@ -111,32 +111,35 @@ def video_candidates_table(record: dict, source: str = "results/benchmarks/video
 
 def planning_audit_table(record: dict, source: str = "results/benchmarks/planning_audit.json") -> str:
     """``benchmarks/planning_audit.py``'s record as a Markdown table: per task, MBOLD's
-    success with its Wilson interval, and over the calls its planner made to the video
-    model, how often the sample the model scored cheapest was among the simulator's
-    cheapest, overall, per CEM iteration, per replanning step and by the episode's
-    outcome, with the costs' Spearman correlation and the pick's median rank."""
+    success with its Wilson interval and, over the calls its planner made to the video
+    model, per CEM iteration (the last one's pick is executed): the Spearman
+    correlation of the imagined and the real costs, how often the sample the model
+    scored cheapest was among the simulator's cheapest, and its median rank; that
+    rate again per replanning step and by the episode's outcome."""
     from mbold import stats
 
     def top(d):
         return f"{d['best_in_top_rate']:.0%}" if d.get("calls") else "—"
 
-    m = record["machine"]
+    def each(values, fmt):
+        return " / ".join(fmt(v) for v in values)
+
     rows = sorted(record["rows"], key=lambda r: r["task"])
     steps = sorted({int(t) for r in rows for t in r["by_step"]})
-    k = rows[0]["top"] if rows else 10
-    lines = [f"Measured on {m['cpu']} ({m['cores']} cores, one task per core), `{source}`:", "",
-             f"| task | MBOLD | calls | Spearman | pick among the simulator's {k} cheapest | by CEM iteration | "
-             f"by step ({', '.join(map(str, steps))}) | reached / missed episodes | median rank of the pick |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    k, n = (rows[0]["top"], rows[0]["samples"]) if rows else (10, 200)
+    lines = [f"Measured on {record['machine']['cpu']}, `{source}`:", "",
+             f"| task | MBOLD | calls | Spearman, CEM iteration 1 / 2 / 3 | pick among the simulator's {k} cheapest, "
+             f"iteration 1 / 2 / 3 | its median rank of {n}, iteration 1 / 2 / 3 | pick among the {k} cheapest, by "
+             f"step {' / '.join(map(str, steps))} | in reached / missed episodes |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        rate = stats.rate([[bool(g["success"]) for g in r["per_goal"]]])
-        a = r["all"]
+        rate, it = stats.rate([[bool(g["success"]) for g in r["per_goal"]]]), list(r["by_iteration"].values())
+        spearman = each(it, lambda v: f"{v['mean_spearman']:.2f}")
+        rank = each(it, lambda v: f"{v['median_rank']:.0f}")
+        by_step = each((r["by_step"].get(str(t), {}) for t in steps), top)
         lines.append(f"| {r['task']} | {rate['rate']:.2f} [{rate['low']:.2f}, {rate['high']:.2f}] ({r['n_goals']}) | "
-                     f"{a['calls']} | {a['mean_spearman']:.2f} | {top(a)} | "
-                     f"{' / '.join(top(v) for v in r['by_iteration'].values())} | "
-                     f"{' / '.join(top(r['by_step'].get(str(t), {})) for t in steps)} | "
-                     f"{top(r['by_outcome']['reached'])} / {top(r['by_outcome']['missed'])} | "
-                     f"{a['median_rank']:.0f} of {r['samples']} |")
+                     f"{r['all']['calls']} | {spearman} | {each(it, top)} | {rank} | {by_step} | "
+                     f"{top(r['by_outcome']['reached'])} / {top(r['by_outcome']['missed'])} |")
     return "\n".join(lines) + "\n"
 
 

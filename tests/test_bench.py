@@ -37,6 +37,6 @@ def test_planning_audit_table_reads_the_audit_by_iteration_step_and_outcome():
            "by_outcome": {"reached": means(0.75), "missed": {"calls": 0}}}
     table = bench.planning_audit_table({"machine": {"cpu": "Some CPU", "cores": 2}, "rows": [row]})
     lines = table.splitlines()
-    assert "by step (1, 7, 25)" in lines[2]
-    assert lines[4] == ("| door | 0.20 [0.08, 0.42] (20) | 4 | 0.60 | 30% | 20% / 30% / 40% | 50% / 25% / 12% | "
-                        "75% / — | 12 of 200 |")
+    assert "by step 1 / 7 / 25 |" in lines[2] and "median rank of 200, iteration 1 / 2 / 3" in lines[2]
+    assert lines[4] == ("| door | 0.20 [0.08, 0.42] (20) | 4 | 0.60 / 0.60 / 0.60 | 20% / 30% / 40% | 12 / 12 / 12 | "
+                        "50% / 25% / 12% | 75% / — |")
