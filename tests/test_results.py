@@ -100,31 +100,25 @@ def test_the_readme_result_table_is_the_cpu_records():
     assert block == tables.front_markdown(records)
 
 
-def test_the_readme_performance_table_is_the_plan_benchmark():
-    """The README's planning-speed table is ``bench.plan_table`` of the committed
-    ``results/benchmarks/plan.json``, cell for cell."""
+def test_the_readme_benchmark_tables_are_their_benchmarks():
+    """Each of the README's benchmark tables (planning speed, the video-model
+    candidates, the planning audit) is its ``mbold.bench`` table of the committed
+    ``results/benchmarks`` JSON, cell for cell."""
     import json
+    import re
 
     from mbold import bench
 
+    tables = {"plan": bench.plan_table, "video_candidates": bench.video_candidates_table,
+              "planning_audit": bench.planning_audit_table}
     text = (ROOT / "README.md").read_text()
-    start = text.index("<!-- benchmark: plan -->")
-    block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
-    assert block == bench.plan_table(json.loads((ROOT / "results" / "benchmarks" / "plan.json").read_text()))
-
-
-def test_the_readme_video_model_table_is_its_benchmark():
-    """The README's table of video-model candidates is ``bench.video_candidates_table``
-    of the committed ``results/benchmarks/video_candidates.json``, cell for cell."""
-    import json
-
-    from mbold import bench
-
-    text = (ROOT / "README.md").read_text()
-    start = text.index("<!-- benchmark: video_candidates -->")
-    block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
-    record = json.loads((ROOT / "results" / "benchmarks" / "video_candidates.json").read_text())
-    assert block == bench.video_candidates_table(record)
+    names = re.findall(r"<!-- benchmark: (\w+) -->", text)
+    assert set(names) == set(tables), names
+    for name in names:
+        start = text.index(f"<!-- benchmark: {name} -->")
+        block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
+        record = json.loads((ROOT / "results" / "benchmarks" / f"{name}.json").read_text())
+        assert block == tables[name](record), name
 
 
 def test_the_readme_projection_is_the_paper_dry_tables():
