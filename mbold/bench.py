@@ -97,9 +97,11 @@ def video_candidates_table(record: dict, source: str = "results/benchmarks/video
              "ranking Spearman | best among the simulator's 10 best | PSNR at +13 (copy) | closed-loop val L1 | "
              "training min | s per plan |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(record["rows"], key=lambda r: (r["task"], r["config"]["iterations"], r["candidate"])):
+    for r in sorted(record["rows"], key=lambda r: (r["task"], bool(r["overrides"]), r["config"]["iterations"],
+                                                   r["candidate"])):  # the preset's first
         q, val = r["ranking"]["learned distance"], r["validation_curve"]["l1"]
-        what = ", ".join(f"{k} {v:g}" for k, v in r["overrides"].items()) or "the preset's"
+        what = ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}"
+                         for k, v in r["overrides"].items()) or "the preset's"
         lines.append(f"| {r['task']} | {r['candidate']} ({what}) | {rate(r['per_goal'])} ({r['n_goals']}) | "
                      f"{diff(r.get('against_first'))} | {rate(r['visual_foresight']['per_goal'])} | "
                      f"{diff(r.get('mbold_against_visual_foresight'))} | {q['mean_spearman']:.2f} | "

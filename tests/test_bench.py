@@ -16,14 +16,16 @@ def test_video_candidates_table_gives_each_rate_its_interval_and_the_paired_diff
     longer = candidate("k200-9000", [True] * 14 + [False] * 6, 9000, {"sampling_k": 200.0, "iterations": 9000}, [])
     longer["against_first"] = compare.paired([{"success": s} for s in longer["per_goal"]],
                                              [{"success": s} for s in base["per_goal"]])
-    table = bench.video_candidates_table({"machine": {"cpu": "Some CPU", "cores": 2}, "rows": [longer, base]})
+    wired = candidate("actions", [True] * 8 + [False] * 12, 4500, {"actions_at": "every_layer"}, [0.0125])
+    table = bench.video_candidates_table({"machine": {"cpu": "Some CPU", "cores": 2}, "rows": [longer, base, wired]})
     lines = table.splitlines()
     assert lines[0].startswith("Measured on Some CPU (2 cores")
-    first, second = lines[4], lines[5]  # sorted by update count: the preset's row first
+    first, second, third = lines[4:7]  # the preset's row first, then by update count
     assert first.startswith("| push | preset (the preset's) | 0.40 [0.22, 0.61] (20) | — | 0.45 [0.26, 0.66] | — | "
                             "0.50 | 25% of 8 | 24.0 (19.0) | 0.0131 | 30 | 3.13 |")
-    assert "k200-9000 (sampling_k 200, iterations 9000) | 0.70 [0.48, 0.85] (20) | +0.30 [" in second
-    assert "| — | 30 | 3.13 |" in second  # no validation curve: a dash, not a dropped row
+    assert "k200-9000 (sampling_k 200, iterations 9000) | 0.70 [0.48, 0.85] (20) | +0.30 [" in third
+    assert "| — | 30 | 3.13 |" in third  # no validation curve: a dash, not a dropped row
+    assert "| push | actions (actions_at every_layer) | 0.40 [0.22, 0.61] (20) |" in second  # a choice by name
 
 
 def test_planning_audit_table_reads_the_audit_by_iteration_step_and_outcome():
