@@ -16,7 +16,10 @@ The configurations:
 - ``classic``: the same, never imagining past the episode's last step;
 - ``classic+<option>``: one of the release's choices (``planning.RELEASE``) on it;
 - ``release``: all of them, ``CEMConfig``'s defaults;
-- ``release-<option>``: the release's with that one choice textbook CEM's.
+- ``release-<option>``: the release's with that one choice textbook CEM's;
+- ``release-600x1``: the release's with one iteration of 600 samples in place of
+  Table 3's three of 200, as many imagined sequences, none refined: whether the
+  model's first, widely spread samples are what it ranks best.
 
 Each row keeps its per-goal outcomes and its paired difference from ``release`` on
 the same goals (``compare.paired``), where that row is measured.
@@ -41,6 +44,7 @@ def configs() -> dict:
     out["release"] = dict(RELEASE)
     for k, v in CLASSIC.items():
         out[f"release-{k}"] = {**RELEASE, k: v}
+    out["release-600x1"] = {**RELEASE, "samples": 600, "iterations": 1}  # Table 3's 3 x 200 imagined as one draw
     return out
 
 
