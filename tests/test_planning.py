@@ -163,6 +163,16 @@ def test_simulator_model_imagines_what_the_env_does(envs):
     assert not np.array_equal(finals[0], finals[1])
 
 
+def goal_one_plan_away(env) -> dict:
+    """A test-goal set of one reaching goal: the frame and measurements 8 steps of one
+    action from the start state, one plan away."""
+    _, start = env.reset(seed=5)
+    for _ in range(8):
+        info = env.simulate(np.array([0.8, 0.5, 0.0, 0.0]))
+    return {"start_state": start["state"][None], "goal_image": env.render()[None],
+            "goal_ee_pos": info["ee_pos"][None], "goal_obj_pos": info["obj_pos"][None]}
+
+
 def test_true_cost_plans_to_the_goal_state(envs):
     """The planner's ceiling: with the simulator's measurements and the success
     check's own distance, CEM reaches a reaching goal one plan away."""
@@ -170,11 +180,7 @@ def test_true_cost_plans_to_the_goal_state(envs):
     from mbold.planning import SimulatorModel
 
     env = envs["reach"]
-    _, start = env.reset(seed=5)
-    for _ in range(8):
-        info = env.simulate(np.array([0.8, 0.5, 0.0, 0.0]))
-    goals = {"start_state": start["state"][None], "goal_image": env.render()[None],
-             "goal_ee_pos": info["ee_pos"][None], "goal_obj_pos": info["obj_pos"][None]}
+    goals = goal_one_plan_away(env)
     sim = SimulatorModel("reach", render=False)
     planner = CEMPlanner("reach", sim.imagine, TrueCost("reach"), CEMConfig(samples=60, iterations=2), seed=0,
                          observe=sim.observe)
@@ -262,11 +268,7 @@ def test_the_audit_finds_a_perfect_model_perfect_and_a_shuffled_one_not(envs):
     from mbold.planning import SimulatorModel, audit_on_goals
 
     env = envs["reach"]
-    _, start = env.reset(seed=5)
-    for _ in range(8):
-        info = env.simulate(np.array([0.8, 0.5, 0.0, 0.0]))
-    goals = {"start_state": start["state"][None], "goal_image": env.render()[None],
-             "goal_ee_pos": info["ee_pos"][None], "goal_obj_pos": info["obj_pos"][None]}
+    goals = goal_one_plan_away(env)
     cfg = CEMConfig(samples=20, iterations=2, elites=4)
     twin = SimulatorModel("reach")
     good = audit_on_goals("reach", twin.imagine, pixel_cost, goals, cfg, env=env, observe=twin.observe)
