@@ -39,6 +39,7 @@ CANDIDATES = {
     "k200-9000": {"sampling_k": 200.0, "iterations": 9000},  # the same, twice the updates
     "cdna4": {"cdna_kernels": 4},  # the release's composite: 4 CDNA-kernel copies of the previous frame join
     "actions-every-layer": {"actions_at": "every_layer"},  # the action enters every layer, not the 8 x 8 one alone
+    "width12": {"width": 12},  # 1.5 times the channels of every layer
 }
 
 
