@@ -55,14 +55,9 @@ def planner(name: str, task: str, results_dir: str | None, preset: str):
         return sim.imagine, TrueCost(task), sim.observe, load_or_make(GoalConfig(task=task))
     if results_dir is None:
         raise SystemExit("planner_options.py: --planner mbold needs --results, the preset's results folder")
-    from mbold import video
-    from mbold.distances import qfunction
-    from mbold.notebook import Session
+    from mbold import bench
 
-    nb = Session("a2_mpc", task, 0, preset, results_dir)
-    qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**nb.read("a1_distance")["config"]), seed=0,
-                             device=nb.device)
-    vid, _ = video.fit(nb.dataset, nb.config("video_model"), seed=0, device=nb.device, progress=False)
+    nb, qdist, vid = bench.preset_mbold(task, preset, results_dir)
     return vid.imagine, qdist.cost, None, nb.goals
 
 

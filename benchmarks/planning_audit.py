@@ -26,22 +26,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def audit(task: str, preset: str, results_dir: str, seed: int, goals: int | None) -> dict:
-    from mbold import video
-    from mbold.distances import qfunction
+    from mbold import bench
     from mbold.envs import make
-    from mbold.notebook import Session
     from mbold.planning import audit_on_goals
 
-    nb = Session("a2_mpc", task, seed, preset, results_dir)
-    a1 = nb.read("a1_distance")
-    qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**a1["config"]), seed=seed, device=nb.device)
-    cfg = nb.config("video_model")
-    vid, vlog = video.fit(nb.dataset, cfg, seed=0, device=nb.device, progress=False)
+    nb, qdist, vid = bench.preset_mbold(task, preset, results_dir, seed)
     env, t0 = make(task), time.perf_counter()
     out = audit_on_goals(task, vid.imagine, qdist.cost, nb.goals, nb.config("planner"), seed=seed,
                          limit=goals or nb.eval_goals, env=env)
     env.close()
-    return {"task": task, "preset": preset, "seed": seed, "video_model": dataclasses.asdict(cfg),
+    return {"task": task, "preset": preset, "seed": seed, "video_model": dataclasses.asdict(vid.cfg),
             "seconds": time.perf_counter() - t0, **out}
 
 

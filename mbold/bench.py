@@ -55,6 +55,22 @@ def launch(cmd: list[str], n: int = 1, what: str = "worker") -> list:
     return [json.loads(o.strip().splitlines()[-1]) for o in out]
 
 
+def preset_mbold(task: str, preset: str, results_dir: str, seed: int = 0):
+    """MBOLD's parts as a preset's a2 notebook plans with them, for a benchmark: the
+    notebook session (dataset, goals, settings), the Q-distance its a1_distance record
+    in ``results_dir`` trained (seed ``seed``) and the preset's video model (seed 0),
+    both from the cache or trained."""
+    from mbold import video
+    from mbold.distances import qfunction
+    from mbold.notebook import Session
+
+    nb = Session("a2_mpc", task, seed, preset, results_dir)
+    qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**nb.read("a1_distance")["config"]), seed=seed,
+                             device=nb.device)
+    vid, _ = video.fit(nb.dataset, nb.config("video_model"), seed=0, device=nb.device, progress=False)
+    return nb, qdist, vid
+
+
 PLANNERS = {"mbold": "MBOLD (video model + Q-distance)", "visual_foresight": "Visual Foresight (video model + pixels)",
             "simulator": "simulator rung (MuJoCo + render + Q-distance)"}
 
