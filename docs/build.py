@@ -35,7 +35,7 @@ def stage(preset: str, src: Path) -> None:
     for page in src.glob("*.md"):
         text = page.read_text()
         for name in re.findall(r"<!-- benchmark: (\w+) -->", text):  # its table, made from its committed JSON
-            text = text.replace(f"<!-- benchmark: {name} -->", BENCHMARKS[name](ROOT / "results" / "benchmarks" / f"{name}.json"))
+            text = text.replace(f"<!-- benchmark: {name} -->", benchmark(name, ROOT / "results" / "benchmarks" / f"{name}.json"))
         for path in re.findall(r"<!-- include: (results/\S+\.md) -->", text):  # a committed table, as it is
             text = text.replace(f"<!-- include: {path} -->", (ROOT / path).read_text())
         page.write_text(text)
@@ -119,29 +119,19 @@ def cross_path(path: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plan(path: Path) -> str:
-    """``benchmarks/plan.py``'s JSON as a table (``mbold.bench.plan_table``)."""
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path}  # the website's own; the rest are mbold.bench.TABLES
+
+
+def benchmark(name: str, path: Path) -> str:
+    """The table of the benchmark ``name`` (``<!-- benchmark: name -->``) from its JSON ``path``."""
     from mbold import bench
 
-    return bench.plan_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
-
-
-def video_candidates(path: Path) -> str:
-    """``benchmarks/video_candidates.py``'s JSON as a table (``mbold.bench.video_candidates_table``)."""
-    from mbold import bench
-
-    return bench.video_candidates_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
-
-
-def planning_audit(path: Path) -> str:
-    """``benchmarks/planning_audit.py``'s JSON as a table (``mbold.bench.planning_audit_table``)."""
-    from mbold import bench
-
-    return bench.planning_audit_table(json.loads(path.read_text()), str(path.relative_to(ROOT)))
-
-
-BENCHMARKS = {"train_step": train_step, "cross_path": cross_path, "plan": plan, "video_candidates": video_candidates,
-              "planning_audit": planning_audit}
+    if name in BENCHMARKS:
+        return BENCHMARKS[name](path)
+    if name not in bench.TABLES:
+        raise SystemExit(f"docs/build.py: <!-- benchmark: {name} --> names no benchmark; "
+                         f"they are {sorted(BENCHMARKS) + sorted(bench.TABLES)}")
+    return bench.TABLES[name](json.loads(path.read_text()), str(path.relative_to(ROOT)))
 
 
 def findings(results: Path, preset: str) -> str:

@@ -161,6 +161,11 @@ def planning_audit_table(record: dict, source: str = "results/benchmarks/plannin
     return "\n".join(lines) + "\n"
 
 
+TABLES = {"plan": plan_table, "video_candidates": video_candidates_table, "planning_audit": planning_audit_table}
+"""Benchmark name (``results/benchmarks/<name>.json``) -> its table, as the README and
+the website show it."""
+
+
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,
           **extra) -> dict:
     """``ratio`` says how many times better ours is: baseline / ours for costs,

@@ -110,8 +110,7 @@ def test_the_readme_benchmark_tables_are_their_benchmarks():
 
     from mbold import bench
 
-    tables = {"plan": bench.plan_table, "video_candidates": bench.video_candidates_table,
-              "planning_audit": bench.planning_audit_table}
+    tables = bench.TABLES
     text = (ROOT / "README.md").read_text()
     names = re.findall(r"<!-- benchmark: (\w+) -->", text)
     assert set(names) == set(tables), names
