@@ -28,15 +28,24 @@ class Evaluation:
     workers: int = 0  # a3: collection processes (0: one per core)
     video_eval_windows: int = 128  # a2: validation windows for the video model's PSNR and SSIM
     replan_ablation: bool = True  # a2: also plan every 13 steps (A.2's ablation)
+    replan_goals: int | None = None  # a2: goals the replanning ablation plans on (None: the study's eval_goals)
     ladder_goals: int = 20  # a2: goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
     ranking_starts: int = 8  # a2: validation start states where the model's ranking of CEM's samples meets the simulator's
+    diagnostic_seeds: tuple | None = None  # a2: the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
     curve_every: int = 50  # b2: updates between learning-curve evaluations (a multiple of the log's)
     curve_goals: int = 20  # b2: test goals each learning-curve evaluation acts on
     hand_reward: bool = True  # b2: on reaching, also B.2's end-effector distance reward
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals"),
+        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals",
+                                         "replan_goals"),
                        at_least_0=("n_gifs", "workers", "ladder_goals", "ranking_starts"))
+        if any(type(s) is not int for s in self.diagnostic_seeds or ()):
+            raise ValueError(f"Evaluation.diagnostic_seeds must be a list of integer seeds, got {self.diagnostic_seeds!r}")
+
+    def diagnoses(self, seed: int) -> bool:
+        """Whether the run of ``seed`` also runs a2's diagnostics (``diagnostic_seeds``)."""
+        return self.diagnostic_seeds is None or seed in self.diagnostic_seeds
 
 
 def episode_outcome(task: str, final: dict, g: dict) -> dict:

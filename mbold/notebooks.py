@@ -67,7 +67,8 @@ NOTEBOOK = {
         diagnostics={"MBOLD Q-distance": "diagnostics"}),
     "a2_mpc": Notebook(
         reads=A2[:2], settings={"video_model": "mbold.video:VideoConfig", "planner": "mbold.planning:CEMConfig"},
-        evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "ladder_goals", "n_gifs"), shared=PLANS,
+        evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
+                    "diagnostic_seeds", "n_gifs"), shared=PLANS,
         outcomes={"MBOLD": (MBOLD_RUN, MAIN), "MBOLD, replan every 13": ("runs.mbold (replan every 13)", ABLATION),
                   "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
                   "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC),

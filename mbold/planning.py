@@ -172,7 +172,7 @@ class CEMPlanner:
 class SimulatorModel:
     """The true simulator in place of the video model, to tell a planning failure's
     causes apart (model, distance or planner): each sequence is replayed from the
-    real current state and only its final frame is rendered, or with
+    real current state (``rollout`` of the env) and only its final frame is rendered, or with
     ``render=False`` its final measurements are returned (for ``TrueCost``). Use it
     as ``CEMPlanner(task, sim.imagine, cost, observe=sim.observe)``."""
 
@@ -190,11 +190,9 @@ class SimulatorModel:
         if self.state is None:
             raise RuntimeError("SimulatorModel.imagine before observe: the planner must pass observe")
         finals = []
-        for seq in np.asarray(actions):
-            self.env.set_state_vector(self.state)
-            for a in seq:
-                info = self.env.simulate(a)
-            finals.append(self.env.render() if self.render else info)
+        for state in self.env.rollout(self.state, actions):
+            self.env.set_state_vector(state)
+            finals.append(self.env.render() if self.render else self.env.measurements())
         if self.render:
             return np.stack(finals)
         return {k: np.stack([f[k] for f in finals]) for k in ("ee_pos", "obj_pos")}

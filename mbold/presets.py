@@ -7,7 +7,8 @@ mapping per config dataclass (``planner: {samples: 200}`` is
 ``CEMConfig(samples=200)``; ``method`` is the notebook's method, ``evaluation``
 what it measures), with ``tasks`` and ``seeds`` where its runs differ from the
 study's. A setting left out is the dataclass's default: the appendix's value, or
-the authors' release's where the appendix is silent. Which settings a notebook
+the authors' release's where the appendix is silent. A notebook that plans may set
+its own ``eval_goals`` (an ablation on fewer goals than the main table's). Which settings a notebook
 takes is its declaration's (``mbold.notebooks``).
 
 A preset may derive from another: ``base: paper`` in its ``study.yaml`` makes every
@@ -144,10 +145,7 @@ class Presets:
                     raise StudyError(f"{path}: key {key!r}: 'task' is each run's own, not a setting")
                 for task in tasks:
                     _build(path, key, config_class(SHARED[key]), {**_mapping(path, key, value), "task": task}, task)
-        eval_goals = raw.setdefault("eval_goals", None)
-        if eval_goals is not None and (type(eval_goals) is not int or eval_goals < 1):
-            raise StudyError(f"{path}: key 'eval_goals' must be a positive integer or null (every test goal), "
-                             f"got {eval_goals!r}")
+        raw["eval_goals"] = _eval_goals(path, raw.get("eval_goals"))
         why = options.check_device(raw.setdefault("device", "auto"))
         if why:
             raise StudyError(f"{path}: key 'device' {why}")
@@ -167,6 +165,8 @@ class Presets:
         for key, value in raw.items():
             if key in INJECTED:
                 raise StudyError(f"{path}: key {key!r} is set by the runner, not by a parameter file")
+            if key == "eval_goals" and key in nb.shared:  # a planning notebook may plan on fewer goals
+                continue
             if key in STUDY_KEYS:
                 raise StudyError(f"{path}: key {key!r} is shared by the preset's notebooks: set it in {STUDY_FILE}")
             if key not in groups:
@@ -181,6 +181,8 @@ class Presets:
             cls = config_class(groups[key])
             for task in tasks:
                 _build(path, key, cls, value, task)
+        if "eval_goals" in raw:
+            params["study"]["eval_goals"] = _eval_goals(path, raw["eval_goals"])
         params.update({key: dict(raw.get(key) or {}) for key in groups})
         runner = INJECTED[2:] if nb.study_wide else INJECTED
         missing = [k for k in [*params, *runner] if k not in self.notebook_defaults(name)]
@@ -226,10 +228,15 @@ class Presets:
         """The runs of ``runs`` whose records and artifacts ``run`` reads: every other
         run for a study-wide notebook; else the run of each notebook in ``READS`` of the
         same task and seed, or of the same task and every seed where that notebook does
-        not run this seed (the a3 dataset, one seed for all)."""
+        not run this seed (the a3 dataset, one seed for all); and, for a notebook that
+        trains a model shared by the seeds (a2's video model, ``Notebook.video``), its
+        own run of the task's lowest seed, which trains it once for all."""
         if run.task is None:
             return [r for r in runs if r.task is not None]
         out = []
+        if NOTEBOOK[run.notebook].video:
+            first = min((r for r in runs if r.notebook == run.notebook and r.task == run.task), key=lambda r: r.seed)
+            out += [first] if first.seed != run.seed else []
         for name in READS[run.notebook]:
             same = [r for r in runs if r.notebook == name and r.task == run.task]
             mine = [r for r in same if r.seed == run.seed]
@@ -274,6 +281,13 @@ def _runs(path: Path, raw: dict, tasks: list, seeds: list) -> tuple[list, list]:
     if not isinstance(seeds, list) or not seeds or any(type(s) is not int for s in seeds):
         raise StudyError(f"{path}: key 'seeds' must be a non-empty list of integers, got {seeds!r}")
     return tasks, seeds
+
+
+def _eval_goals(path: Path, value):
+    if value is not None and (type(value) is not int or value < 1):
+        raise StudyError(f"{path}: key 'eval_goals' must be a positive integer or null (every test goal), "
+                         f"got {value!r}")
+    return value
 
 
 def _mapping(path: Path, key: str, value) -> dict:

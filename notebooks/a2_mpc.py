@@ -22,9 +22,9 @@
 #
 # This notebook trains the video model for one task (shared by every seed and
 # every cost that plans with it), measures how well it predicts, and evaluates
-# MBOLD on the task's fixed test goals (the cpu preset plans on the first `eval_goals` of
-# the 100), with the replanning ablation of A.2 and a ladder of planners that
-# tells which stage loses the goals.
+# MBOLD on the task's fixed test goals (all 100, or the first `eval_goals`), with
+# the replanning ablation of A.2 and a ladder of planners that tells which stage
+# loses the goals (on the seeds of `diagnostic_seeds`: the others plan MBOLD only).
 
 # %% tags=["parameters"]
 task = "reach"  # reach, push or door
@@ -112,8 +112,9 @@ pd.DataFrame({k: [np.mean(v)] for k, v in video_metrics.items()}, index=["mean o
 # question between rungs (ii) and (iii) of the ladder below.
 
 # %%
+diagnoses = ev.diagnoses(seed)  # this seed also runs the ranking, the replanning ablation and the ladder
 ranking = {}
-if ev.ranking_starts:
+if ev.ranking_starts and diagnoses:
     ranking = ranking_agreement(task, vid.imagine, {"learned distance": qdist.cost, "pixel cost": pixel_cost}, ds,
                                 nb.config("planner"), starts=ev.ranking_starts, seed=seed)
     display(pd.DataFrame({k: {"mean Spearman": v["mean_spearman"], "best among the simulator's elites": v["best_in_top_rate"],
@@ -129,11 +130,11 @@ env = make(task)
 cem_cfg = nb.config("planner")
 execute = cem_cfg.execute
 runs = {f"mbold (replan every {execute})": cem_cfg}
-if ev.replan_ablation:
+if ev.replan_ablation and diagnoses:
     runs["mbold (replan every 13)"] = replace(cem_cfg, execute=13)
 outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
-                                limit=nb.eval_goals, gifs=ev.n_gifs if cfg is cem_cfg else 0,
-                                gif_dir=nb.gif_dir("-mbold"))
+                                limit=nb.eval_goals if cfg is cem_cfg else ev.replan_goals or nb.eval_goals,
+                                gifs=ev.n_gifs if cfg is cem_cfg else 0, gif_dir=nb.gif_dir("-mbold"))
             for label, cfg in runs.items()}
 table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
@@ -159,7 +160,7 @@ table
 
 # %%
 ladder = {}
-ladder_goals = ev.ladder_goals
+ladder_goals = ev.ladder_goals if diagnoses else 0
 if ladder_goals:
     true_sim = SimulatorModel(task, render=False)
     ceiling = run_on_goals(task, true_sim.imagine, TrueCost(task), goals, cem_cfg, seed=seed, name="ceiling",
@@ -198,7 +199,7 @@ if ranking:
                 f"a rank correlation of {q['mean_spearman']:.2f} under the learned distance ({px['mean_spearman']:.2f} "
                 f"under the pixel cost); its best sequence is among the simulator's best {q['top']} in "
                 f"{q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
-if ev.replan_ablation:
+if "mbold (replan every 13)" in outcomes:
     r13 = outcomes["mbold (replan every 13)"]["per_goal"]
     said.append(f"Replanning every {execute} steps: {compare.rate(main['per_goal'])}; every 13: {compare.rate(r13)}. "
                 + compare.judged(f"replanning every {execute} steps beats every 13", str(execute), "13",

@@ -71,6 +71,25 @@ def test_actions_move_the_hand_within_its_box(envs):
     np.testing.assert_allclose(info["ee_pos"][:2], spec.hand_high[:2], atol=0.05)  # the weld lags a little
 
 
+@pytest.mark.parametrize("task", TASKS)
+def test_rollout_ends_where_stepping_ends(envs, task):
+    """The native rollout steps each sequence as ``simulate`` does: out-of-range actions
+    clipped, the hand held in its box (actions of 1.5 push it against the box's sides)."""
+    env = envs[task]
+    _, info = env.reset(seed=4)
+    acts = np.random.default_rng(1).uniform(-1.5, 1.5, (3, 9, 4))
+    finals = env.rollout(info["state"], acts)
+    assert finals.shape == (3, env.state_size)
+    np.testing.assert_array_equal(env.state_vector(), info["state"])  # left where it started
+    for seq, final in zip(acts, finals):
+        env.set_state_vector(info["state"])
+        for a in seq:
+            env.simulate(a)
+        np.testing.assert_allclose(final, env.state_vector(), atol=1e-9)
+    with pytest.raises(ValueError, match="expected \\(N, H, 4\\)"):
+        env.rollout(info["state"], acts[0])
+
+
 # --- success checks on hand-made states --------------------------------------
 def test_reach_success_threshold():
     goal = np.array([0.0, 0.6, 0.1])

@@ -166,6 +166,11 @@ def test_a_selection_that_matches_no_run_is_an_error(root):
     ("a2_mpc", "episodes: 30\n", "unknown key 'episodes'; notebook 'a2_mpc' takes ['video_model', 'planner', 'evaluation']"),
     ("a2_mpc", "dataset: {episodes: 30}\n", "key 'dataset' is shared by the preset's notebooks: set it in study.yaml"),
     ("study", "goals: {task: push}\n", "key 'goals': 'task' is each run's own, not a setting"),
+    ("c1_vae_distance", "eval_goals: 0\n", "key 'eval_goals' must be a positive integer or null"),
+    ("b3_gcbc", "eval_goals: 20\n", "key 'eval_goals' is shared by the preset's notebooks: set it in study.yaml"),
+    ("a2_mpc", "evaluation: {diagnostic_seeds: 0}\n", "Evaluation.diagnostic_seeds must be a list or None, got 0"),
+    ("a2_mpc", "evaluation: {diagnostic_seeds: [a]}\n", "Evaluation.diagnostic_seeds must be a list of integer seeds"),
+    ("a2_mpc", "evaluation: {replan_goals: 0}\n", "Evaluation.replan_goals must be at least 1, got 0"),
 ])
 def test_settings_are_checked_up_front_by_their_configs(root, name, text, message):
     """Before any kernel starts, each setting is built into its config dataclass, which
@@ -192,7 +197,10 @@ def test_a_notebook_run_by_hand_takes_its_preset_and_the_overrides_given():
     nb = Session("a2_mpc", "push", 0, "cpu", planner={"samples": 50}, study={"dataset": {"seed": 1}})
     assert nb.config("planner").samples == 50 and nb.config("planner").elites == 10  # Table 3 otherwise
     assert nb.config("video_model").iterations == 4500  # the cpu preset's
-    assert (nb.config("dataset").episodes, nb.config("dataset").seed, nb.eval_goals) == (3000, 1, 20)
+    assert (nb.config("dataset").episodes, nb.config("dataset").seed, nb.eval_goals) == (3000, 1, None)
+    assert Session("c1_vae_distance", "push", 0, "cpu").eval_goals == 20  # an ablation's own file plans on fewer
+    ev = nb.evaluation
+    assert (ev.ladder_goals, ev.replan_goals, ev.diagnoses(0), ev.diagnoses(1)) == (100, 20, True, False)
     with pytest.raises(ValueError, match="CEMConfig.horizon must be at least 1, got 0"):
         Session("a2_mpc", "push", 0, "cpu", planner={"horizon": 0})
     with pytest.raises(ValueError, match="notebook 'a2_mpc' has no settings 'vae'"):
@@ -325,6 +333,16 @@ def test_a_run_waits_only_for_what_it_reads(root):
     assert {u.notebook for u in study.upstream(rig, runs)} == {"a3_environments", "a2_mpc"}
     sorb = next(r for r in runs if r.notebook == "b4_sorb")
     assert {u.notebook for u in study.upstream(sorb, runs)} == {"a3_environments", "a1_distance", "a2_mpc", "b3_gcbc"}
+
+
+def test_the_seeds_of_a2_wait_for_the_run_that_trains_their_shared_video_model(root):
+    write(root, "smoke", "study", "tasks: [push]\nseeds: [0, 1, 2]\ndataset: {episodes: 40}\ngoals: {n_goals: 4}\n")
+    study = Study(root)
+    runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc"])
+    a2 = {r.seed: r for r in runs if r.notebook == "a2_mpc"}
+    ups = {seed: sorted(u.stem for u in study.upstream(r, runs)) for seed, r in a2.items()}
+    assert ups[0] == sorted(f"{n}-push-s0" for n in ("a3_environments", "a1_distance"))
+    assert ups[2] == sorted(["a3_environments-push-s2", "a1_distance-push-s2", "a2_mpc-push-s0"])
 
 
 def test_a_dependency_rerun_since_makes_a_run_stale(root):

@@ -322,6 +322,38 @@ class SawyerTask(SawyerMocapBase):
         self.steps += 1
         return self.measurements()
 
+    def rollout(self, state: np.ndarray, actions) -> np.ndarray:
+        """The state vectors (N, state_size) that N action sequences (N, H, 4) end in
+        from ``state``, each stepped as ``simulate`` steps it, in MuJoCo's native
+        rollout on one thread: ``simulate`` moves the mocap target by the clipped action
+        alone, so every substep's mocap pose and finger controls are known before the
+        physics runs. Every sequence starts from a zero solver warm start, so the
+        result depends on ``state`` and ``actions`` only. Leaves the env in ``state``."""
+        from mujoco import rollout
+
+        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        if a.ndim != 3 or a.shape[2] != 4:
+            raise ValueError(f"actions of shape {a.shape}, expected (N, H, 4)")
+        self.set_state_vector(state)
+        m, d, full = self.model, self.data, mujoco.mjtState.mjSTATE_FULLPHYSICS
+        start = np.empty(mujoco.mj_stateSize(m, full))
+        mujoco.mj_getState(m, d, start, full)
+        targets, target = np.empty((*a.shape[:2], 3)), np.broadcast_to(d.mocap_pos[0], (len(a), 3))
+        for t in range(a.shape[1]):
+            target = np.clip(target + a[:, t, :3] * self.task.action_scale, self.hand_low, self.hand_high)
+            targets[:, t] = target
+        quat = np.broadcast_to(HAND_QUAT, (*a.shape[:2], 4))
+        controls = np.repeat(np.concatenate([a[..., 3:], -a[..., 3:], targets, quat], -1), self.frame_skip, axis=1)
+        spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+        states, _ = rollout.rollout(m, d, start, controls, control_spec=spec, initial_warmstart=np.zeros(m.nv))
+        finals = []
+        for final, target in zip(states[:, -1], targets[:, -1]):
+            mujoco.mj_setState(m, d, final, full)  # the physics state: qpos and qvel, not the mocap pose
+            d.mocap_pos[0], d.mocap_quat[0] = target, HAND_QUAT
+            finals.append(self.state_vector())
+        self.set_state_vector(state)
+        return np.stack(finals)
+
     def step(self, action):
         info = self.simulate(action)
         truncated = self.steps >= self.max_episode_steps

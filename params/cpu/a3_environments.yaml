@@ -1,1 +1,2 @@
-# cpu preset: the study's dataset and test goals (study.yaml).
+# cpu preset: the study's dataset and test goals (study.yaml), once for every seed.
+seeds: [0]

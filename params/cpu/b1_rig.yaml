@@ -1,4 +1,5 @@
 # cpu preset: B.1's method, with far fewer online steps and VAE updates.
+seeds: [0]  # smoke-scale online training: one seed (the tables mark it)
 vae_model:
   iterations: 3000
 method:
