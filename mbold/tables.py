@@ -46,13 +46,13 @@ def outcomes(records: list[dict]) -> pd.DataFrame:
 
 def on_common_goals(df: pd.DataFrame) -> pd.DataFrame:
     """``df`` with each task's rows scored on the first n test goals, n the fewest
-    any method of the task was evaluated on (the diagnostics, such as the planning
-    ladder on a few goals, do not count, and keep their own), from the rows'
+    any main method or reference of the task was evaluated on (the ablations and
+    diagnostics, which may run on fewer goals, do not count), from the rows'
     per-goal outcomes, so that every method of a task is compared on the same goals.
     A row evaluated on more goals without per-goal outcomes cannot be re-scored: an
     error names it."""
     out = df.copy()
-    fewest = df[df["group"] != DIAGNOSTIC].groupby("task")["n_goals"].min()
+    fewest = df[df["group"].isin([MAIN, REFERENCE])].groupby("task")["n_goals"].min()
     for task, n in fewest.items():
         for i, row in df[(df["task"] == task) & (df["n_goals"] > n)].iterrows():
             if not row["per_goal"] or any(g not in row["per_goal"] for g in range(n)):
@@ -385,6 +385,14 @@ def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, 
         xs.append([pa[g] for g in goals])
         ys.append([pb[g] for g in goals])
     return xs, ys
+
+
+def versus(df: pd.DataFrame, a: str, others, tasks=("reach", "push", "door")) -> pd.DataFrame:
+    """``a`` against each method of ``others`` on each task: the ``claim`` "a beats
+    it", paired on the goals and seeds both ran; one row per (task, method) both have."""
+    rows = [{"task": task, "method": b, **c} for task in tasks for b in others if b != a
+            for c in [claim(df, f"{a} beats {b}", a, b, task)] if c]
+    return pd.DataFrame(rows, columns=["task", "method", "the paper says", "ours", "difference", "verdict", "why"])
 
 
 def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_effect: float | None = None,

@@ -53,6 +53,12 @@ def save(name: str, frame: pd.DataFrame, md: str) -> None:
     written.extend([f"{name}.csv", f"{name}.md"])
 
 
+def chart(name: str, fig) -> None:
+    """A table's chart beside it: ``tables/<name>.png``."""
+    cache.atomic_save_figure(fig, out_dir / f"{name}.png")
+    written.append(f"{name}.png")
+
+
 print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(df['task'].unique())}")
 
 # %% [markdown]
@@ -60,11 +66,14 @@ print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(
 # Success rate on the fixed test goals: the mean over seeds, ± the std over seeds
 # where there are several, the 95% interval over every seed's goals (Wilson's for
 # one seed, the bootstrap over goals stratified by seed for several;
-# `mbold.stats.rate`), and seeds x goals per seed. "—" is a method that has no record for a task. Every method of a task is
-# scored on the same goals, the first n of the 100 test goals where n is the fewest
-# any of them was evaluated on (the planners plan on a prefix of the goals on the
-# cpu preset); the second table gives each method on all the goals it was
-# evaluated on.
+# `mbold.stats.rate`), and seeds x goals per seed: a method of one seed (RIG and
+# Dreamer on the cpu preset, whose training is smoke-scale there) says 1 x n. "—" is
+# a method that has no record for a task. Every method of a task is scored on the
+# same goals, the first n of the 100 test goals where n is the fewest any of them
+# was evaluated on; the second table gives each method on all the goals it was
+# evaluated on. Below them, MBOLD against each of the others, paired on the goals
+# and seeds both ran, with the verdict on "MBOLD beats it" by the rule of Beside the
+# paper.
 
 # %%
 main = tables.success_table(df[df["group"].isin([tables.MAIN, tables.REFERENCE])])
@@ -78,7 +87,7 @@ print(tables.markdown(main_all))
 fig, ax = plt.subplots(figsize=(9, 4.6))
 tables.interval_bars(main, ax, f"{preset} preset: each task's common goals")
 fig.tight_layout()
-figs.save(fig, "main")
+chart("main", fig)
 task_names = list(dict.fromkeys(t for t, _ in main.columns))
 
 # %%
@@ -93,6 +102,9 @@ def pct(v):
 
 
 main_methods = list(df.loc[df["group"] == tables.MAIN, "method"].unique())
+ahead = tables.versus(all_goals, "MBOLD", main_methods, task_names)
+save("main_paired", ahead, tables.frame_markdown(ahead, index=False) if len(ahead) else "no comparable records yet\n")
+display(ahead)
 said = []
 for task in task_names:
     rates = ran(main, task, main_methods)
@@ -112,6 +124,8 @@ print("\n".join(said) or "no main-method records yet")
 # distance regression), MBOLD's distance trained without CQL or with (0, 1)
 # rewards, replanning every 13 steps, acting with a Q-function instead of
 # planning, and the planner with the true simulator in place of the video model.
+# Each on the goals and seeds it ran (an ablation may run on fewer than the main
+# table's; the comparisons below pair each with MBOLD on the goals both ran).
 
 # %%
 abl = tables.success_table(df[df["group"].isin([tables.MAIN, tables.ABLATION, tables.DIAGNOSTIC])])
@@ -135,7 +149,7 @@ if len(ladder):
     fig, ax = plt.subplots(figsize=(9, 4.6))
     tables.interval_bars(ladder, ax, f"{preset} preset: the planning ladder on the a2 notebook's ladder goals")
     fig.tight_layout()
-    figs.save(fig, "ladder")
+    chart("ladder", fig)
 ladder
 
 # %% [markdown]

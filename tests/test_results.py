@@ -18,11 +18,12 @@ from mbold.study import ROOT, Study
 
 
 # preset -> why its committed records are not of today's parameters and notebooks
-KNOWN_STALE = {"cpu": "all but the a3 records and the a1 and a2 records of push and door were made before the "
-                      "settings became one mapping per config dataclass (commit d50ea3e); the next clean-cache run "
-                      "of the preset remakes them",
-               "paper-dry": "its a2 records were made before the a2 notebook showed the video model's closed-loop "
-                            "validation curve; `python -m mbold run --preset paper-dry --notebook a2_mpc` remakes them"}
+KNOWN_STALE = {"cpu": "they were made with one seed and the planners on the first 20 test goals, before the preset "
+                      "ran every main-table method on all 100 goals and three seeds; the preset's clean-cache run "
+                      "remakes them",
+               "paper-dry": "its a2 and tables records were made before the a2 notebook's diagnostic seeds and the "
+                            "tables' paired comparisons; `python -m mbold run --preset paper-dry --notebook a2_mpc "
+                            "tables` remakes them"}
 
 
 def committed_presets() -> list[str]:

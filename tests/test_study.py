@@ -132,14 +132,14 @@ def test_cli_reports_errors_without_traceback(capsys):
 
 def test_selection_by_task_and_seed(root):
     write(root, "smoke", "a3_environments", "tasks: [reach, push]\nseeds: [0, 1]\n")
-    runs = Study(root).plan("smoke", tasks=["push"], seeds=[1])
+    runs = Study(root).plan("smoke", ["a3_environments"], tasks=["push"], seeds=[1])
     assert [(r.task, r.seed) for r in runs] == [("push", 1)]
     with pytest.raises(StudyError, match="unknown task 'fly'"):
         Study(root).plan("smoke", tasks=["fly"])
 
 
 def test_a_selection_that_matches_no_run_is_an_error(root):
-    with pytest.raises(StudyError, match=r"no run of .* seeds \[7\].* seeds \[0\]"):
+    with pytest.raises(StudyError, match=r"no run of .* seeds \[7\].* seeds \[0, 1\]"):
         Study(root).plan("smoke", seeds=[7])
     with pytest.raises(StudyError, match="tasks \\['reach'\\]"):
         Study(root).plan("smoke", ["a1_ablations"], tasks=["reach"])  # the ablations run on door only
@@ -342,7 +342,7 @@ def test_the_seeds_of_a2_wait_for_the_run_that_trains_their_shared_video_model(r
     a2 = {r.seed: r for r in runs if r.notebook == "a2_mpc"}
     ups = {seed: sorted(u.stem for u in study.upstream(r, runs)) for seed, r in a2.items()}
     assert ups[0] == sorted(f"{n}-push-s0" for n in ("a3_environments", "a1_distance"))
-    assert ups[2] == sorted(["a3_environments-push-s2", "a1_distance-push-s2", "a2_mpc-push-s0"])
+    assert ups[2] == sorted(["a3_environments-push-s0", "a1_distance-push-s2", "a2_mpc-push-s0"])  # a3: one seed
 
 
 def test_a_dependency_rerun_since_makes_a_run_stale(root):
@@ -418,11 +418,12 @@ def test_a_second_runner_waits_for_the_lock(root, capsys):
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     """The whole smoke preset, run once through the runner, two runs at a time as
-    `make smoke` does."""
+    `make smoke` does: its records of seed 0 by (notebook, task); the seed-1 runs'
+    in ``records/``."""
     out = tmp_path_factory.mktemp("smoke")
     study = Study(results=out / "results")
     records = study.run("smoke", progress=False, jobs=2)
-    return study, {(r["notebook"], r["task"]): r for r in records}, out / "results" / "smoke"
+    return study, {(r["notebook"], r["task"]): r for r in records if r.get("seed") in (0, None)}, out / "results" / "smoke"
 
 
 def test_a3_notebook_under_smoke_preset(smoke):
@@ -483,6 +484,7 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         a2 = records["a2_mpc", task]
         assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
+        assert a2["runs"]["mbold (replan every 13)"]["n_goals"] == 2  # on replan_goals
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
         val = a2["video"]["validation_curve"]  # the closed-loop validation curve: at the end of so short a training
         assert val["metric"] == "val/l1" and val["update"] == [a2["video"]["config"]["iterations"]] and val["value"][0] > 0
@@ -495,6 +497,12 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert 0.0 <= b5["success_rate"] <= 1.0 and len(b5["per_goal"]) == 4 and b5["seconds_per_plan"] > 0
         assert b5["planner"] == a2["planner"]  # one planner, set in the a2 parameters
         assert all((out / "figures" / f).exists() for f in a2["figures"])
+        # seed 1 plans MBOLD with seed 0's video model, and runs none of the diagnostics (diagnostic_seeds: [0])
+        a2_1 = json.loads((out / "records" / f"a2_mpc-{task}-s1.json").read_text())
+        assert list(a2_1["runs"]) == ["mbold (replan every 6)"] and a2_1["ladder"] == {} and a2_1["video"]["ranking"] == {}
+        assert a2_1["n_goals"] == 4 and a2_1["video"]["config"] == a2["video"]["config"]
+        assert a2_1["video"]["train_seconds"] == a2["video"]["train_seconds"]  # the same model, from the cache
+        assert (out / "records" / f"b5_visual_foresight-{task}-s1.json").exists()
 
 
 def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
@@ -529,24 +537,33 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
         assert set(c3["runs"]) == {"q_policy", "mbold_actor"} and c3["config"]["shooting_actions"] == 10
         assert c3["config"]["iterations"] == records["a1_distance", task]["iterations"]  # the a1 record's
     abl = records["a1_ablations", "door"]
-    assert set(abl["runs"]) == {"no_cql", "rewards_0_1"} and abl["n_goals"] == 4
+    assert set(abl["runs"]) == {"no_cql", "rewards_0_1"} and abl["n_goals"] == 2  # its own eval_goals
     assert abl["runs"]["no_cql"]["change"] == {"cql": False}
 
 
 def test_tables_notebook_gathers_the_smoke_records(smoke):
     study, records, out = smoke
     rec = records["tables", None]
-    assert rec["records"] == len(records) - 1
+    assert rec["records"] == len(list((out / "records").glob("*.json"))) - 1
     for name in ("main", "main_all_goals", "ablations", "ladder", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
-    assert {"tables-learning-curves.png", "tables-main.png", "tables-ladder.png"} <= set(rec["figures"]) and rec["summary"]
+    assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
+    assert {"main.png", "ladder.png", "main_paired.md"} <= set(rec["tables"])  # the charts beside their tables
+    assert all((out / "tables" / name).stat().st_size > 0 for name in rec["tables"])
     rung = next(line for line in (out / "tables" / "ladder.md").read_text().splitlines() if line.startswith("| (i) "))
     assert rung.count("] (1 x 1) |") == 3  # every task's rung with its interval, one seed x one ladder goal
     wall = (out / "tables" / "wall_times.md").read_text()
     assert "| a2_mpc |" in wall and "| total |" in wall and "The runner took" in wall
-    assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= len(records) - 1
+    assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= rec["records"]
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 [0.51, 1.00] (1 x 4) |" in main
+    assert main.split("| MBOLD |")[1].split("\n")[0].count("(2 x 4)") == 3  # two seeds' goals in every cell
+    assert main.split("| RIG |")[1].split("\n")[0].count("(1 x 4)") == 3  # RIG: one seed
+    claims = {c["the paper says"]: c for c in rec["claims"]}
+    vf = claims["push: MBOLD beats Visual Foresight"]
+    assert "(2 x 4)" in vf["ours"] and vf["verdict"] in ("holds", "does not hold", "inconclusive")
+    assert "(2 x 2)" in claims["CQL raises door-sliding success (paper: 41% without, 58% with)"]["ours"]
+    assert "(1 x 2)" in claims["door: replanning every 6 steps slightly better than every 13"]["ours"]
     assert "| RIG |" in main and "| SoRB |" in main and "| Dreamer |" in main
     assert "| Dreamer, end-effector reward |" in main
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
@@ -590,7 +607,7 @@ def test_up_to_date_runs_are_skipped(smoke):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []
     assert study.run("smoke", progress=False) == []  # the tables too: nothing changed
-    assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], force=True, progress=False)) == 1
+    assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], seeds=[0], force=True, progress=False)) == 1
 
 
 def test_changed_parameters_change_the_fingerprint(root):
@@ -601,7 +618,7 @@ def test_changed_parameters_change_the_fingerprint(root):
 
 
 def test_a_run_of_unknown_time_counts_as_its_notebooks_mean_else_every_runs(root):
-    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"], seeds=[0])
     expected = {runs[0].stem: 100.0, runs[1].stem: None, runs[2].stem: 40.0}  # a3 reach, a3 push, a1 reach
     # a3 push: its notebook's mean; a1 push: its notebook's (a1 reach's)
     assert fill(expected, runs) == {runs[0].stem: 100.0, runs[1].stem: 100.0, runs[2].stem: 40.0,
@@ -613,7 +630,7 @@ def test_a_run_of_unknown_time_counts_as_its_notebooks_mean_else_every_runs(root
 def test_the_time_left_counts_each_run_at_its_wall_time_once_it_ended(root):
     from mbold.scheduler import time_left
 
-    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"], seeds=[0])
     took = dict.fromkeys((r.stem for r in runs), None)  # a new results folder: nothing known
     assert time_left(runs, set(), took, 2) == \
         "about 0 min left (4 of the 4 runs to go are of notebooks not timed yet, counted at the mean run)"
@@ -644,7 +661,7 @@ def test_previous_wall_time_falls_back_to_the_checkouts_record(root, tmp_path):
 
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):
     study = Study(root)
-    runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"])
+    runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"], seeds=[0])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
     prio = priorities(runs, fill({"a1_distance-push-s0": 500.0}, runs), ups)
     assert prio["a3_environments-push-s0"] == 1000.0 and prio["a1_distance-push-s0"] == 500.0
@@ -662,7 +679,7 @@ def test_a_run_starts_once_its_upstream_finished_and_a_thread_is_free(root):
     and GCBC, though SoRB waits on GCBC); none starts before what it reads."""
     study = Study(root)
     runs = study.plan("smoke", ["a3_environments", "a1_distance", "a2_mpc", "b5_visual_foresight", "b3_gcbc",
-                                "b4_sorb", "c1_vae_distance"], tasks=["reach", "door"])
+                                "b4_sorb", "c1_vae_distance"], tasks=["reach", "door"], seeds=[0])
     ups = {r.stem: study.upstream(r, runs) for r in runs}
     prio = priorities(runs, fill({"c1_vae_distance-reach-s0": 2000.0, "b5_visual_foresight-reach-s0": 100.0,
                                   "b3_gcbc-reach-s0": 100.0, "b4_sorb-reach-s0": 150.0}, runs), ups)
@@ -690,11 +707,17 @@ def test_only_what_a_worker_computes_counts_as_started():
         c.gather(futures)
 
 
+def every_record(out) -> dict:
+    """Every record of a results folder, by its run's stem."""
+    return {p.stem: json.loads(p.read_text()) for p in (out / "records").glob("*.json")}
+
+
 def test_the_smoke_runs_ran_in_dependency_order(smoke):
     study, records, out = smoke
     runs = study.plan("smoke")
     by_stem = {r.stem: r for r in runs}
-    rec = {(n if t is None else f"{n}-{t}-s{r['seed']}"): r for (n, t), r in records.items()}
+    rec = every_record(out)
+    assert set(rec) == set(by_stem)
     for stem, r in rec.items():
         for up in study.upstream(by_stem[stem], runs):
             assert r["started"] >= rec[up.stem]["finished"], (stem, up.stem)
@@ -823,18 +846,18 @@ def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, 
     monkeypatch.setattr(budget, "_memory", lambda: None)
     monkeypatch.setattr(study, "previous_wall_seconds", lambda run: 3600.0 * 40)
     with pytest.raises(StudyError, match=r"should take about 60 h here, past 48 h; run again with --yes"):
-        study.run("smoke", ["a1_distance"], jobs=2, progress=False)
+        study.run("smoke", ["a1_distance"], seeds=[0], jobs=2, progress=False)
     assert not no_kernels
-    study.run("smoke", ["a1_distance"], jobs=2, progress=False, yes=True)
+    study.run("smoke", ["a1_distance"], seeds=[0], jobs=2, progress=False, yes=True)
     assert len(no_kernels) == 1
 
 
 def test_the_smoke_run_logged_its_wall_time(smoke):
     study, records, out = smoke
     first = json.loads((out / "runner.json").read_text())["invocations"][0]
-    stems = {n if t is None else f"{n}-{t}-s{r['seed']}" for (n, t), r in records.items()}
-    assert first["jobs"] == 2 and set(first["runs"]) == stems
-    assert first["seconds"] >= max(r["wall_seconds"] for r in records.values())
+    rec = every_record(out)
+    assert first["jobs"] == 2 and set(first["runs"]) == set(rec)
+    assert first["seconds"] >= max(r["wall_seconds"] for r in rec.values())
 
 
 def test_the_stored_nbval_notebooks_are_the_current_notebooks():

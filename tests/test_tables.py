@@ -142,6 +142,21 @@ def test_every_method_of_a_task_is_scored_on_the_same_goals():
         tables.on_common_goals(tables.outcomes(recs))
 
 
+def test_an_ablation_on_fewer_goals_keeps_them_and_the_main_methods_keep_theirs():
+    goals = lambda hits: [{"goal": i, "success": h} for i, h in enumerate(hits)]  # noqa: E731
+    mbold = a2("door", 0, 0.5, 0.0, n=4)
+    mbold["runs"]["mbold (replan every 6)"]["per_goal"] = goals([1, 0, 1, 0])
+    mbold["runs"]["mbold (replan every 13)"].update(n_goals=2, per_goal=goals([0, 0]))
+    gcbc = rec("b3_gcbc", "door", 0, success_rate=0.25, n_goals=4, per_goal=goals([0, 0, 0, 1]))
+    df = tables.on_common_goals(tables.outcomes([mbold, gcbc])).set_index("method")
+    assert df.loc["MBOLD", "n_goals"] == df.loc["GCBC", "n_goals"] == 4
+    assert df.loc["MBOLD, replan every 13", "n_goals"] == 2
+    versus = tables.versus(tables.outcomes([mbold, gcbc]), "MBOLD", ["MBOLD", "GCBC"], ["door"])
+    assert list(versus["method"]) == ["GCBC"] and versus["the paper says"][0] == "MBOLD beats GCBC"
+    assert versus["difference"][0].startswith("+0.25 [") and "(1 x 4)" in versus["ours"][0]
+    assert versus["verdict"][0] == "inconclusive"  # 2 goals only MBOLD reached, 1 only GCBC
+
+
 def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
     from fakes import runner_writes
     from mbold.results import read_record, read_records

@@ -5,6 +5,8 @@ video_model:
 evaluation:
   video_eval_windows: 8
   ladder_goals: 1
+  diagnostic_seeds: [0]
+  replan_goals: 2
   ranking_starts: 1
   n_gifs: 1
 planner:

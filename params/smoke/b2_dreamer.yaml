@@ -1,4 +1,5 @@
 # Smoke preset: seconds per task, for the tests.
+seeds: [0]
 method:
   iterations: 4
   batch_size: 4

@@ -1,4 +1,5 @@
 # Smoke preset: seconds per task, for the tests.
+seeds: [0]
 method:
   iterations: 6
   log_every: 2
