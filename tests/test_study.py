@@ -423,7 +423,17 @@ def smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("smoke")
     study = Study(results=out / "results")
     records = study.run("smoke", progress=False, jobs=2)
-    return study, {(r["notebook"], r["task"]): r for r in records if r.get("seed") in (0, None)}, out / "results" / "smoke"
+    return study, SmokeRecords(records), out / "results" / "smoke"
+
+
+class SmokeRecords(dict):
+    """The smoke run's records of seed 0 by (notebook, task); ``every`` holds all of
+    them by their run's stem, as the run returned them (later tests may run some again)."""
+
+    def __init__(self, records: list[dict]):
+        super().__init__({(r["notebook"], r["task"]): r for r in records if r.get("seed") in (0, None)})
+        self.every = {r["notebook"] if r["task"] is None else f"{r['notebook']}-{r['task']}-s{r['seed']}": r
+                      for r in records}
 
 
 def test_a3_notebook_under_smoke_preset(smoke):
@@ -544,7 +554,7 @@ def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
 def test_tables_notebook_gathers_the_smoke_records(smoke):
     study, records, out = smoke
     rec = records["tables", None]
-    assert rec["records"] == len(list((out / "records").glob("*.json"))) - 1
+    assert rec["records"] == len(records.every) - 1
     for name in ("main", "main_all_goals", "ablations", "ladder", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
     assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
@@ -707,16 +717,11 @@ def test_only_what_a_worker_computes_counts_as_started():
         c.gather(futures)
 
 
-def every_record(out) -> dict:
-    """Every record of a results folder, by its run's stem."""
-    return {p.stem: json.loads(p.read_text()) for p in (out / "records").glob("*.json")}
-
-
 def test_the_smoke_runs_ran_in_dependency_order(smoke):
     study, records, out = smoke
     runs = study.plan("smoke")
     by_stem = {r.stem: r for r in runs}
-    rec = every_record(out)
+    rec = records.every
     assert set(rec) == set(by_stem)
     for stem, r in rec.items():
         for up in study.upstream(by_stem[stem], runs):
@@ -855,7 +860,7 @@ def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, 
 def test_the_smoke_run_logged_its_wall_time(smoke):
     study, records, out = smoke
     first = json.loads((out / "runner.json").read_text())["invocations"][0]
-    rec = every_record(out)
+    rec = records.every
     assert first["jobs"] == 2 and set(first["runs"]) == set(rec)
     assert first["seconds"] >= max(r["wall_seconds"] for r in rec.values())
 
