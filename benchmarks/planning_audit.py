@@ -1,6 +1,6 @@
 """Why a planner with the video model misses goals that the same planner with the
 true simulator reaches (the ladder's rungs (iii) and (ii)): MBOLD's episodes on one
-preset's planned test goals, each call the planner makes to the video model
+preset's first ``--goals`` test goals (20 by default), each call the planner makes to the video model
 audited against the simulator (``planning.audit_on_goals``). Per task: the
 episodes' outcomes (the same as MBOLD's unaudited run), and, per CEM iteration, per
 replanning step and by outcome, the Spearman correlation of the learned distance on
@@ -25,7 +25,7 @@ import mbold  # noqa: F401  (before torch: its thread settings)
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def audit(task: str, preset: str, results_dir: str, seed: int, goals: int | None) -> dict:
+def audit(task: str, preset: str, results_dir: str, seed: int, goals: int) -> dict:
     from mbold import bench
     from mbold.envs import make
     from mbold.planning import audit_on_goals
@@ -33,7 +33,7 @@ def audit(task: str, preset: str, results_dir: str, seed: int, goals: int | None
     nb, qdist, vid = bench.preset_mbold(task, preset, results_dir, seed)
     env, t0 = make(task), time.perf_counter()
     out = audit_on_goals(task, vid.imagine, qdist.cost, nb.goals, nb.config("planner"), seed=seed,
-                         limit=goals or nb.eval_goals, env=env)
+                         limit=goals, env=env)
     env.close()
     return {"task": task, "preset": preset, "seed": seed, "video_model": dataclasses.asdict(vid.cfg),
             "seconds": time.perf_counter() - t0, **out}
@@ -44,7 +44,7 @@ def main() -> None:
     ap.add_argument("--results", required=True, help="the preset's results folder (like results/cpu), holding its a1_distance records")
     ap.add_argument("--preset", default="cpu")
     ap.add_argument("--tasks", nargs="+", default=["push", "door"])
-    ap.add_argument("--goals", type=int, default=None, help="test goals (default: the preset's eval_goals)")
+    ap.add_argument("--goals", type=int, default=20, help="the test goals audited (the first ones)")
     ap.add_argument("--seed", type=int, default=0, help="the Q-distance's and the planner's seed")
     ap.add_argument("--out", default=str(ROOT / "results/benchmarks/planning_audit.json"))
     args = ap.parse_args()

@@ -7,8 +7,8 @@ and is measured, per task, by
   updates) and its PSNR and SSIM per predicted step (``video.evaluate_prediction``);
 - how it ranks CEM's samples against the simulator (``planning.ranking_agreement``,
   the preset's ``ranking_starts`` validation start states);
-- MBOLD and Visual Foresight with it on the preset's planned test goals
-  (``eval_goals``): success with its Wilson interval, the paired difference of MBOLD
+- MBOLD and Visual Foresight with it on the first ``--goals`` test goals (20 by
+  default): success with its Wilson interval, the paired difference of MBOLD
   against the first candidate's MBOLD and against Visual Foresight with the same
   model, on the same goals; and what it costs: training seconds, seconds per plan,
   parameters.
@@ -74,7 +74,7 @@ def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int
 
 
 def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str, seed: int,
-            resumed: str | None = None) -> dict:
+            resumed: str | None = None, goals_planned: int = 20) -> dict:
     from mbold import train, video
     from mbold.distances import qfunction
     from mbold.envs import make
@@ -91,7 +91,7 @@ def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str
                                 planner, starts=ev.ranking_starts, seed=seed)
     env = make(task)
     plans = {name: run_on_goals(task, vid.imagine, cost, goals, planner, seed=seed, name=name, env=env,
-                                limit=nb.eval_goals)
+                                limit=goals_planned)
              for name, cost in (("mbold", qdist.cost), ("visual_foresight", pixel_cost))}
     env.close()
     mbold_run, vf = plans["mbold"], plans["visual_foresight"]
@@ -117,6 +117,7 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=["push", "door"])
     ap.add_argument("--candidates", nargs="+", choices=list(CANDIDATES), default=list(CANDIDATES))
     ap.add_argument("--seed", type=int, default=0, help="the Q-distance's and the planner's seed")
+    ap.add_argument("--goals", type=int, default=20, help="the test goals each candidate plans on (the first ones)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1]
                                          / "results/benchmarks/video_candidates.json"))
     args = ap.parse_args()
@@ -130,7 +131,8 @@ def main() -> None:
         for name in sorted(args.candidates, key=lambda n: CANDIDATES[n].get("iterations", 0)):
             resumed[name] = trained(task, CANDIDATES[name], args.preset, args.results, args.seed)[-1]
         for name in args.candidates:
-            row = {**measure(task, name, CANDIDATES[name], args.preset, args.results, args.seed, resumed[name]),
+            row = {**measure(task, name, CANDIDATES[name], args.preset, args.results, args.seed, resumed[name],
+                             args.goals),
                    "preset": args.preset}
             row["mbold_against_visual_foresight"] = compare.paired(
                 [{"success": s} for s in row["per_goal"]], [{"success": s} for s in row["visual_foresight"]["per_goal"]])
