@@ -8,6 +8,8 @@ Table 4's quantity and threshold.
 """
 from __future__ import annotations
 
+import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,29 +65,75 @@ def episode_outcome(task: str, final: dict, g: dict) -> dict:
 
 def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
              gif_dir: Path | None = None, gifs: int = 0, progress: bool = False,
-             limit: int | None = None) -> list[dict]:
+             limit: int | None = None, resume: Path | str | None = None,
+             timing: dict | None = None) -> list[dict]:
     """Per-goal outcomes of ``controller`` on ``goals`` (the first ``limit`` of them
     if given); writes the first ``gifs`` episodes (real frames beside the goal
-    image) to ``gif_dir``."""
+    image) to ``gif_dir``.
+
+    ``reset`` gets each goal with its ``index``: a controller that draws seeds its
+    generator from its own seed and that index, so an episode's outcome does not
+    depend on the episodes before it. With ``resume`` (a file), every finished
+    goal's row is kept there, written atomically as it ends, and a call given the
+    same file again goes on after the last kept goal: a stopped run loses at most
+    the episode it was in. ``timing``, if given, is filled with each goal's
+    ``episode_seconds`` and ``plan_seconds`` (the controller's ``plan_seconds`` that
+    the episode added, where it keeps them), the kept goals' included."""
     env = env or make(task)
-    rows = []
-    indices = range(count(goals) if limit is None else min(limit, count(goals)))
+    n = count(goals) if limit is None else min(limit, count(goals))
+    kept = Kept(resume, {"task": task, "controller": getattr(controller, "name", type(controller).__name__),
+                         "steps": steps})
+    indices = range(len(kept.entries), n)
     if progress:
         from tqdm.auto import tqdm
 
-        indices = tqdm(indices, desc=f"evaluate {getattr(controller, 'name', 'controller')} on {task}")
+        indices = tqdm(indices, desc=f"evaluate {getattr(controller, 'name', 'controller')} on {task}",
+                       initial=len(kept.entries), total=n)
     for i in indices:
-        g = goal(goals, i)
+        g = {**goal(goals, i), "index": i}
+        timed = getattr(controller, "plan_seconds", None)
+        before, t0 = len(timed) if timed is not None else 0, time.perf_counter()
         obs, info = env.reset(options={"state": g["start_state"]})
         controller.reset(env, g)
         frames = [obs]
         for _ in range(steps):
             obs, _, _, _, info = env.step(controller.act(obs, info))
             frames.append(obs)
-        rows.append({"goal": i, **episode_outcome(task, info, g)})
         if gif_dir is not None and i < gifs:
             write_gif(Path(gif_dir) / f"goal{i:03d}.gif", frames, g["goal_image"])
-    return rows
+        kept.add({"row": {"goal": i, **episode_outcome(task, info, g)}, "episode_seconds": time.perf_counter() - t0,
+                  "plan_seconds": list(timed[before:]) if timed is not None else []})
+    entries = kept.entries[:n]
+    if timing is not None:
+        timing.update(episode_seconds=[e["episode_seconds"] for e in entries],
+                      plan_seconds=[s for e in entries for s in e["plan_seconds"]])
+    return [e["row"] for e in entries]
+
+
+class Kept:
+    """The finished goals of one ``evaluate`` call, kept in ``path`` (none: in memory
+    only) with what was evaluated (``what``), so that a file of another evaluation
+    is refused rather than resumed."""
+
+    def __init__(self, path, what: dict):
+        self.path, self.what, self.entries = (Path(path) if path else None), what, []
+        if self.path is not None and self.path.exists():
+            try:
+                saved = json.loads(self.path.read_text())
+            except ValueError as e:
+                raise ValueError(f"{self.path}: the kept goals of an evaluation cannot be read ({e}); "
+                                 f"remove the file to evaluate from the first goal") from e
+            if saved.get("what") != what:
+                raise ValueError(f"{self.path} keeps the goals of {saved.get('what')}, not of {what}: "
+                                 f"one file per evaluation")
+            self.entries = saved["entries"]
+
+    def add(self, entry: dict) -> None:
+        from mbold import cache
+
+        self.entries.append(entry)
+        if self.path is not None:
+            cache.atomic_write_json(self.path, {"what": self.what, "entries": self.entries})
 
 
 def summarise(rows: list[dict]) -> dict:

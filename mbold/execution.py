@@ -2,17 +2,21 @@
 preset and those the runner injects, then its record checked (no NaN), completed
 with what identifies the run (parameters, inputs, code, commit, machine, times),
 sealed and put in place atomically. The executed notebook is kept either way
-(``.failed.ipynb`` when the run failed).
+(``.failed.ipynb`` when the run failed). What a stopped run had finished (its
+evaluations' kept goals, ``mbold.results.progress_dir``) is resumed by the next run
+of the same fingerprint and upstream on the same kind of machine, and cleared
+otherwise.
 """
 from __future__ import annotations
 
 import logging
 import math
+import shutil
 import tempfile
 import time
 from pathlib import Path
 
-from mbold import cache, provenance
+from mbold import cache, provenance, results
 from mbold.presets import Run, StudyError
 from mbold.records import Records, read_json
 
@@ -39,6 +43,9 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     seen = {u.stem: (records.record(u) or {}).get("fingerprint") for u in upstream}
     source_text = run.source.read_text()  # the record's fingerprint is of what ran
     code, commit = run.code(source_text), provenance.commit(records.root)
+    progress_folder = results.progress_dir(records.results / run.preset, run.stem)
+    resumable(progress_folder,
+              {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(machine())})
     start = time.time()
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / f"{run.notebook}.ipynb"
@@ -77,7 +84,28 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     record["seal"] = provenance.seal(record)
     cache.atomic_write_json(final_path, record)
     rec_path.unlink(missing_ok=True)
+    shutil.rmtree(progress_folder, ignore_errors=True)
     return record
+
+
+def kind(machine: dict) -> dict:
+    """What of ``mbold.system.machine()`` decides a run's numbers: a run resumes only
+    on a machine that agrees on all of it (the same seed trains another model in
+    another precision, or with another number of threads)."""
+    return {k: machine[k] for k in ("cpu", "device", "auto_precision", "float32_avx2", "torch_threads", "torch",
+                                    "mujoco", "numpy")}
+
+
+def resumable(folder: Path, key: dict) -> None:
+    """``folder`` (a run's progress) made ready for a run identified by ``key``: kept
+    when it holds the progress of the same key, emptied otherwise."""
+    seen = read_json(folder / "key.json")
+    if seen != key:
+        if seen is not None or folder.exists():
+            logging.getLogger("mbold").info("%s: not resumed (%s); starting from the first goal", folder,
+                                            "another run's progress" if seen else "no key")
+        shutil.rmtree(folder, ignore_errors=True)
+        cache.atomic_write_json(folder / "key.json", key)
 
 
 def not_finite(value, path: str = "") -> list[str]:

@@ -69,6 +69,12 @@ class Session:
     def gif_dir(self, suffix: str = "") -> str:
         return f"{self.results_dir}/gifs/{self.stem}{suffix}"
 
+    def progress(self, name: str) -> Path | None:
+        """The file that keeps the finished goals of this run's evaluation ``name``
+        (``mbold.evaluate.evaluate``'s ``resume``), so that a stopped run goes on where
+        it stopped; None when no runner runs the notebook (no record is asked for)."""
+        return results.progress_dir(self.results_dir, self.stem) / f"{name}.json" if self.record_path else None
+
     def read(self, notebook: str, seed: int | None = None) -> dict:
         """The record of another notebook's run of this task and seed (or ``seed``)."""
         return results.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
@@ -112,7 +118,8 @@ class Session:
         from mbold.planning import CEMConfig
 
         a2 = self.read("a2_mpc")
-        return a2, video.from_record(self.dataset, a2, device=self.device), CEMConfig(**a2["planner"])
+        return (a2, video.from_record(self.dataset, a2, device=self.device, what=f"a2_mpc-{self.task}-s{self.seed}"),
+                CEMConfig(**a2["planner"]))
 
     def plan(self, cost, name: str, gif_suffix: str = "", gifs: int | None = None, **kw) -> dict:
         """CEM with MBOLD's video model and planner and ``cost`` on the goals the study
@@ -122,7 +129,7 @@ class Session:
         _, vid, cem_cfg = self.mbold
         return run_on_goals(self.task, vid.imagine, cost, self.goals, cem_cfg, seed=self.seed, name=name,
                             limit=self.eval_goals, gifs=self.evaluation.n_gifs if gifs is None else gifs,
-                            gif_dir=self.gif_dir(gif_suffix), **kw)
+                            gif_dir=self.gif_dir(gif_suffix), resume=self.progress(name), **kw)
 
     def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **verdict):
         """``plan`` with ``cost``, then its success beside MBOLD's on the same goals (and,

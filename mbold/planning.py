@@ -122,7 +122,7 @@ class CEMPlanner:
         self.task, self.imagine, self.cost, self.observe = task, imagine, cost, observe
         self.cfg = cfg or CEMConfig()
         self.std0 = np.asarray(SPECS[task].noise_std, dtype=np.float64) * filter_shrink(self.cfg.beta)
-        self.rng = np.random.default_rng(seed)
+        self.seed, self.rng = seed, np.random.default_rng(seed)
         self.plan_seconds: list[float] = []  # wall time of every plan, over all episodes
         self.episode = -1
         if name:
@@ -134,7 +134,9 @@ class CEMPlanner:
             self.cost.reset(goal)
         self.frames, self.last_action, self.queue = [], np.zeros(len(self.std0)), []
         self.plans, self.log = 0, []
-        self.episode += 1  # the index of this episode among the planner's
+        # the goal's index (else the episode's among the planner's) and the seed draw the episode's samples
+        self.episode = goal.get("index", self.episode + 1)
+        self.rng = np.random.default_rng([self.seed, self.episode])
 
     def plan(self) -> np.ndarray:
         """Actions from the current step on: ``horizon`` of them, or as many as the
@@ -343,13 +345,17 @@ def pixel_cost(frames, goal) -> np.ndarray:
 
 
 def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: int = 0, name: str = "cem",
-                 limit: int | None = None, gifs: int = 0, gif_dir=None, env=None, observe=None) -> dict:
+                 limit: int | None = None, gifs: int = 0, gif_dir=None, env=None, observe=None,
+                 resume=None) -> dict:
     """A ``CEMPlanner`` of ``imagine`` and ``cost`` evaluated on the test goals (the
-    first ``limit``): the summary, the planner's settings and timing, per-goal rows."""
+    first ``limit``): the summary, the planner's settings and timing, per-goal rows.
+    ``resume``: the file that keeps the finished goals (``mbold.evaluate.evaluate``)."""
     from mbold.evaluate import evaluate, summarise
 
     planner = CEMPlanner(task, imagine, cost, cfg, seed=seed, name=name, observe=observe)
-    t0 = time.perf_counter()
-    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit)
-    return {**summarise(rows), "execute": cfg.execute, "planner": asdict(cfg), "seconds": time.perf_counter() - t0,
-            "seconds_per_plan": float(np.mean(planner.plan_seconds)), "per_goal": rows}
+    timing: dict = {}
+    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit,
+                    resume=resume, timing=timing)
+    return {**summarise(rows), "execute": cfg.execute, "planner": asdict(cfg),
+            "seconds": float(sum(timing["episode_seconds"])),
+            "seconds_per_plan": float(np.mean(timing["plan_seconds"])), "per_goal": rows}

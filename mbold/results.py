@@ -4,6 +4,8 @@ A notebook run writes one JSON record (``write_record``) with its metrics; the
 runner adds what identifies the run (notebook, task, seed, parameters, wall time)
 and seals it. Reading a record whose seal no longer matches is an error.
 Figures go to ``results/<preset>/figures/<notebook>-<task>-s<seed>-<name>.png``.
+What an unfinished run has done so far (``mbold.evaluate``'s kept goals) goes to
+``results/<preset>/progress/<stem>/`` until its record lands (``progress_dir``).
 """
 from __future__ import annotations
 
@@ -16,6 +18,13 @@ from mbold import cache
 def write_record(path, **metrics) -> dict:
     cache.atomic_write_json(Path(path), metrics)
     return metrics
+
+
+def progress_dir(results_dir, stem: str) -> Path:
+    """Where the run ``stem`` keeps its finished goals while it runs: the runner
+    clears it when the run's fingerprint, its upstream or the machine's kind changes,
+    and removes it once the record lands (``mbold.execution``)."""
+    return Path(results_dir) / "progress" / stem
 
 
 def read_records(results_dir, notebook: str | None = None) -> list[dict]:

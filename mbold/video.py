@@ -26,6 +26,7 @@ sigmoid), its own prediction otherwise.
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -374,8 +375,34 @@ def evaluate_prediction(learner: VideoLearner, dataset, split: str = "val", n: i
             "true": w["images"][:4, c:], "predicted": pred8[:4].cpu().numpy()}
 
 
-def from_record(dataset, record: dict, device: str = "auto") -> VideoLearner:
-    """The video model an a2 record planned with (from the cache; trained if missing)."""
+def digest(learner: VideoLearner) -> str:
+    """The SHA-256 of the model's weights (names and bytes, in ``state_dict`` order):
+    which model a run planned with."""
+    h = hashlib.sha256()
+    for name, value in learner.model.state_dict().items():
+        h.update(name.encode())
+        h.update(value.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()
+
+
+def check_shared(learner: VideoLearner, record: dict, what: str) -> None:
+    """An error when ``learner`` is not the model the a2 ``record`` planned with (its
+    ``video.digest``): with the cache gone, another kind of machine trains another
+    model from the same seed, and a run must not mix them. ``what`` names the record."""
+    want = record["video"].get("digest")
+    if want is not None and digest(learner) != want:
+        cpu = (record.get("machine") or {}).get("cpu", "another machine")
+        again = (f" (python -m mbold run --preset {record['preset']} --notebook a2_mpc --tasks {record['task']} "
+                 f"--seeds {record['seed']} --force)" if {"preset", "task", "seed"} <= set(record) else "")
+        raise RuntimeError(f"the video model here (sha256 {digest(learner)[:12]}) is not the one {what} planned "
+                           f"with (sha256 {want[:12]}, trained on {cpu}): this machine trained it again from the "
+                           f"same seed and got another one; run {what} again here first{again}")
+
+
+def from_record(dataset, record: dict, device: str = "auto", what: str = "the a2 record") -> VideoLearner:
+    """The video model an a2 record planned with (from the cache; trained if
+    missing), checked to be that model (``check_shared``)."""
     learner, _ = fit(dataset, VideoConfig(**record["video"]["config"]), seed=record["video"]["seed"],
                      device=device)
+    check_shared(learner, record, what)
     return learner

@@ -60,6 +60,8 @@ qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed,
 vcfg = nb.config("video_model")
 video_seed = 0  # one video model per task, shared by the seeds and by every cost that plans with it
 vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
+if seed != video_seed:  # the run of seed video_seed trained it first and planned with it
+    video.check_shared(vid, nb.read("a2_mpc", seed=video_seed), f"a2_mpc-{task}-s{video_seed}")
 video_seconds = float(vlog["seconds"].iloc[-1])
 inference_dtype = str(vid.inference_dtype).removeprefix("torch.")  # what the planner imagines in
 print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} parameters, "
@@ -134,7 +136,8 @@ if ev.replan_ablation and diagnoses:
     runs["mbold (replan every 13)"] = replace(cem_cfg, execute=13)
 outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
                                 limit=nb.eval_goals if cfg is cem_cfg else ev.replan_goals or nb.eval_goals,
-                                gifs=ev.n_gifs if cfg is cem_cfg else 0, gif_dir=nb.gif_dir("-mbold"))
+                                gifs=ev.n_gifs if cfg is cem_cfg else 0, gif_dir=nb.gif_dir("-mbold"),
+                                resume=nb.progress(f"mbold-execute{cfg.execute}"))
             for label, cfg in runs.items()}
 table = pd.DataFrame({k: {c: v[c] for c in ("success_rate", "n_goals", "mean_final_distance", "seconds_per_plan")}
                       for k, v in outcomes.items()}).T
@@ -164,12 +167,12 @@ ladder_goals = ev.ladder_goals if diagnoses else 0
 if ladder_goals:
     true_sim = SimulatorModel(task, render=False)
     ceiling = run_on_goals(task, true_sim.imagine, TrueCost(task), goals, cem_cfg, seed=seed, name="ceiling",
-                           env=env, limit=ladder_goals, observe=true_sim.observe)
+                           env=env, limit=ladder_goals, observe=true_sim.observe, resume=nb.progress("ceiling"))
     sim = SimulatorModel(task)
     sim_q = run_on_goals(task, sim.imagine, qdist.cost, goals, cem_cfg, seed=seed, name="mbold_true_model",
-                         env=env, limit=ladder_goals, observe=sim.observe)
+                         env=env, limit=ladder_goals, observe=sim.observe, resume=nb.progress("mbold_true_model"))
     sim_px = run_on_goals(task, sim.imagine, pixel_cost, goals, cem_cfg, seed=seed, name="pixel_true_model",
-                          env=env, limit=ladder_goals, observe=sim.observe)
+                          env=env, limit=ladder_goals, observe=sim.observe, resume=nb.progress("pixel_true_model"))
     same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:ladder_goals]
     ladder = {"goals": ladder_goals,
               "simulator_true_cost": {**summarise(ceiling["per_goal"]), "per_goal": ceiling["per_goal"]},
@@ -218,7 +221,7 @@ print("\n".join(said))
 # %%
 nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_distance=main["mean_final_distance"],
          seconds_per_plan=main["seconds_per_plan"], planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
-         video={"config": asdict(vcfg), "seed": video_seed, "train_seconds": video_seconds,
+         video={"config": asdict(vcfg), "seed": video_seed, "digest": video.digest(vid), "train_seconds": video_seconds,
                 "parameters": sum(p.numel() for p in vid.model.parameters()), "inference_dtype": inference_dtype,
                 "learning_curve": train.curve(vlog, "video/l1"),
                 "validation_curve": train.curve(vlog, "val/l1") if "val/l1" in vlog else None,

@@ -172,7 +172,8 @@ goal_stats
 # %%
 outcomes = {}
 for controller in (NoOp(), Scripted()):
-    rows = evaluate(task, controller, goals, env=env, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{controller.name}"))
+    rows = evaluate(task, controller, goals, env=env, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{controller.name}"),
+                    resume=nb.progress(controller.name))
     outcomes[controller.name] = {**summarise(rows), "per_goal": rows}
 table = pd.DataFrame({name: {"success rate": o["success_rate"], "mean final distance (m)": o["mean_final_distance"],
                              **({"success, every box within 5 cm": o["success_rate_every_box"]}

@@ -120,7 +120,8 @@ pd.DataFrame([throughput])
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir())
+rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+                resume=nb.progress("rig"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 table, mbold = nb.beside_references({"rig": rows})

@@ -126,7 +126,8 @@ runs, rows_of = {}, {}
 t0 = time.perf_counter()
 for reward, learner in learners.items():
     rows_of[reward] = evaluate(task, dreamer.DreamerPolicy(learner), goals, progress=True,
-                               gifs=ev.n_gifs if reward == "pixel_mse" else 0, gif_dir=nb.gif_dir())
+                               gifs=ev.n_gifs if reward == "pixel_mse" else 0, gif_dir=nb.gif_dir(),
+                               resume=nb.progress(f"dreamer-{reward}"))
     runs[reward] = {**summarise(rows_of[reward]), "per_goal": rows_of[reward], "config": asdict(configs[reward]),
                     "train_seconds": float(logs[reward]["seconds"].iloc[-1]),
                     "learning_curve": train.curve(logs[reward], "model/loss"),

@@ -75,7 +75,8 @@ err
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir())
+rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+                resume=nb.progress("gcbc"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 table, mbold = nb.beside_references({"gcbc": rows})

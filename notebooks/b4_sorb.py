@@ -114,7 +114,7 @@ graph_stats
 controller = sorb.SoRBPolicy(critic, graph, policy_net)
 t0 = time.perf_counter()
 rows = evaluate(task, controller, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
-                limit=nb.eval_goals)
+                limit=nb.eval_goals, resume=nb.progress("sorb"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
 g0 = goal(goals, 0)  # the first episode again (the same actions: GCBC and the simulator are deterministic)

@@ -82,7 +82,8 @@ table
 # %%
 runs = {}
 for name, ctrl in (("q_policy", qpolicy.QPolicy(q.eval(), seed=seed)), ("mbold_actor", qpolicy.ActorPolicy(mbold_q))):
-    rows = evaluate(task, ctrl, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"))
+    rows = evaluate(task, ctrl, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"),
+                    resume=nb.progress(name))
     runs[name] = {**summarise(rows), "per_goal": rows}
 main = compare.mbold_run(nb.read("a2_mpc"))
 n = main["n_goals"]

@@ -21,9 +21,9 @@ from mbold.study import ROOT, Study
 KNOWN_STALE = {"cpu": "they were made with one seed and the planners on the first 20 test goals, before the preset "
                       "ran every main-table method on all 100 goals and three seeds; the preset's clean-cache run "
                       "remakes them",
-               "paper-dry": "its a2 and tables records were made before the a2 notebook's diagnostic seeds and the "
-                            "tables' paired comparisons; `python -m mbold run --preset paper-dry --notebook a2_mpc "
-                            "tables` remakes them"}
+               "paper-dry": "its records were made before the notebooks kept each finished goal to resume from "
+                            "(a3, a2, b1-b4, c3), a2's diagnostic seeds and the tables' paired comparisons; "
+                            "`python -m mbold run --preset paper-dry` remakes them"}
 
 
 def committed_presets() -> list[str]:

@@ -748,6 +748,35 @@ def test_a_killed_workers_run_is_run_again_and_recorded_once(root, tmp_path):
     assert not study.status(study.plan("smoke", ["a3_environments"], tasks=["reach"]))["a3_environments-reach-s0"]
 
 
+def test_a_stopped_run_goes_on_from_its_last_finished_goal(root, tmp_path, smoke):
+    """The a3 notebook's scripted controller kills its Dask worker as it meets goal 2
+    the first time; the run, given to a worker again, does not play goals 0 and 1
+    again, records the outcomes of the smoke run, which was never stopped, and
+    leaves no progress behind."""
+    played = tmp_path / "played"
+    src = root / "notebooks" / "a3_environments.py"
+    text = src.read_text()
+    cut = text.index("# %%", text.index('# %% tags=["parameters"]') + 5)
+    stop = (f"# %%\nimport os, pathlib, signal\nfrom mbold.policies import scripted as _s\n"
+            f"_p, _reset = pathlib.Path({str(played)!r}), _s.Scripted.reset\n"
+            "def _stopping(self, env, goal):\n"
+            "    seen = _p.read_text().split() if _p.exists() else []\n"
+            "    _p.write_text(' '.join(seen + [str(goal['index'])]))\n"
+            "    if goal['index'] == 2 and '2' not in seen:\n"
+            "        os.kill(os.getppid(), signal.SIGKILL)\n        os._exit(1)\n"
+            "    _reset(self, env, goal)\n"
+            "_s.Scripted.reset = _stopping\n\n")
+    src.write_text(text[:cut] + stop + text[cut:])
+    study = Study(root, results=root / "results")
+    [rec] = study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, jobs=2)
+    n = len(rec["controllers"]["scripted"]["per_goal"])
+    assert played.read_text().split() == [str(i) for i in (0, 1, 2, *range(2, n))]
+    for name in ("scripted", "noop"):
+        assert rec["controllers"][name]["per_goal"] == \
+            smoke[1]["a3_environments", "reach"]["controllers"][name]["per_goal"], name
+    assert not (root / "results" / "smoke" / "progress" / "a3_environments-reach-s0").exists()
+
+
 def test_jobs_must_be_a_positive_integer(root):
     with pytest.raises(StudyError, match="jobs must be a positive integer, got 0"):
         Study(root).run("smoke", jobs=0)

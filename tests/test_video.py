@@ -153,3 +153,27 @@ def test_validate_every_must_be_a_multiple_of_log_every():
 
     with pytest.raises(ValueError, match="validate_every"):
         VideoConfig(log_every=50, validate_every=120)
+
+
+def test_a_run_refuses_a_video_model_other_than_the_one_its_a2_record_planned_with():
+    """``from_record`` gives back the model its record planned with, known by the
+    weights' digest; a model trained from another seed (what another kind of machine
+    trains from the same one) is refused, naming the record and where it was trained."""
+    from dataclasses import asdict
+
+    import pytest
+
+    from mbold import video
+
+    ds = KeyedDataset()
+    cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=2, sampling_k=2.0, precision="float32")
+    planned, _ = video.fit(ds, cfg, device="cpu", progress=False)
+    record = {"video": {"config": asdict(cfg), "seed": 0, "digest": video.digest(planned)},
+              "machine": {"cpu": "Some CPU"}, "preset": "cpu", "task": "reach", "seed": 0}
+    assert video.digest(video.from_record(ds, record, device="cpu")) == record["video"]["digest"]
+    other, _ = video.fit(ds, cfg, seed=1, device="cpu", progress=False)
+    assert video.digest(other) != record["video"]["digest"]
+    with pytest.raises(RuntimeError, match=r"not the one a2_mpc-reach-s0 planned with .*trained on Some CPU.*"
+                                           r"--preset cpu --notebook a2_mpc --tasks reach --seeds 0 --force"):
+        video.check_shared(other, record, "a2_mpc-reach-s0")
+    video.check_shared(other, {"video": {"seed": 0}}, "an older record")  # no digest: nothing to check

@@ -268,7 +268,9 @@ class SawyerTask(SawyerMocapBase):
         gym.Env.reset(self, seed=seed)
         self.steps = 0
         options = options or {}
-        if "state" in options:
+        if "state" in options:  # from a stored state on fresh data: what ran before does not matter
+            mujoco.mj_resetData(self.model, self.data)
+            self.reset_mocap_welds()
             self.set_state_vector(options["state"])
         else:
             self._random_start()

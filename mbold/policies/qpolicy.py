@@ -85,11 +85,14 @@ class QPolicy:
     name = "q_policy"
 
     def __init__(self, q: QShooting, n_actions: int | None = None, seed: int = 0):
-        self.q, self.n = q, n_actions or q.cfg.shooting_actions
-        self.generator = torch.Generator(device=q.device).manual_seed(seed)
+        self.q, self.n, self.seed, self.episode = q, n_actions or q.cfg.shooting_actions, seed, -1
+        self.generator = torch.Generator(device=q.device)
 
     def reset(self, env, goal: dict) -> None:
         self.goal = torch.as_tensor(goal["goal_image"], device=self.q.device)[None]
+        # the goal's index (else the episode's) and the seed draw the episode's actions
+        self.episode = goal.get("index", self.episode + 1)
+        self.generator.manual_seed(int(np.random.SeedSequence([self.seed, self.episode]).generate_state(1)[0]))
 
     @torch.no_grad()
     def act(self, obs, info) -> np.ndarray:
