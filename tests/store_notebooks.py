@@ -1,6 +1,6 @@
 """Stores the executed smoke notebooks that the nbval tests compare against.
 
-Runs the a3 and a1 notebooks of the smoke preset for every task through the
+Runs the a3 and a1 notebooks of the smoke preset for every task (seed 0) through the
 study's runner, into ``results/nbval/`` (ignored by git) with an empty cache and
 one thread, and copies each executed notebook to ``tests/notebooks/`` with a
 first cell that moves the kernel to the checkout's root (nbval starts it in the
@@ -33,7 +33,7 @@ def main() -> None:
 
     results = ROOT / "results" / "nbval"
     shutil.rmtree(results, ignore_errors=True)
-    Study(results=results).run("smoke", list(NOTEBOOKS), progress=False)
+    Study(results=results).run("smoke", list(NOTEBOOKS), seeds=[0], progress=False)
     out = ROOT / "tests" / "notebooks"
     out.mkdir(exist_ok=True)
     for old in out.glob("*.ipynb"):
