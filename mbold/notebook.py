@@ -118,8 +118,7 @@ class Session:
         from mbold.planning import CEMConfig
 
         a2 = self.read("a2_mpc")
-        return (a2, video.from_record(self.dataset, a2, device=self.device, what=f"a2_mpc-{self.task}-s{self.seed}"),
-                CEMConfig(**a2["planner"]))
+        return a2, video.from_record(self.dataset, a2, device=self.device), CEMConfig(**a2["planner"])
 
     def plan(self, cost, name: str, gif_suffix: str = "", gifs: int | None = None, **kw) -> dict:
         """CEM with MBOLD's video model and planner and ``cost`` on the goals the study

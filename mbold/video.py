@@ -385,24 +385,24 @@ def digest(learner: VideoLearner) -> str:
     return h.hexdigest()
 
 
-def check_shared(learner: VideoLearner, record: dict, what: str) -> None:
+def check_shared(learner: VideoLearner, record: dict) -> None:
     """An error when ``learner`` is not the model the a2 ``record`` planned with (its
     ``video.digest``): with the cache gone, another kind of machine trains another
-    model from the same seed, and a run must not mix them. ``what`` names the record."""
-    want = record["video"].get("digest")
-    if want is not None and digest(learner) != want:
-        cpu = (record.get("machine") or {}).get("cpu", "another machine")
-        again = (f" (python -m mbold run --preset {record['preset']} --notebook a2_mpc --tasks {record['task']} "
-                 f"--seeds {record['seed']} --force)" if {"preset", "task", "seed"} <= set(record) else "")
-        raise RuntimeError(f"the video model here (sha256 {digest(learner)[:12]}) is not the one {what} planned "
-                           f"with (sha256 {want[:12]}, trained on {cpu}): this machine trained it again from the "
-                           f"same seed and got another one; run {what} again here first{again}")
+    model from the same seed, and a run must not mix them."""
+    want, have = record["video"].get("digest"), digest(learner)
+    if want is not None and have != want:
+        task, seed = record["task"], record["seed"]
+        raise RuntimeError(f"the video model here (sha256 {have[:12]}) is not the one a2_mpc-{task}-s{seed} planned "
+                           f"with (sha256 {want[:12]}, trained on {record['machine']['cpu']}): this machine trained "
+                           f"it again from the same seed and got another one; run that a2 again here first "
+                           f"(python -m mbold run --preset {record['preset']} --notebook a2_mpc --tasks {task} "
+                           f"--seeds {seed} --force)")
 
 
-def from_record(dataset, record: dict, device: str = "auto", what: str = "the a2 record") -> VideoLearner:
+def from_record(dataset, record: dict, device: str = "auto") -> VideoLearner:
     """The video model an a2 record planned with (from the cache; trained if
     missing), checked to be that model (``check_shared``)."""
     learner, _ = fit(dataset, VideoConfig(**record["video"]["config"]), seed=record["video"]["seed"],
                      device=device)
-    check_shared(learner, record, what)
+    check_shared(learner, record)
     return learner

@@ -61,7 +61,7 @@ vcfg = nb.config("video_model")
 video_seed = 0  # one video model per task, shared by the seeds and by every cost that plans with it
 vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
 if seed != video_seed:  # the run of seed video_seed trained it first and planned with it
-    video.check_shared(vid, nb.read("a2_mpc", seed=video_seed), f"a2_mpc-{task}-s{video_seed}")
+    video.check_shared(vid, nb.read("a2_mpc", seed=video_seed))
 video_seconds = float(vlog["seconds"].iloc[-1])
 inference_dtype = str(vid.inference_dtype).removeprefix("torch.")  # what the planner imagines in
 print(f"video model: {sum(p.numel() for p in vid.model.parameters()):,} parameters, "

@@ -175,5 +175,5 @@ def test_a_run_refuses_a_video_model_other_than_the_one_its_a2_record_planned_wi
     assert video.digest(other) != record["video"]["digest"]
     with pytest.raises(RuntimeError, match=r"not the one a2_mpc-reach-s0 planned with .*trained on Some CPU.*"
                                            r"--preset cpu --notebook a2_mpc --tasks reach --seeds 0 --force"):
-        video.check_shared(other, record, "a2_mpc-reach-s0")
-    video.check_shared(other, {"video": {"seed": 0}}, "an older record")  # no digest: nothing to check
+        video.check_shared(other, record)
+    video.check_shared(other, {"video": {"seed": 0}})  # an older record, with no digest: nothing to check
