@@ -64,6 +64,22 @@ class Records:
                                  f"{', '.join(again)} ran again since it ran" if again else "")
         return out
 
+    def kept(self, run: Run) -> str:
+        """What a stopped run of ``run`` has kept to resume from (``mbold.execution``),
+        in words: each evaluation's finished goals and the machine they were played on;
+        "" when nothing is kept."""
+        from mbold import results
+
+        folder = results.progress_dir(self.results / run.preset, run.stem)
+        key = read_json(folder / "key.json") or {}
+        counts = {p.stem: len((read_json(p) or {}).get("entries", ())) for p in sorted(folder.glob("*.json"))
+                  if p.name != "key.json"}
+        counts = {k: n for k, n in counts.items() if n}
+        if not counts:
+            return ""
+        return (", ".join(f"{k} {n} goals" for k, n in counts.items())
+                + f" kept on {(key.get('machine') or {}).get('cpu', 'an unknown machine')}")
+
     def previous_wall_seconds(self, run: Run) -> float | None:
         """How long the run took when it last ran: its record, even if out of date,
         else, with results elsewhere (``--results``), the checkout's own record of it

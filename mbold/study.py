@@ -195,8 +195,9 @@ def main(argv=None) -> int:
             study = Study(results=args.results)
             runs = study.plan(args.preset)
             state = study.status(runs)
-            for stem, why in state.items():
-                print(f"done  {stem}" if not why else f"todo  {stem}  ({why})")
+            for run in runs:
+                why, kept = state[run.stem], study.records.kept(run)
+                print(f"done  {run.stem}" if not why else f"todo  {run.stem}  ({why}{'; ' + kept if kept else ''})")
             todo = [r for r in runs if state[r.stem]]
             if todo:
                 print(budget.estimate(study, todo, jobs=1).line() + " (one run at a time)")

@@ -381,6 +381,14 @@ def test_cli_plan_says_why(root, capsys, monkeypatch):
     out = root / "results"
     assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
     assert "todo  a3_environments-reach-s0  (no record)" in capsys.readouterr().out
+    # what a stopped run kept to resume from
+    kept = out / "smoke" / "progress" / "a2_mpc-push-s1"
+    kept.mkdir(parents=True)
+    (kept / "key.json").write_text(json.dumps({"machine": {"cpu": "Some CPU"}}))
+    (kept / "mbold-execute6.json").write_text(json.dumps({"what": {}, "entries": [{}, {}, {}]}))
+    (kept / "ceiling.json").write_text(json.dumps({"what": {}, "entries": []}))
+    assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
+    assert "todo  a2_mpc-push-s1  (no record; mbold-execute6 3 goals kept on Some CPU)" in capsys.readouterr().out
 
 
 def test_a_failed_rerun_keeps_the_previous_record(root):
