@@ -41,9 +41,9 @@ test-float32-avx2: export MBOLD_FLOAT32_AVX2 = 1
 test-float32-avx2: system
 	$(PYTEST) $(NBVAL) $(NUMERIC) tests/notebooks
 
-# JupyterLab on the study from the same locked environment (mbold/lab.py)
+# JupyterLab on the study from the same locked environment (mbold/study/lab.py)
 lab: env
-	$(BIN)/python -m mbold.lab $(LAB_ARGS)
+	$(BIN)/python -m mbold.study.lab $(LAB_ARGS)
 
 # the study's website from the committed results of PRESET (docs/build.py), into build/site;
 # docs-check opens every page in headless Chromium (Debian's chromium package)

@@ -9,8 +9,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from mbold import bench
-from mbold.data import EPISODE_STEPS, CollectConfig, collect
+from mbold.report import bench
+from mbold.data.dataset import EPISODE_STEPS, CollectConfig, collect
 from mbold.envs import TASKS
 
 

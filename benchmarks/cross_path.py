@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mbold import stats  # noqa: E402
+from mbold.analysis import stats  # noqa: E402
 
 
 def record(folder: Path, notebook: str, task: str) -> dict:
@@ -107,7 +107,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "benchmarks" / "cross_path.json")
     args = ap.parse_args()
     out = compare(args.ours, args.reference)
-    from mbold import cache
+    from mbold.core import cache
 
     cache.atomic_write_json(args.out, out)
     d = out["data"]

@@ -1,11 +1,11 @@
 """The CPU the runner's Dask cluster takes from the runs it executes: a local
-cluster of two one-thread workers (``mbold.scheduler.client``, as ``--jobs 2``
+cluster of two one-thread workers (``mbold.study.scheduler.client``, as ``--jobs 2``
 makes it), each worker busy with a task that sleeps, and the CPU seconds of the
 scheduler, nanny and worker processes over that time, as a share of one core:
 
 - baseline: Dask's own settings for the worker profiler (samples each worker's
   threads every 10 ms) and the event loops' tick (every 20 ms);
-- ours: the runner's (``mbold.scheduler.CONFIG``: profiler off, tick every 1 s).
+- ours: the runner's (``mbold.study.scheduler.CONFIG``: profiler off, tick every 1 s).
 
 On the 2-core machine every share of a core the cluster takes is taken from the
 two runs. Each case runs in its own process (Dask reads its settings once).
@@ -27,7 +27,7 @@ def worker(case: str, seconds: float) -> float:
     """Percent of one core the cluster's processes used while its workers slept."""
     import psutil
 
-    from mbold import scheduler
+    from mbold.study import scheduler
 
     if case == "dask_defaults":
         scheduler.CONFIG = {k: v for k, v in scheduler.CONFIG.items() if k not in QUIET}
@@ -51,7 +51,7 @@ def main() -> None:
     if args.worker:
         print(worker(args.worker, args.seconds))
         return
-    from mbold import bench
+    from mbold.report import bench
 
     share = {}
     for case in CASES:
@@ -62,7 +62,7 @@ def main() -> None:
     rec = bench.write(args.out, share["runner"], share["dask_defaults"], "percent of one core",
                       cases=share, seconds=args.seconds, workers=2,
                       note="the scheduler, nanny and worker processes of a 2-worker local cluster whose workers "
-                           "sleep; ours: mbold.scheduler.CONFIG, baseline: Dask's profiler and tick settings")
+                           "sleep; ours: mbold.study.scheduler.CONFIG, baseline: Dask's profiler and tick settings")
     print(json.dumps({k: rec[k] for k in ("ours", "baseline", "ratio")}))
 
 

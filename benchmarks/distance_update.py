@@ -28,7 +28,8 @@ import mbold  # noqa: F401  (before torch: its thread settings)
 import numpy as np
 import torch
 
-from mbold import bench, nets
+from mbold.report import bench
+from mbold.learning import nets
 from mbold.distances.qfunction import QConfig, QDistance, to_tensors
 
 SAME_MATH = {"action_join": "features", "image_range": "unit", "cql_gap": "density"}

@@ -14,9 +14,9 @@ import mbold  # noqa: F401  (before torch: its thread settings)
 import numpy as np
 import torch
 
-from mbold import bench
-from mbold.notebook import Session
-from mbold.video import VideoConfig, VideoLearner
+from mbold.report import bench
+from mbold.study.session import Session
+from mbold.planning.video import VideoConfig, VideoLearner
 
 SAMPLES = 200  # Table 3: sequences per CEM iteration
 

@@ -31,11 +31,11 @@ def worker(kind: str, data: Path, threads: int) -> float:
     import torch
 
     torch.set_num_threads(threads)
-    from mbold import video
-    from mbold.data import Dataset
+    from mbold.planning import video
+    from mbold.data.dataset import Dataset
     from mbold.distances import qfunction
-    from mbold.goals import GoalSampler
-    from mbold.planning import CEMConfig, CEMPlanner
+    from mbold.data.goals import GoalSampler
+    from mbold.planning.cem import CEMConfig, CEMPlanner
 
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -68,7 +68,7 @@ def worker(kind: str, data: Path, threads: int) -> float:
 
 def launch(kind: str, data: Path, threads: int, n: int) -> list[float]:
     """``n`` workers at once, each timing ``kind`` with ``threads`` threads."""
-    from mbold import bench
+    from mbold.report import bench
 
     cmd = [sys.executable, __file__, "--worker", kind, "--data", str(data), "--threads", str(threads)]
     return bench.launch(cmd, n, f"{kind} worker")
@@ -85,8 +85,8 @@ def main() -> None:
     if args.worker:
         print(json.dumps(worker(args.worker, Path(args.data), args.threads)))
         return
-    from mbold import bench
-    from mbold.data import CollectConfig, collect
+    from mbold.report import bench
+    from mbold.data.dataset import CollectConfig, collect
 
     cores = os.cpu_count() or 1
     if not 1 < args.jobs <= cores:

@@ -44,12 +44,12 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from mbold import bench
+from mbold.report import bench
 from mbold.distances.qfunction import QDistance
-from mbold.notebook import ROOT, Session
-from mbold.planning import CEMConfig, CEMPlanner, SimulatorModel, pixel_cost
-from mbold.train import fast_dtype
-from mbold.video import VideoConfig, VideoLearner
+from mbold.study.session import ROOT, Session
+from mbold.planning.cem import CEMConfig, CEMPlanner, SimulatorModel, pixel_cost
+from mbold.learning.train import fast_dtype
+from mbold.planning.video import VideoConfig, VideoLearner
 
 PATHS = {"default": "0", "float32_avx2": "1"}  # path -> MBOLD_FLOAT32_AVX2
 BUSY = "import torch\ntorch.set_num_threads(1)\na = torch.rand(1024, 1024)\nwhile True:\n    a @ a\n"
@@ -166,12 +166,13 @@ def trained_fidelity(task: str, steps: int = 5) -> dict:
     """The inference dtype against float32 on the cpu preset's trained models of ``task``."""
     from scipy.stats import spearmanr
 
-    from mbold import results, video
-    from mbold.data import collect
+    from mbold.study import records
+    from mbold.planning import video
+    from mbold.data.dataset import collect
     from mbold.distances import qfunction
 
-    a2 = results.read_record(ROOT / "results" / "cpu", "a2_mpc", task, 0)
-    a1 = results.read_record(ROOT / "results" / "cpu", "a1_distance", task, 0)
+    a2 = records.read_record(ROOT / "results" / "cpu", "a2_mpc", task, 0)
+    a1 = records.read_record(ROOT / "results" / "cpu", "a1_distance", task, 0)
     ds = collect(Session("a2_mpc", task, 0, "cpu").dataset)
     vid = video.from_record(ds, a2)
     q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=0)

@@ -2,8 +2,8 @@
 planner seed, for one of two planners:
 
 - ``ceiling`` (default): CEM of Table 3 with the true simulator as its model and the
-  success check's own distance as its cost (``planning.SimulatorModel(render=False)``,
-  ``planning.TrueCost``), what the planner can do at best;
+  success check's own distance as its cost (``cem.SimulatorModel(render=False)``,
+  ``cem.TrueCost``), what the planner can do at best;
 - ``mbold``: MBOLD itself, the preset's video model and Q-distance (``--results R``
   holds the preset's a1_distance records), whose choices meet the model's errors:
   executing the single cheapest sample picks the one whose cost the model errs
@@ -11,7 +11,7 @@ planner seed, for one of two planners:
 
 The configurations:
 
-- ``past_the_end``: textbook CEM (``planning.CLASSIC``) that always imagines 13
+- ``past_the_end``: textbook CEM (``cem.CLASSIC``) that always imagines 13
   steps, so late plans score states after the episode's end;
 - ``classic``: the same, never imagining past the episode's last step;
 - ``classic+<option>``: one of the release's choices (``planning.RELEASE``) on it;
@@ -33,8 +33,8 @@ import argparse
 import json
 from pathlib import Path
 
-from mbold.envs.testgoals import GoalConfig, load_or_make
-from mbold.planning import CLASSIC, RELEASE, CEMConfig, SimulatorModel, TrueCost, run_on_goals
+from mbold.data.testgoals import GoalConfig, load_or_make
+from mbold.planning.cem import CLASSIC, RELEASE, CEMConfig, SimulatorModel, TrueCost, run_on_goals
 
 
 def configs() -> dict:
@@ -55,7 +55,7 @@ def planner(name: str, task: str, results_dir: str | None, preset: str):
         return sim.imagine, TrueCost(task), sim.observe, load_or_make(GoalConfig(task=task))
     if results_dir is None:
         raise SystemExit("planner_options.py: --planner mbold needs --results, the preset's results folder")
-    from mbold import bench
+    from mbold.report import bench
 
     nb, qdist, vid = bench.preset_mbold(task, preset, results_dir)
     return vid.imagine, qdist.cost, None, nb.goals
@@ -72,7 +72,9 @@ def main() -> None:
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1]
                                          / "results/benchmarks/planner_options.json"))
     args = ap.parse_args()
-    from mbold import bench, cache, compare
+    from mbold.report import bench
+    from mbold.core import cache
+    from mbold.analysis import compare
 
     rows = []
     for task in args.tasks:

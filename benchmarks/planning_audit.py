@@ -1,7 +1,7 @@
 """Why a planner with the video model misses goals that the same planner with the
 true simulator reaches (the ladder's rungs (iii) and (ii)): MBOLD's episodes on one
 preset's first ``--goals`` test goals (20 by default), each call the planner makes to the video model
-audited against the simulator (``planning.audit_on_goals``). Per task: the
+audited against the simulator (``cem.audit_on_goals``). Per task: the
 episodes' outcomes (the same as MBOLD's unaudited run), and, per CEM iteration, per
 replanning step and by outcome, the Spearman correlation of the learned distance on
 the imagined and on the real final frames of the planner's samples, how often the
@@ -26,9 +26,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def audit(task: str, preset: str, results_dir: str, seed: int, goals: int) -> dict:
-    from mbold import bench
+    from mbold.report import bench
     from mbold.envs import make
-    from mbold.planning import audit_on_goals
+    from mbold.planning.cem import audit_on_goals
 
     nb, qdist, vid = bench.preset_mbold(task, preset, results_dir, seed)
     env, t0 = make(task), time.perf_counter()
@@ -50,7 +50,9 @@ def main() -> None:
     args = ap.parse_args()
     from filelock import FileLock
 
-    from mbold import bench, cache, compare
+    from mbold.report import bench
+    from mbold.core import cache
+    from mbold.analysis import compare
 
     out = Path(args.out)
     for task in args.tasks:

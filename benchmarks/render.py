@@ -16,8 +16,8 @@ import mbold  # noqa: F401
 import mujoco
 import numpy as np
 
-from mbold import bench
-from mbold.data import CollectConfig, random_episode
+from mbold.report import bench
+from mbold.data.dataset import CollectConfig, random_episode
 from mbold.envs import TASKS, make
 from mbold.envs.render import Camera
 from mbold.envs.sawyer import CAMERA, build_spec

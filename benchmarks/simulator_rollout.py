@@ -1,4 +1,4 @@
-"""The ladder's simulator rungs (``planning.SimulatorModel``): one CEM iteration's 200
+"""The ladder's simulator rungs (``cem.SimulatorModel``): one CEM iteration's 200
 sequences of 13 steps replayed from the same state, as MuJoCo's native rollout
 (``SawyerEnv.rollout``, what the rungs use) against stepping each sequence through
 ``simulate`` in Python (the baseline), per task: the physics alone (rung (i), which
@@ -13,7 +13,7 @@ from pathlib import Path
 import mbold  # noqa: F401  (before mujoco: the EGL backend)
 import numpy as np
 
-from mbold import bench
+from mbold.report import bench
 from mbold.envs import TASKS, make
 
 

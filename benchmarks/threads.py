@@ -71,7 +71,7 @@ def main() -> None:
     if args.worker:
         print(worker(args.worker, args.updates))
         return
-    from mbold import bench
+    from mbold.report import bench
 
     seconds = {"idle": {c: timed(c, args.updates) for c in CASES}}
     stop = mp.Event()

@@ -1,5 +1,5 @@
 """Time of one update of every learner of the study, in float32 and under bfloat16
-autocast (``precision``, ``mbold.train.autocast``), in the same run, on real data
+autocast (``precision``, ``mbold.learning.train.autocast``), in the same run, on real data
 (a 60-episode pushing dataset collected here), at the cpu preset's batch sizes and
 network sizes, one thread per process:
 
@@ -36,11 +36,12 @@ LOSS = {"q_distance": "critic/bellman", "q_shooting": "critic/bellman", "sorb": 
 
 def make(kind: str, precision: str, data: Path):
     """(learner, batch function) of ``kind`` at the cpu preset's sizes."""
-    from mbold import goals, video
-    from mbold.data import Dataset
+    from mbold.data import goals
+    from mbold.planning import video
+    from mbold.data.dataset import Dataset
     from mbold.distances import qfunction, temporal, vae
     from mbold.policies import gcbc, qpolicy, sorb
-    from mbold.notebook import Session
+    from mbold.study.session import Session
 
     ds = Dataset(data)
     if kind == "video":
@@ -96,7 +97,7 @@ def worker(kind: str, precision: str, data: Path, mode: str) -> dict:
 
 
 def launch(kind: str, precision: str, data: Path, mode: str, n: int = 1) -> list[dict]:
-    from mbold import bench
+    from mbold.report import bench
 
     cmd = [sys.executable, __file__, "--worker", kind, "--precision", precision, "--data", str(data),
            "--mode", mode]
@@ -118,9 +119,9 @@ def main() -> None:
     import mbold  # noqa: F401
     import torch
 
-    from mbold import bench
-    from mbold.data import CollectConfig, collect
-    from mbold.train import fast_dtype
+    from mbold.report import bench
+    from mbold.data.dataset import CollectConfig, collect
+    from mbold.learning.train import fast_dtype
 
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:

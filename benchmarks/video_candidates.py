@@ -5,7 +5,7 @@ and is measured, per task, by
 
 - its closed-loop validation curve (``video.closed_loop`` every ``validate_every``
   updates) and its PSNR and SSIM per predicted step (``video.evaluate_prediction``);
-- how it ranks CEM's samples against the simulator (``planning.ranking_agreement``,
+- how it ranks CEM's samples against the simulator (``cem.ranking_agreement``,
   the preset's ``ranking_starts`` validation start states);
 - MBOLD and Visual Foresight with it on the first ``--goals`` test goals (20 by
   default): success with its Wilson interval, the paired difference of MBOLD
@@ -47,7 +47,8 @@ def warm_start(ds, base, cfg, seed: int, device: str) -> str | None:
     """Start ``cfg``'s run from the longest finished run, of the iteration counts the
     candidates over ``base`` (the preset's config) train for, that differs from it
     only in fewer ``iterations`` (``train.continue_from``); returns that run's folder."""
-    from mbold import train, video
+    from mbold.learning import train
+    from mbold.planning import video
 
     target = video.run_dir(ds, cfg, seed, device, make=False)
     counts = {c.get("iterations", base.iterations) for c in CANDIDATES.values()}
@@ -61,8 +62,8 @@ def warm_start(ds, base, cfg, seed: int, device: str) -> str | None:
 def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int):
     """The candidate's video model (trained, or from the cache), the notebook session
     it was made in, and the finished run it continued (or None)."""
-    from mbold import video
-    from mbold.notebook import Session
+    from mbold.planning import video
+    from mbold.study.session import Session
 
     nb = Session("a2_mpc", task, seed, preset, results_dir)
     ds = nb.dataset
@@ -75,10 +76,11 @@ def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int
 
 def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str, seed: int,
             resumed: str | None = None, goals_planned: int = 20) -> dict:
-    from mbold import train, video
+    from mbold.learning import train
+    from mbold.planning import video
     from mbold.distances import qfunction
     from mbold.envs import make
-    from mbold.planning import pixel_cost, ranking_agreement, run_on_goals
+    from mbold.planning.cem import pixel_cost, ranking_agreement, run_on_goals
 
     nb, cfg, vid, vlog, _ = trained(task, overrides, preset, results_dir, seed)
     ds, goals, ev = nb.dataset, nb.goals, nb.evaluation
@@ -123,7 +125,9 @@ def main() -> None:
     args = ap.parse_args()
     from filelock import FileLock
 
-    from mbold import bench, cache, compare
+    from mbold.report import bench
+    from mbold.core import cache
+    from mbold.analysis import compare
 
     out, first = Path(args.out), next(iter(CANDIDATES))
     for task in args.tasks:

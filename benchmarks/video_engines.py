@@ -23,9 +23,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import bench
-from mbold.notebook import Session
-from mbold.video import VideoConfig, VideoModel
+from mbold.report import bench
+from mbold.study.session import Session
+from mbold.planning.video import VideoConfig, VideoModel
 
 BATCH = 200  # Table 3: samples per CEM iteration
 NAMES = ("frame", "action", "first", "h2", "c2", "h3", "c3")

@@ -28,9 +28,10 @@ def main() -> None:
     args = ap.parse_args()
     from video_candidates import CANDIDATES
 
-    from mbold import bench, cache
-    from mbold.notebook import Session
-    from mbold.video import VideoLearner
+    from mbold.report import bench
+    from mbold.core import cache
+    from mbold.study.session import Session
+    from mbold.planning.video import VideoLearner
 
     torch.set_num_threads(1)
     base = Session("a2_mpc", "push", 0, args.preset).config("video_model")

@@ -119,12 +119,12 @@ def cross_path(path: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-BENCHMARKS = {"train_step": train_step, "cross_path": cross_path}  # the website's own; the rest are mbold.bench.TABLES
+BENCHMARKS = {"train_step": train_step, "cross_path": cross_path}  # the website's own; the rest are mbold.report.bench.TABLES
 
 
 def benchmark(name: str, path: Path) -> str:
     """The table of the benchmark ``name`` (``<!-- benchmark: name -->``) from its JSON ``path``."""
-    from mbold import bench
+    from mbold.report import bench
 
     if name in BENCHMARKS:
         return BENCHMARKS[name](path)

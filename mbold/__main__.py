@@ -1,5 +1,5 @@
 import sys
 
-from mbold.study import main
+from mbold.study.runner import main
 
 sys.exit(main())

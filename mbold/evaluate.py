@@ -10,44 +10,13 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mbold import settings
+from mbold.core import cache
+from mbold.data.testgoals import count, goal
 from mbold.envs import goal_distance, is_success, make
-from mbold.envs.testgoals import count, goal
-
-
-@dataclass
-class Evaluation:
-    """What a notebook measures and shows beside its method's settings; each notebook
-    reads the fields its declaration names (``mbold.notebooks.NOTEBOOK``)."""
-
-    eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
-    n_gifs: int = 3  # episode GIFs
-    workers: int = 0  # a3: collection processes (0: one per core)
-    video_eval_windows: int = 128  # a2: validation windows for the video model's PSNR and SSIM
-    replan_ablation: bool = True  # a2: also plan every 13 steps (A.2's ablation)
-    replan_goals: int | None = None  # a2: goals the replanning ablation plans on (None: the study's eval_goals)
-    ladder_goals: int = 20  # a2: goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
-    ranking_starts: int = 8  # a2: validation start states where the model's ranking of CEM's samples meets the simulator's
-    diagnostic_seeds: tuple | None = None  # a2: the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
-    curve_every: int = 50  # b2: updates between learning-curve evaluations (a multiple of the log's)
-    curve_goals: int = 20  # b2: test goals each learning-curve evaluation acts on
-    hand_reward: bool = True  # b2: on reaching, also B.2's end-effector distance reward
-
-    def __post_init__(self):
-        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals",
-                                         "replan_goals"),
-                       at_least_0=("n_gifs", "workers", "ladder_goals", "ranking_starts"))
-        if any(type(s) is not int for s in self.diagnostic_seeds or ()):
-            raise ValueError(f"Evaluation.diagnostic_seeds must be a list of integer seeds, got {self.diagnostic_seeds!r}")
-
-    def diagnoses(self, seed: int) -> bool:
-        """Whether the run of ``seed`` also runs a2's diagnostics (``diagnostic_seeds``)."""
-        return self.diagnostic_seeds is None or seed in self.diagnostic_seeds
 
 
 def episode_outcome(task: str, final: dict, g: dict) -> dict:
@@ -129,8 +98,6 @@ class Kept:
             self.entries = saved["entries"]
 
     def add(self, entry: dict) -> None:
-        from mbold import cache
-
         self.entries.append(entry)
         if self.path is not None:
             cache.atomic_write_json(self.path, {"what": self.what, "entries": self.entries})
@@ -151,8 +118,6 @@ def summarise(rows: list[dict]) -> dict:
 def write_gif(path: Path, frames, goal_image, scale: int = 3) -> None:
     """An episode as a GIF: each real frame beside the goal image, upscaled."""
     import imageio.v3 as iio
-
-    from mbold import cache
 
     pad = np.full((goal_image.shape[0], 2, 3), 255, np.uint8)
     pics = [np.kron(np.concatenate([f, pad, goal_image], 1), np.ones((scale, scale, 1), np.uint8))

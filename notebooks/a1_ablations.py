@@ -30,15 +30,16 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
 ablations: dict | None = None  # which of A.1's ablations (mbold.distances.qfunction.Ablations)
-evaluation: dict | None = None  # validation pairs, GIFs per variant (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs, GIFs per variant (mbold.study.manifest.Evaluation)
 
 # %%
 import pandas as pd
 
-from mbold import compare, train
+from mbold.analysis import compare
+from mbold.learning import train
 from mbold.distances import diagnostics, qfunction
 from mbold.evaluate import summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 
 nb = Session("a1_ablations", task, seed, preset, results_dir, record_path, study=study, ablations=ablations,
              evaluation=evaluation)
@@ -82,7 +83,7 @@ table
 # ## Beside the paper
 # Door sliding: 41% without CQL against 58% with it; the two reward schemes within
 # one standard deviation. The sentences above judge both on this run's goals by
-# `mbold.stats`' rule (a paired difference's 95% interval); the tables notebook
+# `mbold.analysis.stats`' rule (a paired difference's 95% interval); the tables notebook
 # judges them on every seed's goals.
 
 # %%

@@ -34,7 +34,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): the dataset, the device
 method: dict | None = None  # the Q-distance (mbold.distances.qfunction.QConfig: Table 2)
-evaluation: dict | None = None  # validation pairs of the diagnostics (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs of the diagnostics (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -44,10 +44,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import train
+from mbold.learning import train
 from mbold.distances import diagnostics, qfunction
-from mbold.goals import GoalSampler, batch_arrays
-from mbold.notebook import Session
+from mbold.data.goals import GoalSampler, batch_arrays
+from mbold.study.session import Session
 
 nb = Session("a1_distance", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
 figs, ds, cfg = nb.figs, nb.dataset, nb.config("method")

@@ -33,9 +33,9 @@ preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
 results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
-video_model: dict | None = None  # the video model (mbold.video.VideoConfig)
-planner: dict | None = None  # CEM (mbold.planning.CEMConfig: Table 3)
-evaluation: dict | None = None  # video metrics, replanning ablation, ladder, GIFs (mbold.evaluate.Evaluation)
+video_model: dict | None = None  # the video model (mbold.planning.video.VideoConfig)
+planner: dict | None = None  # CEM (mbold.planning.cem.CEMConfig: Table 3)
+evaluation: dict | None = None  # video metrics, replanning ablation, ladder, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 from dataclasses import asdict, replace
@@ -45,12 +45,14 @@ from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold import compare, train, video
+from mbold.analysis import compare
+from mbold.learning import train
+from mbold.planning import video
 from mbold.distances import qfunction
 from mbold.envs import make
 from mbold.evaluate import summarise
-from mbold.notebook import Session
-from mbold.planning import SimulatorModel, TrueCost, pixel_cost, ranking_agreement, run_on_goals
+from mbold.study.session import Session
+from mbold.planning.cem import SimulatorModel, TrueCost, pixel_cost, ranking_agreement, run_on_goals
 
 nb = Session("a2_mpc", task, seed, preset, results_dir, record_path, study=study, video_model=video_model,
              planner=planner, evaluation=evaluation)

@@ -32,7 +32,7 @@ preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
 results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset and test goals
-evaluation: dict | None = None  # collection workers, GIFs per reference controller (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # collection workers, GIFs per reference controller (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -43,7 +43,7 @@ import pandas as pd
 
 from mbold.envs import SPECS, make
 from mbold.evaluate import evaluate, summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 from mbold.policies.scripted import NoOp, Scripted
 
 nb = Session("a3_environments", task, seed, preset, results_dir, record_path, study=study, evaluation=evaluation)
@@ -134,7 +134,7 @@ coverage
 # %% [markdown]
 # ## Test goals
 # Each goal is a start state and a goal image, rejection-sampled so that reaching
-# it needs real motion (see `mbold.envs.testgoals`). The same goals serve every
+# it needs real motion (see `mbold.data.testgoals`). The same goals serve every
 # method in the study.
 
 # %%

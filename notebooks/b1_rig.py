@@ -32,7 +32,7 @@ record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
 vae_model: dict | None = None  # B.1's VAE (mbold.policies.rig.VAEConfig)
 method: dict | None = None  # B.1's latent MDP and SAC (mbold.policies.rig.RIGConfig)
-evaluation: dict | None = None  # GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -42,10 +42,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import compare, train
+from mbold.analysis import compare
+from mbold.learning import train
 from mbold.distances import vae
 from mbold.evaluate import evaluate, summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 from mbold.policies import rig
 
 nb = Session("b1_rig", task, seed, preset, results_dir, record_path, study=study, vae_model=vae_model, method=method,

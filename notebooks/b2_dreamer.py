@@ -31,7 +31,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
 method: dict | None = None  # B.2's Dreamer (mbold.policies.dreamer.DreamerConfig; its reward is set per run below)
-evaluation: dict | None = None  # learning curve, the end-effector reward run, GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # learning curve, the end-effector reward run, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -41,9 +41,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from mbold import compare, train, video
+from mbold.analysis import compare
+from mbold.learning import train
+from mbold.planning import video
 from mbold.evaluate import evaluate, summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 from mbold.policies import dreamer
 
 nb = Session("b2_dreamer", task, seed, preset, results_dir, record_path, study=study, method=method,

@@ -28,7 +28,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
 method: dict | None = None  # B.3's training (mbold.policies.gcbc.GCBCConfig)
-evaluation: dict | None = None  # validation pairs of the action error, GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs of the action error, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -37,10 +37,11 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mbold import compare, train
+from mbold.analysis import compare
+from mbold.learning import train
 from mbold.evaluate import evaluate, summarise
-from mbold.goals import uniform_pairs
-from mbold.notebook import Session
+from mbold.data.goals import uniform_pairs
+from mbold.study.session import Session
 from mbold.policies import gcbc
 
 nb = Session("b3_gcbc", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)

@@ -30,7 +30,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
 method: dict | None = None  # B.4's critic and graph over the a1 run's Q-learning (mbold.policies.sorb.SoRBConfig)
-evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 import time
@@ -40,12 +40,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import compare, settings, train
+from mbold.analysis import compare
+from mbold.core import settings
+from mbold.learning import train
 from mbold.distances import diagnostics, qfunction
 from mbold.envs import make
-from mbold.envs.testgoals import goal
+from mbold.data.testgoals import goal
 from mbold.evaluate import evaluate, summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 from mbold.policies import gcbc, sorb
 
 nb = Session("b4_sorb", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)

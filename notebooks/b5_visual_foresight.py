@@ -26,11 +26,11 @@ preset = "smoke"  # a setting left None is this preset's (params/<preset>/)
 results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
-evaluation: dict | None = None  # GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # GIFs (mbold.study.manifest.Evaluation)
 
 # %%
-from mbold.notebook import Session
-from mbold.planning import pixel_cost
+from mbold.study.session import Session
+from mbold.planning.cem import pixel_cost
 
 nb = Session("b5_visual_foresight", task, seed, preset, results_dir, record_path, study=study, evaluation=evaluation)
 out, verdict, table = nb.beside_mbold(pixel_cost, "visual_foresight", "Visual Foresight",

@@ -29,7 +29,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, goals planned for, device
 method: dict | None = None  # C.1's beta-VAE (mbold.distances.vae.VAEConfig)
-evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 from dataclasses import asdict
@@ -37,9 +37,9 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mbold import train
+from mbold.learning import train
 from mbold.distances import vae
-from mbold.notebook import Session
+from mbold.study.session import Session
 
 nb = Session("c1_vae_distance", task, seed, preset, results_dir, record_path, study=study, method=method,
              evaluation=evaluation)

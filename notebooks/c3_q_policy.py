@@ -30,7 +30,7 @@ results_dir = ""  # empty: results/<preset>
 record_path = ""  # where the runner wants the record; empty when run by hand
 study: dict | None = None  # the preset's shared settings (study.yaml): dataset, test goals, device
 method: dict | None = None  # C.3's Q-learning over the a1 run's (mbold.policies.qpolicy.QShootingConfig)
-evaluation: dict | None = None  # validation pairs, GIFs (mbold.evaluate.Evaluation)
+evaluation: dict | None = None  # validation pairs, GIFs (mbold.study.manifest.Evaluation)
 
 # %%
 from dataclasses import asdict
@@ -38,10 +38,12 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from mbold import compare, settings, train
+from mbold.analysis import compare
+from mbold.core import settings
+from mbold.learning import train
 from mbold.distances import qfunction
 from mbold.evaluate import evaluate, summarise
-from mbold.notebook import Session
+from mbold.study.session import Session
 from mbold.policies import qpolicy
 
 nb = Session("c3_q_policy", task, seed, preset, results_dir, record_path, study=study, method=method,

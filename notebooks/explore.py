@@ -34,7 +34,8 @@ device = "auto"
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mbold import cache, explore
+from mbold.core import cache
+from mbold.report import explore
 
 try:
     setup = explore.load(preset, task, seed, results_dir or None, device=device)
@@ -115,7 +116,7 @@ fig.tight_layout()
 
 # %%
 if task == "reach":
-    from mbold.envs.testgoals import goal
+    from mbold.data.testgoals import goal
 
     m = explore.workspace_map(setup, ep.goal_image)
     fig, ax = plt.subplots(figsize=(5, 4))

@@ -35,13 +35,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold import cache, compare, results, tables
-from mbold.study import NOTEBOOKS
+from mbold.core import cache
+from mbold.analysis import compare
+from mbold.study.records import Figures, read_records, write_record
+from mbold.report import tables
+from mbold.study.manifest import NOTEBOOKS
 
 results_dir = results_dir or f"results/{preset}"
-records = [r for r in results.read_records(results_dir) if r.get("notebook") != "tables"]
+records = [r for r in read_records(results_dir) if r.get("notebook") != "tables"]
 out_dir = Path(results_dir) / "tables"
-figs = results.Figures(results_dir, "tables")
+figs = Figures(results_dir, "tables")
 all_goals = tables.outcomes(records)
 df = tables.on_common_goals(all_goals)  # every method of a task on the same goals
 written = []
@@ -66,7 +69,7 @@ print(f"{len(records)} records, {df['method'].nunique()} methods, tasks {sorted(
 # Success rate on the fixed test goals: the mean over seeds, ± the std over seeds
 # where there are several, the 95% interval over every seed's goals (Wilson's for
 # one seed, the bootstrap over goals stratified by seed for several;
-# `mbold.stats.rate`), and seeds x goals per seed: a method of one seed (RIG and
+# `mbold.analysis.stats.rate`), and seeds x goals per seed: a method of one seed (RIG and
 # Dreamer on the cpu preset, whose training is smoke-scale there) says 1 x n. "—" is
 # a method that has no record for a task. Every method of a task is scored on the
 # same goals, the first n of the 100 test goals where n is the fewest any of them
@@ -223,7 +226,7 @@ wall
 # ## Beside the paper
 # The appendix states outcomes in numbers or words; each is judged on the goals and
 # seeds both methods ran, from the paired difference's 95% interval
-# (`mbold.stats`): *holds* where it lies on the paper's side of zero (and does not
+# (`mbold.analysis.stats`): *holds* where it lies on the paper's side of zero (and does not
 # exclude the paper's own effect where the paper gives one), *does not hold* where
 # it lies on the other side or below the paper's effect, *inconclusive* otherwise,
 # with about how many goals per seed would decide it. "The same" holds where the
@@ -253,11 +256,11 @@ paper
 # For a preset derived from another (`paper-dry` from `paper`: the same model and
 # batch sizes, the long counts cut), each learner's seconds per update times the
 # base preset's updates, and each run's other work scaled by the base preset's
-# episodes or goals, on the machine that ran these records (`mbold.tables.projection`).
+# episodes or goals, on the machine that ran these records (`mbold.report.tables.projection`).
 
 # %%
-from mbold.notebook import ROOT
-from mbold.presets import Presets
+from mbold.study.session import ROOT
+from mbold.study.presets import Presets
 
 base = Presets(ROOT).base(preset)
 if base:
@@ -275,6 +278,6 @@ if base:
 
 # %%
 if record_path:
-    results.write_record(record_path, records=len(records), tables=written, figures=figs.saved,
+    write_record(record_path, records=len(records), tables=written, figures=figs.saved,
                          claims=paper.to_dict(orient="records"), summary=said,
                          study_time=study_time)

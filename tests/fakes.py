@@ -4,7 +4,7 @@ import json
 import numpy as np
 import torch
 
-from mbold import provenance
+from mbold.study import provenance
 
 
 def runner_writes(path, **changes):

@@ -30,8 +30,8 @@ def run_variant(task: str, precision: str) -> dict:
 
     matplotlib.use("Agg")
     import mbold  # noqa: F401
-    from mbold import train
-    from mbold.study import Study
+    from mbold.learning import train
+    from mbold.study.runner import Study
 
     train.fast_dtype = lambda device: getattr(torch, precision)
     run = Study().plan("smoke", ["a1_distance"], tasks=[task])[0]

@@ -29,7 +29,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     import nbformat
 
-    from mbold.study import Study
+    from mbold.study.runner import Study
 
     results = ROOT / "results" / "nbval"
     shutil.rmtree(results, ignore_errors=True)
@@ -44,8 +44,21 @@ def main() -> None:
             if cell.cell_type == "code" and "NBVAL_CHECK_OUTPUT" not in cell.source:
                 cell.outputs = []
         nb.cells.insert(0, nbformat.v4.new_code_cell(TO_ROOT))
+        steady(nb)
         nbformat.write(nb, out / path.name)
         print(f"stored {out / path.name}")
+
+
+def steady(nb) -> None:
+    """Leave out what changes from one execution to the next and is not compared
+    (times, random cell ids, papermill's record of the run), so that storing again
+    changes the stored files only where a checked output changed. The execution
+    counts stay: nbval takes a cell without one for a cell that never ran."""
+    nb.metadata.pop("papermill", None)
+    for i, cell in enumerate(nb.cells):
+        cell.id = f"cell-{i}"
+        cell.metadata.pop("execution", None)
+        cell.metadata.pop("papermill", None)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from mbold.distances import temporal, vae
-from mbold.goals import uniform_pairs
+from mbold.data.goals import uniform_pairs
 from mbold.policies import gcbc, qpolicy
 from mbold.distances.qfunction import QDistance
 
@@ -90,7 +90,7 @@ def test_pair_learners_lower_their_loss_on_a_fixed_batch(make):
 
 
 def test_q_shooting_updates_only_the_critics():
-    from mbold.goals import GoalSampler
+    from mbold.data.goals import GoalSampler
 
     torch.manual_seed(0)
     q = qpolicy.QShooting("reach", qpolicy.QShootingConfig(shooting_actions=7))

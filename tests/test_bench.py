@@ -1,5 +1,6 @@
 """The benchmark scripts' tables, on hand-made records whose cells are known."""
-from mbold import bench, compare
+from mbold.report import bench
+from mbold.analysis import compare
 
 
 def candidate(name, per_goal, iterations, overrides, val_l1):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from mbold.study import ROOT
+from mbold.study.runner import ROOT
 
 DASK = Path(sys.executable).with_name("dask")
 PRESET = "paper-dry"
@@ -84,7 +84,7 @@ def test_a_run_through_the_cluster_is_a_local_run_with_device_runs_on_the_gpu_wo
     runner(["--jobs", "1", "--results", str(tmp_path / "local-results")], local_env)
     assert compared(tmp_path / "shared-results") == compared(tmp_path / "local-results")
 
-    from mbold import tables
+    from mbold.report import tables
 
     a3, a1 = records(tmp_path / "shared-results")
     (q,) = a1["resources"]["learners"]
@@ -96,3 +96,24 @@ def test_a_run_through_the_cluster_is_a_local_run_with_device_runs_on_the_gpu_wo
     hours = per_nb.set_index("notebook")["paper hours"]
     assert hours["a1_distance"] > 15 * 93_750 * q["seconds_per_update"] / 3600 > 0  # 15 runs: 3 tasks x 5 seeds
     assert hours["a3_environments"] > 0
+
+
+def test_dasks_own_logs_stay_at_warning_unless_asked_for(monkeypatch):
+    import logging
+
+    import distributed  # noqa: F401 (configures its loggers on import, at info)
+
+    from mbold.study import scheduler
+
+    monkeypatch.delenv("MBOLD_DASK_LOG", raising=False)
+    scheduler._quiet_dask()
+    assert logging.getLogger("distributed.scheduler").getEffectiveLevel() == logging.WARNING
+    assert not logging.getLogger("distributed.nanny").isEnabledFor(logging.INFO)
+    monkeypatch.setenv("MBOLD_DASK_LOG", "info")
+    scheduler._quiet_dask()
+    assert logging.getLogger("distributed.scheduler").isEnabledFor(logging.INFO)
+    monkeypatch.setenv("MBOLD_DASK_LOG", "chatty")
+    with pytest.raises(ValueError, match="MBOLD_DASK_LOG must be a logging level"):
+        scheduler._quiet_dask()
+    monkeypatch.delenv("MBOLD_DASK_LOG")
+    scheduler._quiet_dask()

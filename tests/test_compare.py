@@ -1,7 +1,7 @@
 """What the notebooks say beside MBOLD, on hand-made outcomes whose answer is known."""
 import pytest
 
-from mbold import compare
+from mbold.analysis import compare
 
 
 def goals(*ok):

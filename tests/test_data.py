@@ -5,8 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mbold import cache, data
-from mbold.data import CollectConfig, collect, filtered_noise, split_indices
+from mbold.core import cache
+from mbold.data import dataset
+from mbold.data.dataset import CollectConfig, collect, filtered_noise, split_indices
 
 
 @pytest.mark.parametrize("beta", [0.5, 0.2])
@@ -36,7 +37,7 @@ def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
     cfg = CollectConfig(task="push", episodes=4, seed=5, shard_size=2)
     one = collect(cfg, tmp_path / "one", workers=1, progress=False)
     two = collect(cfg, tmp_path / "two", workers=2, progress=False)
-    for k in data.FIELDS:
+    for k in dataset.FIELDS:
         a, b = np.asarray(getattr(one, k)), np.asarray(getattr(two, k))
         assert a.tobytes() == b.tobytes(), k
     assert one.images.shape == (4, 31, 64, 64, 3) and one.actions.shape == (4, 30, 4)
@@ -46,7 +47,7 @@ def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
     assert not np.array_equal(other.actions, one.actions)
 
 
-# The sha256 of each field of two episodes of seed 0 (mbold.cache.checksum of its .npy), the
+# The sha256 of each field of two episodes of seed 0 (mbold.core.cache.checksum of its .npy), the
 # rendered images included. Measured on AMD EPYC (AVX2); the cpu preset's reaching dataset
 # collected there agrees with the committed Intel AMX run in every statistic of its states
 # and test goals and in every frame of its GIFs and figures (docs/machines.md).
@@ -69,7 +70,7 @@ def test_interrupted_collection_resumes(tmp_path):
     cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
     root = tmp_path / "ds"
     (root / "shards").mkdir(parents=True)
-    data._collect_shard((cfg, 0, root / "shards" / "00000.npz", 1))  # as if stopped after shard 0
+    dataset._collect_shard((cfg, 0, root / "shards" / "00000.npz", 1))  # as if stopped after shard 0
     (root / "shards" / ".00001.npz.abc.tmp").write_bytes(b"half-written")  # a write cut short
     resumed = collect(cfg, root, workers=1, progress=False)
     assert resumed.meta["collected_episodes"] == 4 and resumed.meta["collect_seconds"] > 0  # both shards' time
@@ -119,17 +120,17 @@ def test_a_disk_that_fills_up_while_joining_is_a_clear_error_and_the_next_run_re
     shards into the same dataset."""
     disk = tmpfs(3 << 20)
     cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
-    real = data._join
+    real = dataset._join
 
     def filled_meanwhile(*args):
         (disk / "other").write_bytes(bytes(int(shutil.disk_usage(disk).free) - (200 << 10)))
         return real(*args)
 
-    monkeypatch.setattr(data, "_join", filled_meanwhile)
+    monkeypatch.setattr(dataset, "_join", filled_meanwhile)
     with pytest.raises(cache.DiskFull, match=r"ds: the disk filled up while joining the shards"):
         collect(cfg, disk / "ds", workers=1, progress=False)
     assert not list((disk / "ds").rglob("*.tmp")) and len(list((disk / "ds" / "shards").glob("*.npz"))) == 2
-    monkeypatch.setattr(data, "_join", real)
+    monkeypatch.setattr(dataset, "_join", real)
     (disk / "other").unlink()
     ds = collect(cfg, disk / "ds", workers=1, progress=False)
     assert ds.meta["collected_episodes"] == 3 and ds.meta["collect_seconds"] > 0
@@ -159,7 +160,7 @@ def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, ca
         f.seek(size - 4096)
         f.write(bytes(4096))
     with pytest.raises(cache.CorruptArtifact, match="images.npy: does not match the checksum"):
-        data.Dataset(root)
+        dataset.Dataset(root)
     again = collect(cfg, root, workers=1, progress=False)
     assert np.array_equal(np.asarray(again.images), good)
     assert (tmp_path / "ds.corrupt" / "images.npy").exists() and "collected again" in caplog.text
@@ -170,7 +171,7 @@ def test_a_truncated_shard_is_collected_again(tmp_path, caplog):
     root = tmp_path / "ds"
     (root / "shards").mkdir(parents=True)
     shard = root / "shards" / "00000.npz"
-    data._collect_shard((cfg, 0, shard, 1))
+    dataset._collect_shard((cfg, 0, shard, 1))
     shard.write_bytes(shard.read_bytes()[:1000])
     ds = collect(cfg, root, workers=1, progress=False)
     fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mbold.evaluate import evaluate
-from mbold.planning import CEMConfig, CEMPlanner, SimulatorModel, TrueCost
+from mbold.planning.cem import CEMConfig, CEMPlanner, SimulatorModel, TrueCost
 
 
 def reach_goals(env, n=4) -> dict:
@@ -86,8 +86,8 @@ def test_a_file_of_another_evaluation_or_an_unreadable_one_is_refused(envs, goal
 
 
 def test_the_runner_keeps_a_runs_goals_only_for_the_same_run_on_the_same_machine(tmp_path):
-    from mbold.execution import kind, resumable
-    from mbold.system import machine
+    from mbold.study.execution import kind, resumable
+    from mbold.study.machine import machine
 
     folder, key = tmp_path / "progress" / "a2_mpc-reach-s0", {"fingerprint": "f1", "upstream": {"a": "u"},
                                                               "machine": kind(machine())}
@@ -109,7 +109,7 @@ def test_the_runner_keeps_a_runs_goals_only_for_the_same_run_on_the_same_machine
 
 
 def test_a_session_keeps_goals_only_when_a_runner_runs_it(tmp_path):
-    from mbold.notebook import Session
+    from mbold.study.session import Session
 
     ran = Session("b3_gcbc", "reach", 1, "smoke", str(tmp_path / "smoke"), str(tmp_path / "r.json"))
     assert ran.progress("gcbc") == tmp_path / "smoke" / "progress" / "b3_gcbc-reach-s1" / "gcbc.json"

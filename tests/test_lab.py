@@ -4,7 +4,7 @@ import json
 import sys
 from pathlib import Path
 
-from mbold import lab
+from mbold.study import lab
 
 
 def test_lab_settings_belong_to_the_checkout_open_python_files_as_notebooks_and_kernels_in_the_root(

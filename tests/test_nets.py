@@ -2,7 +2,7 @@
 import torch
 from torch import nn
 
-from mbold import nets
+from mbold.learning import nets
 
 
 def test_encoder_shapes_and_layers():

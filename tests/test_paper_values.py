@@ -1,17 +1,17 @@
 """The paper preset carries every value of the appendix's Tables 2, 3 and 4.
 
 Each value is checked where a paper-preset run takes it from: the config dataclass
-its notebook builds from the preset's files (``mbold.notebook.Session``), and for
+its notebook builds from the preset's files (``mbold.study.session.Session``), and for
 the constants every preset shares, the library (Table 4's task constants, the data
 split, the optimiser)."""
 import pytest
 
-from mbold.data import CollectConfig
+from mbold.data.dataset import CollectConfig
 from mbold.distances.qfunction import QConfig, QDistance
 from mbold.envs import SPECS
-from mbold.notebook import ROOT, Session
-from mbold.planning import CEMConfig
-from mbold.presets import NOTEBOOK, Presets
+from mbold.study.session import ROOT, Session
+from mbold.planning.cem import CEMConfig
+from mbold.study.presets import NOTEBOOK, Presets
 
 TABLE_2 = {  # notebook a1_distance, Table 2: hyperparameters for distance learning
     "knn_frames": 200000, "p": 0.3, "gamma": 0.8, "lr": 3e-4, "polyak": 0.995, "batch_size": 64,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from mbold.planning import CLASSIC, RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
+from mbold.planning.cem import CLASSIC, RELEASE, CEMConfig, CEMPlanner, TrueCost, cem, pixel_cost
 
 
 def test_cem_converges_on_a_quadratic():
@@ -148,7 +148,7 @@ def test_first_samples_are_distributed_as_the_random_policy():
 
 
 def test_simulator_model_imagines_what_the_env_does(envs):
-    from mbold.planning import SimulatorModel
+    from mbold.planning.cem import SimulatorModel
 
     env = envs["push"]
     obs, info = env.reset(seed=3)
@@ -177,7 +177,7 @@ def test_true_cost_plans_to_the_goal_state(envs):
     """The planner's ceiling: with the simulator's measurements and the success
     check's own distance, CEM reaches a reaching goal one plan away."""
     from mbold.evaluate import evaluate, summarise
-    from mbold.planning import SimulatorModel
+    from mbold.planning.cem import SimulatorModel
 
     env = envs["reach"]
     goals = goal_one_plan_away(env)
@@ -199,7 +199,7 @@ def test_imagined_costs_and_the_chosen_plan_do_not_depend_on_the_batch_or_thread
     """The planner scores a batch of sequences through the video model: a sequence must
     get the same cost wherever it sits in the batch and however many threads split it,
     within COST_TOLERANCE, and the cheapest sequence must be the same."""
-    from mbold.video import VideoConfig, VideoLearner
+    from mbold.planning.video import VideoConfig, VideoLearner
 
     torch.manual_seed(0)
     v = VideoLearner(VideoConfig(width=4, cdna_kernels=2))
@@ -243,7 +243,7 @@ class _Trajectories:
 
 
 def test_ranking_agreement_tells_a_perfect_model_from_a_shuffled_one(envs):
-    from mbold.planning import SimulatorModel, ranking_agreement
+    from mbold.planning.cem import SimulatorModel, ranking_agreement
 
     ds, sim = _Trajectories(envs["reach"]), SimulatorModel("reach")
 
@@ -265,7 +265,7 @@ def test_the_audit_finds_a_perfect_model_perfect_and_a_shuffled_one_not(envs):
     call's samples as the simulator does; one that returns them shuffled does not;
     and the audit leaves the episodes as an unaudited planner's."""
     from mbold.evaluate import evaluate
-    from mbold.planning import SimulatorModel, audit_on_goals
+    from mbold.planning.cem import SimulatorModel, audit_on_goals
 
     env = envs["reach"]
     goals = goal_one_plan_away(env)

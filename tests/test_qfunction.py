@@ -8,10 +8,10 @@ import pytest
 import torch
 from torch import nn
 
-from mbold import train
+from mbold.learning import train
 from mbold.distances import qfunction
 from mbold.distances.qfunction import QConfig, QDistance, q_of_steps, steps
-from mbold.goals import GoalSampler, future_goal_times
+from mbold.data.goals import GoalSampler, future_goal_times
 
 from fakes import FakeDataset, hand_batch, toy_batch
 
@@ -157,7 +157,7 @@ def gap_after_training(cql: bool, updates: int = 80) -> float:
         q.critic_opt.step()
     q.eval()
     with torch.no_grad():
-        from mbold import nets
+        from mbold.learning import nets
 
         x = nets.images_to_input(b["obs"], b["goal"])
         f = q.critic.encode(x)
@@ -317,7 +317,7 @@ def test_a_checkpoint_that_would_run_code_is_refused_not_run(tmp_path, caplog):
 def test_a_checkpoint_that_does_not_fit_on_the_disk_leaves_no_partial_file(tmpfs):
     import shutil
 
-    from mbold import cache
+    from mbold.core import cache
 
     disk = tmpfs(256 << 10)
     (disk / "run").mkdir()
@@ -356,7 +356,7 @@ def test_the_release_cql_gap_is_the_density_gap_less_log_n_and_4_log_2():
 
 
 def test_negatives_share_the_future_halfs_transitions():
-    from mbold.goals import GoalSampler
+    from mbold.data.goals import GoalSampler
 
     ds = FakeDataset()
     rng = np.random.default_rng(0)

@@ -13,8 +13,8 @@ import shutil
 import pytest
 
 from fakes import run_record, runner_writes
-from mbold import provenance
-from mbold.study import ROOT, Study
+from mbold.study import provenance
+from mbold.study.runner import ROOT, Study
 
 
 # preset -> why its committed records are not of today's parameters and notebooks
@@ -93,40 +93,34 @@ def test_the_check_sees_a_changed_notebook_and_an_edited_record(tmp_path):
 def test_the_readme_result_table_is_the_cpu_records():
     """The README's result table is ``tables.front_markdown`` of the committed cpu
     records, cell for cell."""
-    from mbold import results, tables
+    from mbold.study.records import read_records
+    from mbold.report import tables
 
     text = (ROOT / "README.md").read_text()
     start = text.index("<!-- result-table:")
     block = text[text.index("\n", start) + 1:text.index("<!-- end result-table -->")]
-    records = [r for r in results.read_records(ROOT / "results" / "cpu") if r.get("notebook") != "tables"]
+    records = [r for r in read_records(ROOT / "results" / "cpu") if r.get("notebook") != "tables"]
     assert block == tables.front_markdown(records)
 
 
-def test_the_readme_benchmark_tables_are_their_benchmarks():
-    """Each of the README's benchmark tables (planning speed, the video-model
-    candidates, the planning audit) is its ``mbold.bench`` table of the committed
-    ``results/benchmarks`` JSON, cell for cell."""
-    import json
+def test_the_website_shows_every_benchmark_table_and_committed_table_it_names():
+    """The website's pages name every ``mbold.report.bench`` table, which ``docs/build.py``
+    makes from its committed ``results/benchmarks`` JSON when it builds them (so the
+    pages' numbers are the JSON's), and every committed table they include exists."""
     import re
+    import sys
 
-    from mbold import bench
+    from mbold.report import bench
 
-    tables = bench.TABLES
-    text = (ROOT / "README.md").read_text()
-    names = re.findall(r"<!-- benchmark: (\w+) -->", text)
-    assert set(names) == set(tables), names
+    sys.path.insert(0, str(ROOT / "docs"))
+    import build
+
+    pages = "".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
+    names = re.findall(r"<!-- benchmark: (\w+) -->", pages)
+    assert set(bench.TABLES) <= set(names), sorted(set(bench.TABLES) - set(names))
     for name in names:
-        start = text.index(f"<!-- benchmark: {name} -->")
-        block = text[text.index("\n", start) + 1:text.index("<!-- end benchmark -->", start)]
-        record = json.loads((ROOT / "results" / "benchmarks" / f"{name}.json").read_text())
-        assert block == tables[name](record), name
-
-
-def test_the_readme_projection_is_the_paper_dry_tables():
-    """The README's projection of the paper preset is the paper-dry preset's
-    ``tables/projection.md``, as the tables notebook wrote it."""
-    text = (ROOT / "README.md").read_text()
-    marker = "<!-- projection: results/paper-dry/tables/projection.md -->"
-    start = text.index(marker) + len(marker) + 1
-    block = text[start:text.index("<!-- end projection -->", start)]
-    assert block == (ROOT / "results" / "paper-dry" / "tables" / "projection.md").read_text()
+        table = build.benchmark(name, ROOT / "results" / "benchmarks" / f"{name}.json")
+        assert table.startswith(("Measured on", "From `")) and "|---|" in table, name
+    for path in re.findall(r"<!-- include: (results/\S+\.md) -->", pages):
+        assert (ROOT / path).is_file(), path
+    assert "<!-- benchmark:" not in (ROOT / "README.md").read_text()  # the README is a front page

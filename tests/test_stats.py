@@ -1,9 +1,9 @@
-"""mbold.stats on hand-made outcomes whose answers are known: Wilson's interval, the
+"""mbold.analysis.stats on hand-made outcomes whose answers are known: Wilson's interval, the
 stratified bootstrap, the paired difference with McNemar's exact test, and the
 verdict rule."""
 import pytest
 
-from mbold import stats
+from mbold.analysis import stats
 
 
 def test_one_seed_gets_wilsons_interval():
@@ -70,7 +70,7 @@ def test_the_verdict_rule():
 def test_a_claim_pairs_the_methods_on_the_goals_and_seeds_both_ran():
     import pandas as pd
 
-    from mbold import tables
+    from mbold.report import tables
 
     def row(method, seed, hits):
         return {"method": method, "task": "push", "seed": seed, "per_goal": dict(enumerate(hits))}

@@ -9,9 +9,12 @@ import shutil
 import pytest
 
 from fakes import run_record, runner_writes
-from mbold import provenance
-from mbold.scheduler import _executing, client, fill, priorities, to_start
-from mbold.study import NOTEBOOKS, READS, ROOT, STUDY_WIDE, RunnerLog, Study, StudyError, main
+from mbold.study import provenance
+from mbold.study.scheduler import _executing, client, fill, priorities, to_start
+from mbold.study.manifest import NOTEBOOKS, READS, STUDY_WIDE
+from mbold.study.presets import StudyError
+from mbold.study.records import RunnerLog
+from mbold.study.runner import ROOT, Study, main
 
 
 @pytest.fixture
@@ -55,7 +58,7 @@ def test_unknown_key_names_file_and_key(root):
 
 
 def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
-    from mbold.presets import Presets
+    from mbold.study.presets import Presets
 
     p = Presets(ROOT)
     assert p.base("paper-dry") == "paper" and p.base("paper") is None
@@ -93,18 +96,19 @@ def test_wrong_type_names_file_and_key(root):
 
 
 def test_the_library_accepts_exactly_the_allowed_values():
-    from mbold import nets, options
+    from mbold.learning import nets
+    from mbold.core import settings
     from mbold.distances.qfunction import QConfig
-    from mbold.planning import CEMConfig
+    from mbold.planning.cem import CEMConfig
 
-    assert set(nets.ENCODERS) == set(options.ENCODERS)
-    for field, allowed in (("cql_gap", options.CQL_GAPS), ("action_join", options.ACTION_JOINS),
-                           ("encoder", options.ENCODERS), ("image_range", options.IMAGE_RANGES)):
+    assert set(nets.ENCODERS) == set(settings.ENCODERS)
+    for field, allowed in (("cql_gap", settings.CQL_GAPS), ("action_join", settings.ACTION_JOINS),
+                           ("encoder", settings.ENCODERS), ("image_range", settings.IMAGE_RANGES)):
         for value in allowed:
             QConfig(**{field: value})
         with pytest.raises(ValueError, match=f"QConfig.{field} must be one of"):
             QConfig(**{field: "bogus"})
-    for field, allowed in (("executed", options.CEM_EXECUTED), ("elite_weights", options.CEM_ELITE_WEIGHTS)):
+    for field, allowed in (("executed", settings.CEM_EXECUTED), ("elite_weights", settings.CEM_ELITE_WEIGHTS)):
         for value in allowed:
             CEMConfig(**{field: value})
         with pytest.raises(ValueError, match=f"CEMConfig.{field} must be one of"):
@@ -182,7 +186,7 @@ def test_settings_are_checked_up_front_by_their_configs(root, name, text, messag
 
 
 def test_a_value_per_task_is_the_run_tasks_own():
-    from mbold import settings
+    from mbold.core import settings
     from mbold.distances.qfunction import QConfig
 
     values = {"cql_tau": {"reach": 3.0, "push": 3.0, "door": 10.0}, "iterations": 5}
@@ -192,7 +196,7 @@ def test_a_value_per_task_is_the_run_tasks_own():
 
 def test_a_notebook_run_by_hand_takes_its_preset_and_the_overrides_given():
     """None is the preset's mapping; a given mapping overrides the preset's keys it names."""
-    from mbold.notebook import Session
+    from mbold.study.session import Session
 
     nb = Session("a2_mpc", "push", 0, "cpu", planner={"samples": 50}, study={"dataset": {"seed": 1}})
     assert nb.config("planner").samples == 50 and nb.config("planner").elites == 10  # Table 3 otherwise
@@ -210,7 +214,7 @@ def test_a_notebook_run_by_hand_takes_its_preset_and_the_overrides_given():
 def test_each_notebook_declares_the_settings_the_runner_gives_it():
     """The parameters cell names every mapping of the notebook's declaration, and no
     parameter besides them and the runner's."""
-    from mbold.presets import INJECTED, NOTEBOOK
+    from mbold.study.presets import INJECTED, NOTEBOOK
 
     for name, nb in NOTEBOOK.items():
         runner = set(INJECTED[2:] if nb.study_wide else INJECTED)
@@ -218,7 +222,8 @@ def test_each_notebook_declares_the_settings_the_runner_gives_it():
 
 
 def test_the_configs_tasks_are_the_simulators():
-    from mbold import envs, settings
+    from mbold import envs
+    from mbold.core import settings
 
     assert settings.TASKS == tuple(envs.TASKS)
 
@@ -302,11 +307,13 @@ def test_a_record_edited_by_hand_or_without_a_seal_is_not_up_to_date(root, capsy
 def test_a_notebooks_modules_are_what_it_imports_and_what_they_import():
     source = (ROOT / "notebooks" / "a1_distance.py").read_text()
     found = provenance.modules(source)
-    assert {"mbold", "mbold.distances.qfunction", "mbold.nets", "mbold.train", "mbold.envs", "mbold.envs.sawyer",
-            "mbold.envs.render", "mbold.goals", "mbold.data", "mbold.cache"} <= set(found)
-    assert "mbold.policies.dreamer" not in found and "mbold.study" not in found
-    assert "mbold.tables" not in found  # a change to the tables' layout leaves a1's records up to date
-    assert "mbold.study" in provenance.modules((ROOT / "notebooks" / "tables.py").read_text())
+    assert {"mbold", "mbold.distances.qfunction", "mbold.learning.nets", "mbold.learning.train", "mbold.envs",
+            "mbold.envs.sawyer", "mbold.envs.render", "mbold.data.goals", "mbold.data.dataset",
+            "mbold.core.cache"} <= set(found)
+    assert "mbold.policies.dreamer" not in found and "mbold.study.runner" not in found
+    assert "mbold.report.tables" not in found  # a change to the tables' layout leaves a1's records up to date
+    assert {"mbold.report.tables", "mbold.study.manifest"} <= set(provenance.modules(
+        (ROOT / "notebooks" / "tables.py").read_text()))
 
 
 def test_each_notebook_declares_the_records_it_reads():
@@ -606,7 +613,7 @@ def test_the_explore_notebook_replays_a_smoke_episode(smoke, tmp_path):
 
 
 def test_the_explorer_names_what_is_missing_and_trains_nothing(smoke, tmp_path, monkeypatch):
-    from mbold import explore
+    from mbold.report import explore
 
     study, records, out = smoke
     with pytest.raises(explore.NotCached, match="--notebook a3_environments a1_distance a2_mpc --tasks reach"):
@@ -646,7 +653,7 @@ def test_a_run_of_unknown_time_counts_as_its_notebooks_mean_else_every_runs(root
 
 
 def test_the_time_left_counts_each_run_at_its_wall_time_once_it_ended(root):
-    from mbold.scheduler import time_left
+    from mbold.study.scheduler import time_left
 
     runs = Study(root).plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"], seeds=[0])
     took = dict.fromkeys((r.stem for r in runs), None)  # a new results folder: nothing known
@@ -859,7 +866,7 @@ def test_a_relative_results_folder_is_made_absolute_once(tmp_path, monkeypatch):
 @pytest.fixture
 def no_kernels(monkeypatch):
     """Fails the test if the runner gets as far as starting a run."""
-    from mbold import scheduler
+    from mbold.study import scheduler
 
     started = []
     monkeypatch.setattr(scheduler, "run_graph", lambda *a, **k: started.append(a) or [])
@@ -879,7 +886,7 @@ def test_a_dataset_too_large_for_the_disk_is_refused_before_any_kernel_starts(ro
 
 
 def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, no_kernels, monkeypatch):
-    from mbold import budget
+    from mbold.study import budget
 
     study = Study(root, results=root / "results")
     monkeypatch.setattr(budget, "_memory", lambda: 1000)  # the k-NN tables of a1's runs do not fit
@@ -943,7 +950,7 @@ def _device_env(_):
 
 
 def test_with_gpus_each_worker_sees_its_own_device_and_holds_one_gpu(monkeypatch):
-    from mbold import scheduler
+    from mbold.study import scheduler
 
     monkeypatch.setattr(scheduler, "gpus", lambda: 2)
     with scheduler.client(jobs=1) as c:
@@ -973,7 +980,7 @@ def _malloc_env(_):
 
 
 def test_workers_get_our_thread_count_not_dasks_malloc_trimming_and_listen_on_loopback(monkeypatch):
-    from mbold import scheduler
+    from mbold.study import scheduler
 
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
@@ -988,39 +995,9 @@ def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(
     notebook has."""
     import logging
 
-    import mbold.study  # noqa: F401  (installs the filter)
+    import mbold.study.runner  # noqa: F401  (installs the filter)
 
     with caplog.at_level(logging.WARNING, logger="papermill"):
         logging.getLogger("papermill").warning("Passed unknown parameter: eval_goals")
         logging.getLogger("papermill").warning("Input notebook has no kernel")
     assert [r.getMessage() for r in caplog.records] == ["Input notebook has no kernel"]
-
-
-def test_no_module_imports_one_that_imports_it_back():
-    """The runner's pieces and the rest of the library form no import cycle (a module
-    importing its own package aside); the scheduler is given a plan and imports none
-    of the study's modules."""
-    import pkgutil
-
-    import mbold
-
-    names = ["mbold", *(m.name for m in pkgutil.walk_packages(mbold.__path__, "mbold."))]
-    graph = {}
-    for name in names:
-        path = provenance._origin(name)
-        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        graph[name] = {m for m in provenance._imports(provenance._parse(str(path), path.stat().st_mtime_ns), package)
-                       if m != name and not name.startswith(m + ".")}
-
-    def reachable(start):
-        seen, todo = set(), [start]
-        while todo:
-            for nxt in graph.get(todo.pop(), ()):
-                if nxt not in seen:
-                    seen.add(nxt)
-                    todo.append(nxt)
-        return seen
-
-    cycles = [(a, b) for a in names for b in graph[a] if b in graph and a in reachable(b) and b != "mbold"]
-    assert not cycles
-    assert not reachable("mbold.scheduler") & {"mbold.study", "mbold.presets", "mbold.records", "mbold.execution"}

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import torch
 
-from mbold import train
-from mbold.system import machine
+from mbold.learning import train
+from mbold.study.machine import machine
 
-PROBE = ("import json, os, mbold, torch; from mbold.system import machine; "
+PROBE = ("import json, os, mbold, torch; from mbold.study.machine import machine; "
          "print(json.dumps({**machine(), 'env': {k: os.environ.get(k) for k in "
          "('ATEN_CPU_CAPABILITY', 'ONEDNN_MAX_CPU_ISA', 'MKL_ENABLE_INSTRUCTIONS')}}))")
 
@@ -62,3 +62,23 @@ def test_a_cache_key_holds_the_precision_the_model_computes_in(monkeypatch):
     other = train.cache_key(Config(), Data(), 0, cpu)
     assert native["precision"] == "bfloat16" and other["precision"] == "float32" and native != other
     assert train.cache_key(Config("float32"), Data(), 0, cpu)["precision"] == "float32"
+
+
+def test_a_learners_cost_is_counted_by_the_costs_open_when_it_is_measured():
+    """``train.measure`` reports to whoever listens: a ``LearnerCosts`` block collects
+    what was measured while it was open, and nothing once it is closed."""
+    from mbold.study.session import LearnerCosts
+
+    rows = [{"update": 10, "seconds": 1.0}, {"update": 20, "seconds": 3.0}]
+    train.measure("before", Config(), "iterations", rows, parameters=5, trained=True)
+    with LearnerCosts() as outer:
+        first = train.measure("first", Config(), "iterations", rows, parameters=5, trained=True)
+        with LearnerCosts() as inner:
+            train.measure("second", Config(), "iterations", rows[:1], parameters=7, trained=False)
+    train.measure("after", Config(), "iterations", rows, parameters=5, trained=True)
+    assert [c["learner"] for c in outer.learners] == ["first", "second"]
+    assert [c["learner"] for c in inner.learners] == ["second"]
+    assert first == {"learner": "first", "config": "Config", "count": "iterations", "updates": 20, "seconds": 3.0,
+                     "seconds_per_update": 0.2, "parameters": 5, "trained_here": True}
+    assert inner.learners[0]["seconds_per_update"] == 0.1  # one row: over all its updates
+    assert outer not in train.COSTS.handlers and inner not in train.COSTS.handlers

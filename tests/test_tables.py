@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mbold import tables
+from mbold.report import tables
 
 
 def rec(notebook, task, seed, **fields):
@@ -159,7 +159,7 @@ def test_an_ablation_on_fewer_goals_keeps_them_and_the_main_methods_keep_theirs(
 
 def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
     from fakes import runner_writes
-    from mbold.results import read_record, read_records
+    from mbold.study.records import read_record, read_records
 
     path = tmp_path / "records" / "a2_mpc-reach-s0.json"
     path.parent.mkdir()
@@ -173,7 +173,7 @@ def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
 
 
 def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
-    from mbold.notebook import ROOT
+    from mbold.study.session import ROOT
 
     def learner(config, rate, seconds):
         return {"learner": config, "config": config, "count": "iterations", "updates": 6, "seconds": seconds,

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mbold.envs import TASKS, make
-from mbold.envs.testgoals import GoalConfig, accepts, make_goals
+from mbold.data.testgoals import GoalConfig, accepts, make_goals
 
 
 def meas(ee=(0.0, 0.6, 0.1), obj=()):

@@ -3,7 +3,7 @@ training step lowers its loss on a fixed batch."""
 import numpy as np
 import torch
 
-from mbold.video import VideoConfig, VideoLearner, to_float, to_uint8, windows
+from mbold.planning.video import VideoConfig, VideoLearner, to_float, to_uint8, windows
 
 
 def batch(n=4, seed=0):
@@ -126,7 +126,8 @@ class KeyedDataset(TinyDataset):
 def test_fit_logs_a_closed_loop_validation_curve_and_continues_a_shorter_run_as_a_longer_one(tmp_path):
     from dataclasses import replace
 
-    from mbold import train, video
+    from mbold.learning import train
+    from mbold.planning import video
 
     ds = KeyedDataset()
     cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=4, sampling_k=2.0, precision="float32",
@@ -163,7 +164,7 @@ def test_a_run_refuses_a_video_model_other_than_the_one_its_a2_record_planned_wi
 
     import pytest
 
-    from mbold import video
+    from mbold.planning import video
 
     ds = KeyedDataset()
     cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=2, sampling_k=2.0, precision="float32")

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import stats
 
 from mbold.envs import goal_distance
-from mbold.goals import GoalSampler, batch_arrays
+from mbold.data.goals import GoalSampler, batch_arrays
 
 
 def within_trajectory_pairs(dataset, split: str, n: int, rng: np.random.Generator) -> dict:

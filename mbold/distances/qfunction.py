@@ -1,7 +1,7 @@
 """A.1: MBOLD's dynamical distance, a goal-conditioned Q-function learned offline.
 
 Goal-conditioned TD3 (Fujimoto et al. 2018) on image pairs, with the goals of
-``mbold.goals`` and Lagrangian CQL (Kumar et al. 2020). With the rewards of A.1,
+``mbold.data.goals`` and Lagrangian CQL (Kumar et al. 2020). With the rewards of A.1,
 r = 1 on a step that does not reach the goal and r = 10 on the step that does
 (which ends the episode; a negative goal is never reached), a goal k steps away
 has
@@ -43,7 +43,7 @@ so each state sees one real and one negative goal; negatives are used or not per
 task (the release has none for reaching: ``NEGATIVES``, ``negative_goals``); the
 action joins the critic after its first linear layer (``action_join``); images
 enter in [-1, 1] (``image_range``). The release's encoder differs from A.1's
-(``encoder``; A.1 stands, see ``mbold.nets``). Our own choices where both are
+(``encoder``; A.1 stands, see ``mbold.learning.nets``). Our own choices where both are
 silent: the actor and targets are updated on every step (``policy_delay``, as the
 release); target networks and the cost run the networks in evaluation mode
 (batch-norm running statistics), and so does the critic in the actor's loss, so
@@ -58,8 +58,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, nets, options, settings, train
-from mbold.goals import GoalSampler
+from mbold.core import cache, settings
+from mbold.data.goals import GoalSampler
+from mbold.distances import diagnostics
+from mbold.learning import nets, train
 
 TAU = {"reach": 3.0, "push": 3.0, "door": 10.0}  # Table 2: CQL slack per task
 NEGATIVES = {"reach": False, "push": True, "door": True}  # k-NN negative goals per task (release: none for reaching)
@@ -92,11 +94,11 @@ class QConfig:
     negative_goals: bool | None = None  # draw k-NN negative goals; None: per task as the release (NEGATIVES)
     negatives_share_transitions: bool = True  # negatives reuse the future half's transitions (release)
     knn_frames: int = 200_000  # dataset frames in the k-NN index
-    # networks where A.1 is silent or differs from the release (mbold.nets)
+    # networks where A.1 is silent or differs from the release (mbold.learning.nets)
     action_join: str = "fc1"  # the action enters after the critic's first linear layer (release) or "features"
     encoder: str = "appendix"  # "appendix" (A.1, stride 2 throughout) or the release's variant
     image_range: str = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
-    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.train.autocast)
+    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.train.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     diagnostics_every: int = 0  # updates between A.1's diagnostics on validation pairs, logged (0: never)
@@ -113,9 +115,9 @@ class QConfig:
                                          "cql_actions", "policy_delay", "diagnostics_pairs"),
                        at_least_0=("diagnostics_every", "cql_tau", "noise_clip", "policy_noise", "alpha_lr"),
                        positive=("lr",), unit=("gamma", "polyak", "p"),
-                       choices={"cql_gap": options.CQL_GAPS, "action_join": options.ACTION_JOINS,
-                                "encoder": options.ENCODERS, "image_range": options.IMAGE_RANGES,
-                                "precision": options.PRECISIONS})
+                       choices={"cql_gap": settings.CQL_GAPS, "action_join": settings.ACTION_JOINS,
+                                "encoder": settings.ENCODERS, "image_range": settings.IMAGE_RANGES,
+                                "precision": settings.PRECISIONS})
 
 
 ABLATIONS = {"no_cql": {"cql": False}, "rewards_0_1": {"r_step": 0.0, "r_goal": 1.0}}  # A.1's, as QConfig changes
@@ -371,15 +373,13 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
     key = train.cache_key(cfg, dataset, seed, train.device(device))
     run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key,
-                         code=("mbold.distances.qfunction", kind.__module__, "mbold.nets", "mbold.goals", "mbold.train"))
+                         code=("mbold.distances.qfunction", kind.__module__, "mbold.learning.nets", "mbold.data.goals", "mbold.learning.train"))
     torch.manual_seed(seed)  # the networks' initialisation
     learner = kind(task, cfg, train.device(device))
     sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives(task),
                           knn_frames=cfg.knn_frames, seed=seed, shared=cfg.negatives_share_transitions)
     evaluate = None
     if cfg.diagnostics_every:
-        from mbold.distances import diagnostics
-
         def evaluate() -> dict:
             cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # noqa: E731
             d = diagnostics.summary(cost, dataset, "val", n=cfg.diagnostics_pairs, p=cfg.p, seed=seed)

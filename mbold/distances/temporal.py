@@ -19,8 +19,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import nets, settings, train
-from mbold.goals import uniform_pairs
+from mbold.learning import nets, train
+from mbold.core import settings
+from mbold.data.goals import uniform_pairs
 
 
 @dataclass
@@ -33,7 +34,7 @@ class TemporalConfig:
     iterations: int = 3_125_000  # C.2: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
+    precision: str = "auto"  # the loss's forward pass (mbold.learning.train.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("maxdist", "batch_size", "iterations", "log_every", "checkpoint_every"),
@@ -46,7 +47,7 @@ def label(steps, maxdist: int = 10) -> np.ndarray:
 
 
 def batch(dataset, split: str, rng: np.random.Generator, cfg: TemporalConfig) -> dict:
-    """Uniform pairs (``mbold.goals.uniform_pairs``) with their labels as ``target``."""
+    """Uniform pairs (``mbold.data.goals.uniform_pairs``) with their labels as ``target``."""
     pairs = uniform_pairs(dataset, split, rng, cfg.batch_size)
     return {**pairs, "target": label(pairs["steps"], cfg.maxdist)}
 

@@ -24,7 +24,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import nets, settings, train
+from mbold.learning import nets, train
+from mbold.core import settings
 
 
 @dataclass
@@ -38,7 +39,7 @@ class VAEConfig:
     iterations: int = 3_125_000  # C.1: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.train.autocast)
+    precision: str = "auto"  # the loss's forward pass (mbold.learning.train.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("latent", "batch_size", "iterations", "log_every", "checkpoint_every"),

@@ -44,7 +44,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold import cache, settings, train
+from mbold.core import cache, settings
+from mbold.envs import make
+from mbold.evaluate import evaluate, summarise
+from mbold.learning import train
 
 ACTION = 4  # the tasks' action size
 FRAMES = 31  # frames per dataset trajectory (30 steps)
@@ -80,7 +83,7 @@ class DreamerConfig:
     imagine_starts: int = 0  # posterior states imagination starts from (0: every one of the batch, as Dreamer)
     log_every: int = 10  # updates per row of the training log
     checkpoint_every: int = 100  # updates per checkpoint
-    precision: str = "auto"  # the world model's forward pass (mbold.train.autocast)
+    precision: str = "auto"  # the world model's forward pass (mbold.learning.train.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("iterations", "batch_size", "deter", "stoch", "hidden", "units",
@@ -240,7 +243,7 @@ def frozen(*modules: nn.Module):
 # --- the learner ------------------------------------------------------------------------
 class Dreamer:
     """World model, actor and value with their three optimisers, in the shape
-    ``mbold.train.fit`` drives (``update``, ``checkpoint``, ``restore``)."""
+    ``mbold.learning.train.fit`` drives (``update``, ``checkpoint``, ``restore``)."""
 
     def __init__(self, cfg: DreamerConfig | None = None, device=None):
         self.cfg = cfg or DreamerConfig()
@@ -411,16 +414,13 @@ def fit(dataset, cfg: DreamerConfig | None = None, seed: int = 0, device: str = 
     """Dreamer of ``cfg`` trained on the train split (or loaded from the cache). With
     ``goals``, every ``curve_every`` updates the log gets the success rate on the first
     ``curve_goals`` of them (``test_success``). Returns (learner in eval mode, log)."""
-    from mbold.envs import make
-    from mbold.evaluate import evaluate, summarise
-
     cfg = cfg or DreamerConfig()
     if cfg.reward == "ee_distance" and dataset.task != "reach":
         raise ValueError(f"DreamerConfig.reward 'ee_distance' is B.2's reaching variant; the task is {dataset.task!r}")
     key = train.cache_key(cfg, dataset, seed, train.device(device))
     torch.manual_seed(seed)
     learner = Dreamer(cfg, train.device(device))
-    run_dir = cache.path("policies", f"dreamer-{dataset.task}", key, code=("mbold.policies.dreamer", "mbold.train"))
+    run_dir = cache.path("policies", f"dreamer-{dataset.task}", key, code=("mbold.policies.dreamer", "mbold.learning.train"))
     test = None
     if goals is not None and curve_goals and curve_every:
         env = make(dataset.task)

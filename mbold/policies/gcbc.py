@@ -6,7 +6,7 @@ the same trajectory reaches later:
     L = mean over the batch and action dimensions of (pi(s_{t_i}, s_{t_g}) - a_{t_i})^2,
     t_i ~ U{0..29},  t_g ~ U{t_i + 1..30},
 
-with A.1's actor architecture (``mbold.nets.Actor``), batch 32 and the Q-distance's
+with A.1's actor architecture (``mbold.learning.nets.Actor``), batch 32 and the Q-distance's
 Adam at 3e-4 (B.3; 1,000 epochs, 3,125,000 updates, in the paper). At test time
 it acts with pi(s_t, goal image).
 """
@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold import nets, settings, train
-from mbold.goals import uniform_pairs
+from mbold.learning import nets, train
+from mbold.core import settings
+from mbold.data.goals import uniform_pairs
 
 
 @dataclass
@@ -30,7 +31,7 @@ class GCBCConfig:
     iterations: int = 3_125_000  # B.3: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "float32"  # the loss's forward pass (mbold.train.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
+    precision: str = "float32"  # the loss's forward pass (mbold.learning.train.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("batch_size", "iterations", "log_every", "checkpoint_every"),

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold import nets, settings
+from mbold.learning import nets
+from mbold.core import settings
 from mbold.distances.qfunction import QConfig, QDistance, to_tensors
 
 

@@ -29,7 +29,8 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from mbold import cache, settings, train
+from mbold.core import cache, settings
+from mbold.learning import train
 from mbold.distances import vae
 from mbold.envs import make
 from mbold.evaluate import evaluate, summarise
@@ -204,7 +205,7 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     key = {**train.cache_key(cfg, dataset, seed, dev), "vae": asdict(vae.cfg),
            "vae_precision": train.resolve(vae.cfg.precision, dev)}
     run_dir = cache.path("policies", f"rig-{task}", key, code=("mbold.policies.rig", "mbold.distances.vae",
-                                                                 "mbold.nets"))
+                                                                 "mbold.learning.nets"))
     final, ckpt, buffer, log_path = (run_dir / "model.zip", run_dir / "checkpoint.zip", run_dir / "buffer.pkl",
                                      run_dir / "log.csv")
     env = LatentGoalEnv(task, vae)

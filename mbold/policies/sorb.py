@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold import cache
+from mbold.core import cache
 from mbold.distances.qfunction import QConfig, QDistance
 
 

@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from mbold import cache, settings
-from mbold.data import EPISODE_STEPS, filtered_noise
+from mbold.core import cache, settings
+from mbold.data.dataset import EPISODE_STEPS, filtered_noise
+from mbold.envs import make
 from mbold.envs.sawyer import ENV_VERSION, SPECS
 
 MEASURES = ("ee_pos", "arm_qpos", "obj_pos", "state")
@@ -112,8 +113,6 @@ def _draw(env, rng, task: str, cfg: GoalConfig):
 
 def make_goals(cfg: GoalConfig, env=None) -> dict:
     """Draw the test goals of ``cfg``: arrays of start and goal measurements and images."""
-    from mbold.envs import make
-
     env = env or make(cfg.task)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, sorted(SPECS).index(cfg.task)]))
     pairs, tries = [], 0
@@ -138,7 +137,7 @@ def load_or_make(cfg: GoalConfig) -> dict:
     if cfg.task not in SPECS:
         raise ValueError(f"GoalConfig.task: unknown task {cfg.task!r}; expected one of {sorted(SPECS)}")
     target = cache.path("testgoals", cfg.task, cfg.key(),
-                        code=("mbold.envs.testgoals", "mbold.envs.sawyer", "mbold.envs.render", "mbold.data")) / "goals.npz"
+                        code=("mbold.data.testgoals", "mbold.envs.sawyer", "mbold.envs.render", "mbold.data.dataset")) / "goals.npz"
     if target.exists():
         try:
             with np.load(target) as f:

@@ -5,8 +5,8 @@ machine has, and one whose time estimate passes ``MAX_HOURS`` unless confirmed
 
 The estimates, and what they rest on:
 
-- disk: a dataset not yet collected (``data.disk_needed``: the shards still to write
-  and the joined arrays, at their peak, of ``data.episode_bytes`` each); the other
+- disk: a dataset not yet collected (``dataset.disk_needed``: the shards still to write
+  and the joined arrays, at their peak, of ``dataset.episode_bytes`` each); the other
   artifacts (checkpoints, test goals, figures) are megabytes and are not counted;
 - memory: a collection's workers each hold a shard twice (its episodes and their
   stacked arrays); every other run may build the k-NN table of negative goals over
@@ -22,7 +22,9 @@ import os
 import shutil
 from dataclasses import dataclass, field
 
-from mbold import cache
+from mbold.core import cache, settings
+from mbold.data import dataset
+from mbold.study.presets import StudyError
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
 KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
@@ -48,28 +50,26 @@ class Estimate:
 
 def estimate(study, todo: list, jobs: int) -> Estimate:
     """What the runs ``todo`` of ``study`` need."""
-    from mbold import data, settings
-
     est, memory = Estimate(), []
     cores = os.cpu_count() or 1
     for run in todo:
         shared = run.params.get("study", {})
-        cfg = settings.build(data.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
+        cfg = settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
             else None
         seconds = study.previous_wall_seconds(run)
         if run.notebook == "a3_environments":
-            episodes, folder = cfg.episodes, data.dataset_folder(cfg)
+            episodes, folder = cfg.episodes, dataset.dataset_folder(cfg)
             workers = run.params.get("evaluation", {}).get("workers") or max(1, cores // jobs)
             if not (folder / "meta.json").exists():
-                need = data.disk_needed(cfg, folder)
+                need = dataset.disk_needed(cfg, folder)
                 est.disk += need
                 est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
-                memory.append(workers * 2 * min(cfg.shard_size, episodes) * data.episode_bytes(run.task))
+                memory.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
                 rate = _collect_rate(study, run)
                 if rate:  # the collection's time, whatever an earlier run of another size took
-                    seconds = episodes * (data.EPISODE_STEPS + 1) / (rate * workers)
+                    seconds = episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers)
         elif cfg is not None:
-            memory.append(int(TRAIN_SHARE * cfg.episodes * (data.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+            memory.append(int(TRAIN_SHARE * cfg.episodes * (dataset.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
         est.expected[run.stem] = seconds
         if seconds is None:
             est.unknown.append(run.stem)
@@ -83,8 +83,6 @@ def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
     """The estimate of ``todo``, printed; a ``StudyError`` naming the parameter file
     when it needs more disk or memory than there is, or more than ``MAX_HOURS``
     without ``confirmed``."""
-    from mbold.presets import StudyError
-
     est = estimate(study, todo, jobs)
     print(est.line(), flush=True)
     where = cache.root()  # the runner has made it (Study.check_folders)

@@ -1,15 +1,15 @@
 """What a notebook says of its own outcomes beside another method's, on the goals
 both ran: each rate with its 95% interval, each comparison as a paired difference
-with its interval and the verdict of ``mbold.stats``.
+with its interval and the verdict of ``mbold.analysis.stats``.
 
-The notebooks use this module; the tables notebook uses ``mbold.tables``, so a
+The notebooks use this module; the tables notebook uses ``mbold.report.tables``, so a
 change to how the tables are laid out leaves every other run's record up to date.
 Outcomes are per-goal rows of ``mbold.evaluate`` (their ``success``), in the order
 of the test goals, so two methods' first ``n`` rows are the same ``n`` goals.
 """
 from __future__ import annotations
 
-from mbold import stats
+from mbold.analysis import stats
 
 CQL_EFFECT_DOOR = 0.58 - 0.41  # the paper's A.1 ablation, door sliding: 41% of goals without CQL, 58% with
 

@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold import cache, settings
+from mbold.core import cache, settings
 from mbold.envs import SPECS, make
 from mbold.envs.sawyer import ENV_VERSION
 
 FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
-CODE = ("mbold.data", "mbold.envs.sawyer", "mbold.envs.render")  # the modules a dataset's content depends on
+CODE = ("mbold.data.dataset", "mbold.envs.sawyer", "mbold.envs.render")  # the modules a dataset's content depends on
 EPISODE_STEPS = 30
 STATE_BOUND = 64  # numbers of a simulator state vector counted by ``episode_bytes``
 log = logging.getLogger(__name__)

@@ -42,10 +42,11 @@ from typing import Callable
 import numpy as np
 import torch
 
-from mbold import options, settings
-from mbold.data import filtered_noise
-from mbold.envs import SPECS
-from mbold.video import HORIZON
+from mbold.core import settings
+from mbold.data.dataset import filtered_noise
+from mbold.envs import SPECS, goal_distance, make
+from mbold.evaluate import evaluate, summarise
+from mbold.planning.video import HORIZON
 
 
 @dataclass
@@ -68,8 +69,8 @@ class CEMConfig:
 
     def __post_init__(self):
         settings.check(self, at_least_1=("samples", "iterations", "elites", "horizon", "execute", "episode_steps"),
-                       unit=("beta",), choices={"executed": options.CEM_EXECUTED,
-                                                "elite_weights": options.CEM_ELITE_WEIGHTS})
+                       unit=("beta",), choices={"executed": settings.CEM_EXECUTED,
+                                                "elite_weights": settings.CEM_ELITE_WEIGHTS})
         if self.elites > self.samples:
             raise ValueError(f"CEMConfig.elites ({self.elites}) exceeds samples ({self.samples})")
 
@@ -179,8 +180,6 @@ class SimulatorModel:
     as ``CEMPlanner(task, sim.imagine, cost, observe=sim.observe)``."""
 
     def __init__(self, task: str, render: bool = True):
-        from mbold.envs import make
-
         self.env, self.state, self.render = make(task), None, render
 
     def observe(self, info: dict) -> None:
@@ -212,8 +211,6 @@ class TrueCost:
         self.goal = goal
 
     def __call__(self, finals: dict, goal_image=None) -> np.ndarray:
-        from mbold.envs import goal_distance
-
         return goal_distance(self.task, finals["ee_pos"], finals["obj_pos"], self.goal["goal_ee_pos"],
                              self.goal["goal_obj_pos"])
 
@@ -230,8 +227,6 @@ def ranking_agreement(task: str, imagine, costs: dict, dataset, cfg: CEMConfig, 
     scores best is among the simulator's ``cfg.elites`` best (10 of 200 in Table 3:
     5% by chance). Returns, per cost, the lists over the starts and their means."""
     from scipy.stats import spearmanr
-
-    from mbold.data import filtered_noise
 
     rng, sim, top = np.random.default_rng(seed), SimulatorModel(task), cfg.elites
     val, frames = dataset.split("val"), dataset.images.shape[1]
@@ -308,8 +303,6 @@ def audit_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: 
     episode's outcome.
     ``observe``, if given, also sees every step's true measurements (a model that
     reads the true state)."""
-    from mbold.evaluate import evaluate, summarise
-
     audit = Audit(task, imagine, cost, cfg)
 
     def seen(info):
@@ -350,8 +343,6 @@ def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: in
     """A ``CEMPlanner`` of ``imagine`` and ``cost`` evaluated on the test goals (the
     first ``limit``): the summary, the planner's settings and timing, per-goal rows.
     ``resume``: the file that keeps the finished goals (``mbold.evaluate.evaluate``)."""
-    from mbold.evaluate import evaluate, summarise
-
     planner = CEMPlanner(task, imagine, cost, cfg, seed=seed, name=name, observe=observe)
     timing: dict = {}
     rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit,

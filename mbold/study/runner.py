@@ -4,19 +4,19 @@
                         [--jobs N | --scheduler ADDRESS] [--results DIR] [--yes]
     python -m mbold plan --preset cpu [--results DIR]
 
-For each run of a preset (``mbold.presets``: one per notebook, task and seed) the
-runner executes ``notebooks/<name>.py`` with papermill (``mbold.execution``) and writes
+For each run of a preset (``mbold.study.presets``: one per notebook, task and seed) the
+runner executes ``notebooks/<name>.py`` with papermill (``mbold.study.execution``) and writes
 
     results/<preset>/notebooks/<name>-<task>-s<seed>.ipynb   the executed notebook
     results/<preset>/records/<name>-<task>-s<seed>.json      its result record
 
-A run that is up to date (``mbold.records``) is skipped; ``plan`` lists each run with
+A run that is up to date (``mbold.study.records``) is skipped; ``plan`` lists each run with
 the reason it is not. Before any run starts, the runner checks that the results
 folder and the cache can be written to and estimates what the runs need
-(``mbold.budget``). The runs execute on Dask (``mbold.scheduler``), each once the
+(``mbold.study.budget``). The runs execute on Dask (``mbold.study.scheduler``), each once the
 runs it reads have finished. One runner at a time works on a results folder and on
 a cache (a file lock on each; a second runner waits, saying which lock it waits for).
-Large artifacts live in the cache (``mbold.cache``), so a rerun reuses what earlier
+Large artifacts live in the cache (``mbold.core.cache``), so a rerun reuses what earlier
 runs computed.
 """
 from __future__ import annotations
@@ -27,13 +27,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from mbold import cache
+from mbold.core import cache
 from mbold.envs import TASKS
-from mbold.execution import execute
-from mbold.presets import NOTEBOOK, NOTEBOOKS, READS, STUDY_WIDE, Presets, Run, StudyError  # noqa: F401
-from mbold.records import Records, RunnerLog
+from mbold.study import budget, scheduler as dask_runs
+from mbold.study.execution import execute
+from mbold.study.presets import NOTEBOOK, NOTEBOOKS, Presets, Run, StudyError
+from mbold.study.records import Records, RunnerLog
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STATUS_EVERY = 600  # seconds between the parallel runner's lines on what is running
 
 
@@ -48,7 +49,7 @@ class Study:
         self.parameters = Presets(self.root)
         self.records = Records(self.results, self.root)
 
-    # --- presets (mbold.presets) and records (mbold.records) -------------------------
+    # --- presets (mbold.study.presets) and records (mbold.study.records) -------------------------
     def presets(self) -> list[str]:
         return self.parameters.presets()
 
@@ -76,13 +77,13 @@ class Study:
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
             progress: bool = True, jobs: int = 1, scheduler: str | None = None, yes: bool = False) -> list[dict]:
         """Execute the selection's runs that are not up to date on Dask
-        (``mbold.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
+        (``mbold.study.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
         ``scheduler``. A run starts once the runs it reads (``READS``) of its task and
         seed have finished (a study-wide run, once all others have); among the runs
         ready, the one on the longest remaining path of work goes first. Each
         of ``jobs`` local workers computes with ``cores // jobs`` threads. A failed
         run's dependants do not run; the others do, then the first error is raised.
-        Before any run starts, what the runs to do need is estimated (``mbold.budget``):
+        Before any run starts, what the runs to do need is estimated (``mbold.study.budget``):
         more disk or memory than there is is refused, more than ``budget.MAX_HOURS``
         needs ``yes``.
         """
@@ -95,9 +96,6 @@ class Study:
 
     def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int,
              scheduler: str | None, yes: bool = False) -> list[dict]:
-        from mbold import budget
-        from mbold import scheduler as dask_runs
-
         full = self.plan(preset)
         state = self.status(full)
         todo = [r for r in runs if force or state[r.stem]]
@@ -178,7 +176,7 @@ def main(argv=None) -> int:
     r.add_argument("--scheduler", help="address of a running Dask scheduler to use instead of a local cluster "
                                        "(every worker must see this checkout, --results and MBOLD_CACHE)")
     r.add_argument("--yes", action="store_true",
-                   help="go on when the runs to do should take longer than the runner's limit (mbold.budget)")
+                   help="go on when the runs to do should take longer than the runner's limit (mbold.study.budget)")
     p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--results", help="results folder (default: results/ of the checkout)")
@@ -190,8 +188,6 @@ def main(argv=None) -> int:
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "plan":
-            from mbold import budget
-
             study = Study(results=args.results)
             runs = study.plan(args.preset)
             state = study.status(runs)

@@ -35,7 +35,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from mbold import cache, settings, train
+from mbold.core import cache, settings
+from mbold.learning import train
 
 HORIZON = 13  # Table 3: the planning horizon, the frames the model predicts (CEMConfig's horizon reads it)
 
@@ -56,7 +57,7 @@ class VideoConfig:
     batch_size: int = 16  # training windows per update
     iterations: int = 110_000  # updates (the release: about 110k-200k)
     sampling_k: float = 2000.0  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
-    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.train.autocast)
+    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.train.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     validate_every: int = 500  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
@@ -191,7 +192,7 @@ def to_uint8(frames: torch.Tensor) -> torch.Tensor:
 
 
 class VideoLearner:
-    """Trains a ``VideoModel`` with ``mbold.train.fit`` and predicts with it.
+    """Trains a ``VideoModel`` with ``mbold.learning.train.fit`` and predicts with it.
 
     Training's forward pass runs under ``cfg.precision`` (bfloat16 autocast where the
     hardware has it), ``evaluate_prediction`` in float32. ``predict`` (the planner's
@@ -331,7 +332,7 @@ def run_dir(dataset, cfg: VideoConfig, seed: int = 0, device: str = "auto", make
     """The cache folder of the video model ``fit`` trains for these arguments (with
     ``make=False`` only its path, nothing created)."""
     key = train.cache_key(cfg, dataset, seed, train.device(device))
-    return (cache.path if make else cache.folder)("video", dataset.task, key, code=("mbold.video", "mbold.train"))
+    return (cache.path if make else cache.folder)("video", dataset.task, key, code=("mbold.planning.video", "mbold.learning.train"))
 
 
 def psnr(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:

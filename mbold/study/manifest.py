@@ -1,16 +1,49 @@
 """Each notebook's facts, declared once: what it reads, its settings, where it runs,
 and what its record offers the tables.
 
-The runner (``mbold.presets``, ``mbold.study``), the notebooks' opening
-(``mbold.notebook.Session``) and the tables (``mbold.tables``) read ``NOTEBOOK``
+The runner (``mbold.study.presets``, ``mbold.study.runner``), the notebooks' opening
+(``mbold.study.session.Session``) and the tables (``mbold.report.tables``) read ``NOTEBOOK``
 and nothing else about a notebook.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-SHARED = {"dataset": "mbold.data:CollectConfig", "goals": "mbold.envs.testgoals:GoalConfig"}  # study.yaml's configs
+from mbold.core import settings
+
+SHARED = {"dataset": "mbold.data.dataset:CollectConfig", "goals": "mbold.data.testgoals:GoalConfig"}  # study.yaml's configs
 MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagnostic"  # the tables' groups
+
+
+@dataclass
+class Evaluation:
+    """What a notebook measures and shows beside its method's settings (its
+    ``evaluation`` mapping): each notebook reads the fields its declaration names
+    (``Notebook.evaluation``); the science's functions take the values, not this."""
+
+    eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
+    n_gifs: int = 3  # episode GIFs
+    workers: int = 0  # a3: collection processes (0: one per core)
+    video_eval_windows: int = 128  # a2: validation windows for the video model's PSNR and SSIM
+    replan_ablation: bool = True  # a2: also plan every 13 steps (A.2's ablation)
+    replan_goals: int | None = None  # a2: goals the replanning ablation plans on (None: the study's eval_goals)
+    ladder_goals: int = 20  # a2: goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
+    ranking_starts: int = 8  # a2: validation start states where the model's ranking of CEM's samples meets the simulator's
+    diagnostic_seeds: tuple | None = None  # a2: the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
+    curve_every: int = 50  # b2: updates between learning-curve evaluations (a multiple of the log's)
+    curve_goals: int = 20  # b2: test goals each learning-curve evaluation acts on
+    hand_reward: bool = True  # b2: on reaching, also B.2's end-effector distance reward
+
+    def __post_init__(self):
+        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals",
+                                         "replan_goals"),
+                       at_least_0=("n_gifs", "workers", "ladder_goals", "ranking_starts"))
+        if any(type(s) is not int for s in self.diagnostic_seeds or ()):
+            raise ValueError(f"Evaluation.diagnostic_seeds must be a list of integer seeds, got {self.diagnostic_seeds!r}")
+
+    def diagnoses(self, seed: int) -> bool:
+        """Whether the run of ``seed`` also runs a2's diagnostics (``diagnostic_seeds``)."""
+        return self.diagnostic_seeds is None or seed in self.diagnostic_seeds
 
 
 @dataclass(frozen=True)
@@ -20,7 +53,7 @@ class Notebook:
     - ``reads``: the notebooks whose records or artifacts it reads (a run waits for
       these alone, and is stale when one of them is);
     - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
-    - ``evaluation``: the fields of ``mbold.evaluate.Evaluation`` it reads;
+    - ``evaluation``: the fields of ``Evaluation`` it reads;
     - ``shared``: the settings of the preset's ``study.yaml`` it reads;
     - ``outcomes``: method -> (where its outcome lies in the record, its group); a
       path is dot-separated keys, formatted with the record first
@@ -45,7 +78,7 @@ class Notebook:
 
     def configs(self) -> dict:
         """Each of the notebook's own settings and the config dataclass it maps onto."""
-        return {**self.settings, **({"evaluation": "mbold.evaluate:Evaluation"} if self.evaluation else {})}
+        return {**self.settings, **({"evaluation": "mbold.study.manifest:Evaluation"} if self.evaluation else {})}
 
     def groups(self) -> list:
         """The mappings its parameters cell takes: ``study`` (the shared settings it reads)
@@ -66,7 +99,7 @@ NOTEBOOK = {
         curves={"MBOLD Q-distance": "learning_curve", "MBOLD Q-distance, validation": "diagnostics_curve.spearman"},
         diagnostics={"MBOLD Q-distance": "diagnostics"}),
     "a2_mpc": Notebook(
-        reads=A2[:2], settings={"video_model": "mbold.video:VideoConfig", "planner": "mbold.planning:CEMConfig"},
+        reads=A2[:2], settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig"},
         evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
                     "diagnostic_seeds", "n_gifs"), shared=PLANS,
         outcomes={"MBOLD": (MBOLD_RUN, MAIN), "MBOLD, replan every 13": ("runs.mbold (replan every 13)", ABLATION),

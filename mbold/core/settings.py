@@ -2,18 +2,29 @@
 
 Each config (``CEMConfig``, ``QConfig``, ...) calls ``check`` from ``__post_init__``:
 every field against its declared type, the counts and rates against their ranges,
-the enumerated ones against ``mbold.options``. ``build`` makes a config from a
+the enumerated ones against the allowed values below. ``build`` makes a config from a
 parameter file's mapping: it names an unknown key, turns YAML lists into tuples and
 resolves a value given per task (``{reach: 3.0, push: 3.0, door: 10.0}``) to the
 run's task. Every error is one line naming the config and the field.
 """
 from __future__ import annotations
 
+import re
 import types
 import typing
 from dataclasses import fields
 
 TASKS = ("reach", "push", "door")  # mbold.envs.TASKS, without importing the simulator
+
+# the allowed values of the enumerated settings
+CQL_GAPS = ("release", "density")  # A.1's CQL gap: the release's logsumexp - log N, or CQL(H)'s
+ACTION_JOINS = ("fc1", "features")  # where the action enters the critic
+ENCODERS = ("appendix", "release")  # the image encoder's variant
+IMAGE_RANGES = ("symmetric", "unit")  # images in [-1, 1] or [0, 1]
+PRECISIONS = ("auto", "float32", "bfloat16")  # a learner's forward pass (mbold.learning.train.autocast)
+CEM_EXECUTED = ("best", "mean")  # what CEM executes of its last iteration
+CEM_ELITE_WEIGHTS = ("exp", "uniform")  # how CEM's elites make the new mean
+DEVICE = re.compile(r"auto|cpu|cuda(:\d+)?")  # "auto": CUDA when available
 
 
 def check(obj, *, at_least_1=(), at_least_0=(), positive=(), unit=(), choices=None) -> None:
@@ -89,3 +100,10 @@ def _describe(hint) -> str:
     hint = typing.get_origin(hint) or hint
     return {type(None): "None", int: "an integer", float: "a number", bool: "true or false", str: "a string",
             tuple: "a list", dict: "a mapping"}.get(hint, getattr(hint, "__name__", str(hint)))
+
+
+def check_device(value) -> str | None:
+    """Why ``value`` is not a device, or None when it is one."""
+    if not isinstance(value, str) or not DEVICE.fullmatch(value):
+        return f"must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {value!r}"
+    return None

@@ -3,7 +3,7 @@ preset and those the runner injects, then its record checked (no NaN), completed
 with what identifies the run (parameters, inputs, code, commit, machine, times),
 sealed and put in place atomically. The executed notebook is kept either way
 (``.failed.ipynb`` when the run failed). What a stopped run had finished (its
-evaluations' kept goals, ``mbold.results.progress_dir``) is resumed by the next run
+evaluations' kept goals, ``mbold.study.records.progress_dir``) is resumed by the next run
 of the same fingerprint and upstream on the same kind of machine, and cleared
 otherwise.
 """
@@ -16,9 +16,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from mbold import cache, provenance, results
-from mbold.presets import Run, StudyError
-from mbold.records import Records, read_json
+from mbold.core import cache
+from mbold.study import provenance
+from mbold.study.presets import Run, StudyError
+from mbold.study.records import Records, progress_dir, read_json
 
 
 def execute(records: Records, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:
@@ -29,7 +30,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     import papermill as pm
     from traitlets.config import Config
 
-    from mbold.system import machine
+    from mbold.study.machine import machine  # torch and MuJoCo load only for a run, not for `plan`
 
     nb_path, final_path = records.paths(run)
     rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
@@ -43,7 +44,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     seen = {u.stem: (records.record(u) or {}).get("fingerprint") for u in upstream}
     source_text = run.source.read_text()  # the record's fingerprint is of what ran
     code, commit = run.code(source_text), provenance.commit(records.root)
-    progress_folder = results.progress_dir(records.results / run.preset, run.stem)
+    progress_folder = progress_dir(records.results / run.preset, run.stem)
     resumable(progress_folder,
               {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(machine())})
     start = time.time()
@@ -89,7 +90,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
 
 
 def kind(machine: dict) -> dict:
-    """What of ``mbold.system.machine()`` decides a run's numbers: a run resumes only
+    """What of ``mbold.study.machine.machine()`` decides a run's numbers: a run resumes only
     on a machine that agrees on all of it (the same seed trains another model in
     another precision, or with another number of threads)."""
     return {k: machine[k] for k in ("cpu", "device", "auto_precision", "float32_avx2", "torch_threads", "torch",
@@ -129,7 +130,7 @@ def _shown(path: Path, root: Path) -> str:
 
 class _CheckedParameters(logging.Filter):
     """Drops papermill's "Passed unknown parameter" warning: the study has checked every
-    parameter against the notebook's parameters cell before the run (``mbold.presets``),
+    parameter against the notebook's parameters cell before the run (``mbold.study.presets``),
     and papermill's own check does not read annotations such as ``int | None``, so it
     warns of parameters the notebook has."""
 

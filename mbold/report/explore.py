@@ -19,7 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold import train
+from mbold.core import cache, settings
+from mbold.data import dataset
+from mbold.data.testgoals import GoalConfig, count, goal, load_or_make
+from mbold.distances import qfunction
+from mbold.envs import goal_distance, make
+from mbold.evaluate import episode_outcome
+from mbold.learning import train
+from mbold.planning import video
+from mbold.planning.cem import CEMConfig, CEMPlanner, SimulatorModel, pixel_cost
+from mbold.study import records
+from mbold.study.runner import Study
 
 METHODS = ("mbold", "visual_foresight", "simulator")
 
@@ -30,7 +40,7 @@ class NotCached(RuntimeError):
 
 @contextlib.contextmanager
 def _cached_only(command: str):
-    """Within: a model that ``mbold.train.fit`` would have to train raises NotCached."""
+    """Within: a model that ``mbold.learning.train.fit`` would have to train raises NotCached."""
     fit = train.fit
 
     def only_cached(learner, batches, iterations, run_dir, *args, **kwargs):
@@ -62,25 +72,20 @@ class Setup:
 
 def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = "auto") -> Setup:
     """The a2 run's dataset, goals, distance, video model and planner settings."""
-    from mbold import cache, data, results, settings, video
-    from mbold.distances import qfunction
-    from mbold.envs.testgoals import GoalConfig, load_or_make
-    from mbold.study import Study
-
     study = Study()
     results_dir = Path(results_dir) if results_dir else study.results / preset
     command = f"python -m mbold run --preset {preset} --notebook a3_environments a1_distance a2_mpc --tasks {task}"
     _, shared, _, _ = study.parameters.study(preset)
     try:
-        a2 = results.read_record(results_dir, "a2_mpc", task, seed)
-        a1 = results.read_record(results_dir, "a1_distance", task, seed)
+        a2 = records.read_record(results_dir, "a2_mpc", task, seed)
+        a1 = records.read_record(results_dir, "a1_distance", task, seed)
     except FileNotFoundError as e:
         raise NotCached(f"{e}; make it with: {command}") from None
-    cfg = settings.build(data.CollectConfig, {**shared["dataset"], "task": task})
-    if not (data.dataset_folder(cfg) / "meta.json").exists():
+    cfg = settings.build(dataset.CollectConfig, {**shared["dataset"], "task": task})
+    if not (dataset.dataset_folder(cfg) / "meta.json").exists():
         raise NotCached(f"the {task} dataset of preset {preset!r} is not in the cache ({cache.root()}); "
                         f"make it with: {command}")
-    ds = data.collect(cfg, progress=False)
+    ds = dataset.collect(cfg, progress=False)
     goals = load_or_make(settings.build(GoalConfig, {**shared["goals"], "task": task}))
     with _cached_only(command):
         qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device,
@@ -117,11 +122,6 @@ class Episode:
 def replay(s: Setup, goal_index: int, method: str = "mbold", elites: int = 5, seed: int | None = None) -> Episode:
     """One episode of ``method`` on test goal ``goal_index``, recorded as above."""
     import torch
-
-    from mbold.envs import goal_distance, make
-    from mbold.envs.testgoals import count, goal
-    from mbold.evaluate import episode_outcome
-    from mbold.planning import CEMConfig, CEMPlanner, SimulatorModel, pixel_cost
 
     if method not in METHODS:
         raise ValueError(f"explore.replay: method must be one of {METHODS}, got {method!r}")

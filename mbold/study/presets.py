@@ -9,7 +9,7 @@ what it measures), with ``tasks`` and ``seeds`` where its runs differ from the
 study's. A setting left out is the dataclass's default: the appendix's value, or
 the authors' release's where the appendix is silent. A notebook that plans may set
 its own ``eval_goals`` (an ablation on fewer goals than the main table's). Which settings a notebook
-takes is its declaration's (``mbold.notebooks``).
+takes is its declaration's (``mbold.study.manifest``).
 
 A preset may derive from another: ``base: paper`` in its ``study.yaml`` makes every
 file the base preset's, with this preset's file of the same name (where there is
@@ -29,8 +29,9 @@ from pathlib import Path
 
 import yaml
 
-from mbold import options, provenance, settings
-from mbold.notebooks import NOTEBOOK, NOTEBOOKS, READS, SHARED, STUDY_WIDE  # noqa: F401
+from mbold.core import settings
+from mbold.study import provenance
+from mbold.study.manifest import NOTEBOOK, NOTEBOOKS, READS, SHARED, STUDY_WIDE  # noqa: F401
 
 TASKS = settings.TASKS
 STUDY_FILE = "study.yaml"
@@ -146,7 +147,7 @@ class Presets:
                 for task in tasks:
                     _build(path, key, config_class(SHARED[key]), {**_mapping(path, key, value), "task": task}, task)
         raw["eval_goals"] = _eval_goals(path, raw.get("eval_goals"))
-        why = options.check_device(raw.setdefault("device", "auto"))
+        why = settings.check_device(raw.setdefault("device", "auto"))
         if why:
             raise StudyError(f"{path}: key 'device' {why}")
         return path, {k: raw.get(k, {}) for k in STUDY_KEYS}, tasks, seeds

@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VIEWERS = {"@jupyterlab/docmanager-extension": {"plugin": {"defaultViewers": {"python": "Jupytext Notebook"}}}}
 
 

@@ -16,12 +16,23 @@ overrides the preset's settings it names::
 from __future__ import annotations
 
 import functools
+import logging
+import weakref
 from pathlib import Path
 
-from mbold import presets, results, settings, train
-from mbold.notebooks import NOTEBOOK, SHARED
+from mbold.analysis import compare
+from mbold.core import settings
+from mbold.data.dataset import collect
+from mbold.data.testgoals import load_or_make
+from mbold.distances import diagnostics
+from mbold.evaluate import summarise
+from mbold.learning import train
+from mbold.planning import video
+from mbold.planning.cem import CEMConfig, run_on_goals
+from mbold.study import presets, records
+from mbold.study.manifest import NOTEBOOK, SHARED
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 class Session:
@@ -36,13 +47,14 @@ class Session:
         study = self.params.get("study", {})
         self.device = study.get("device", "auto")
         self.eval_goals = study.get("eval_goals")
-        self.figs = results.Figures(self.results_dir, self.stem)
+        self.figs = records.Figures(self.results_dir, self.stem)
         # built now, so that a wrong setting stops the first cell
         shared = {g: (ref, {**study[g], "task": task}) for g, ref in SHARED.items() if g in study}
         own = {g: (ref, self.params[g]) for g, ref in self.declared.configs().items()}
         self.configs = {g: settings.build(presets.config_class(ref), values, task)
                         for g, (ref, values) in {**shared, **own}.items()}
-        self._learners_before = len(train.measured())
+        self.costs = LearnerCosts().__enter__()  # left in close(), or when the session is collected
+        weakref.finalize(self, self.costs.__exit__, None, None, None)
 
     def config(self, group: str):
         """The config dataclass of one of the notebook's settings (``dataset`` and
@@ -55,15 +67,11 @@ class Session:
 
     @functools.cached_property
     def dataset(self):
-        from mbold.data import collect
-
         workers = self.evaluation.workers if "workers" in self.declared.evaluation else 0
         return collect(self.config("dataset"), workers=workers or None)
 
     @functools.cached_property
     def goals(self):
-        from mbold.envs.testgoals import load_or_make
-
         return load_or_make(self.config("goals"))
 
     def gif_dir(self, suffix: str = "") -> str:
@@ -73,18 +81,16 @@ class Session:
         """The file that keeps the finished goals of this run's evaluation ``name``
         (``mbold.evaluate.evaluate``'s ``resume``), so that a stopped run goes on where
         it stopped; None when no runner runs the notebook (no record is asked for)."""
-        return results.progress_dir(self.results_dir, self.stem) / f"{name}.json" if self.record_path else None
+        return records.progress_dir(self.results_dir, self.stem) / f"{name}.json" if self.record_path else None
 
     def read(self, notebook: str, seed: int | None = None) -> dict:
         """The record of another notebook's run of this task and seed (or ``seed``)."""
-        return results.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
+        return records.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
 
     def diagnostics(self, distance, label: str):
         """A.1's diagnostics of ``distance`` on the a1 notebook's validation pairs, and a
         table of them beside the Q-distance's: (diagnostics, table)."""
         import pandas as pd
-
-        from mbold.distances import diagnostics
 
         a1 = self.read("a1_distance")
         diag = diagnostics.summary(distance, self.dataset, "val", n=self.evaluation.eval_pairs, p=a1["config"]["p"],
@@ -97,9 +103,6 @@ class Session:
         goals MBOLD planned for, the a3 notebook's reference controllers, and MBOLD (the
         a2 record). Returns (the table, MBOLD's per-goal rows)."""
         import pandas as pd
-
-        from mbold import compare
-        from mbold.evaluate import summarise
 
         a3 = self.read("a3_environments", seed=self.config("dataset").seed)  # a3 runs once per dataset
         mbold = compare.mbold_run(self.read("a2_mpc"))["per_goal"]
@@ -114,17 +117,12 @@ class Session:
     @functools.cached_property
     def mbold(self) -> tuple:
         """What MBOLD planned with, from the a2 record: (record, video model, CEMConfig)."""
-        from mbold import video
-        from mbold.planning import CEMConfig
-
         a2 = self.read("a2_mpc")
         return a2, video.from_record(self.dataset, a2, device=self.device), CEMConfig(**a2["planner"])
 
     def plan(self, cost, name: str, gif_suffix: str = "", gifs: int | None = None, **kw) -> dict:
         """CEM with MBOLD's video model and planner and ``cost`` on the goals the study
-        plans for (``planning.run_on_goals``)."""
-        from mbold.planning import run_on_goals
-
+        plans for (``cem.run_on_goals``)."""
         _, vid, cem_cfg = self.mbold
         return run_on_goals(self.task, vid.imagine, cost, self.goals, cem_cfg, seed=self.seed, name=name,
                             limit=self.eval_goals, gifs=self.evaluation.n_gifs if gifs is None else gifs,
@@ -136,9 +134,6 @@ class Session:
         table); ``verdict`` goes to ``compare.beside_mbold``."""
         import pandas as pd
 
-        from mbold import compare
-        from mbold.evaluate import summarise
-
         out = self.plan(cost, name)
         mbold = compare.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]]
         mbold_diag = self.read("a1_distance")["diagnostics"] if diag is not None else None
@@ -148,17 +143,49 @@ class Session:
 
     def close(self, **metrics) -> dict:
         """Write the run's record (with its figures and ``resources``: what each
-        learner of the run cost, ``mbold.train.measure``, and the process's peak host
+        learner of the run cost, ``mbold.learning.train.measure``, and the process's peak host
         and device memory) where the runner asked for it."""
-        record = {**metrics, "figures": self.figs.saved, "resources": resources(self._learners_before)}
+        self.costs.__exit__(None, None, None)
+        record = {**metrics, "figures": self.figs.saved, "resources": resources(self.costs.learners)}
         if self.record_path:
-            results.write_record(self.record_path, **record)
+            records.write_record(self.record_path, **record)
         return record
 
 
-def resources(learners_before: int = 0) -> dict:
-    """The learners measured in this process since the ``learners_before``-th, and its
-    peak resident memory (MB) and, with CUDA, its peak allocated device memory (MB)."""
+class LearnerCosts(logging.Handler):
+    """While open, what each learner trained or loaded cost (``train.measure``'s reports
+    on ``train.COSTS``), in order, in ``learners``::
+
+        with LearnerCosts() as costs:
+            qfunction.fit(...)
+        costs.learners  # [{"learner": ..., "updates": ..., "seconds_per_update": ...}]
+    """
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.learners: list[dict] = []
+        self._level = None
+
+    def __enter__(self) -> "LearnerCosts":
+        self._level = train.COSTS.level
+        train.COSTS.setLevel(logging.INFO)
+        train.COSTS.addHandler(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self in train.COSTS.handlers:
+            train.COSTS.removeHandler(self)
+            train.COSTS.setLevel(self._level)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        cost = getattr(record, "cost", None)
+        if cost is not None:
+            self.learners.append(dict(cost))
+
+
+def resources(learners: list[dict]) -> dict:
+    """The ``learners``' costs, the process's peak resident memory (MB) and, with CUDA,
+    its peak allocated device memory (MB)."""
     import resource
     import sys
 
@@ -166,7 +193,7 @@ def resources(learners_before: int = 0) -> dict:
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux, bytes on macOS
     peak_bytes = peak if sys.platform == "darwin" else peak * 1024
-    return {"learners": train.measured()[learners_before:], "peak_host_mb": peak_bytes / 2 ** 20,
+    return {"learners": learners, "peak_host_mb": peak_bytes / 2 ** 20,
             "peak_device_mb": torch.cuda.max_memory_allocated() / 2 ** 20 if torch.cuda.is_available() else None}
 
 

@@ -21,7 +21,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from mbold import cache
+from mbold.core import cache
 
 PACKAGE = "mbold"
 

@@ -27,11 +27,15 @@ thread is free, executed on Dask workers.
   recorded twice.
 - A failed run's dependants do not run; the other chains go on, and the first
   error is raised at the end.
+- Dask's own logs (its scheduler, nannies and workers) are kept at warning level, so
+  that what a run prints is the study's; ``MBOLD_DASK_LOG=info`` (or any level
+  name) shows them.
 """
 from __future__ import annotations
 
 import contextlib
 import importlib.util
+import logging
 import os
 import time
 
@@ -75,6 +79,7 @@ def client(jobs: int, scheduler: str | None = None):
     # page faults); Dask's profiler and fast event-loop ticks take CPU from the runs
     # (benchmarks/dask_overhead.py measures both)
     dask.config.set(CONFIG)
+    _quiet_dask()
     if scheduler:
         with Client(scheduler) as c:
             yield c
@@ -99,6 +104,17 @@ def client(jobs: int, scheduler: str | None = None):
                                env={"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS") or _threads(jobs)})
     with cluster, Client(cluster) as c:
         yield c
+
+
+def _quiet_dask() -> None:
+    """Dask's loggers, those it configured on import included, at ``MBOLD_DASK_LOG``'s
+    level (warning unless asked for)."""
+    level = os.environ.get("MBOLD_DASK_LOG", "warning").upper()
+    if not isinstance(logging.getLevelName(level), int):
+        raise ValueError(f"MBOLD_DASK_LOG must be a logging level (debug, info, warning, error), got {level.lower()!r}")
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(level)
 
 
 def _threads(workers: int) -> str:

@@ -5,7 +5,11 @@ import os
 import platform
 import time
 
-from mbold import cache
+from mbold.analysis import stats
+from mbold.core import cache
+from mbold.distances import qfunction
+from mbold.planning import video
+from mbold.study.session import Session
 
 
 def machine() -> dict:
@@ -60,10 +64,6 @@ def preset_mbold(task: str, preset: str, results_dir: str, seed: int = 0):
     notebook session (dataset, goals, settings), the Q-distance its a1_distance record
     in ``results_dir`` trained (seed ``seed``) and the preset's video model (seed 0),
     both from the cache or trained."""
-    from mbold import video
-    from mbold.distances import qfunction
-    from mbold.notebook import Session
-
     nb = Session("a2_mpc", task, seed, preset, results_dir)
     qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**nb.read("a1_distance")["config"]), seed=seed,
                              device=nb.device)
@@ -98,8 +98,6 @@ def video_candidates_table(record: dict, source: str = "results/benchmarks/video
     intervals, MBOLD's paired differences from the first candidate's MBOLD and from
     Visual Foresight, how the model ranks CEM's samples, its last step's PSNR and
     closed-loop validation L1, and what it costs."""
-    from mbold import stats
-
     def rate(per_goal):
         r = stats.rate([per_goal])
         return f"{r['rate']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
@@ -134,8 +132,6 @@ def planning_audit_table(record: dict, source: str = "results/benchmarks/plannin
     correlation of the imagined and the real costs, how often the sample the model
     scored cheapest was among the simulator's cheapest, and its median rank; that
     rate again per replanning step and by the episode's outcome."""
-    from mbold import stats
-
     def top(d):
         return f"{d['best_in_top_rate']:.0%}" if d.get("calls") else "—"
 
@@ -162,8 +158,8 @@ def planning_audit_table(record: dict, source: str = "results/benchmarks/plannin
 
 
 TABLES = {"plan": plan_table, "video_candidates": video_candidates_table, "planning_audit": planning_audit_table}
-"""Benchmark name (``results/benchmarks/<name>.json``) -> its table, as the README and
-the website show it."""
+"""Benchmark name (``results/benchmarks/<name>.json``) -> its table, as the website
+shows it (``docs/build.py``)."""
 
 
 def write(path, ours: float, baseline: float, unit: str, higher_is_better: bool = False,

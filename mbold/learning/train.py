@@ -29,7 +29,7 @@ import pandas as pd
 import torch
 
 import mbold
-from mbold import cache, options
+from mbold.core import cache, settings
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ def device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
-PRECISIONS = options.PRECISIONS
+PRECISIONS = settings.PRECISIONS
 
 
 def fast_dtype(device: torch.device) -> torch.dtype:
@@ -122,31 +122,27 @@ def _load(path: Path, map_location):
         return None
 
 
-_MEASURED: list[dict] = []
+COSTS = logging.getLogger(f"{__name__}.cost")  # what each learner cost, for whoever listens (mbold.study.session)
 
 
-def measure(name: str, cfg, count: str, rows, parameters: int, trained: bool, column: str = "update") -> None:
-    """Note what one learner costs, from its training log ``rows`` (``seconds`` of
-    training at each logged ``column``, measured when it was trained, also when it
-    is loaded from the cache): the updates of its config's ``count`` field, the
-    seconds, the seconds per update after the first logged row (the steady rate,
-    without the first updates' warm-up; over all of them with one row), its trained
-    ``parameters`` and whether this process ``trained`` it."""
+def measure(name: str, cfg, count: str, rows, parameters: int, trained: bool, column: str = "update") -> dict:
+    """What one learner costs, from its training log ``rows`` (``seconds`` of training
+    at each logged ``column``, measured when it was trained, also when it is loaded
+    from the cache): the updates of its config's ``count`` field, the seconds, the
+    seconds per update after the first logged row (the steady rate, without the first
+    updates' warm-up; over all of them with one row), its trained ``parameters`` and
+    whether this process ``trained`` it. Reported at info level on ``COSTS``, the
+    dict in the record's ``cost``, and returned."""
     rows = pd.DataFrame(rows)
     done, seconds = int(rows[column].iloc[-1]), float(rows["seconds"].iloc[-1])
     if len(rows) > 1:
         rate = (seconds - rows["seconds"].iloc[0]) / max(1, done - int(rows[column].iloc[0]))
     else:
         rate = seconds / max(1, done)
-    _MEASURED.append({"learner": name, "config": type(cfg).__name__, "count": count, "updates": done,
-                      "seconds": seconds, "seconds_per_update": float(rate), "parameters": int(parameters),
-                      "trained_here": bool(trained)})
-
-
-def measured() -> list[dict]:
-    """Every learner ``measure`` noted in this process, in order (a notebook's record
-    keeps its own: ``mbold.notebook.Session.close``)."""
-    return [dict(m) for m in _MEASURED]
+    cost = {"learner": name, "config": type(cfg).__name__, "count": count, "updates": done, "seconds": seconds,
+            "seconds_per_update": float(rate), "parameters": int(parameters), "trained_here": bool(trained)}
+    COSTS.info("%s: %d updates, %.1f s", name, done, seconds, extra={"cost": cost})
+    return cost
 
 
 def trained_parameters(*objects) -> int:
@@ -319,7 +315,7 @@ def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device(device_name))
     run_dir = cache.path(kind, f"{name}-{dataset.task}", key,
-                         code=(type(learner).__module__, "mbold.nets", "mbold.goals", "mbold.train"))
+                         code=(type(learner).__module__, "mbold.learning.nets", "mbold.data.goals", "mbold.learning.train"))
     log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
               checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}",
               config=cfg)

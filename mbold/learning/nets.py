@@ -30,7 +30,7 @@ import math
 import torch
 from torch import nn
 
-from mbold import options
+from mbold.core import settings
 
 ENCODER_CHANNELS = (8, 16, 32, 64)
 FEATURES = 64 * 4 * 4  # the encoder's output size for a 64 x 64 input
@@ -73,8 +73,8 @@ def images_to_input(obs: torch.Tensor, goal: torch.Tensor, scale: str = "unit") 
     (``scale="unit"``) or [-1, 1] (``"symmetric"``, the release's). Under autocast
     the result is in autocast's dtype, made once rather than by every convolution
     that reads it."""
-    if scale not in options.IMAGE_RANGES:
-        raise ValueError(f"images_to_input: scale must be one of {options.IMAGE_RANGES}, got {scale!r}")
+    if scale not in settings.IMAGE_RANGES:
+        raise ValueError(f"images_to_input: scale must be one of {settings.IMAGE_RANGES}, got {scale!r}")
     x = torch.cat([obs, goal], dim=-1).permute(0, 3, 1, 2)
     device = x.device.type
     x = x.to(torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else torch.float32)
@@ -166,8 +166,8 @@ class Twin(nn.Module):
     def __init__(self, action_dim: int = 4, n_layers: int = 6, width: int = 128, join: str = "features",
                  encoder_variant: str = "appendix", outputs: int = 1):
         super().__init__()
-        if join not in options.ACTION_JOINS:
-            raise ValueError(f"Twin: join must be one of {options.ACTION_JOINS}, got {join!r}")
+        if join not in settings.ACTION_JOINS:
+            raise ValueError(f"Twin: join must be one of {settings.ACTION_JOINS}, got {join!r}")
         self.join, self.outputs = join, outputs
         self.encoders = nn.ModuleList([encoder(variant=encoder_variant), encoder(variant=encoder_variant)])
         layers, f = [], ENCODERS[encoder_variant]

@@ -5,7 +5,7 @@ records into one row per (method, task, seed) with the success rate and the
 number of goals; ``on_common_goals`` scores every row of a task on the goals all
 its methods were evaluated on (the cpu preset plans on the first 20 of the 100
 test goals, the policies act on all of them); ``success_table`` gives per method
-and task the success rate with its 95% interval (``mbold.stats.rate``), the
+and task the success rate with its 95% interval (``mbold.analysis.stats.rate``), the
 standard deviation over seeds, and the number of seeds and goals. A method without
 a record for a task is missing there (NaN), never 0.
 """
@@ -16,9 +16,11 @@ from collections import Counter
 import numpy as np
 import pandas as pd
 
-from mbold import stats
-from mbold.compare import mbold_run
-from mbold.notebooks import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
+from mbold.analysis import stats
+from mbold.analysis.compare import mbold_run
+from mbold.core import settings
+from mbold.study import presets
+from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
 def _summary(d: dict) -> dict:
@@ -276,8 +278,6 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
     learner of ``PER_TASK`` once per task). A planning notebook's seconds per plan
     are its runs' mean (at the base preset's sizes already: a plan's work does not
     depend on the counts cut). Peak memory is the largest of the notebook's runs."""
-    from mbold import presets, settings
-
     p = presets.Presets(root)
     base = p.base(preset)
     if base is None:
