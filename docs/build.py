@@ -51,7 +51,9 @@ def stage(preset: str, src: Path) -> None:
         mine = [nb for nb in notebooks if nb.stem.split("_")[0] == prefix or nb.stem == prefix]
         if mine:
             lines += [f"## {title}", "", "```{toctree}", ":maxdepth: 1", ""]
-            lines += [f"notebooks/{nb.stem}" for nb in mine] + ["```", ""]
+            several = len({nb.stem.split("-")[0] for nb in mine}) > 1  # a1 and its ablations: name the notebook
+            lines += [f"{nb.stem.split('-')[0] if several else title}: {run_title(nb.stem)} <notebooks/{nb.stem}>"
+                      for nb in mine] + ["```", ""]
     (src / "notebooks.md").write_text("\n".join(lines))
     tables = ["# The tables", "", f"Made by the tables notebook from every record of the {preset} preset.", ""]
     for md in sorted((results / "tables").glob("*.md")):
@@ -67,6 +69,18 @@ def stage(preset: str, src: Path) -> None:
             gifs += [f"## {folder.name}", "", f"![{folder.name}, {first[0].stem}](gifs/{folder.name}.gif)", ""]
     (src / "gifs.md").write_text("\n".join(gifs))
     (src / "findings.md").write_text(findings(results, preset))
+
+
+TASK_NAMES = {"reach": "reaching", "push": "pushing", "door": "door sliding"}
+
+
+def run_title(stem: str) -> str:
+    """How the site names one executed notebook: its task and seed (``a1_distance-push-s0``:
+    "pushing, seed 0"); a notebook of the whole preset keeps its name."""
+    parts = stem.rsplit("-", 2)
+    if len(parts) != 3 or not parts[2].startswith("s"):
+        return stem
+    return f"{TASK_NAMES.get(parts[1], parts[1])}, seed {parts[2][1:]}"
 
 
 LEARNERS = {"q_distance": "Q-distance (A.1)", "q_shooting": "Q-shooting (C.3)", "sorb": "SoRB's distributional Q (B.4)",

@@ -40,7 +40,9 @@ def serve(site: Path) -> tuple[http.server.ThreadingHTTPServer, str]:
 def check(site: Path, chromium: str) -> list[str]:
     from playwright.sync_api import sync_playwright
 
-    pages = sorted(p.relative_to(site).as_posix() for p in site.rglob("*.html") if "_sources" not in p.parts)
+    # the theme's own template fragments under _static are assets, not pages
+    pages = sorted(p.relative_to(site).as_posix() for p in site.rglob("*.html")
+                   if "_sources" not in p.parts and "_static" not in p.parts)
     server, base = serve(site)
     failures, links, images = [], set(), 0
     try:

@@ -117,3 +117,15 @@ def test_the_scheduler_is_handed_a_plan_and_imports_none_of_the_runner():
                 seen.add(nxt)
                 todo.append(nxt)
     assert not seen & {"mbold.study.runner", "mbold.study.presets", "mbold.study.records", "mbold.study.execution"}
+
+
+def test_no_function_of_the_library_is_over_60_lines():
+    """A function reads in one screen: none of the library's is over 60 lines, its
+    docstring included."""
+    long = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 60:
+                long.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno} {node.name} "
+                            f"({node.end_lineno - node.lineno + 1} lines)")
+    assert not long, "\n".join(long)

@@ -22,6 +22,7 @@ and the train/val/test split (Table 2: 0.9/0.05/0.05) is by trajectory.
 from __future__ import annotations
 
 import errno
+import functools
 import json
 import logging
 import multiprocessing as mp
@@ -151,13 +152,10 @@ def disk_needed(cfg: "CollectConfig", root: Path | None = None) -> int:
     return max(0, cfg.episodes * per - have) + cfg.episodes * per
 
 
-_ENVS: dict = {}
-
-
+@functools.lru_cache(maxsize=None)
 def _worker_env(task: str):
-    if task not in _ENVS:
-        _ENVS[task] = make(task)
-    return _ENVS[task]
+    """A collection worker's environment of ``task``, made once per process."""
+    return make(task)
 
 
 class Dataset:

@@ -184,12 +184,7 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     A finished run (``model.pt`` present) is loaded instead of trained again. Either
     way ``measure`` notes its cost under ``config`` (default: ``learner.cfg``)."""
     config = config if config is not None else getattr(learner, "cfg", None)
-    if iterations < 1 or log_every < 1 or checkpoint_every < 1:
-        raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
-                         f"checkpoint_every ({checkpoint_every}) must be positive")
-    if evaluate_every and (evaluate_every < 0 or evaluate_every % log_every):
-        raise ValueError(f"fit: evaluate_every ({evaluate_every}) must be a positive multiple of "
-                         f"log_every ({log_every})")
+    _check_counts(iterations, log_every, checkpoint_every, evaluate_every)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt_path, log_path = run_dir / "model.pt", run_dir / "checkpoint.pt", run_dir / "log.csv"
@@ -202,15 +197,8 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
 
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
-    start, rows = 0, []
-    ckpt = _load(ckpt_path, learner.device)
-    if ckpt is not None:
-        learner.restore(ckpt["learner"])
-        start, rows = ckpt["iteration"], ckpt["rows"]
-        rng.bit_generator.state = ckpt["numpy_rng"]
-        torch.set_rng_state(ckpt["torch_rng"])
-        if torch.cuda.is_available() and ckpt.get("cuda_rng") is not None:
-            torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+    start, rows = _resume(_load(ckpt_path, learner.device), learner, rng)
+    if start:
         log.info("%s: resuming at update %d of %d", desc, start, iterations)
 
     def save(target: Path, iteration: int) -> None:
@@ -228,25 +216,15 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
     for it in range(start, iterations):
         info = learner.update(batches(rng))
-        bad = [k for k, v in info.items() if not math.isfinite(v)]
-        if bad:
-            bar.close()
-            raise FloatingPointError(
-                f"{desc}: {', '.join(f'{k} = {info[k]}' for k in bad)} at update {it + 1}; "
-                f"stopped. The last checkpoint ({ckpt_path}) is kept.")
+        stop_unless_finite(info, f"{desc}: ", f"at update {it + 1}", ckpt_path, bar)
         for k, v in info.items():
             sums[k] = sums.get(k, 0.0) + v
         bar.update(1)
         done = it + 1
         if done % log_every == 0 or done == iterations:
-            n = (done - 1) % log_every + 1
-            rows.append({"update": done, "seconds": time.perf_counter() - t0,
-                         **{k: v / n for k, v in sums.items()}})
+            due = evaluate is not None and evaluate_every and (done % evaluate_every == 0 or done == iterations)
+            t0 = _log_row(rows, sums, done, (done - 1) % log_every + 1, t0, evaluate if due else None)
             sums = {}
-            if evaluate is not None and evaluate_every and (done % evaluate_every == 0 or done == iterations):
-                t_eval = time.perf_counter()
-                rows[-1].update(evaluate())
-                t0 += time.perf_counter() - t_eval  # the log's seconds count training only
         if done % checkpoint_every == 0 and done < iterations:
             save(ckpt_path, done)
     bar.close()
@@ -254,6 +232,51 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     ckpt_path.unlink(missing_ok=True)
     measure(desc, config, "iterations", rows, trained_parameters(learner), trained=True)
     return pd.DataFrame(rows)
+
+
+def _check_counts(iterations: int, log_every: int, checkpoint_every: int, evaluate_every: int) -> None:
+    if iterations < 1 or log_every < 1 or checkpoint_every < 1:
+        raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
+                         f"checkpoint_every ({checkpoint_every}) must be positive")
+    if evaluate_every and (evaluate_every < 0 or evaluate_every % log_every):
+        raise ValueError(f"fit: evaluate_every ({evaluate_every}) must be a positive multiple of "
+                         f"log_every ({log_every})")
+
+
+def stop_unless_finite(info: dict, what: str, where: str, ckpt_path: Path, bar=None) -> None:
+    """A ``FloatingPointError`` naming the losses of ``info`` that are not finite, and
+    the checkpoint kept, when there are any."""
+    bad = [k for k, v in info.items() if not math.isfinite(v)]
+    if bad:
+        if bar is not None:
+            bar.close()
+        raise FloatingPointError(f"{what}{', '.join(f'{k} = {info[k]}' for k in bad)} {where}; stopped. "
+                                 f"The last checkpoint ({ckpt_path}) is kept.")
+
+
+def _resume(ckpt: dict | None, learner, rng: np.random.Generator) -> tuple[int, list]:
+    """The update to go on from and the log so far: a checkpoint's, with the learner
+    and every generator as they were, or (0, []) without one."""
+    if ckpt is None:
+        return 0, []
+    learner.restore(ckpt["learner"])
+    rng.bit_generator.state = ckpt["numpy_rng"]
+    torch.set_rng_state(ckpt["torch_rng"])
+    if torch.cuda.is_available() and ckpt.get("cuda_rng") is not None:
+        torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+    return ckpt["iteration"], ckpt["rows"]
+
+
+def _log_row(rows: list, sums: dict, done: int, n: int, t0: float, evaluate: Callable[[], dict] | None) -> float:
+    """Append the log's row at update ``done``: the training seconds since ``t0`` and
+    the mean of each of ``sums``' ``n`` updates, with ``evaluate()``'s values if given.
+    Returns ``t0`` moved on by the evaluation's time: the log's seconds count training only."""
+    rows.append({"update": done, "seconds": time.perf_counter() - t0, **{k: v / n for k, v in sums.items()}})
+    if evaluate is not None:
+        t_eval = time.perf_counter()
+        rows[-1].update(evaluate())
+        t0 += time.perf_counter() - t_eval
+    return t0
 
 
 def curve(log: pd.DataFrame, column: str, points: int = 100) -> dict:

@@ -20,7 +20,6 @@ with its mean action.
 from __future__ import annotations
 
 import io
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -198,7 +197,6 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     way resumes from its last checkpoint (model and replay buffer); its later draws
     then differ from an uninterrupted run's."""
     from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
 
     cfg = cfg or RIGConfig()
     dev = train.device(device)
@@ -227,8 +225,29 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     else:
         model = _sac(cfg, env, seed, dev)
     controller, eval_env = RIG(model, vae), make(task)
+    callback = _callback(task, seed, cfg, rows, controller, goals, eval_env, (ckpt, buffer, log_path), progress)
+    remaining = cfg.env_steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callback, log_interval=None, reset_num_timesteps=False)
+    _save_model(model, final)
+    cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
+    ckpt.unlink(missing_ok=True)
+    buffer.unlink(missing_ok=True)
+    eval_env.close()
+    measured(model, rows, trained=True)
+    return controller, pd.DataFrame(rows)
 
-    class Progress(BaseCallback):
+
+def _callback(task: str, seed: int, cfg: RIGConfig, rows: list, controller, goals: dict, eval_env, paths: tuple,
+              progress: bool):
+    """The Stable-Baselines3 callback of ``fit``: the progress bar, the stop on a loss
+    that is not finite, a log row (and test-goal evaluation) every ``eval_every`` steps
+    and a checkpoint (model, replay buffer, log: ``paths``) every ``checkpoint_every``."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    ckpt, buffer, log_path = paths
+
+    class Callback(BaseCallback):
         def _on_training_start(self):
             self.t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
             self.bar = None
@@ -244,10 +263,7 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
                 self.bar.update(1)
             losses = {k.split("/")[1]: float(v) for k, v in self.logger.name_to_value.items()
                       if k in ("train/actor_loss", "train/critic_loss", "train/ent_coef")}
-            bad = {k: v for k, v in losses.items() if not math.isfinite(v)}
-            if bad:
-                raise FloatingPointError(f"RIG {task} s{seed}: {bad} at env step {n}; stopped. "
-                                         f"The last checkpoint ({ckpt}) is kept.")
+            train.stop_unless_finite(losses, f"RIG {task} s{seed}: ", f"at env step {n}", ckpt)
             if n % cfg.eval_every == 0 or n == cfg.env_steps:
                 seconds = time.perf_counter() - self.t0
                 t_eval = time.perf_counter()
@@ -266,13 +282,4 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
             if self.bar is not None:
                 self.bar.close()
 
-    remaining = cfg.env_steps - model.num_timesteps
-    if remaining > 0:
-        model.learn(remaining, callback=Progress(), log_interval=None, reset_num_timesteps=False)
-    _save_model(model, final)
-    cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
-    ckpt.unlink(missing_ok=True)
-    buffer.unlink(missing_ok=True)
-    eval_env.close()
-    measured(model, rows, trained=True)
-    return controller, pd.DataFrame(rows)
+    return Callback()

@@ -278,60 +278,17 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
     learner of ``PER_TASK`` once per task). A planning notebook's seconds per plan
     are its runs' mean (at the base preset's sizes already: a plan's work does not
     depend on the counts cut). Peak memory is the largest of the notebook's runs."""
-    p = presets.Presets(root)
-    base = p.base(preset)
-    if base is None:
-        raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
-    study_base, study_dry = p.study(base), p.study(preset)
-
-    def goals(study, planned: bool):
-        shared = study[1]
-        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
-
-    def base_config(nb: str, config: str, task: str):
-        """The base preset's config of class ``config`` from the settings of ``nb`` (or
-        of the first notebook with a config of that class: a1_ablations trains with a1's)."""
-        for name in (nb, *NOTEBOOK):
-            for group, ref in NOTEBOOK[name].configs().items():
-                if ref.endswith(":" + config):
-                    params = p.load_params(base, name, study_base)[1]
-                    return settings.build(presets.config_class(ref), params[group], task)
-        raise ValueError(f"{nb}: no notebook's settings have a config {config}")
-
-    def base_count(nb: str, m: dict, task: str) -> int:
-        return getattr(base_config(nb, m["config"], task), m["count"])
-
-    episode_ratio = study_base[1]["dataset"]["episodes"] / study_dry[1]["dataset"]["episodes"]
+    proj = _Projection(root, preset)
     learners, notebooks = [], {}
     for r in records:
         nb = r["notebook"]
         if nb == "tables" or "resources" not in r:
             continue
-        _, _, tasks, seeds = p.load_params(base, nb, study_base)
-        trained = [m for m in r["resources"]["learners"] if m["trained_here"]]
-        learner_s = per_task_s = 0.0
-        for m in trained:
-            full = base_count(nb, m, r["task"])
-            seconds = m["seconds_per_update"] * full
-            learners.append({"notebook": nb, "learner": m["learner"], "parameters": m["parameters"],
-                             "s per update": m["seconds_per_update"], f"{base} updates": full,
-                             f"{base} hours": seconds / 3600})
-            if m["config"] in PER_TASK:
-                per_task_s += seconds
-            else:
-                learner_s += seconds
-        rest = max(r["wall_seconds"] - sum(m["seconds"] for m in trained), 0.0)
-        if nb == "a3_environments":
-            rest *= episode_ratio
-        else:
-            planned = "eval_goals" in NOTEBOOK[nb].shared
-            on_goals = min(evaluation_seconds(r), rest)
-            graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
-            search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
-            other = rest - on_goals - search
-            rest = other + on_goals * goals(study_base, planned) / goals(study_dry, planned)
-            if search:
-                rest += search * base_config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
+        mine, learner_s, per_task_s = proj.learners(r)
+        learners += mine
+        trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
+        rest = proj.rest(r, max(r["wall_seconds"] - trained, 0.0))
+        _, _, tasks, seeds = proj.presets.load_params(proj.base, nb, proj.study_base)
         row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "per_plan": [], "peak_host_mb": 0.0,
                                         "peak_device_mb": None, "base_runs": len(tasks) * len(seeds),
                                         "tasks": len(tasks)})
@@ -343,6 +300,69 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
         dev = r["resources"]["peak_device_mb"]
         if dev is not None:
             row["peak_device_mb"] = max(row["peak_device_mb"] or 0.0, dev)
+    return pd.DataFrame(learners), _per_notebook(notebooks, proj.base)
+
+
+class _Projection:
+    """The base preset of ``preset`` and what ``projection`` scales a record's parts by."""
+
+    def __init__(self, root, preset: str):
+        self.presets = presets.Presets(root)
+        self.base = self.presets.base(preset)
+        if self.base is None:
+            raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
+        self.study_base, self.study_dry = self.presets.study(self.base), self.presets.study(preset)
+        self.episode_ratio = self.study_base[1]["dataset"]["episodes"] / self.study_dry[1]["dataset"]["episodes"]
+
+    @staticmethod
+    def goals(study, planned: bool):
+        shared = study[1]
+        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
+
+    def config(self, nb: str, config: str, task: str):
+        """The base preset's config of class ``config`` from the settings of ``nb`` (or
+        of the first notebook with a config of that class: a1_ablations trains with a1's)."""
+        for name in (nb, *NOTEBOOK):
+            for group, ref in NOTEBOOK[name].configs().items():
+                if ref.endswith(":" + config):
+                    params = self.presets.load_params(self.base, name, self.study_base)[1]
+                    return settings.build(presets.config_class(ref), params[group], task)
+        raise ValueError(f"{nb}: no notebook's settings have a config {config}")
+
+    def learners(self, r: dict) -> tuple[list, float, float]:
+        """Each learner the run ``r`` trained at the base preset's count: (their rows,
+        the seconds of those trained per run, of those trained once per task)."""
+        rows, per_run, per_task = [], 0.0, 0.0
+        for m in (m for m in r["resources"]["learners"] if m["trained_here"]):
+            full = getattr(self.config(r["notebook"], m["config"], r["task"]), m["count"])
+            seconds = m["seconds_per_update"] * full
+            rows.append({"notebook": r["notebook"], "learner": m["learner"], "parameters": m["parameters"],
+                         "s per update": m["seconds_per_update"], f"{self.base} updates": full,
+                         f"{self.base} hours": seconds / 3600})
+            if m["config"] in PER_TASK:
+                per_task += seconds
+            else:
+                per_run += seconds
+        return rows, per_run, per_task
+
+    def rest(self, r: dict, rest: float) -> float:
+        """The run's time apart from training, ``rest``, at the base preset's sizes."""
+        nb = r["notebook"]
+        if nb == "a3_environments":
+            return rest * self.episode_ratio
+        planned = "eval_goals" in NOTEBOOK[nb].shared
+        on_goals = min(evaluation_seconds(r), rest)
+        graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
+        search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
+        other = rest - on_goals - search
+        out = other + on_goals * self.goals(self.study_base, planned) / self.goals(self.study_dry, planned)
+        if search:
+            out += search * self.config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
+        return out
+
+
+def _per_notebook(notebooks: dict, base: str) -> pd.DataFrame:
+    """``projection``'s table per notebook, with the total."""
     rows = [{"notebook": nb, f"{base} runs": v["base_runs"], "dry runs": len(v["runs"]),
              f"{base} hours": (np.mean(v["runs"]) * v["base_runs"] + np.mean(v["per_task"]) * v["tasks"]) / 3600,
              "s per plan": float(np.mean(v["per_plan"])) if v["per_plan"] else None,
@@ -357,7 +377,7 @@ def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd
                                                    "peak host MB": per_nb["peak host MB"].max(),
                                                    "peak device MB": per_nb["peak device MB"].max()}])],
                            ignore_index=True)
-    return pd.DataFrame(learners), per_nb
+    return per_nb
 
 
 def machines(records: list[dict]) -> str:

@@ -26,10 +26,6 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     """Run one notebook into ``records``' results folder; its record lands only if it
     finishes (the previous one stays until then). ``upstream``: the runs it depends
     on, whose fingerprints the record keeps."""
-    import jupytext
-    import papermill as pm
-    from traitlets.config import Config
-
     from mbold.study.machine import machine  # torch and MuJoCo load only for a run, not for `plan`
 
     nb_path, final_path = records.paths(run)
@@ -48,24 +44,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     resumable(progress_folder,
               {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(machine())})
     start = time.time()
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / f"{run.notebook}.ipynb"
-        nb = jupytext.reads(source_text, fmt="py:percent")
-        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-        jupytext.write(nb, src, fmt="ipynb")
-        out = Path(tmp) / "out.ipynb"
-        # the kernel talks over Unix sockets in this run's own folder: TCP ports picked free
-        # can be taken by another run's kernel or a Dask worker before the kernel binds them
-        ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(tmp) / "kernel")}})
-        try:
-            pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
-                                progress_bar=False, log_output=progress, cwd=str(records.root), config=ipc)
-        finally:
-            record = read_json(rec_path)
-            bad = not_finite(record) if record is not None else []
-            if out.exists():  # keep the executed notebook, failed or not, for inspection
-                target = nb_path if record is not None and not bad else nb_path.with_suffix(".failed.ipynb")
-                cache.atomic_write_bytes(target, out.read_bytes())
+    record, bad = _papermill(run.notebook, source_text, params, nb_path, rec_path, records.root, progress)
     if record is None:
         raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
     if bad:
@@ -87,6 +66,37 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     rec_path.unlink(missing_ok=True)
     shutil.rmtree(progress_folder, ignore_errors=True)
     return record
+
+
+def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_path: Path, root: Path,
+               progress: bool):
+    """Execute the notebook ``name`` (its ``source_text``) with ``params`` through papermill, from
+    ``root``, keeping the executed notebook at ``nb_path`` (``.failed.ipynb`` when it
+    failed or wrote a record with NaN): (the record it wrote or None, the record's
+    places that are not finite)."""
+    import jupytext
+    import papermill as pm
+    from traitlets.config import Config
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / f"{name}.ipynb"
+        nb = jupytext.reads(source_text, fmt="py:percent")
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        jupytext.write(nb, src, fmt="ipynb")
+        out = Path(tmp) / "out.ipynb"
+        # the kernel talks over Unix sockets in this run's own folder: TCP ports picked free
+        # can be taken by another run's kernel or a Dask worker before the kernel binds them
+        ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(tmp) / "kernel")}})
+        try:
+            pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
+                                progress_bar=False, log_output=progress, cwd=str(root), config=ipc)
+        finally:
+            record = read_json(rec_path)
+            bad = not_finite(record) if record is not None else []
+            if out.exists():  # keep the executed notebook, failed or not, for inspection
+                target = nb_path if record is not None and not bad else nb_path.with_suffix(".failed.ipynb")
+                cache.atomic_write_bytes(target, out.read_bytes())
+    return record, bad
 
 
 def kind(machine: dict) -> dict:

@@ -37,6 +37,7 @@ import contextlib
 import importlib.util
 import logging
 import os
+import sys
 import time
 
 
@@ -188,10 +189,8 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
-    not: ``fill`` gives it its notebook's mean, of the runs finished so
-    far as they finish); ``log``: the invocation's
-    ``RunnerLog`` (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the
-    runs that compute on a device.
+    not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
+    (``done(stem, seconds)``, ``beat()``); ``on_device``: the runs that compute on a device.
 
     A run is handed to Dask once the runs it reads have finished and a worker thread
     is free, the ready run of highest priority first. Runs carry no Dask
@@ -199,8 +198,6 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     hours-long run would hold every run that reads the same upstream in its
     worker's queue while the other workers idle (its work stealing does not move
     them: tasks of unknown duration look short)."""
-    import sys
-
     from distributed import wait
 
     records, failed, done = [], {}, set()
@@ -210,16 +207,10 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
             print(f"Dask dashboard: {c.dashboard_link}", flush=True)
         gpu = has_gpu_workers(c)
         prio = priorities(todo, fill(expected, todo), ups)
-        waiting = list(todo)
-        futures, by_key = {}, {}
+        waiting, futures, by_key = list(todo), {}, {}
         started, shown, beat = {}, time.time(), time.time()
         while len(done) < len(todo):
-            for run in [r for r in waiting if any(u.stem in failed for u in ups[r.stem])]:
-                waiting.remove(run)  # an upstream run failed: this one is not run
-                done.add(run.stem)
-                because = next(u.stem for u in ups[run.stem] if u.stem in failed)
-                failed[run.stem] = RuntimeError(f"{run.stem} not run: {because} failed")
-                print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
+            _drop_behind_failures(waiting, ups, failed, done)
             in_flight = sum(stem not in done for stem in futures)
             ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight)
             for run in ready:
@@ -228,26 +219,14 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                                priority=prio[run.stem],
                                resources={"GPU": 1} if gpu and run.stem in on_device else None)
                 futures[run.stem], by_key[fut.key] = fut, run
-            for key, worker in _executing(c).items():
-                run = by_key.get(key)
-                if run is not None and run.stem not in started:
-                    started[run.stem] = time.time()
-                    print(f"[{len(started)}/{len(todo)}] {run.stem} ... on worker {worker}", flush=True)
+            _note_started(c, by_key, started, len(todo))
             finished = [r for r in todo if r.stem in futures and r.stem not in done and futures[r.stem].done()]
             for run in finished:
                 done.add(run.stem)
-                fut = futures[run.stem]
-                if fut.status != "finished":
-                    failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(
-                        f"{run.stem}: {fut.status}")
-                    print(f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
-                    continue
-                rec = fut.result()
-                records.append(rec)
-                log.done(run.stem, rec["wall_seconds"])
-                took[run.stem] = rec["wall_seconds"]
-                print(f"[{len(records)}/{len(todo)}] {run.stem} done in {rec['wall_seconds']:.0f} s; "
-                      f"{time_left(todo, done, took, jobs)}", flush=True)
+                _collect(run, futures[run.stem], records, failed, log, took)
+                if run.stem not in failed:
+                    print(f"[{len(records)}/{len(todo)}] {run.stem} done in {took[run.stem]:.0f} s; "
+                          f"{time_left(todo, done, took, jobs)}", flush=True)
             running = [f for stem, f in futures.items() if stem not in done]
             if not finished and running:
                 with contextlib.suppress(TimeoutError):  # wakes at the first run to end
@@ -259,11 +238,48 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                 log.beat()
             if time.time() - shown >= status_every:
                 shown = time.time()
-                going = [s for s in started if s not in done]
-                if going:
-                    print("running: " + ", ".join(f"{s} ({(shown - started[s]) / 60:.0f} min)" for s in going),
-                          flush=True)
+                _show_running(started, done)
     first = [e for stem, e in failed.items() if not any(u.stem in failed for u in ups[stem])]
     if first:
         raise first[0]
     return records
+
+
+def _note_started(c, by_key: dict, started: dict, total: int) -> None:
+    """Say each run a worker has begun computing since the last look, once, and when."""
+    for key, worker in _executing(c).items():
+        run = by_key.get(key)
+        if run is not None and run.stem not in started:
+            started[run.stem] = time.time()
+            print(f"[{len(started)}/{total}] {run.stem} ... on worker {worker}", flush=True)
+
+
+def _show_running(started: dict, done: set) -> None:
+    now = time.time()
+    going = [s for s in started if s not in done]
+    if going:
+        print("running: " + ", ".join(f"{s} ({(now - started[s]) / 60:.0f} min)" for s in going), flush=True)
+
+
+def _drop_behind_failures(waiting: list, ups: dict, failed: dict, done: set) -> None:
+    """Take the runs of ``waiting`` whose upstream run failed off it, each counted done
+    and failed with a line saying why: they are not run."""
+    for run in [r for r in waiting if any(u.stem in failed for u in ups[r.stem])]:
+        waiting.remove(run)
+        done.add(run.stem)
+        because = next(u.stem for u in ups[run.stem] if u.stem in failed)
+        failed[run.stem] = RuntimeError(f"{run.stem} not run: {because} failed")
+        print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
+
+
+def _collect(run, fut, records: list, failed: dict, log, took: dict) -> None:
+    """The outcome of ``run``'s finished future: its record appended to ``records`` (its
+    wall time logged and put in ``took``), or its error in ``failed``, said."""
+    if fut.status != "finished":
+        failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(f"{run.stem}: {fut.status}")
+        print(f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
+        return
+    rec = fut.result()
+    records.append(rec)
+    log.done(run.stem, rec["wall_seconds"])
+    took[run.stem] = rec["wall_seconds"]
