@@ -9,6 +9,18 @@ os.environ["MBOLD_CACHE"] = tempfile.mkdtemp(prefix="mbold-test-cache-")
 import mbold  # noqa: E402,F401  (selects the EGL backend before mujoco is imported)
 
 
+@pytest.fixture
+def root(tmp_path):
+    """A copy of the checkout's notebooks and parameter files to break."""
+    import shutil
+
+    from mbold.study.runner import ROOT
+
+    for d in ("notebooks", "params"):
+        shutil.copytree(ROOT / d, tmp_path / d)
+    return tmp_path
+
+
 @pytest.fixture(scope="session")
 def envs():
     from mbold.envs import TASKS, make

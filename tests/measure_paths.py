@@ -6,7 +6,7 @@ emulated where the CPU has no native bfloat16), with one thread and with two, ea
 variant in a fresh process and an empty cache. Prints what the notebook's checked
 cell prints (the final Bellman error, Spearman and AUC) for each variant and the
 largest difference of each from the stored nbval notebooks (``tests/notebooks``).
-``tests/test_study.py``'s ``LEARNED_TOLERANCE`` is set from its output.
+``tests/test_smoke.py``'s ``LEARNED_TOLERANCE`` is set from its output.
 
     python tests/measure_paths.py     (about 5 min on 2 cores)
 """
@@ -51,7 +51,7 @@ def run_variant(task: str, precision: str) -> dict:
 
 def stored(task: str) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
-    from test_study import stored_checked_output
+    from test_smoke import stored_checked_output
 
     return stored_checked_output("a1_distance", task)
 
