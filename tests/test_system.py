@@ -82,3 +82,8 @@ def test_a_learners_cost_is_counted_by_the_costs_open_when_it_is_measured():
                      "seconds_per_update": 0.2, "parameters": 5, "trained_here": True}
     assert inner.learners[0]["seconds_per_update"] == 0.1  # one row: over all its updates
     assert outer not in train.COSTS.handlers and inner not in train.COSTS.handlers
+    first, second = LearnerCosts().__enter__(), LearnerCosts().__enter__()
+    first.__exit__(None, None, None)  # closed in the other order than opened (sessions collected)
+    train.measure("late", Config(), "iterations", rows, parameters=5, trained=True)
+    second.__exit__(None, None, None)
+    assert [c["learner"] for c in second.learners] == ["late"] and not first.learners

@@ -123,6 +123,7 @@ def _load(path: Path, map_location):
 
 
 COSTS = logging.getLogger(f"{__name__}.cost")  # what each learner cost, for whoever listens (mbold.study.session)
+COSTS.setLevel(logging.INFO)  # reported whatever the root's level; shown only where a handler is configured
 
 
 def measure(name: str, cfg, count: str, rows, parameters: int, trained: bool, column: str = "update") -> dict:

@@ -164,18 +164,13 @@ class LearnerCosts(logging.Handler):
     def __init__(self):
         super().__init__(logging.INFO)
         self.learners: list[dict] = []
-        self._level = None
 
     def __enter__(self) -> "LearnerCosts":
-        self._level = train.COSTS.level
-        train.COSTS.setLevel(logging.INFO)
         train.COSTS.addHandler(self)
         return self
 
     def __exit__(self, *exc) -> None:
-        if self in train.COSTS.handlers:
-            train.COSTS.removeHandler(self)
-            train.COSTS.setLevel(self._level)
+        train.COSTS.removeHandler(self)
 
     def emit(self, record: logging.LogRecord) -> None:
         cost = getattr(record, "cost", None)
