@@ -44,10 +44,10 @@ def imports(path: Path) -> set[str]:
 
 
 def graph() -> dict[str, set[str]]:
+    """Each module's imports of the library, the packages above it left out (importing
+    ``mbold.study.records`` runs ``mbold/study/__init__.py``: that is no dependency back)."""
     g = {module_name(p): imports(p) for p in PACKAGE.rglob("*.py")}
-    # a package's __init__ importing its own modules is the package, not a dependency back
-    return {m: {d for d in deps if d != m and not m.startswith(d + ".") or d in OUTSIDE and d != m}
-            for m, deps in g.items()}
+    return {m: {d for d in deps if d != m and not m.startswith(d + ".")} for m, deps in g.items()}
 
 
 def layer(module: str) -> int | None:
