@@ -132,8 +132,8 @@ def measure(name: str, cfg, count: str, rows, parameters: int, trained: bool, co
     from the cache): the updates of its config's ``count`` field, the seconds, the
     seconds per update after the first logged row (the steady rate, without the first
     updates' warm-up; over all of them with one row), its trained ``parameters`` and
-    whether this process ``trained`` it. Reported at info level on ``COSTS``, the
-    dict in the record's ``cost``, and returned."""
+    whether this process ``trained`` it. Returned, and reported at info level on
+    ``COSTS`` (the dict as the log record's ``cost``)."""
     rows = pd.DataFrame(rows)
     done, seconds = int(rows[column].iloc[-1]), float(rows["seconds"].iloc[-1])
     if len(rows) > 1:
@@ -339,7 +339,8 @@ def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device(device_name))
     run_dir = cache.path(kind, f"{name}-{dataset.task}", key,
-                         code=(type(learner).__module__, "mbold.learning.nets", "mbold.data.goals", "mbold.learning.train"))
+                         code=(type(learner).__module__, "mbold.learning.nets", "mbold.data.goals",
+                               "mbold.learning.train"))
     log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
               checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}",
               config=cfg)

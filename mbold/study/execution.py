@@ -41,8 +41,8 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     source_text = run.source.read_text()  # the record's fingerprint is of what ran
     code, commit = run.code(source_text), provenance.commit(records.root)
     progress_folder = progress_dir(records.results / run.preset, run.stem)
-    resumable(progress_folder,
-              {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(machine())})
+    here = machine()
+    resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(here)})
     start = time.time()
     record, bad = _papermill(run.notebook, source_text, params, nb_path, rec_path, records.root, progress)
     if record is None:
@@ -55,7 +55,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
                          + f"; not recorded (kept as {kept}, the executed notebook as "
                            f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
     nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
-    record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=machine(),
+    record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=here,
                   params=run.params, params_file=str(run.params_file.relative_to(records.root)),
                   inputs=run.inputs(source_text), code=code, commit=commit,
                   fingerprint=run.fingerprint(source_text), upstream=seen, wall_seconds=time.time() - start,

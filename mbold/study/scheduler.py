@@ -190,7 +190,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
     not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
-    (``done(stem, seconds)``, ``beat()``); ``on_device``: the runs that compute on a device.
+    (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the runs that compute on a device.
 
     A run is handed to Dask once the runs it reads have finished and a worker thread
     is free, the ready run of highest priority first. Runs carry no Dask
