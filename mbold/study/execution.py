@@ -32,8 +32,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     rec_path = final_path.with_name(f".{final_path.stem}.partial.json")  # what the notebook writes
     nb_path.parent.mkdir(parents=True, exist_ok=True)
     rec_path.parent.mkdir(parents=True, exist_ok=True)
-    params = {**run.params, "preset": run.preset, "results_dir": _shown(records.results / run.preset, records.root),
-              "record_path": _shown(rec_path, records.root)}
+    params = {**run.params, "preset": run.preset, "results_dir": records.results / run.preset, "record_path": rec_path}
     if run.task is not None:
         params.update(task=run.task, seed=run.seed)
     rec_path.unlink(missing_ok=True)
@@ -44,7 +43,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     here = machine()
     resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(here)})
     start = time.time()
-    record, bad = _papermill(run.notebook, source_text, params, nb_path, rec_path, records.root, progress)
+    record, bad = _papermill(run.notebook, source_text, params, nb_path, rec_path, records, progress)
     if record is None:
         raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
     if bad:
@@ -68,12 +67,14 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     return record
 
 
-def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_path: Path, root: Path,
+def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_path: Path, records: Records,
                progress: bool):
-    """Execute the notebook ``name`` (its ``source_text``) with ``params`` through papermill, from
-    ``root``, keeping the executed notebook at ``nb_path`` (``.failed.ipynb`` when it
-    failed or wrote a record with NaN): (the record it wrote or None, the record's
-    places that are not finite)."""
+    """Execute the notebook ``name`` (its ``source_text``) with ``params`` through papermill,
+    keeping the executed notebook at ``nb_path`` (``.failed.ipynb`` when it failed or
+    wrote a record with NaN): (the record it wrote or None, the record's places that
+    are not finite). The kernel runs in the checkout, or, for a results folder outside
+    it, in a folder where ``results`` is that folder, so that the notebook's
+    parameters read ``results/<preset>`` wherever its results are kept."""
     import jupytext
     import papermill as pm
     from traitlets.config import Config
@@ -84,12 +85,14 @@ def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_pat
         nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
         jupytext.write(nb, src, fmt="ipynb")
         out = Path(tmp) / "out.ipynb"
+        cwd = _kernel_folder(records, Path(tmp))
+        params = {**params, **{k: _relative(params[k], cwd) for k in ("results_dir", "record_path")}}
         # the kernel talks over Unix sockets in this run's own folder: TCP ports picked free
         # can be taken by another run's kernel or a Dask worker before the kernel binds them
         ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(tmp) / "kernel")}})
         try:
             pm.execute_notebook(str(src), str(out), parameters=params, kernel_name="python3",
-                                progress_bar=False, log_output=progress, cwd=str(root), config=ipc)
+                                progress_bar=False, log_output=progress, cwd=str(cwd), config=ipc)
         finally:
             record = read_json(rec_path)
             bad = not_finite(record) if record is not None else []
@@ -130,12 +133,22 @@ def not_finite(value, path: str = "") -> list[str]:
     return []
 
 
-def _shown(path: Path, root: Path) -> str:
-    """``path`` relative to the checkout when inside it (notebooks run from there)."""
-    try:
-        return str(path.resolve().relative_to(root.resolve()))
-    except ValueError:
-        return str(path)
+def _kernel_folder(records: Records, tmp: Path) -> Path:
+    """Where a notebook's kernel runs: the checkout when the results are in it, else
+    ``tmp``, with ``results`` in it a link to the results folder."""
+    if records.results.resolve().is_relative_to(records.root.resolve()):
+        return records.root
+    (tmp / "results").symlink_to(records.results.resolve(), target_is_directory=True)
+    return tmp
+
+
+def _relative(path: Path, cwd: Path) -> str:
+    """``path`` as the kernel in ``cwd`` reads it: relative, through ``cwd/results`` when
+    that is a link to the results folder."""
+    path, link = path.resolve(), cwd / "results"
+    if link.is_symlink() and path.is_relative_to(link.resolve()):
+        return str(Path("results") / path.relative_to(link.resolve()))
+    return str(path.relative_to(cwd.resolve()))
 
 
 class _CheckedParameters(logging.Filter):
