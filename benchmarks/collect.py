@@ -18,7 +18,7 @@ def fps(task: str, episodes: int, workers: int) -> float:
     cfg = CollectConfig(task=task, episodes=episodes, seed=99, shard_size=max(1, episodes // 8))
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
-        collect(cfg, Path(tmp) / "ds", workers=workers, progress=False)
+        collect(cfg, Path(tmp) / "ds", workers=workers)
         return episodes * (EPISODE_STEPS + 1) / (time.perf_counter() - t)
 
 

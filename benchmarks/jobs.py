@@ -94,7 +94,7 @@ def main() -> None:
     single, parallel = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "door"
-        collect(CollectConfig(task="door", episodes=60, seed=0), data, progress=False)
+        collect(CollectConfig(task="door", episodes=60, seed=0), data)
         for kind in WORK:
             single[kind] = launch(kind, data, cores, 1)[0]
             each = launch(kind, data, cores // args.jobs, args.jobs)

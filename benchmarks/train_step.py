@@ -126,7 +126,7 @@ def main() -> None:
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "push"
-        collect(CollectConfig(task="push", episodes=60, seed=0), data, progress=False)
+        collect(CollectConfig(task="push", episodes=60, seed=0), data)
         for kind in args.learners:
             row = {}
             for prec in PRECISIONS:

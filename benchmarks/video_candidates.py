@@ -43,17 +43,17 @@ CANDIDATES = {
 }
 
 
-def warm_start(ds, base, cfg, seed: int, device: str) -> str | None:
+def warm_start(ds, base, cfg, seed: int) -> str | None:
     """Start ``cfg``'s run from the longest finished run, of the iteration counts the
     candidates over ``base`` (the preset's config) train for, that differs from it
     only in fewer ``iterations`` (``train.continue_from``); returns that run's folder."""
     from mbold.learning import train
     from mbold.planning import video
 
-    target = video.run_dir(ds, cfg, seed, device, make=False)
+    target = video.run_dir(ds, cfg, seed, make=False)
     counts = {c.get("iterations", base.iterations) for c in CANDIDATES.values()}
     for n in sorted((n for n in counts if n < cfg.iterations), reverse=True):
-        shorter = video.run_dir(ds, dataclasses.replace(cfg, iterations=n), seed, device, make=False)
+        shorter = video.run_dir(ds, dataclasses.replace(cfg, iterations=n), seed, make=False)
         if train.continue_from(shorter, target):
             return str(shorter)
     return None
@@ -62,6 +62,7 @@ def warm_start(ds, base, cfg, seed: int, device: str) -> str | None:
 def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int):
     """The candidate's video model (trained, or from the cache), the notebook session
     it was made in, and the finished run it continued (or None)."""
+    from mbold.core import context
     from mbold.planning import video
     from mbold.study.session import Session
 
@@ -69,8 +70,9 @@ def trained(task: str, overrides: dict, preset: str, results_dir: str, seed: int
     ds = nb.dataset
     base = nb.config("video_model")
     cfg = dataclasses.replace(base, **overrides)
-    resumed = warm_start(ds, base, cfg, 0, nb.device)
-    vid, vlog = video.fit(ds, cfg, seed=0, device=nb.device, progress=False)
+    resumed = warm_start(ds, base, cfg, 0)
+    with context.using(progress=False):
+        vid, vlog = video.fit(ds, cfg, seed=0)
     return nb, cfg, vid, vlog, resumed
 
 
@@ -85,7 +87,7 @@ def measure(task: str, name: str, overrides: dict, preset: str, results_dir: str
     nb, cfg, vid, vlog, _ = trained(task, overrides, preset, results_dir, seed)
     ds, goals, ev = nb.dataset, nb.goals, nb.evaluation
     a1 = nb.read("a1_distance")
-    qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=nb.device)
+    qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed)
     t0 = time.perf_counter()
     pred = video.evaluate_prediction(vid, ds, "val", n=ev.video_eval_windows, seed=seed)
     planner = nb.config("planner")

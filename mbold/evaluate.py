@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold.core import cache
+from mbold.core import cache, context
 from mbold.data.testgoals import count, goal
 from mbold.envs import goal_distance, is_success, make
 
@@ -33,7 +33,7 @@ def episode_outcome(task: str, final: dict, g: dict) -> dict:
 
 
 def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
-             gif_dir: Path | None = None, gifs: int = 0, progress: bool = False,
+             gif_dir: Path | None = None, gifs: int = 0,
              limit: int | None = None, resume: Path | str | None = None,
              timing: dict | None = None) -> list[dict]:
     """Per-goal outcomes of ``controller`` on ``goals`` (the first ``limit`` of them
@@ -47,13 +47,14 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
     same file again goes on after the last kept goal: a stopped run loses at most
     the episode it was in. ``timing``, if given, is filled with each goal's
     ``episode_seconds`` and ``plan_seconds`` (the controller's ``plan_seconds`` that
-    the episode added, where it keeps them), the kept goals' included."""
+    the episode added, where it keeps them), the kept goals' included. A progress
+    bar counts the goals where the run shows progress (``mbold.core.context``)."""
     env = env or make(task)
     n = count(goals) if limit is None else min(limit, count(goals))
     kept = Kept(resume, {"task": task, "controller": getattr(controller, "name", type(controller).__name__),
                          "steps": steps})
     indices = range(len(kept.entries), n)
-    if progress:
+    if context.current().progress:
         from tqdm.auto import tqdm
 
         indices = tqdm(indices, desc=f"evaluate {getattr(controller, 'name', 'controller')} on {task}",

@@ -53,7 +53,7 @@ a1, (a2, _, _) = nb.read("a1_distance"), nb.mbold  # MBOLD's distance, video mod
 runs = {}
 for name in variants:
     cfg = qfunction.QConfig(**{**a1["config"], **qfunction.ABLATIONS[name]})
-    q, log = qfunction.fit(task, ds, cfg, seed=seed, device=nb.device)
+    q, log = qfunction.fit(task, ds, cfg, seed=seed)
     diag = diagnostics.summary(lambda o, g: q.cost(o, g).cpu().numpy(), ds, "val", n=eval_pairs, p=cfg.p, seed=seed)
     out = nb.plan(q.cost, f"mbold_{name}", gif_suffix=f"-{name}")
     runs[name] = {**out, "change": qfunction.ABLATIONS[name], "diagnostics": diag,

@@ -91,7 +91,7 @@ print(f"future goals: P(reached on this step) = {gaps['reached'].mean():.3f} (p 
 
 # %%
 t0 = time.perf_counter()
-learner, log = qfunction.fit(task, ds, cfg, seed=seed, device=nb.device)
+learner, log = qfunction.fit(task, ds, cfg, seed=seed)
 fit_seconds = time.perf_counter() - t0
 train_seconds = float(log["seconds"].iloc[-1])
 ms_per_update = 1000 * train_seconds / iterations

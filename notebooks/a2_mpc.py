@@ -56,12 +56,12 @@ from mbold.planning.cem import SimulatorModel, TrueCost, pixel_cost, ranking_agr
 
 nb = Session("a2_mpc", task, seed, preset, results_dir, record_path, study=study, video_model=video_model,
              planner=planner, evaluation=evaluation)
-figs, ds, goals, ev, device = nb.figs, nb.dataset, nb.goals, nb.evaluation, nb.device
+figs, ds, goals, ev = nb.figs, nb.dataset, nb.goals, nb.evaluation
 a1 = nb.read("a1_distance")
-qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device)
+qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed)
 vcfg = nb.config("video_model")
 video_seed = 0  # one video model per task, shared by the seeds and by every cost that plans with it
-vid, vlog = video.fit(ds, vcfg, seed=video_seed, device=device)
+vid, vlog = video.fit(ds, vcfg, seed=video_seed)
 if seed != video_seed:  # the run of seed video_seed trained it first and planned with it
     video.check_shared(vid, nb.read("a2_mpc", seed=video_seed))
 video_seconds = float(vlog["seconds"].iloc[-1])

@@ -51,10 +51,10 @@ from mbold.policies import rig
 
 nb = Session("b1_rig", task, seed, preset, results_dir, record_path, study=study, vae_model=vae_model, method=method,
              evaluation=evaluation)
-figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+figs, ds, goals = nb.figs, nb.dataset, nb.goals
 vae_cfg, cfg = nb.config("vae_model"), nb.config("method")
 latent, env_steps = vae_cfg.latent, cfg.env_steps
-encoder, vae_log = vae.fit(ds, vae_cfg, seed=seed, device=device)
+encoder, vae_log = vae.fit(ds, vae_cfg, seed=seed)
 vae_seconds = float(vae_log["seconds"].iloc[-1])
 print(f"VAE: {vae_cfg.iterations} updates in {vae_seconds:.0f} s on {encoder.device}")
 
@@ -95,12 +95,12 @@ latent_spread
 
 # %%
 step_seconds = rig.seconds_per_env_step(task, encoder, seed=seed)
-policy, log = rig.fit(task, encoder, ds, goals, cfg, seed=seed, device=device)
+policy, log = rig.fit(task, encoder, ds, goals, cfg, seed=seed)
 train_seconds = float(log["seconds"].iloc[-1])
 throughput = {"env_steps": env_steps, "train_seconds": train_seconds,
               "env_steps_per_second": env_steps / train_seconds,
               "ms_per_env_step_without_learning": 1e3 * step_seconds,
-              "ms_per_update": 1e3 * (train_seconds - env_steps * step_seconds) / max(int(log["update"].iloc[-1]), 1)}
+              "ms_per_update": 1e3 * (train_seconds - env_steps * step_seconds) / max(int(log["sac_updates"].iloc[-1]), 1)}
 print(f"SAC: {env_steps} env steps in {train_seconds:.0f} s ({throughput['env_steps_per_second']:.1f} per second; "
       f"{throughput['ms_per_env_step_without_learning']:.1f} ms of each without learning)")
 fig, axes = plt.subplots(1, 3, figsize=(12, 3))
@@ -121,7 +121,7 @@ pd.DataFrame([throughput])
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+rows = evaluate(task, policy, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
                 resume=nb.progress("rig"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)

@@ -56,7 +56,7 @@ rewards = ["pixel_mse"] + (["ee_distance"] if task == "reach" and ev.hand_reward
 learners, logs, configs = {}, {}, {}
 for reward in rewards:
     configs[reward] = replace(nb.config("method"), reward=reward)
-    learners[reward], logs[reward] = dreamer.fit(ds, configs[reward], seed=seed, device=nb.device, goals=goals,
+    learners[reward], logs[reward] = dreamer.fit(ds, configs[reward], seed=seed, goals=goals,
                                                  curve_goals=ev.curve_goals, curve_every=ev.curve_every)
     seconds = float(logs[reward]["seconds"].iloc[-1])
     print(f"{reward}: {iterations} updates in {seconds:.0f} s ({seconds / iterations:.2f} s each) "
@@ -127,7 +127,7 @@ print(f"open-loop PSNR {np.mean(open_loop['psnr']):.1f} dB against {np.mean(open
 runs, rows_of = {}, {}
 t0 = time.perf_counter()
 for reward, learner in learners.items():
-    rows_of[reward] = evaluate(task, dreamer.DreamerPolicy(learner), goals, progress=True,
+    rows_of[reward] = evaluate(task, dreamer.DreamerPolicy(learner), goals,
                                gifs=ev.n_gifs if reward == "pixel_mse" else 0, gif_dir=nb.gif_dir(),
                                resume=nb.progress(f"dreamer-{reward}"))
     runs[reward] = {**summarise(rows_of[reward]), "per_goal": rows_of[reward], "config": asdict(configs[reward]),

@@ -46,7 +46,7 @@ from mbold.policies import gcbc
 
 nb = Session("b3_gcbc", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
 figs, ds, goals, cfg = nb.figs, nb.dataset, nb.goals, nb.config("method")
-policy, log = gcbc.fit(ds, cfg, seed=seed, device=nb.device)
+policy, log = gcbc.fit(ds, cfg, seed=seed)
 train_seconds = float(log["seconds"].iloc[-1])
 print(f"{cfg.iterations} updates in {train_seconds:.0f} s on {policy.device}")
 
@@ -76,7 +76,7 @@ err
 
 # %%
 t0 = time.perf_counter()
-rows = evaluate(task, policy, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+rows = evaluate(task, policy, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
                 resume=nb.progress("gcbc"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)

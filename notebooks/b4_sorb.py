@@ -51,12 +51,12 @@ from mbold.study.session import Session
 from mbold.policies import gcbc, sorb
 
 nb = Session("b4_sorb", task, seed, preset, results_dir, record_path, study=study, method=method, evaluation=evaluation)
-figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+figs, ds, goals = nb.figs, nb.dataset, nb.goals
 a1, b3 = nb.read("a1_distance"), nb.read("b3_gcbc")
 base = {k: v for k, v in a1["config"].items() if k not in ("cql", "iterations")}  # A.1's Q-learning, as the a1 run's
 cfg = settings.build(sorb.SoRBConfig, {**base, **nb.params["method"]}, task)
 iterations, maxdist = cfg.iterations, cfg.maxdist
-policy_net, _ = gcbc.fit(ds, gcbc.GCBCConfig(**b3["config"]), seed=seed, device=device)  # the b3 policy, cached
+policy_net, _ = gcbc.fit(ds, gcbc.GCBCConfig(**b3["config"]), seed=seed)  # the b3 policy, cached
 shown = ("bins", "iterations", "batch_size", "graph_size", "maxdist", "lr")
 pd.Series({**{k: getattr(cfg, k) for k in shown}, "negative_goals": cfg.negatives(task)}, name="value").to_frame()
 
@@ -68,7 +68,7 @@ pd.Series({**{k: getattr(cfg, k) for k in shown}, "negative_goals": cfg.negative
 # distance of the data's pairs settles between 1 and 10.
 
 # %%
-critic, log = qfunction.fit(task, ds, cfg, seed=seed, device=device, kind=sorb.DistributionalQ)
+critic, log = qfunction.fit(task, ds, cfg, seed=seed, kind=sorb.DistributionalQ)
 train_seconds = float(log["seconds"].iloc[-1])
 print(f"{iterations} updates in {train_seconds:.0f} s ({1000 * train_seconds / iterations:.0f} ms per update)")
 fig, axes = plt.subplots(1, 2, figsize=(10, 3))
@@ -115,7 +115,7 @@ graph_stats
 # %%
 controller = sorb.SoRBPolicy(critic, graph, policy_net)
 t0 = time.perf_counter()
-rows = evaluate(task, controller, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
+rows = evaluate(task, controller, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(),
                 limit=nb.eval_goals, resume=nb.progress("sorb"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)

@@ -44,7 +44,7 @@ from mbold.study.session import Session
 nb = Session("c1_vae_distance", task, seed, preset, results_dir, record_path, study=study, method=method,
              evaluation=evaluation)
 figs, ds, cfg = nb.figs, nb.dataset, nb.config("method")
-model, log = vae.fit(ds, cfg, seed=seed, device=nb.device)
+model, log = vae.fit(ds, cfg, seed=seed)
 train_seconds = float(log["seconds"].iloc[-1])
 print(f"{cfg.iterations} updates in {train_seconds:.0f} s on {model.device}")
 

@@ -48,11 +48,11 @@ from mbold.policies import qpolicy
 
 nb = Session("c3_q_policy", task, seed, preset, results_dir, record_path, study=study, method=method,
              evaluation=evaluation)
-figs, ds, goals, device = nb.figs, nb.dataset, nb.goals, nb.device
+figs, ds, goals = nb.figs, nb.dataset, nb.goals
 a1 = nb.read("a1_distance")
 cfg = settings.build(qpolicy.QShootingConfig, {**a1["config"], **nb.params["method"]}, task)  # the a1 run's, changed
-q, log = qfunction.fit(task, ds, cfg, seed=seed, device=device, kind=qpolicy.QShooting)
-mbold_q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device)
+q, log = qfunction.fit(task, ds, cfg, seed=seed, kind=qpolicy.QShooting)
+mbold_q, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed)
 train_seconds = float(log["seconds"].iloc[-1])
 print(f"{cfg.iterations} updates in {train_seconds:.0f} s on {q.device}")
 
@@ -84,7 +84,7 @@ table
 # %%
 runs = {}
 for name, ctrl in (("q_policy", qpolicy.QPolicy(q.eval(), seed=seed)), ("mbold_actor", qpolicy.ActorPolicy(mbold_q))):
-    rows = evaluate(task, ctrl, goals, progress=True, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"),
+    rows = evaluate(task, ctrl, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_dir(f"-{name}"),
                     resume=nb.progress(name))
     runs[name] = {**summarise(rows), "per_goal": rows}
 main = compare.mbold_run(nb.read("a2_mpc"))

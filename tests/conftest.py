@@ -9,6 +9,15 @@ os.environ["MBOLD_CACHE"] = tempfile.mkdtemp(prefix="mbold-test-cache-")
 import mbold  # noqa: E402,F401  (selects the EGL backend before mujoco is imported)
 
 
+@pytest.fixture(autouse=True)
+def quiet_cpu():
+    """Every test computes on the CPU and draws no progress bars (``mbold.core.context``)."""
+    from mbold.core import context
+
+    with context.using(device="cpu", progress=False):
+        yield
+
+
 @pytest.fixture
 def root(tmp_path):
     """A copy of the checkout's notebooks and parameter files to break."""

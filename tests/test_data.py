@@ -35,15 +35,15 @@ def test_filtered_noise_recursion():
 
 def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
     cfg = CollectConfig(task="push", episodes=4, seed=5, shard_size=2)
-    one = collect(cfg, tmp_path / "one", workers=1, progress=False)
-    two = collect(cfg, tmp_path / "two", workers=2, progress=False)
+    one = collect(cfg, tmp_path / "one", workers=1)
+    two = collect(cfg, tmp_path / "two", workers=2)
     for k in dataset.FIELDS:
         a, b = np.asarray(getattr(one, k)), np.asarray(getattr(two, k))
         assert a.tobytes() == b.tobytes(), k
     assert one.images.shape == (4, 31, 64, 64, 3) and one.actions.shape == (4, 30, 4)
     assert np.abs(one.actions).max() <= 1.0
     other = collect(CollectConfig(task="push", episodes=4, seed=6, shard_size=2), tmp_path / "other",
-                    workers=1, progress=False)
+                    workers=1)
     assert not np.array_equal(other.actions, one.actions)
 
 
@@ -60,8 +60,7 @@ SAME_ON_EVERY_CPU = {
 
 @pytest.mark.parametrize("task", ["reach", "push", "door"])
 def test_a_dataset_is_the_same_bytes_on_every_cpu(tmp_path, task):
-    ds = collect(CollectConfig(task=task, episodes=2, seed=0, shard_size=2), tmp_path / task, workers=1,
-                 progress=False)
+    ds = collect(CollectConfig(task=task, episodes=2, seed=0, shard_size=2), tmp_path / task, workers=1)
     got = {k: ds.meta["checksums"][k][:16] for k in SAME_ON_EVERY_CPU[task]}
     assert got == SAME_ON_EVERY_CPU[task]
 
@@ -72,9 +71,9 @@ def test_interrupted_collection_resumes(tmp_path):
     (root / "shards").mkdir(parents=True)
     dataset._collect_shard((cfg, 0, root / "shards" / "00000.npz", 1))  # as if stopped after shard 0
     (root / "shards" / ".00001.npz.abc.tmp").write_bytes(b"half-written")  # a write cut short
-    resumed = collect(cfg, root, workers=1, progress=False)
+    resumed = collect(cfg, root, workers=1)
     assert resumed.meta["collected_episodes"] == 4 and resumed.meta["collect_seconds"] > 0  # both shards' time
-    fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
+    fresh = collect(cfg, tmp_path / "fresh", workers=1)
     assert np.asarray(resumed.images).tobytes() == np.asarray(fresh.images).tobytes()
     assert not (root / "shards").exists() and not list(root.rglob("*.tmp"))
 
@@ -93,13 +92,12 @@ def test_a_collection_cut_between_its_last_shard_and_its_meta_resumes(tmp_path, 
 
     monkeypatch.setattr(cache, "atomic_write_text", cut)
     with pytest.raises(KeyboardInterrupt):
-        collect(cfg, root, workers=1, progress=False)
+        collect(cfg, root, workers=1)
     assert len(list((root / "shards").glob("*.npz"))) == 2 and (root / "images.npy").exists()
     monkeypatch.setattr(cache, "atomic_write_text", real)
-    ds = collect(cfg, root, workers=1, progress=False)
+    ds = collect(cfg, root, workers=1)
     assert ds.meta["collected_episodes"] == 3 and 0 < ds.meta["collect_seconds"] < 60
-    assert np.asarray(ds.images).tobytes() == np.asarray(collect(cfg, tmp_path / "fresh", workers=1,
-                                                                   progress=False).images).tobytes()
+    assert np.asarray(ds.images).tobytes() == np.asarray(collect(cfg, tmp_path / "fresh", workers=1).images).tobytes()
 
 
 def test_a_full_disk_is_a_clear_error_before_collecting(tmpfs):
@@ -109,7 +107,7 @@ def test_a_full_disk_is_a_clear_error_before_collecting(tmpfs):
     cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
     with pytest.raises(cache.DiskFull, match=r"ds: not enough free space for the reach dataset of 3 episodes: it "
                                              r"needs 2\.\d MB more, 1\.0 MB are free"):
-        collect(cfg, disk / "ds", workers=1, progress=False)
+        collect(cfg, disk / "ds", workers=1)
     assert not list((disk / "ds").rglob("*.npz")) and not list((disk / "ds").rglob("*.tmp"))
 
 
@@ -128,11 +126,11 @@ def test_a_disk_that_fills_up_while_joining_is_a_clear_error_and_the_next_run_re
 
     monkeypatch.setattr(dataset, "_join", filled_meanwhile)
     with pytest.raises(cache.DiskFull, match=r"ds: the disk filled up while joining the shards"):
-        collect(cfg, disk / "ds", workers=1, progress=False)
+        collect(cfg, disk / "ds", workers=1)
     assert not list((disk / "ds").rglob("*.tmp")) and len(list((disk / "ds" / "shards").glob("*.npz"))) == 2
     monkeypatch.setattr(dataset, "_join", real)
     (disk / "other").unlink()
-    ds = collect(cfg, disk / "ds", workers=1, progress=False)
+    ds = collect(cfg, disk / "ds", workers=1)
     assert ds.meta["collected_episodes"] == 3 and ds.meta["collect_seconds"] > 0
     assert not list((disk / "ds").rglob("*.tmp")) and not (disk / "ds" / "shards").exists()
 
@@ -153,7 +151,7 @@ def test_bad_config_fails_before_collecting():
 def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, caplog):
     cfg = CollectConfig(task="reach", episodes=3, seed=0, shard_size=2)
     root = tmp_path / "ds"
-    good = np.asarray(collect(cfg, root, workers=1, progress=False).images).copy()
+    good = np.asarray(collect(cfg, root, workers=1).images).copy()
     images = root / "images.npy"
     size = images.stat().st_size
     with open(images, "r+b") as f:  # zeroed, same size
@@ -161,7 +159,7 @@ def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, ca
         f.write(bytes(4096))
     with pytest.raises(cache.CorruptArtifact, match="images.npy: does not match the checksum"):
         dataset.Dataset(root)
-    again = collect(cfg, root, workers=1, progress=False)
+    again = collect(cfg, root, workers=1)
     assert np.array_equal(np.asarray(again.images), good)
     assert (tmp_path / "ds.corrupt" / "images.npy").exists() and "collected again" in caplog.text
 
@@ -173,25 +171,33 @@ def test_a_truncated_shard_is_collected_again(tmp_path, caplog):
     shard = root / "shards" / "00000.npz"
     dataset._collect_shard((cfg, 0, shard, 1))
     shard.write_bytes(shard.read_bytes()[:1000])
-    ds = collect(cfg, root, workers=1, progress=False)
-    fresh = collect(cfg, tmp_path / "fresh", workers=1, progress=False)
+    ds = collect(cfg, root, workers=1)
+    fresh = collect(cfg, tmp_path / "fresh", workers=1)
     assert np.asarray(ds.images).tobytes() == np.asarray(fresh.images).tobytes()
     assert "00000.npz cannot be read" in caplog.text
 
 
 def test_the_cache_key_follows_the_code_not_its_docstrings(tmp_path, monkeypatch):
+    from mbold.core import code
+
     pkg = tmp_path / "codepkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    mod = pkg / "m.py"
+    mod, used = pkg / "m.py", pkg / "n.py"
     monkeypatch.syspath_prepend(str(tmp_path))
-    mod.write_text('"""One docstring."""\n\ndef f(x):\n    """Twice."""\n    return x + 1  # a comment\n')
+    monkeypatch.setattr(code, "PACKAGE", "codepkg")  # the package whose imports a closure follows
+    used.write_text("K = 1\n")
+    mod.write_text('"""One docstring."""\nfrom codepkg import n\n\ndef f(x):\n    """Twice."""\n    return x + n.K  # a comment\n')
+    assert code.closure("codepkg.m") == {"codepkg", "codepkg.m", "codepkg.n"}
     first = cache.code_digest("codepkg.m")
-    mod.write_text('"""Another docstring."""\n\ndef f(x):\n    """Changed."""\n    return x + 1\n')
+    mod.write_text('"""Another docstring."""\nfrom codepkg import n\n\ndef f(x):\n    """Changed."""\n    return x + n.K\n')
     assert cache.code_digest("codepkg.m") == first
-    mod.write_text('"""Another docstring."""\n\ndef f(x):\n    return x + 2\n')
-    assert cache.code_digest("codepkg.m") != first
+    used.write_text("K = 2\n")  # a module it imports changed
+    second = cache.code_digest("codepkg.m")
+    assert second != first
+    mod.write_text('"""Another docstring."""\nfrom codepkg import n\n\ndef f(x):\n    return x - n.K\n')
+    assert cache.code_digest("codepkg.m") not in (first, second)
     with pytest.raises(ValueError, match="no source"):
         cache.code_digest("codepkg.absent")
     monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
-    assert cache.path("k", "n", {"a": 1}, code=("codepkg.m",)) != cache.path("k", "n", {"a": 1})
+    assert cache.path("k", "n", {"a": 1}, code="codepkg.m") != cache.path("k", "n", {"a": 1})

@@ -239,14 +239,14 @@ def batches(rng):
 
 def test_fit_resumes_exactly_where_it_stopped(tmp_path):
     whole = train.fit(Regression(), batches, 40, tmp_path / "a", seed=3, log_every=5,
-                      checkpoint_every=10, progress=False)
+                      checkpoint_every=10)
     with pytest.raises(FloatingPointError):  # interrupted at update 25: checkpoint at 20 kept
         train.fit(Regression(explode_at=25), batches, 40, tmp_path / "b", seed=3, log_every=5,
-                  checkpoint_every=10, progress=False)
+                  checkpoint_every=10)
     assert (tmp_path / "b" / "checkpoint.pt").exists()
     resumed_learner = Regression()
     resumed = train.fit(resumed_learner, batches, 40, tmp_path / "b", seed=3, log_every=5,
-                        checkpoint_every=10, progress=False)
+                        checkpoint_every=10)
     assert resumed_learner.calls == 20  # only the updates after the checkpoint
     pd.testing.assert_frame_equal(whole.drop(columns="seconds"), resumed.drop(columns="seconds"))
     assert list(pd.read_csv(tmp_path / "b" / "log.csv")["update"]) == list(range(5, 41, 5))
@@ -254,13 +254,13 @@ def test_fit_resumes_exactly_where_it_stopped(tmp_path):
 
 def test_fit_stops_on_nan_naming_the_update(tmp_path):
     with pytest.raises(FloatingPointError, match=r"loss = nan.*update 7"):
-        train.fit(Regression(explode_at=7), batches, 20, tmp_path, log_every=5, progress=False)
+        train.fit(Regression(explode_at=7), batches, 20, tmp_path, log_every=5)
 
 
 def test_finished_run_is_loaded_not_retrained(tmp_path):
-    train.fit(Regression(), batches, 10, tmp_path, log_every=5, progress=False)
+    train.fit(Regression(), batches, 10, tmp_path, log_every=5)
     again = Regression()
-    log = train.fit(again, batches, 10, tmp_path, log_every=5, progress=False)
+    log = train.fit(again, batches, 10, tmp_path, log_every=5)
     assert again.calls == 0 and again.w.item() != 0 and len(log) == 2
 
 
@@ -281,12 +281,11 @@ def test_curve_averages_the_log_into_bins_and_names_a_missing_column():
 
 def test_an_unreadable_checkpoint_is_moved_aside_and_training_starts_again(tmp_path, caplog):
     with pytest.raises(FloatingPointError):
-        train.fit(Regression(explode_at=25), batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10,
-                  progress=False)
+        train.fit(Regression(explode_at=25), batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
     ckpt = tmp_path / "checkpoint.pt"
     ckpt.write_bytes(ckpt.read_bytes()[:50])  # truncated
     again = Regression()
-    log = train.fit(again, batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10, progress=False)
+    log = train.fit(again, batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
     assert again.calls == 40 and len(log) == 8  # from the start
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
 
@@ -308,7 +307,7 @@ def test_a_checkpoint_that_would_run_code_is_refused_not_run(tmp_path, caplog):
     torch.save({"learner": _Payload(marker), "iteration": 30}, tmp_path / "checkpoint.pt")
     assert not marker.exists()
     again = Regression()
-    log = train.fit(again, batches, 20, tmp_path, log_every=5, checkpoint_every=10, progress=False)
+    log = train.fit(again, batches, 20, tmp_path, log_every=5, checkpoint_every=10)
     assert not marker.exists(), "unpickling the crafted checkpoint ran its code"
     assert again.calls == 20 and len(log) == 4  # from the start
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
@@ -323,7 +322,7 @@ def test_a_checkpoint_that_does_not_fit_on_the_disk_leaves_no_partial_file(tmpfs
     (disk / "run").mkdir()
     (disk / "other").write_bytes(bytes(shutil.disk_usage(disk).free))  # the disk is full
     with pytest.raises(cache.DiskFull, match=f"{disk / 'run'}: the disk is full: (checkpoint.pt|log.csv)"):
-        train.fit(Regression(), batches, 20, disk / "run", log_every=5, checkpoint_every=10, progress=False)
+        train.fit(Regression(), batches, 20, disk / "run", log_every=5, checkpoint_every=10)
     assert not list((disk / "run").iterdir())
 
 
@@ -334,7 +333,7 @@ def test_diagnostics_join_the_log_every_so_many_updates(tmp_path):
         calls.append(1)
         return {"diag/score": float(len(calls))}
 
-    log = train.fit(Regression(), batches, 20, tmp_path, log_every=5, progress=False, evaluate=evaluate,
+    log = train.fit(Regression(), batches, 20, tmp_path, log_every=5, evaluate=evaluate,
                     evaluate_every=10)
     assert log["diag/score"].tolist()[1::2] == [1.0, 2.0] and log["diag/score"].isna().sum() == 2
     assert train.curve(log, "diag/score")["update"] == [10, 20]

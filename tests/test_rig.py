@@ -1,4 +1,5 @@
 """B.1: RIG's latent MDP (reward, prior goals, relabeling with the final latent) and SAC."""
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
@@ -8,10 +9,16 @@ import torch
 from mbold.policies import rig
 
 
+@dataclass
+class CodeConfig:
+    latent: int = 8
+    precision: str = "float32"
+
+
 class PixelCode:
     """A stand-in VAE: the code of a frame is its mean pixel value in 8 row bands."""
 
-    cfg = SimpleNamespace(latent=8)
+    cfg = CodeConfig()
 
     def embed(self, frames):
         x = torch.as_tensor(np.asarray(frames)).float() / 255.0
@@ -86,3 +93,51 @@ def test_one_sac_update_changes_the_policy_and_its_losses_are_finite():
 def test_bad_settings_are_refused_with_their_name(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         rig.RIGConfig(**bad)
+
+
+def test_sac_is_trained_by_the_study_loop_resumed_from_its_checkpoint_and_then_loaded(tmp_path, monkeypatch):
+    from mbold.data.testgoals import GoalConfig, make_goals
+    from mbold.envs import make
+    from mbold.learning import sb3, train
+    from mbold.study.session import LearnerCosts
+
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path))
+    env = make("reach")
+    goals = make_goals(GoalConfig(task="reach", n_goals=1), env)
+    env.close()
+    dataset = SimpleNamespace(task="reach", meta={"key": {"stand-in": 1}})
+    cfg = rig.RIGConfig(env_steps=120, learning_starts=60, layers=2, width=32, batch_size=16, eval_every=60,
+                        eval_goals=1, checkpoint_every=60)
+    learn = sb3.SB3Learner.update
+    calls = []
+
+    def stop_after_one(self, batch=None):  # the machine goes away after the first checkpoint
+        calls.append(self.model.num_timesteps)
+        if len(calls) == 2 and not (tmp_path / "resumed").exists():
+            raise KeyboardInterrupt
+        return learn(self, batch)
+
+    monkeypatch.setattr(sb3.SB3Learner, "update", stop_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        rig.fit("reach", PixelCode(), dataset, goals, cfg)
+    [run_dir] = (tmp_path / "policies").iterdir()
+    assert (run_dir / "checkpoint.pt").exists() and not (run_dir / "model.pt").exists()
+    (tmp_path / "resumed").touch()
+    with LearnerCosts() as costs:
+        policy, log = rig.fit("reach", PixelCode(), dataset, goals, cfg)
+    assert calls[-1] == 60  # the second call started from the checkpoint's 60 steps
+    assert list(log["env_steps"]) == [60, 120] and log["sac_updates"].iloc[-1] == 60
+    assert {"critic_loss", "actor_loss", "test_success", "return"} <= set(log.columns)
+    assert not (run_dir / "checkpoint.pt").exists()
+    assert "buffer" not in train._load(run_dir / "model.pt", "cpu")["learner"]  # a finished model keeps no buffer
+    with LearnerCosts() as again:
+        loaded, log2 = rig.fit("reach", PixelCode(), dataset, goals, cfg)
+    [first], [second] = costs.learners, again.learners
+    assert first["trained_here"] and not second["trained_here"] and first["count"] == "env_steps"
+    assert first["updates"] == second["updates"] == 120 and first["parameters"] == second["parameters"] > 0
+    env = rig.LatentGoalEnv("reach", PixelCode())
+    z, _ = env.reset(seed=0)
+    a1 = policy.model.predict(z, deterministic=True)[0]
+    a2 = loaded.model.predict(z, deterministic=True)[0]
+    np.testing.assert_array_equal(a1, a2)
+    env.close()

@@ -44,6 +44,11 @@ def test_a3_notebook_under_smoke_preset(smoke):
         assert len(ctrl["scripted"]["per_goal"]) == saved["test_goals"]["n_goals"] == 4
         assert saved["dataset"]["episodes"] == 40
     assert records["a3_environments", "reach"]["controllers"]["scripted"]["success_rate"] == 1.0
+    # the results lie outside the checkout; the notebook's parameters still read as the checkout's
+    injected = (out / "notebooks" / "a3_environments-reach-s0.ipynb").read_text()
+    assert '"results_dir = \\"results/smoke\\"\\n"' in injected, injected[:3000]
+    assert '"record_path = \\"results/smoke/records/.a3_environments-reach-s0.partial.json\\"\\n"' in injected
+    assert str(out) not in injected
 
 
 # How far the a1 smoke run's learned numbers may lie from the stored nbval notebooks

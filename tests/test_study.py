@@ -8,6 +8,7 @@ import re
 import pytest
 
 from fakes import run_record, runner_writes
+from mbold.core import code
 from mbold.study import provenance
 from mbold.study.scheduler import _executing, client, fill, priorities, to_start
 from mbold.study.manifest import NOTEBOOKS, READS, STUDY_WIDE
@@ -258,15 +259,13 @@ def test_a_library_change_makes_the_runs_that_use_it_stale_naming_the_module(roo
     of them simulate), naming the module; a changed docstring or comment stales nothing."""
     study = Study(root, results=root / "results")
     fake_records(study, study.plan("smoke"))
-    sawyer = provenance._origin("mbold.envs.sawyer")
+    sawyer = code.origin("mbold.envs.sawyer")
     copy = tmp_path / "sawyer.py"
+    original = code.origin
 
     def library(text):
         copy.write_text(text)
-        os.utime(copy, ns=(copy.stat().st_mtime_ns + 10**9,) * 2)  # another version of the file
-        original = provenance._origin
-        monkeypatch.setattr(provenance, "_origin",
-                            lambda name: copy if name == "mbold.envs.sawyer" else original(name))
+        monkeypatch.setattr(code, "origin", lambda name: copy if name == "mbold.envs.sawyer" else original(name))
         return study.status(study.plan("smoke"))
 
     text = sawyer.read_text()

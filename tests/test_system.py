@@ -87,3 +87,44 @@ def test_a_learners_cost_is_counted_by_the_costs_open_when_it_is_measured():
     train.measure("late", Config(), "iterations", rows, parameters=5, trained=True)
     second.__exit__(None, None, None)
     assert [c["learner"] for c in second.learners] == ["late"] and not first.learners
+
+
+def test_the_device_and_progress_bars_are_the_runs_context_and_a_session_sets_them_while_open(capsys, tmp_path):
+    import pytest
+
+    from mbold.core import context
+    from mbold.study.session import Session
+
+    with context.using(device="meta", progress=True):
+        assert train.device() == torch.device("meta") and train.device("cpu") == torch.device("cpu")
+        with context.using(progress=False):
+            assert context.current() == context.Context(device="meta", progress=False)
+        assert context.current().progress
+    assert context.current().device == "cpu"  # the tests' own (conftest.py)
+    with pytest.raises(TypeError, match="devcie"):
+        context.enter(devcie="cpu")
+    nb = Session("a3_environments", "reach", 0, "smoke", study={"device": "meta"})
+    assert train.device() == torch.device("meta")
+    nb.close()
+    assert train.device() == torch.device("cpu")
+    with context.using(progress=True):  # the training loop draws its bar only where the context says so
+        train.fit(_Still(), lambda rng: {}, 1, tmp_path / "shown", log_every=1, desc="shown")
+    with context.using(progress=False):
+        train.fit(_Still(), lambda rng: {}, 1, tmp_path / "hidden", log_every=1, desc="hidden")
+    err = capsys.readouterr().err
+    assert "shown" in err and "hidden" not in err
+
+
+class _Still:
+    """A learner with nothing to learn."""
+
+    device = torch.device("cpu")
+
+    def update(self, batch):
+        return {"loss": 0.0}
+
+    def checkpoint(self):
+        return {}
+
+    def restore(self, ckpt):
+        pass

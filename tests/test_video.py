@@ -132,17 +132,17 @@ def test_fit_logs_a_closed_loop_validation_curve_and_continues_a_shorter_run_as_
     ds = KeyedDataset()
     cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=4, sampling_k=2.0, precision="float32",
                       log_every=1, checkpoint_every=2, validate_every=2, validate_windows=3)
-    short, log = video.fit(ds, cfg, device="cpu", progress=False)
+    short, log = video.fit(ds, cfg)
     assert log.loc[log["val/l1"].notna(), "update"].tolist() == [2, 4]
     assert (log["val/l1"].dropna() > 0).all() and log["val/psnr_last"].notna().sum() == 2
     longer = replace(cfg, iterations=8)
-    target = video.run_dir(ds, longer, device="cpu", make=False)
+    target = video.run_dir(ds, longer, make=False)
     assert not train.continue_from(tmp_path / "never-trained", target)
-    assert train.continue_from(video.run_dir(ds, cfg, device="cpu", make=False), target)
-    assert not train.continue_from(video.run_dir(ds, cfg, device="cpu", make=False), target)  # it has a state now
-    continued, log8 = video.fit(ds, longer, device="cpu", progress=False)
+    assert train.continue_from(video.run_dir(ds, cfg, make=False), target)
+    assert not train.continue_from(video.run_dir(ds, cfg, make=False), target)  # it has a state now
+    continued, log8 = video.fit(ds, longer)
     assert log8["update"].tolist() == list(range(1, 9))
-    scratch, _ = video.fit(ds, replace(longer, log_every=2), device="cpu", progress=False)  # 8 updates from scratch
+    scratch, _ = video.fit(ds, replace(longer, log_every=2))  # 8 updates from scratch
     for a, b in zip(continued.model.state_dict().values(), scratch.model.state_dict().values()):
         assert torch.equal(a, b)
     assert any(not torch.equal(a, b) for a, b in zip(short.model.state_dict().values(),
@@ -168,11 +168,11 @@ def test_a_run_refuses_a_video_model_other_than_the_one_its_a2_record_planned_wi
 
     ds = KeyedDataset()
     cfg = VideoConfig(width=4, cdna_kernels=0, batch_size=2, iterations=2, sampling_k=2.0, precision="float32")
-    planned, _ = video.fit(ds, cfg, device="cpu", progress=False)
+    planned, _ = video.fit(ds, cfg)
     record = {"video": {"config": asdict(cfg), "seed": 0, "digest": video.digest(planned)},
               "machine": {"cpu": "Some CPU"}, "preset": "cpu", "task": "reach", "seed": 0}
-    assert video.digest(video.from_record(ds, record, device="cpu")) == record["video"]["digest"]
-    other, _ = video.fit(ds, cfg, seed=1, device="cpu", progress=False)
+    assert video.digest(video.from_record(ds, record)) == record["video"]["digest"]
+    other, _ = video.fit(ds, cfg, seed=1)
     assert video.digest(other) != record["video"]["digest"]
     with pytest.raises(RuntimeError, match=r"not the one a2_mpc-reach-s0 planned with .*trained on Some CPU.*"
                                            r"--preset cpu --notebook a2_mpc --tasks reach --seeds 0 --force"):

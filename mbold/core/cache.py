@@ -3,8 +3,9 @@
 Datasets, test goals and checkpoints go to a cache outside the checkout:
 ``$MBOLD_CACHE`` if set, else ``$XDG_CACHE_HOME/mbold``, else ``~/.cache/mbold``.
 An artifact's folder is named by a hash of everything its content depends on: its
-parameters and the code of the modules that compute it (``code_digest``: their
-syntax trees without docstrings, so a comment or docstring does not count), so
+parameters and the code that computes it (``mbold.core.code.digest``: the syntax
+trees, without docstrings, of the module that computes it and of everything it
+imports, so a comment or docstring does not count), so
 the same parameters and code find the same artifact and a change to either makes
 a new one.
 Every file is written to a temporary name and renamed into place, so an
@@ -21,6 +22,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from mbold.core.code import digest as code_digest
 
 
 def root() -> Path:
@@ -78,51 +81,19 @@ def move_aside(path) -> Path:
     return target
 
 
-def code_digest(*modules: str) -> str:
-    """Hash of the code of ``modules`` (dotted names of this package's modules):
-    their syntax trees with docstrings left out."""
-    import importlib.util
-
-    h = hashlib.sha256()
-    for name in sorted(set(modules)):
-        spec = importlib.util.find_spec(name)
-        if spec is None or not spec.origin:
-            raise ValueError(f"code_digest: no source for module {name!r}")
-        h.update(name.encode() + _code_tree(Path(spec.origin)).encode())
-    return h.hexdigest()[:16]
-
-
-def module_digest(name: str, source: Path) -> str:
-    """``code_digest(name)`` of the module ``name`` whose source is the file ``source``."""
-    return hashlib.sha256(name.encode() + _code_tree(Path(source)).encode()).hexdigest()[:16]
-
-
-def _code_tree(source: Path) -> str:
-    """The syntax tree of the Python file ``source``, docstrings left out, as text."""
-    import ast
-
-    tree = ast.parse(source.read_text())
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                and isinstance(getattr(body[0], "value", None), ast.Constant)
-                and isinstance(body[0].value.value, str)):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree)
-
-
-def folder(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
+def folder(kind: str, name: str, key: dict, code: str | None = None) -> Path:
     """Where ``path`` keeps the artifact, without making anything."""
     if code:
-        key = {**key, "code": code_digest(*code)}
+        key = {**key, "code": code_digest(code)}
     return root() / kind / f"{name}-{digest(key)}"
 
 
-def path(kind: str, name: str, key: dict, code: tuple = ()) -> Path:
-    """The folder of one artifact, created with its key beside it; ``code`` names
-    the modules whose code the artifact depends on (their digest joins the key)."""
+def path(kind: str, name: str, key: dict, code: str | None = None) -> Path:
+    """The folder of one artifact, created with its key beside it; ``code`` names the
+    module that computes it: the digest of the code importing it runs
+    (``mbold.core.code.digest``) joins the key."""
     if code:
-        key = {**key, "code": code_digest(*code)}
+        key = {**key, "code": code_digest(code)}
     where = folder(kind, name, key)
     where.mkdir(parents=True, exist_ok=True)
     if not (where / "key.json").exists():

@@ -34,12 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold.core import cache, settings
+from mbold.core import cache, context, settings
 from mbold.envs import SPECS, make
 from mbold.envs.sawyer import ENV_VERSION
 
 FIELDS = ("images", "actions", "ee_pos", "arm_qpos", "obj_pos", "state")
-CODE = ("mbold.data.dataset", "mbold.envs.sawyer", "mbold.envs.render")  # the modules a dataset's content depends on
 EPISODE_STEPS = 30
 STATE_BOUND = 64  # numbers of a simulator state vector counted by ``episode_bytes``
 log = logging.getLogger(__name__)
@@ -205,13 +204,12 @@ def split_indices(n: int, fractions, seed: int) -> dict:
 
 def dataset_folder(cfg: CollectConfig) -> Path:
     """The cache folder of the dataset of ``cfg`` (not made)."""
-    return cache.folder("datasets", cfg.task, cfg.key(), code=CODE)
+    return cache.folder("datasets", cfg.task, cfg.key(), code=__name__)
 
 
-def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = None,
-            progress: bool = True) -> Dataset:
+def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = None) -> Dataset:
     """Collect (or resume collecting, or load) the dataset of ``cfg`` (checked when made)."""
-    root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key(), code=CODE)
+    root = Path(root) if root else cache.path("datasets", cfg.task, cfg.key(), code=__name__)
     if (root / "meta.json").exists():
         try:
             return Dataset(root)
@@ -237,7 +235,7 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
     todo = [(cfg, s, shards_dir / f"{s:05d}.npz", workers) for s in range(n_shards)
             if not (shards_dir / f"{s:05d}.npz").exists()]
     done = cfg.episodes - sum(min(cfg.shard_size, cfg.episodes - s * cfg.shard_size) for _, s, _, _ in todo)
-    bar = _progress(cfg.episodes, done, f"collect {cfg.task}", progress)
+    bar = _progress(cfg.episodes, done, f"collect {cfg.task}")
     try:
         if workers > 1 and len(todo) > 1:
             ctx = mp.get_context("spawn")
@@ -257,7 +255,7 @@ def collect(cfg: CollectConfig, root: Path | None = None, workers: int | None = 
         bar.close()
     _join(cfg, root, n_shards)
     timing = [_shard_timing(shards_dir / f"{s:05d}.npz") for s in range(n_shards)]
-    meta = {"config": asdict(cfg), "key": {**cfg.key(), "code": cache.code_digest(*CODE)},
+    meta = {"config": asdict(cfg), "key": {**cfg.key(), "code": cache.code_digest(__name__)},
             "checksums": {k: cache.checksum(root / f"{k}.npy") for k in FIELDS},
             "splits": split_indices(cfg.episodes, cfg.split, cfg.seed),
             # the workers' time, each shard's over the workers that shared the machine
@@ -317,7 +315,7 @@ def _join(cfg: CollectConfig, root: Path, n_shards: int) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _progress(total: int, initial: int, desc: str, enabled: bool):
+def _progress(total: int, initial: int, desc: str):
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, initial=initial, desc=desc, unit="ep", disable=not enabled)
+    return tqdm(total=total, initial=initial, desc=desc, unit="ep", disable=not context.current().progress)

@@ -136,8 +136,7 @@ def load_or_make(cfg: GoalConfig) -> dict:
     """The test goals of ``cfg``, from the cache or drawn and stored there."""
     if cfg.task not in SPECS:
         raise ValueError(f"GoalConfig.task: unknown task {cfg.task!r}; expected one of {sorted(SPECS)}")
-    target = cache.path("testgoals", cfg.task, cfg.key(),
-                        code=("mbold.data.testgoals", "mbold.envs.sawyer", "mbold.envs.render", "mbold.data.dataset")) / "goals.npz"
+    target = cache.path("testgoals", cfg.task, cfg.key(), code=__name__) / "goals.npz"
     if target.exists():
         try:
             with np.load(target) as f:

@@ -58,7 +58,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.core import cache, settings
+from mbold.core import settings
 from mbold.data.goals import GoalSampler
 from mbold.distances import diagnostics
 from mbold.learning import nets, train
@@ -362,8 +362,7 @@ class QDistance(nn.Module):
         return steps(self.q_value(obs, goal).cpu().numpy(), c.gamma, c.r_step, c.r_goal)
 
 
-def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True, kind: type | None = None):
+def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, kind: type | None = None):
     """The Q-distance of ``cfg`` (a ``kind``, QDistance by default: subclasses such as
     the Q-function policy's share this) trained on the train split of ``dataset``,
     from the cache when it was trained before; returns (learner, training log)."""
@@ -371,24 +370,14 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, device: s
     cfg = cfg or kind.config()
     if dataset.task != task:
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
-    key = train.cache_key(cfg, dataset, seed, train.device(device))
-    run_dir = cache.path("distances", f"{kind.cache_name}-{task}", key,
-                         code=("mbold.distances.qfunction", kind.__module__, "mbold.learning.nets", "mbold.data.goals", "mbold.learning.train"))
-    torch.manual_seed(seed)  # the networks' initialisation
-    learner = kind(task, cfg, train.device(device))
     sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives(task),
                           knn_frames=cfg.knn_frames, seed=seed, shared=cfg.negatives_share_transitions)
-    evaluate = None
-    if cfg.diagnostics_every:
-        def evaluate() -> dict:
-            cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # noqa: E731
-            d = diagnostics.summary(cost, dataset, "val", n=cfg.diagnostics_pairs, p=cfg.p, seed=seed)
-            return {"diag/spearman": d["spearman"], "diag/auc": d["auc_future_vs_negative"]}
 
-    log = train.fit(learner, lambda rng: sampler.batch(rng, cfg.batch_size), cfg.iterations,
-                    run_dir, seed=seed, log_every=cfg.log_every,
-                    checkpoint_every=cfg.checkpoint_every, progress=progress,
-                    desc=f"{kind.label} {task} s{seed}", evaluate=evaluate,
-                    evaluate_every=cfg.diagnostics_every)
-    learner.eval()
-    return learner, log
+    def evaluate(learner) -> dict:
+        cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # noqa: E731
+        d = diagnostics.summary(cost, dataset, "val", n=cfg.diagnostics_pairs, p=cfg.p, seed=seed)
+        return {"diag/spearman": d["spearman"], "diag/auc": d["auc_future_vs_negative"]}
+
+    return train.train(lambda dev: kind(task, cfg, dev), lambda rng: sampler.batch(rng, cfg.batch_size), cfg,
+                       dataset, seed, "distances", kind.cache_name, kind.label,
+                       evaluate=evaluate if cfg.diagnostics_every else None, evaluate_every=cfg.diagnostics_every)

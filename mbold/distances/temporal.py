@@ -83,9 +83,8 @@ class TemporalDistance(train.Learner):
         return self.predict(obs, goal).cpu().numpy()
 
 
-def fit(dataset, cfg: TemporalConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True) -> tuple[TemporalDistance, object]:
+def fit(dataset, cfg: TemporalConfig | None = None, seed: int = 0) -> tuple[TemporalDistance, object]:
     """The regression of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or TemporalConfig()
-    return train.fit_learner(lambda dev: TemporalDistance(cfg, dev), lambda rng: batch(dataset, "train", rng, cfg),
-                             cfg, dataset, "distances", "temporal", seed, device, progress, "temporal distance")
+    return train.train(lambda dev: TemporalDistance(cfg, dev), lambda rng: batch(dataset, "train", rng, cfg),
+                       cfg, dataset, seed, "distances", "temporal", "temporal distance")

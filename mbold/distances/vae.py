@@ -132,9 +132,8 @@ def frames(dataset, split: str, rng: np.random.Generator, n: int) -> dict:
     return {"obs": dataset.images[traj, t]}
 
 
-def fit(dataset, cfg: VAEConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True) -> tuple[VAE, object]:
+def fit(dataset, cfg: VAEConfig | None = None, seed: int = 0) -> tuple[VAE, object]:
     """The VAE of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or VAEConfig()
-    return train.fit_learner(lambda dev: VAE(cfg, dev), lambda rng: frames(dataset, "train", rng, cfg.batch_size), cfg, dataset,
-                             "distances", "vae", seed, device, progress, "VAE")
+    return train.train(lambda dev: VAE(cfg, dev), lambda rng: frames(dataset, "train", rng, cfg.batch_size),
+                       cfg, dataset, seed, "distances", "vae", "VAE")

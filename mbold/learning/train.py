@@ -29,13 +29,15 @@ import pandas as pd
 import torch
 
 import mbold
-from mbold.core import cache, settings
+from mbold.core import cache, context, settings
 
 log = logging.getLogger(__name__)
 
 
-def device(name: str = "auto") -> torch.device:
-    """``auto``: CUDA when there is a GPU, else the CPU."""
+def device(name: str | None = None) -> torch.device:
+    """The torch device ``name`` (default: the run's, ``mbold.core.context``);
+    ``auto``: CUDA when there is a GPU, else the CPU."""
+    name = name or context.current().device
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(name)
@@ -178,12 +180,15 @@ def continue_from(finished, run_dir) -> bool:
 
 def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
-        progress: bool = True, desc: str = "train", evaluate: Callable[[], dict] | None = None,
+        desc: str = "train", evaluate: Callable[[], dict] | None = None,
         evaluate_every: int = 0, config=None) -> pd.DataFrame:
     """Train ``learner`` for ``iterations`` updates in ``run_dir``; returns the log.
 
     A finished run (``model.pt`` present) is loaded instead of trained again. Either
-    way ``measure`` notes its cost under ``config`` (default: ``learner.cfg``)."""
+    way ``measure`` notes its cost under ``config`` (default: ``learner.cfg``), counted
+    in the learner's ``count`` field of it (default ``iterations``) and its log's
+    ``column`` (default ``update``). The progress bar is the run's
+    (``mbold.core.context``)."""
     config = config if config is not None else getattr(learner, "cfg", None)
     _check_counts(iterations, log_every, checkpoint_every, evaluate_every)
     run_dir = Path(run_dir)
@@ -192,9 +197,7 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     done = _load(final, learner.device)
     if done is not None and log_path.exists():
         learner.restore(done["learner"])
-        logged = pd.read_csv(log_path)
-        measure(desc, config, "iterations", logged, trained_parameters(learner), trained=False)
-        return logged
+        return _measured(learner, desc, config, pd.read_csv(log_path), trained=False)
 
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
@@ -211,7 +214,7 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
 
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=iterations, initial=start, desc=desc, unit="upd", disable=not progress,
+    bar = tqdm(total=iterations, initial=start, desc=desc, unit="upd", disable=not context.current().progress,
                mininterval=5.0)
     sums: dict = {}
     t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
@@ -231,8 +234,14 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     bar.close()
     save(final, iterations)
     ckpt_path.unlink(missing_ok=True)
-    measure(desc, config, "iterations", rows, trained_parameters(learner), trained=True)
-    return pd.DataFrame(rows)
+    return _measured(learner, desc, config, pd.DataFrame(rows), trained=True)
+
+
+def _measured(learner, desc: str, config, log: pd.DataFrame, trained: bool) -> pd.DataFrame:
+    """``log``, once ``measure`` has reported what ``learner`` cost, in its own units."""
+    measure(desc, config, getattr(learner, "count", "iterations"), log, trained_parameters(learner), trained,
+            column=getattr(learner, "column", "update"))
+    return log
 
 
 def _check_counts(iterations: int, log_every: int, checkpoint_every: int, evaluate_every: int) -> None:
@@ -328,21 +337,40 @@ class Learner:
         self.opt.load_state_dict(ckpt["opt"])
         self.updates = ckpt["updates"]
 
+    def eval(self):
+        self.net.eval()
+        return self
 
-def fit_learner(make, batches, cfg, dataset, kind: str, name: str, seed: int = 0, device_name: str = "auto",
-                progress: bool = True, desc: str = "train"):
-    """A ``Learner`` built by ``make(device)`` after seeding torch, trained by ``fit``
-    on ``batches`` in the cache folder of (``cfg``, the dataset, ``seed``) under
-    ``kind/name-<task>``, or loaded from there; ``cfg`` carries ``iterations``,
-    ``log_every`` and ``checkpoint_every``. Returns (learner in eval mode, log)."""
-    key = cache_key(cfg, dataset, seed, device(device_name))
+
+def train(make: Callable[[torch.device], object], batches: Callable[[np.random.Generator], dict], cfg, dataset,
+          seed: int, kind: str, name: str, desc: str, key: dict | None = None,
+          evaluate: Callable[[object], dict] | None = None, evaluate_every: int = 0, schedule: tuple | None = None,
+          code: str | None = None):
+    """The one way a model of the study is trained: torch seeded with ``seed``, the
+    learner built by ``make(device)`` (the run's device), trained by ``fit`` on
+    ``batches`` for ``cfg.iterations`` updates (logged every ``cfg.log_every``,
+    checkpointed every ``cfg.checkpoint_every``) in its cache folder, or loaded from
+    there when it was trained before; returns (learner in eval mode, log).
+
+    The folder is ``kind/name-<task>-<key>``, keyed by ``cfg``, the dataset, ``seed``,
+    the precision ``cfg`` computes in here (``cache_key``), ``key``'s further entries
+    and the code that importing the learner's module (or ``code``) runs, so that an
+    edit to any of it trains a new model. ``evaluate(learner)``, if given, adds its values to the log
+    every ``evaluate_every`` updates. ``schedule``: (updates, log every, checkpoint
+    every) for a config that counts in other units (``mbold.learning.sb3``)."""
+    iterations, log_every, checkpoint_every = schedule or (cfg.iterations, cfg.log_every, cfg.checkpoint_every)
     torch.manual_seed(seed)  # the networks' initialisation
-    learner = make(device(device_name))
-    run_dir = cache.path(kind, f"{name}-{dataset.task}", key,
-                         code=(type(learner).__module__, "mbold.learning.nets", "mbold.data.goals",
-                               "mbold.learning.train"))
-    log = fit(learner, batches, cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every,
-              checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"{desc} {dataset.task} s{seed}",
-              config=cfg)
-    learner.net.eval()
-    return learner, log
+    learner = make(device())
+    run_dir = folder(kind, name, cfg, dataset, seed, code or type(learner).__module__, key)
+    log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
+              checkpoint_every=checkpoint_every, desc=f"{desc} {dataset.task} s{seed}", config=cfg,
+              evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+    return learner.eval(), log
+
+
+def folder(kind: str, name: str, cfg, dataset, seed: int, module: str, key: dict | None = None,
+           make: bool = True) -> Path:
+    """The cache folder ``train`` trains in for these arguments, ``module`` the
+    learner's (with ``make=False`` only its path, nothing created)."""
+    full = {**cache_key(cfg, dataset, seed, device()), **(key or {})}
+    return (cache.path if make else cache.folder)(kind, f"{name}-{dataset.task}", full, code=module)

@@ -311,7 +311,7 @@ def audit_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: 
             observe(info)
 
     planner = audit.attach(CEMPlanner(task, audit.imagine, cost, cfg, seed=seed, name="audited", observe=seen))
-    rows = evaluate(task, planner, goals, env=env, progress=True, limit=limit)
+    rows = evaluate(task, planner, goals, env=env, limit=limit)
     success = {r["goal"]: bool(r["success"]) for r in rows}
 
     def means(sel):
@@ -345,7 +345,7 @@ def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: in
     ``resume``: the file that keeps the finished goals (``mbold.evaluate.evaluate``)."""
     planner = CEMPlanner(task, imagine, cost, cfg, seed=seed, name=name, observe=observe)
     timing: dict = {}
-    rows = evaluate(task, planner, goals, env=env, progress=True, gifs=gifs, gif_dir=gif_dir, limit=limit,
+    rows = evaluate(task, planner, goals, env=env, gifs=gifs, gif_dir=gif_dir, limit=limit,
                     resume=resume, timing=timing)
     return {**summarise(rows), "execute": cfg.execute, "planner": asdict(cfg),
             "seconds": float(sum(timing["episode_seconds"])),

@@ -35,7 +35,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from mbold.core import cache, settings
+from mbold.core import settings
 from mbold.learning import train
 
 HORIZON = 13  # Table 3: the planning horizon, the frames the model predicts (CEMConfig's horizon reads it)
@@ -249,6 +249,10 @@ class VideoLearner:
         self.updates = ckpt["updates"]
         self._inference_model = None
 
+    def eval(self):
+        self.model.eval()
+        return self
+
     @torch.no_grad()
     def predict(self, context, context_actions, actions, final_only: bool = False) -> torch.Tensor:
         """Imagine the frames that ``actions`` (N, H, A) lead to from ``context``
@@ -303,36 +307,29 @@ def closed_loop(learner: VideoLearner, w: dict) -> dict:
     return {"val/l1": float((pred - true).abs().mean()), "val/psnr_last": float(psnr(pred[:, -1], true[:, -1]).mean())}
 
 
-def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True) -> tuple[VideoLearner, object]:
+def fit(dataset, cfg: VideoConfig | None = None, seed: int = 0) -> tuple[VideoLearner, object]:
     """The video model of ``cfg`` trained on the train split (or loaded from the cache).
     Every ``cfg.validate_every`` updates the log gains a row of ``closed_loop`` on
     ``cfg.validate_windows`` validation windows drawn once: the training loss cannot say
     how the model predicts from its own frames while scheduled sampling still feeds it
     true ones."""
     cfg = cfg or VideoConfig()
-    torch.manual_seed(seed)
-    learner = VideoLearner(cfg, train.device(device))
     val: dict = {}  # drawn at the first validation, so that a model loaded from the cache reads none
 
-    def validate() -> dict:
+    def validate(learner) -> dict:
         if not val:
             val.update(windows(dataset, "val", np.random.default_rng(seed), cfg.validate_windows))
         return closed_loop(learner, val)
 
-    log = train.fit(learner, lambda rng: windows(dataset, "train", rng, cfg.batch_size), cfg.iterations,
-                    run_dir(dataset, cfg, seed, device), seed=seed, log_every=cfg.log_every,
-                    checkpoint_every=cfg.checkpoint_every, progress=progress, desc=f"video {dataset.task} s{seed}",
-                    evaluate=validate if cfg.validate_every else None, evaluate_every=cfg.validate_every)
-    learner.model.eval()
-    return learner, log
+    return train.train(lambda dev: VideoLearner(cfg, dev), lambda rng: windows(dataset, "train", rng, cfg.batch_size),
+                       cfg, dataset, seed, "video", "video", "video",
+                       evaluate=validate if cfg.validate_every else None, evaluate_every=cfg.validate_every)
 
 
-def run_dir(dataset, cfg: VideoConfig, seed: int = 0, device: str = "auto", make: bool = True):
+def run_dir(dataset, cfg: VideoConfig, seed: int = 0, make: bool = True):
     """The cache folder of the video model ``fit`` trains for these arguments (with
     ``make=False`` only its path, nothing created)."""
-    key = train.cache_key(cfg, dataset, seed, train.device(device))
-    return (cache.path if make else cache.folder)("video", dataset.task, key, code=("mbold.planning.video", "mbold.learning.train"))
+    return train.folder("video", "video", cfg, dataset, seed, __name__, make=make)
 
 
 def psnr(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
@@ -400,10 +397,9 @@ def check_shared(learner: VideoLearner, record: dict) -> None:
                            f"--seeds {seed} --force)")
 
 
-def from_record(dataset, record: dict, device: str = "auto") -> VideoLearner:
+def from_record(dataset, record: dict) -> VideoLearner:
     """The video model an a2 record planned with (from the cache; trained if
     missing), checked to be that model (``check_shared``)."""
-    learner, _ = fit(dataset, VideoConfig(**record["video"]["config"]), seed=record["video"]["seed"],
-                     device=device)
+    learner, _ = fit(dataset, VideoConfig(**record["video"]["config"]), seed=record["video"]["seed"])
     check_shared(learner, record)
     return learner

@@ -44,7 +44,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.core import cache, settings
+from mbold.core import context, settings
 from mbold.envs import make
 from mbold.evaluate import evaluate, summarise
 from mbold.learning import train
@@ -344,6 +344,10 @@ class Dreamer:
             o.load_state_dict(ckpt["opts"][k])
         self.updates = ckpt["updates"]
 
+    def eval(self):
+        self.net.eval()
+        return self
+
     # --- what the notebook shows ----------------------------------------------------------
     @torch.no_grad()
     def open_loop(self, obs, prev_action, context: int = 5) -> np.ndarray:
@@ -409,29 +413,24 @@ def sequences(dataset, split: str, rng: np.random.Generator, n: int, length: int
     return {"obs": obs, "prev_action": prev, "goal": goal, "reward": r.astype(np.float32)}
 
 
-def fit(dataset, cfg: DreamerConfig | None = None, seed: int = 0, device: str = "auto", progress: bool = True,
-        goals: dict | None = None, curve_goals: int = 0, curve_every: int = 0):
+def fit(dataset, cfg: DreamerConfig | None = None, seed: int = 0, goals: dict | None = None, curve_goals: int = 0,
+        curve_every: int = 0):
     """Dreamer of ``cfg`` trained on the train split (or loaded from the cache). With
     ``goals``, every ``curve_every`` updates the log gets the success rate on the first
     ``curve_goals`` of them (``test_success``). Returns (learner in eval mode, log)."""
     cfg = cfg or DreamerConfig()
     if cfg.reward == "ee_distance" and dataset.task != "reach":
         raise ValueError(f"DreamerConfig.reward 'ee_distance' is B.2's reaching variant; the task is {dataset.task!r}")
-    key = train.cache_key(cfg, dataset, seed, train.device(device))
-    torch.manual_seed(seed)
-    learner = Dreamer(cfg, train.device(device))
-    run_dir = cache.path("policies", f"dreamer-{dataset.task}", key, code=("mbold.policies.dreamer", "mbold.learning.train"))
     test = None
     if goals is not None and curve_goals and curve_every:
         env = make(dataset.task)
 
-        def test() -> dict:
-            rows = evaluate(dataset.task, DreamerPolicy(learner), goals, env=env, limit=curve_goals)
+        def test(learner) -> dict:
+            with context.using(progress=False):
+                rows = evaluate(dataset.task, DreamerPolicy(learner), goals, env=env, limit=curve_goals)
             return {"test_success": summarise(rows)["success_rate"]}
 
-    log = train.fit(learner, lambda rng: sequences(dataset, "train", rng, cfg.batch_size, cfg.batch_length, cfg.reward),
-                    cfg.iterations, run_dir, seed=seed, log_every=cfg.log_every, checkpoint_every=cfg.checkpoint_every,
-                    progress=progress, desc=f"Dreamer {dataset.task} ({cfg.reward}) s{seed}", evaluate=test,
-                    evaluate_every=curve_every if test else 0)
-    learner.net.eval()
-    return learner, log
+    return train.train(lambda dev: Dreamer(cfg, dev),
+                       lambda rng: sequences(dataset, "train", rng, cfg.batch_size, cfg.batch_length, cfg.reward),
+                       cfg, dataset, seed, "policies", "dreamer", f"Dreamer ({cfg.reward})", evaluate=test,
+                       evaluate_every=curve_every if test else 0)

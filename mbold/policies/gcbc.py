@@ -68,9 +68,8 @@ class GCBC(train.Learner):
         return self.policy(obs[None], self.goal_image[None])[0]
 
 
-def fit(dataset, cfg: GCBCConfig | None = None, seed: int = 0, device: str = "auto",
-        progress: bool = True) -> tuple[GCBC, object]:
+def fit(dataset, cfg: GCBCConfig | None = None, seed: int = 0) -> tuple[GCBC, object]:
     """The GCBC policy of ``cfg`` trained on the train split (or loaded from the cache)."""
     cfg = cfg or GCBCConfig()
-    return train.fit_learner(lambda dev: GCBC(cfg, dev), lambda rng: uniform_pairs(dataset, "train", rng, cfg.batch_size), cfg, dataset,
-                             "policies", "gcbc", seed, device, progress, "GCBC")
+    return train.train(lambda dev: GCBC(cfg, dev), lambda rng: uniform_pairs(dataset, "train", rng, cfg.batch_size),
+                       cfg, dataset, seed, "policies", "gcbc", "GCBC")

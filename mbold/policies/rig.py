@@ -19,17 +19,17 @@ with its mean action.
 """
 from __future__ import annotations
 
-import io
+import math
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from mbold.core import cache, settings
+from mbold.core import context, settings
 from mbold.learning import train
+from mbold.learning.sb3 import SB3Learner
 from mbold.distances import vae
 from mbold.envs import make
 from mbold.evaluate import evaluate, summarise
@@ -168,7 +168,8 @@ def seconds_per_env_step(task: str, vae, steps: int = 300, seed: int = 0) -> flo
 def _sac(cfg: RIGConfig, env, seed: int, device):
     from stable_baselines3 import SAC, HerReplayBuffer
 
-    return SAC("MultiInputPolicy", env, learning_rate=cfg.lr, buffer_size=cfg.buffer_size,
+    # a buffer is allocated whole: one larger than the run's steps holds the same transitions, in more memory
+    return SAC("MultiInputPolicy", env, learning_rate=cfg.lr, buffer_size=min(cfg.buffer_size, cfg.env_steps + 1),
                learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
                train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
                replay_buffer_class=HerReplayBuffer,
@@ -177,109 +178,32 @@ def _sac(cfg: RIGConfig, env, seed: int, device):
                seed=seed, device=device, verbose=0)
 
 
-def _save_model(model, target: Path, buffer: Path | None = None) -> None:
-    blob = io.BytesIO()
-    model.save(blob)
-    if buffer is not None:  # the buffer first: a checkpoint is complete once its model is in place
-        buf = io.BytesIO()
-        model.save_replay_buffer(buf)
-        cache.atomic_write_bytes(buffer, buf.getvalue())
-    cache.atomic_write_bytes(target, blob.getvalue())
-
-
-def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed: int = 0,
-        device: str = "auto", progress: bool = True) -> tuple[RIG, pd.DataFrame]:
+def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed: int = 0) -> tuple[RIG, pd.DataFrame]:
     """SAC in the latent MDP of ``vae`` for ``cfg.env_steps`` steps, or the finished
-    policy from the cache (keyed by ``cfg``, the VAE's config, the dataset and ``seed``).
-    Every ``eval_every`` steps the log gets a row: env steps, training seconds (the
+    policy from the cache (keyed by ``cfg``, the VAE's config, the dataset and ``seed``),
+    driven by ``mbold.learning.train`` (``mbold.learning.sb3``). Every ``eval_every``
+    steps the log gets a row: env steps, SAC's updates, training seconds (the
     evaluations left out), the mean return of the last 10 episodes, the success rate
     on the first ``eval_goals`` test goals and SAC's last losses. A run stopped part
     way resumes from its last checkpoint (model and replay buffer); its later draws
     then differ from an uninterrupted run's."""
-    from stable_baselines3 import SAC
-
     cfg = cfg or RIGConfig()
-    dev = train.device(device)
-    key = {**train.cache_key(cfg, dataset, seed, dev), "vae": asdict(vae.cfg),
-           "vae_precision": train.resolve(vae.cfg.precision, dev)}
-    run_dir = cache.path("policies", f"rig-{task}", key, code=("mbold.policies.rig", "mbold.distances.vae",
-                                                                 "mbold.learning.nets"))
-    final, ckpt, buffer, log_path = (run_dir / "model.zip", run_dir / "checkpoint.zip", run_dir / "buffer.pkl",
-                                     run_dir / "log.csv")
-    env = LatentGoalEnv(task, vae)
+    chunk = math.gcd(cfg.eval_every, cfg.checkpoint_every)  # env steps per update of the training loop
+    eval_env = make(task)
 
-    def measured(model, rows, trained):
-        params = sum(p.numel() for p in model.policy.parameters() if p.requires_grad)
-        train.measure(f"RIG's SAC {task} s{seed}", cfg, "env_steps", rows, params, trained, column="env_steps")
+    def test(learner) -> dict:
+        with context.using(progress=False):
+            rows = evaluate(task, RIG(learner.model, vae), goals, env=eval_env, limit=cfg.eval_goals)
+        out = summarise(rows)
+        return {**learner.steps(), "test_success": out["success_rate"], "test_goals": out["n_goals"]}
 
-    if final.exists() and log_path.exists():
-        model, rows = SAC.load(final, env=env, device=dev), pd.read_csv(log_path)
-        measured(model, rows, trained=False)
-        return RIG(model, vae), rows
-
-    rows: list[dict] = []
-    if ckpt.exists() and buffer.exists() and log_path.exists():
-        model = SAC.load(ckpt, env=env, device=dev)
-        model.load_replay_buffer(buffer)
-        rows = pd.read_csv(log_path).to_dict("records")
-    else:
-        model = _sac(cfg, env, seed, dev)
-    controller, eval_env = RIG(model, vae), make(task)
-    callback = _callback(task, seed, cfg, rows, controller, goals, eval_env, (ckpt, buffer, log_path), progress)
-    remaining = cfg.env_steps - model.num_timesteps
-    if remaining > 0:
-        model.learn(remaining, callback=callback, log_interval=None, reset_num_timesteps=False)
-    _save_model(model, final)
-    cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
-    ckpt.unlink(missing_ok=True)
-    buffer.unlink(missing_ok=True)
+    learner, log = train.train(lambda dev: SB3Learner(_sac(cfg, LatentGoalEnv(task, vae), seed, dev), cfg.env_steps,
+                                                      chunk),
+                               lambda rng: None, cfg, dataset, seed, "policies", "rig", "RIG",
+                               key={"vae": asdict(vae.cfg), "vae_precision": train.resolve(vae.cfg.precision,
+                                                                                          train.device())},
+                               evaluate=test, evaluate_every=cfg.eval_every // chunk, code=__name__,
+                               schedule=(-(-cfg.env_steps // chunk), cfg.eval_every // chunk,
+                                         cfg.checkpoint_every // chunk))
     eval_env.close()
-    measured(model, rows, trained=True)
-    return controller, pd.DataFrame(rows)
-
-
-def _callback(task: str, seed: int, cfg: RIGConfig, rows: list, controller, goals: dict, eval_env, paths: tuple,
-              progress: bool):
-    """The Stable-Baselines3 callback of ``fit``: the progress bar, the stop on a loss
-    that is not finite, a log row (and test-goal evaluation) every ``eval_every`` steps
-    and a checkpoint (model, replay buffer, log: ``paths``) every ``checkpoint_every``."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    ckpt, buffer, log_path = paths
-
-    class Callback(BaseCallback):
-        def _on_training_start(self):
-            self.t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
-            self.bar = None
-            if progress:
-                from tqdm.auto import tqdm
-
-                self.bar = tqdm(total=cfg.env_steps, initial=self.num_timesteps, desc=f"RIG {task} s{seed}",
-                                unit="step", mininterval=5.0)
-
-        def _on_step(self) -> bool:
-            n = self.num_timesteps
-            if self.bar is not None:
-                self.bar.update(1)
-            losses = {k.split("/")[1]: float(v) for k, v in self.logger.name_to_value.items()
-                      if k in ("train/actor_loss", "train/critic_loss", "train/ent_coef")}
-            train.stop_unless_finite(losses, f"RIG {task} s{seed}: ", f"at env step {n}", ckpt)
-            if n % cfg.eval_every == 0 or n == cfg.env_steps:
-                seconds = time.perf_counter() - self.t0
-                t_eval = time.perf_counter()
-                test = summarise(evaluate(task, controller, goals, env=eval_env, limit=cfg.eval_goals))
-                self.t0 += time.perf_counter() - t_eval  # the log's seconds count training only
-                recent = [e["r"] for e in list(self.model.ep_info_buffer)[-10:]]
-                rows.append({"env_steps": n, "update": self.model._n_updates, "seconds": seconds,
-                             "return": float(np.mean(recent)) if recent else float("nan"),
-                             "test_success": test["success_rate"], "test_goals": test["n_goals"], **losses})
-            if n % cfg.checkpoint_every == 0 and n < cfg.env_steps:
-                _save_model(self.model, ckpt, buffer)
-                cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
-            return True
-
-        def _on_training_end(self):
-            if self.bar is not None:
-                self.bar.close()
-
-    return Callback()
+    return RIG(learner.model, vae), log

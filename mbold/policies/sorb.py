@@ -207,7 +207,7 @@ def build_graph(q: DistributionalQ, dataset, cfg: SoRBConfig, run_key: dict) -> 
     measures = {"traj": traj, "t": t, "ee_pos": np.asarray(dataset.ee_pos[traj, t]),
                 "obj_pos": np.asarray(dataset.obj_pos[traj, t])}
     key = {"critic": run_key, "graph_size": cfg.graph_size, "graph_seed": cfg.graph_seed}
-    target = cache.path("graphs", f"sorb-{dataset.task}", key, code=("mbold.policies.sorb",)) / "distances.npy"
+    target = cache.path("graphs", f"sorb-{dataset.task}", key, code=__name__) / "distances.npy"
     seconds = 0.0
     if target.exists():
         dist = np.load(target)

@@ -6,7 +6,7 @@ import platform
 import time
 
 from mbold.analysis import stats
-from mbold.core import cache
+from mbold.core import cache, context
 from mbold.distances import qfunction
 from mbold.planning import video
 from mbold.study.session import Session
@@ -65,9 +65,9 @@ def preset_mbold(task: str, preset: str, results_dir: str, seed: int = 0):
     in ``results_dir`` trained (seed ``seed``) and the preset's video model (seed 0),
     both from the cache or trained."""
     nb = Session("a2_mpc", task, seed, preset, results_dir)
-    qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**nb.read("a1_distance")["config"]), seed=seed,
-                             device=nb.device)
-    vid, _ = video.fit(nb.dataset, nb.config("video_model"), seed=0, device=nb.device, progress=False)
+    qdist, _ = qfunction.fit(task, nb.dataset, qfunction.QConfig(**nb.read("a1_distance")["config"]), seed=seed)
+    with context.using(progress=False):
+        vid, _ = video.fit(nb.dataset, nb.config("video_model"), seed=0)
     return nb, qdist, vid
 
 

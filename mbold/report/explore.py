@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbold.core import cache, settings
+from mbold.core import cache, context, settings
 from mbold.data import dataset
 from mbold.data.testgoals import GoalConfig, count, goal, load_or_make
 from mbold.distances import qfunction
@@ -71,7 +71,13 @@ class Setup:
 
 
 def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = "auto") -> Setup:
-    """The a2 run's dataset, goals, distance, video model and planner settings."""
+    """The a2 run's dataset, goals, distance, video model and planner settings, the
+    models on ``device``."""
+    with context.using(device=device, progress=False):
+        return _load(preset, task, seed, results_dir)
+
+
+def _load(preset: str, task: str, seed: int, results_dir) -> Setup:
     study = Study()
     results_dir = Path(results_dir) if results_dir else study.results / preset
     command = f"python -m mbold run --preset {preset} --notebook a3_environments a1_distance a2_mpc --tasks {task}"
@@ -85,12 +91,11 @@ def load(preset: str, task: str, seed: int = 0, results_dir=None, device: str = 
     if not (dataset.dataset_folder(cfg) / "meta.json").exists():
         raise NotCached(f"the {task} dataset of preset {preset!r} is not in the cache ({cache.root()}); "
                         f"make it with: {command}")
-    ds = dataset.collect(cfg, progress=False)
+    ds = dataset.collect(cfg)
     goals = load_or_make(settings.build(GoalConfig, {**shared["goals"], "task": task}))
     with _cached_only(command):
-        qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed, device=device,
-                                 progress=False)
-        vid = video.from_record(ds, a2, device=device)
+        qdist, _ = qfunction.fit(task, ds, qfunction.QConfig(**a1["config"]), seed=seed)
+        vid = video.from_record(ds, a2)
     return Setup(preset, task, seed, ds, goals, qdist, vid, a2["planner"], a2)
 
 

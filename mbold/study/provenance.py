@@ -4,8 +4,8 @@
   and, in turn, those they import (anywhere in a module, a function's lazy import
   included), with every package above them (importing ``mbold.envs.sawyer`` runs
   ``mbold/__init__.py`` and ``mbold/envs/__init__.py``).
-- ``code(names)``: each module's digest, ``cache.code_digest``'s (its syntax tree
-  without docstrings, the digest the cache's keys use), so that a comment or a
+- ``code(names)``: each module's digest (``mbold.core.code.digests``: its syntax
+  tree without docstrings, as in the cache's keys), so that a comment or a
   docstring changes nothing and any other edit shows, named.
 - ``seal(record)``: a digest of a record's contents, kept in the record as ``seal``;
   ``sealed(record)`` says whether the record still holds what its run wrote.
@@ -16,14 +16,12 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
-import importlib.util
 import json
 import subprocess
 from pathlib import Path
 
 from mbold.core import cache
-
-PACKAGE = "mbold"
+from mbold.core import code as code_
 
 
 def modules(source: str) -> list[str]:
@@ -42,18 +40,13 @@ def _modules(source: str) -> tuple[str, ...]:
             continue
         # IPython's magics and shell lines are not Python; they import nothing of ours
         text = "\n".join("" if line.lstrip().startswith(("%", "!")) else line for line in cell.source.splitlines())
-        for name in _imports(ast.parse(text), None):
-            found |= _closure(name)
+        found |= code_.closure(*code_.imports(ast.parse(text), None), strict=False)
     return tuple(sorted(found))
 
 
 def code(names) -> dict[str, str]:
-    """``{module: digest}`` of ``names``."""
-    out = {}
-    for name in sorted(names):
-        path = _origin(name)
-        out[name] = _digest(name, str(path), path.stat().st_mtime_ns)
-    return out
+    """``{module: digest}`` of ``names`` (``mbold.core.code.digests``)."""
+    return code_.digests(names)
 
 
 def changed(now: dict, then: dict | None) -> list[str]:
@@ -89,65 +82,3 @@ def commit(root: Path) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return head + ("+" if dirty else "")
-
-
-def _origin(name: str) -> Path:
-    spec = importlib.util.find_spec(name)
-    if spec is None or not spec.origin:
-        raise ValueError(f"no source for module {name!r}")
-    return Path(spec.origin)
-
-
-@functools.lru_cache(maxsize=512)
-def _digest(name: str, path: str, mtime_ns: int) -> str:
-    return cache.module_digest(name, Path(path))
-
-
-def _is_module(name: str) -> bool:
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
-
-
-def _imports(tree: ast.AST, package: str | None) -> set[str]:
-    """The ``mbold`` modules a syntax tree imports; ``package``: the package that
-    relative imports are relative to."""
-    out = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out |= {a.name for a in node.names if a.name.split(".")[0] == PACKAGE}
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                if package is None:
-                    continue
-                parts = package.split(".")
-                base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
-            if base.split(".")[0] != PACKAGE:
-                continue
-            subs = {f"{base}.{a.name}" for a in node.names if _is_module(f"{base}.{a.name}")}
-            out |= subs or {base}
-            out.add(base)
-    return out
-
-
-def _closure(name: str, seen: set | None = None) -> set[str]:
-    """``name``, the packages above it and everything they import, transitively."""
-    seen = set() if seen is None else seen
-    parts = name.split(".")
-    for i in range(1, len(parts) + 1):
-        mod = ".".join(parts[:i])
-        if mod in seen or not _is_module(mod):
-            continue
-        seen.add(mod)
-        path = _origin(mod)
-        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        for sub in _imports(_parse(str(path), path.stat().st_mtime_ns), package):
-            _closure(sub, seen)
-    return seen
-
-
-@functools.lru_cache(maxsize=512)
-def _parse(path: str, mtime_ns: int) -> ast.AST:
-    return ast.parse(Path(path).read_text())

@@ -21,7 +21,7 @@ import weakref
 from pathlib import Path
 
 from mbold.analysis import compare
-from mbold.core import settings
+from mbold.core import context, settings
 from mbold.data.dataset import collect
 from mbold.data.testgoals import load_or_make
 from mbold.distances import diagnostics
@@ -45,7 +45,8 @@ class Session:
         self.stem = name if task is None else f"{name}-{task}-s{seed}"
         self.params = _with_preset(name, preset, given)
         study = self.params.get("study", {})
-        self.device = study.get("device", "auto")
+        self.device = study.get("device", "auto")  # what the science computes on, while the session is open
+        self._context = context.enter(device=self.device)
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
         # built now, so that a wrong setting stops the first cell
@@ -118,7 +119,7 @@ class Session:
     def mbold(self) -> tuple:
         """What MBOLD planned with, from the a2 record: (record, video model, CEMConfig)."""
         a2 = self.read("a2_mpc")
-        return a2, video.from_record(self.dataset, a2, device=self.device), CEMConfig(**a2["planner"])
+        return a2, video.from_record(self.dataset, a2), CEMConfig(**a2["planner"])
 
     def plan(self, cost, name: str, gif_suffix: str = "", gifs: int | None = None, **kw) -> dict:
         """CEM with MBOLD's video model and planner and ``cost`` on the goals the study
@@ -146,6 +147,9 @@ class Session:
         learner of the run cost, ``mbold.learning.train.measure``, and the process's peak host
         and device memory) where the runner asked for it."""
         self.costs.__exit__(None, None, None)
+        if self._context is not None:
+            context.leave(self._context)
+            self._context = None
         record = {**metrics, "figures": self.figs.saved, "resources": resources(self.costs.learners)}
         if self.record_path:
             records.write_record(self.record_path, **record)
