@@ -133,9 +133,9 @@ if ev.ranking_starts and diagnoses:
 env = make(task)
 cem_cfg = nb.config("planner")
 execute = cem_cfg.execute
-runs = {f"mbold (replan every {execute})": cem_cfg}
-if ev.replan_ablation and diagnoses:
-    runs["mbold (replan every 13)"] = replace(cem_cfg, execute=13)
+runs = {"mbold": cem_cfg}  # replanning as the planner's settings say
+if ev.replan_ablation and diagnoses and execute != 13:
+    runs["replan_13"] = replace(cem_cfg, execute=13)  # A.2's ablation
 outcomes = {label: run_on_goals(task, vid.imagine, qdist.cost, goals, cfg, seed=seed, name="mbold", env=env,
                                 limit=nb.eval_goals if cfg is cem_cfg else ev.replan_goals or nb.eval_goals,
                                 gifs=ev.n_gifs if cfg is cem_cfg else 0, gif_dir=nb.gif_dir("-mbold"),
@@ -175,7 +175,7 @@ if ladder_goals:
                          env=env, limit=ladder_goals, observe=sim.observe, resume=nb.progress("mbold_true_model"))
     sim_px = run_on_goals(task, sim.imagine, pixel_cost, goals, cem_cfg, seed=seed, name="pixel_true_model",
                           env=env, limit=ladder_goals, observe=sim.observe, resume=nb.progress("pixel_true_model"))
-    same = outcomes[f"mbold (replan every {execute})"]["per_goal"][:ladder_goals]
+    same = outcomes["mbold"]["per_goal"][:ladder_goals]
     ladder = {"goals": ladder_goals,
               "simulator_true_cost": {**summarise(ceiling["per_goal"]), "per_goal": ceiling["per_goal"]},
               "simulator_learned_distance": {**summarise(sim_q["per_goal"]), "per_goal": sim_q["per_goal"]},
@@ -189,7 +189,7 @@ if ladder_goals:
 # The same comparisons in words, computed from this run.
 
 # %%
-main = outcomes[f"mbold (replan every {execute})"]
+main = outcomes["mbold"]
 n = main["n_goals"]
 scripted = a3["controllers"]["scripted"]["per_goal"][:n]
 gain = float(np.mean(np.subtract(video_metrics["psnr"], video_metrics["psnr_copy"])))
@@ -204,8 +204,8 @@ if ranking:
                 f"a rank correlation of {q['mean_spearman']:.2f} under the learned distance ({px['mean_spearman']:.2f} "
                 f"under the pixel cost); its best sequence is among the simulator's best {q['top']} in "
                 f"{q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
-if "mbold (replan every 13)" in outcomes:
-    r13 = outcomes["mbold (replan every 13)"]["per_goal"]
+if "replan_13" in outcomes:
+    r13 = outcomes["replan_13"]["per_goal"]
     said.append(f"Replanning every {execute} steps: {compare.rate(main['per_goal'])}; every 13: {compare.rate(r13)}. "
                 + compare.judged(f"replanning every {execute} steps beats every 13", str(execute), "13",
                                  compare.paired(main["per_goal"], r13)))

@@ -94,7 +94,7 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         a2 = records["a2_mpc", task]
         assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
-        assert a2["runs"]["mbold (replan every 13)"]["n_goals"] == 2  # on replan_goals
+        assert a2["runs"]["replan_13"]["n_goals"] == 2  # on replan_goals
         assert len(a2["video"]["psnr"]) == len(a2["video"]["psnr_copy"]) == 13
         val = a2["video"]["validation_curve"]  # the closed-loop validation curve: at the end of so short a training
         assert val["metric"] == "val/l1" and val["update"] == [a2["video"]["config"]["iterations"]] and val["value"][0] > 0
@@ -109,7 +109,7 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert all((out / "figures" / f).exists() for f in a2["figures"])
         # seed 1 plans MBOLD with seed 0's video model, and runs none of the diagnostics (diagnostic_seeds: [0])
         a2_1 = json.loads((out / "records" / f"a2_mpc-{task}-s1.json").read_text())
-        assert list(a2_1["runs"]) == ["mbold (replan every 6)"] and a2_1["ladder"] == {} and a2_1["video"]["ranking"] == {}
+        assert list(a2_1["runs"]) == ["mbold"] and a2_1["ladder"] == {} and a2_1["video"]["ranking"] == {}
         assert a2_1["n_goals"] == 4 and a2_1["video"]["config"] == a2["video"]["config"]
         assert a2_1["video"]["train_seconds"] == a2["video"]["train_seconds"]  # the same model, from the cache
         assert (out / "records" / f"b5_visual_foresight-{task}-s1.json").exists()

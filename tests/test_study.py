@@ -63,7 +63,7 @@ def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
     assert dry_tasks == tasks and dry_seeds == [0] and seeds == [0, 1, 2, 3, 4]
     _, dry_b5, _, _ = p.load_params("paper-dry", "b5_visual_foresight")
     _, paper_b5, _, _ = p.load_params("paper", "b5_visual_foresight")
-    assert dry_b5["evaluation"] == {**paper_b5["evaluation"], "n_gifs": 1}
+    assert dry_b5["evaluation"] == {**paper_b5["evaluation"], "eval_pairs": 100, "n_gifs": 1}
 
 
 @pytest.mark.parametrize("base, message", [("nosuch", "'nosuch' is not another preset"),
@@ -451,22 +451,50 @@ def test_the_time_left_counts_each_run_at_its_wall_time_once_it_ended(root):
     assert time_left(runs, {runs[0].stem, runs[2].stem}, took, 2) == "about 6 min left"
 
 
-def test_previous_wall_time_falls_back_to_the_checkouts_record(root, tmp_path):
+def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to_the_checkouts_record(root, tmp_path):
     """In a new results folder the checkout's own (committed) records still say which
-    runs are long; the results folder's record comes first."""
+    runs are long; the results folder's record comes first; a record of another preset
+    is scaled to the run's sizes by the one cost model (``budget.Scale``)."""
+    from mbold.study import budget
+
+    def expected(study, run):
+        return budget.expected_seconds(study, run, {}, set())
+
     run = Study(root).plan("smoke", ["a1_distance"], tasks=["reach"])[0]
     committed = root / "results" / "smoke" / "records" / f"{run.stem}.json"
     committed.parent.mkdir(parents=True)
-    committed.write_text(json.dumps({"wall_seconds": 300.0}))
+    committed.write_text(json.dumps({"notebook": "a1_distance", "wall_seconds": 300.0}))  # too old to scale
     elsewhere = Study(root, results=tmp_path / "mine")
-    assert elsewhere.previous_wall_seconds(run) == 300.0
+    assert expected(elsewhere, run) == 300.0
     own = tmp_path / "mine" / "smoke" / "records" / f"{run.stem}.json"
     own.parent.mkdir(parents=True)
-    own.write_text(json.dumps({"wall_seconds": 120.0}))
-    assert elsewhere.previous_wall_seconds(run) == 120.0
+    own.write_text(json.dumps({"notebook": "a1_distance", "wall_seconds": 120.0}))
+    assert expected(elsewhere, run) == 120.0
     committed.unlink()
     own.unlink()
-    assert Study(root).previous_wall_seconds(run) is None and elsewhere.previous_wall_seconds(run) is None
+    assert expected(Study(root), run) is None and expected(elsewhere, run) is None
+    # the smoke record of a run of the cpu preset: its training at the cpu preset's updates, the rest as it was
+    study = Study(root)
+    [cpu_a1] = study.plan("cpu", ["a1_distance"], tasks=["reach"], seeds=[0])
+    learner = {"learner": "Q", "config": "QConfig", "count": "iterations", "updates": 6, "seconds": 0.06,
+               "seconds_per_update": 0.01, "parameters": 1, "trained_here": True}
+    smoke_record = {"notebook": "a1_distance", "task": "reach", "preset": "smoke", "wall_seconds": 10.06,
+                    "resources": {"learners": [learner]}}
+    committed.write_text(json.dumps(smoke_record))
+    cpu_record = root / "results" / "cpu" / "records" / f"{cpu_a1.stem}.json"
+    cpu_record.parent.mkdir(parents=True)
+    cpu_record.write_text(json.dumps(smoke_record))  # the checkout's record of this very run, made at smoke's sizes
+    iterations = budget.Scale(root, "cpu").config("a1_distance", "QConfig", "reach").iterations
+    assert expected(study, cpu_a1) == pytest.approx(0.01 * iterations + 10.0)
+    # a planner on the test goals: its time on them by the goals it plans for
+    [cpu_b5] = study.plan("cpu", ["b5_visual_foresight"], tasks=["reach"], seeds=[0])
+    b5 = root / "results" / "cpu" / "records" / f"{cpu_b5.stem}.json"
+    b5.write_text(json.dumps({"notebook": "b5_visual_foresight", "task": "reach", "preset": "smoke",
+                              "wall_seconds": 100.0, "seconds": 60.0, "seconds_per_plan": 1.0,
+                              "resources": {"learners": []}}))
+    goals = budget.Scale.goals
+    ratio = goals(study.parameters.study("cpu"), True) / goals(study.parameters.study("smoke"), True)
+    assert ratio > 1 and expected(study, cpu_b5) == pytest.approx(40.0 + 60.0 * ratio)
 
 
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):
@@ -638,7 +666,7 @@ def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, 
     with pytest.raises(StudyError, match=r"need about [\d.]+ kB of memory at once, and this machine has 1\.0 kB"):
         study.run("smoke", ["a1_distance"], progress=False)
     monkeypatch.setattr(budget, "_memory", lambda: None)
-    monkeypatch.setattr(study, "previous_wall_seconds", lambda run: 3600.0 * 40)
+    monkeypatch.setattr(budget, "expected_seconds", lambda *args: 3600.0 * 40)
     with pytest.raises(StudyError, match=r"should take about 60 h here, past 48 h; run again with --yes"):
         study.run("smoke", ["a1_distance"], seeds=[0], jobs=2, progress=False)
     assert not no_kernels
@@ -738,3 +766,19 @@ def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(
         logging.getLogger("papermill").warning("Passed unknown parameter: eval_goals")
         logging.getLogger("papermill").warning("Input notebook has no kernel")
     assert [r.getMessage() for r in caplog.records] == ["Input notebook has no kernel"]
+
+
+def test_a_record_that_is_not_its_schemas_is_an_error_naming_the_keys_and_the_previous_record_stays(root):
+    study = Study(root, results=root / "results")
+    run = study.plan("smoke", ["a3_environments"], tasks=["reach"])[0]
+    fake_records(study, [run])
+    before = study.paths(run)[1].read_text()
+    source = run.source.read_text()
+    (root / "notebooks" / "a3_environments.py").write_text(source + (
+        "\n# %%\nimport json\n_r = json.load(open(record_path))\ndel _r['coverage']\n_r['scripted_sucess'] = 1.0\n"
+        "json.dump(_r, open(record_path, 'w'))\n"))
+    with pytest.raises(StudyError, match=r"a3_environments's record is not its schema's .*'coverage' is missing; "
+                                         r"'scripted_sucess' is not in the schema"):
+        study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, force=True)
+    assert study.paths(run)[1].read_text() == before
+    assert (study.paths(run)[1].parent / ".a3_environments-reach-s0.invalid.json").exists()

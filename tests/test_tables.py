@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from mbold.report import tables
+from mbold.study import budget
 
 
 def rec(notebook, task, seed, **fields):
@@ -15,8 +16,8 @@ def vf(task, seed, rate, n=30):
 
 def a2(task, seed, rate, rate13, n=30):
     return rec("a2_mpc", task, seed, planner={"execute": 6},
-               runs={"mbold (replan every 6)": {"execute": 6, "success_rate": rate, "n_goals": n},
-                     "mbold (replan every 13)": {"execute": 13, "success_rate": rate13, "n_goals": n}},
+               runs={"mbold": {"execute": 6, "success_rate": rate, "n_goals": n},
+                     "replan_13": {"execute": 13, "success_rate": rate13, "n_goals": n}},
                ladder={})
 
 
@@ -100,11 +101,11 @@ def test_runner_time_sums_every_invocation_interrupted_ones_included():
     assert tables.runner_time(log) == {"minutes": 80.0, "invocations": 3, "jobs": [1, 2], "runs": 3}
 
 
-def test_mbold_run_is_the_one_that_replans_as_the_planner_says_whatever_the_key_order():
+def test_mbold_and_its_replanning_ablation_are_read_by_their_keys_whatever_their_order():
     r = a2("push", 0, 0.1, 0.3)
-    r["runs"] = dict(reversed(list(r["runs"].items())))  # records keep their keys sorted: 13 before 6
-    df = tables.outcomes([r])
-    assert df.set_index("method").loc["MBOLD", "success_rate"] == 0.1
+    r["runs"] = dict(reversed(list(r["runs"].items())))  # records keep their keys sorted
+    df = tables.outcomes([r]).set_index("method")
+    assert df.loc["MBOLD", "success_rate"] == 0.1 and df.loc["MBOLD, replan every 13", "success_rate"] == 0.3
 
 
 def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
@@ -114,7 +115,7 @@ def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
               "video_learned_distance": {"success_rate": 0.5, "n_goals": 2},
               "simulator_pixel_cost": {"success_rate": 0.0, "n_goals": 2}}
     a2rec = rec("a2_mpc", "push", 0, planner={"execute": 6}, ladder=ladder,
-                runs={"mbold (replan every 6)": {"execute": 6, "success_rate": 0.25, "n_goals": 4,
+                runs={"mbold": {"execute": 6, "success_rate": 0.25, "n_goals": 4,
                                                  "per_goal": goals(1, 0, 0, 0)}})
     b5rec = rec("b5_visual_foresight", "push", 0, success_rate=0.5, n_goals=4, per_goal=goals(0, 0, 1, 1))
     t = tables.ladder_table([a2rec, b5rec])
@@ -145,8 +146,8 @@ def test_every_method_of_a_task_is_scored_on_the_same_goals():
 def test_an_ablation_on_fewer_goals_keeps_them_and_the_main_methods_keep_theirs():
     goals = lambda hits: [{"goal": i, "success": h} for i, h in enumerate(hits)]  # noqa: E731
     mbold = a2("door", 0, 0.5, 0.0, n=4)
-    mbold["runs"]["mbold (replan every 6)"]["per_goal"] = goals([1, 0, 1, 0])
-    mbold["runs"]["mbold (replan every 13)"].update(n_goals=2, per_goal=goals([0, 0]))
+    mbold["runs"]["mbold"]["per_goal"] = goals([1, 0, 1, 0])
+    mbold["runs"]["replan_13"].update(n_goals=2, per_goal=goals([0, 0]))
     gcbc = rec("b3_gcbc", "door", 0, success_rate=0.25, n_goals=4, per_goal=goals([0, 0, 0, 1]))
     df = tables.on_common_goals(tables.outcomes([mbold, gcbc])).set_index("method")
     assert df.loc["MBOLD", "n_goals"] == df.loc["GCBC", "n_goals"] == 4
@@ -186,7 +187,7 @@ def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
     a1 = run("a1_distance", 10.0, [learner("QConfig", 0.5, 3.0)])
     a2 = run("a2_mpc", 100.0, [learner("VideoConfig", 2.0, 12.0)], host=900.0)
     a2["seconds_per_plan"] = 9.0
-    a2["runs"] = {"mbold (replan every 6)": {"seconds": 50.0}, "mbold (replan every 13)": {"seconds": 30.0}}
+    a2["runs"] = {"mbold": {"seconds": 50.0}, "replan_13": {"seconds": 30.0}}
     b4 = run("b4_sorb", 70.0, [learner("SoRBConfig", 0.25, 1.5)])
     b4.update(eval_seconds=8.0, graph={"distance_seconds": 60.0, "pairs_scored": 1000 ** 2})
     loaded = {**learner("QConfig", 0.5, 3.0), "trained_here": False}  # trained in a1's run, not counted again
@@ -218,7 +219,7 @@ def test_the_projection_names_every_machine_its_records_ran_on():
 
 
 def test_a_runs_time_on_the_test_goals_is_the_one_its_record_names():
-    assert tables.evaluation_seconds({"eval_seconds": 3.0, "runs": {"q": {"seconds": 9.0}}}) == 3.0
-    assert tables.evaluation_seconds({"runs": {"every 6": {"seconds": 2.0}, "every 13": {"seconds": 3.0}}}) == 5.0
-    assert tables.evaluation_seconds({"seconds": 4.0, "seconds_per_plan": 1.0}) == 4.0  # b5, c1, c2
-    assert tables.evaluation_seconds({"wall_seconds": 4.0}) == 0.0
+    assert budget.evaluation_seconds({"eval_seconds": 3.0, "runs": {"q": {"seconds": 9.0}}}) == 3.0
+    assert budget.evaluation_seconds({"runs": {"every 6": {"seconds": 2.0}, "every 13": {"seconds": 3.0}}}) == 5.0
+    assert budget.evaluation_seconds({"seconds": 4.0, "seconds_per_plan": 1.0}) == 4.0  # b5, c1, c2
+    assert budget.evaluation_seconds({"wall_seconds": 4.0}) == 0.0

@@ -16,8 +16,8 @@ CQL_EFFECT_DOOR = 0.58 - 0.41  # the paper's A.1 ablation, door sliding: 41% of 
 
 def mbold_run(a2_record: dict) -> dict:
     """MBOLD's own run in an a2 record: the one that replans as the planner's settings
-    say (the others are the replanning ablation)."""
-    return next(run for run in a2_record["runs"].values() if run["execute"] == a2_record["planner"]["execute"])
+    say (``replan_13`` beside it is A.2's replanning ablation)."""
+    return a2_record["runs"]["mbold"]
 
 
 def successes(rows: list[dict]) -> list[int]:

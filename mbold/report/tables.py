@@ -18,8 +18,7 @@ import pandas as pd
 
 from mbold.analysis import stats
 from mbold.analysis.compare import mbold_run
-from mbold.core import settings
-from mbold.study import presets
+from mbold.study import budget, presets
 from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
@@ -247,118 +246,39 @@ def runner_time(log: dict) -> dict:
             "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used)}
 
 
-PER_TASK = ("VideoConfig",)  # learners trained once per task and shared by the seeds (A.2's video model)
-
-
-def evaluation_seconds(r: dict) -> float:
-    """The seconds a record says its run spent on the test goals: its
-    ``eval_seconds``, else the sum of its planners' ``seconds`` (``runs``), else its
-    planner's own (``seconds`` beside ``seconds_per_plan``), else 0."""
-    if "eval_seconds" in r:
-        return r["eval_seconds"]
-    runs = [v["seconds"] for v in (r.get("runs") or {}).values() if isinstance(v, dict) and "seconds" in v]
-    if runs:
-        return float(sum(runs))
-    return r.get("seconds", 0.0) if "seconds_per_plan" in r else 0.0
-
-
 def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     """What the preset ``preset`` derives from (``paper`` for ``paper-dry``) would cost
-    on the machine that ran these records: (per learner, per notebook).
-
-    Per learner a run trained: its seconds per update times the base preset's count
-    of the same config field (``iterations``, RIG's ``env_steps``). Per run, the rest
-    of its wall time in parts: the a3 notebook's all scaled by the base preset's
-    episodes; the time on test goals (``evaluation_seconds``) by the base preset's
-    goals against the run's (``eval_goals`` where the notebook plans on those, else
-    the test goals); SoRB's search graph by the base preset's pairs of graph frames
-    against the pairs scored; the remainder (loading, diagnostics, a2's ladder and
-    ranking, c3's evaluation: times the records do not give apart) as it was. Per notebook, the
-    runs' mean times the base preset's runs of it (its tasks times its seeds; a
-    learner of ``PER_TASK`` once per task). A planning notebook's seconds per plan
-    are its runs' mean (at the base preset's sizes already: a plan's work does not
-    depend on the counts cut). Peak memory is the largest of the notebook's runs."""
-    proj = _Projection(root, preset)
+    on the machine that ran these records: (per learner, per notebook), each run's
+    time at the base preset's sizes by the runner's own cost model
+    (``mbold.study.budget.Scale``). Per notebook, the runs' mean times the base
+    preset's runs of it (its tasks times its seeds; a learner of ``budget.PER_TASK``
+    once per task). A planning notebook's seconds per plan are its runs' mean (at the
+    base preset's sizes already: a plan's work does not depend on the counts cut).
+    Peak memory is the largest of the notebook's runs."""
+    base = presets.Presets(root).base(preset)
+    if base is None:
+        raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
+    scale = budget.Scale(root, base)
     learners, notebooks = [], {}
     for r in records:
         nb = r["notebook"]
         if nb == "tables" or "resources" not in r:
             continue
-        mine, learner_s, per_task_s = proj.learners(r)
-        learners += mine
-        trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
-        rest = proj.rest(r, max(r["wall_seconds"] - trained, 0.0))
-        _, _, tasks, seeds = proj.presets.load_params(proj.base, nb, proj.study_base)
+        cost = scale.cost(r)
+        learners += cost.learners
+        _, _, tasks, seeds = scale.presets.load_params(base, nb, scale.study)
         row = notebooks.setdefault(nb, {"runs": [], "per_task": [], "per_plan": [], "peak_host_mb": 0.0,
                                         "peak_device_mb": None, "base_runs": len(tasks) * len(seeds),
                                         "tasks": len(tasks)})
-        row["runs"].append(learner_s + rest)
-        row["per_task"].append(per_task_s)
+        row["runs"].append(cost.per_run)
+        row["per_task"].append(cost.per_task)
         if "seconds_per_plan" in r:
             row["per_plan"].append(r["seconds_per_plan"])
         row["peak_host_mb"] = max(row["peak_host_mb"], r["resources"]["peak_host_mb"])
         dev = r["resources"]["peak_device_mb"]
         if dev is not None:
             row["peak_device_mb"] = max(row["peak_device_mb"] or 0.0, dev)
-    return pd.DataFrame(learners), _per_notebook(notebooks, proj.base)
-
-
-class _Projection:
-    """The base preset of ``preset`` and what ``projection`` scales a record's parts by."""
-
-    def __init__(self, root, preset: str):
-        self.presets = presets.Presets(root)
-        self.base = self.presets.base(preset)
-        if self.base is None:
-            raise ValueError(f"preset {preset!r} derives from no other preset: nothing to project")
-        self.study_base, self.study_dry = self.presets.study(self.base), self.presets.study(preset)
-        self.episode_ratio = self.study_base[1]["dataset"]["episodes"] / self.study_dry[1]["dataset"]["episodes"]
-
-    @staticmethod
-    def goals(study, planned: bool):
-        shared = study[1]
-        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
-
-    def config(self, nb: str, config: str, task: str):
-        """The base preset's config of class ``config`` from the settings of ``nb`` (or
-        of the first notebook with a config of that class: a1_ablations trains with a1's)."""
-        for name in (nb, *NOTEBOOK):
-            for group, ref in NOTEBOOK[name].configs().items():
-                if ref.endswith(":" + config):
-                    params = self.presets.load_params(self.base, name, self.study_base)[1]
-                    return settings.build(presets.config_class(ref), params[group], task)
-        raise ValueError(f"{nb}: no notebook's settings have a config {config}")
-
-    def learners(self, r: dict) -> tuple[list, float, float]:
-        """Each learner the run ``r`` trained at the base preset's count: (their rows,
-        the seconds of those trained per run, of those trained once per task)."""
-        rows, per_run, per_task = [], 0.0, 0.0
-        for m in (m for m in r["resources"]["learners"] if m["trained_here"]):
-            full = getattr(self.config(r["notebook"], m["config"], r["task"]), m["count"])
-            seconds = m["seconds_per_update"] * full
-            rows.append({"notebook": r["notebook"], "learner": m["learner"], "parameters": m["parameters"],
-                         "s per update": m["seconds_per_update"], f"{self.base} updates": full,
-                         f"{self.base} hours": seconds / 3600})
-            if m["config"] in PER_TASK:
-                per_task += seconds
-            else:
-                per_run += seconds
-        return rows, per_run, per_task
-
-    def rest(self, r: dict, rest: float) -> float:
-        """The run's time apart from training, ``rest``, at the base preset's sizes."""
-        nb = r["notebook"]
-        if nb == "a3_environments":
-            return rest * self.episode_ratio
-        planned = "eval_goals" in NOTEBOOK[nb].shared
-        on_goals = min(evaluation_seconds(r), rest)
-        graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
-        search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
-        other = rest - on_goals - search
-        out = other + on_goals * self.goals(self.study_base, planned) / self.goals(self.study_dry, planned)
-        if search:
-            out += search * self.config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
-        return out
+    return pd.DataFrame(learners), _per_notebook(notebooks, base)
 
 
 def _per_notebook(notebooks: dict, base: str) -> pd.DataFrame:

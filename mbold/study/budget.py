@@ -12,18 +12,23 @@ The estimates, and what they rest on:
   stacked arrays); every other run may build the k-NN table of negative goals over
   its dataset (``goals.KnnIndex``: 16 int64 neighbours per train frame, built by
   concatenation, and its float32 queries); the largest ``jobs`` of these run at once;
-- time: a run's previous wall time where a record of it (this results folder's, else
-  the checkout's) has one, else, for a collection, its frames at the rate the
-  task's last collection recorded per worker; a run with neither is counted as unknown.
+- time: a run's earlier record (this results folder's, else the checkout's; else of
+  another seed of its notebook and task) scaled to the run's own sizes (``Scale``:
+  the one cost model, which the tables' projection of the paper preset uses too),
+  else, for a collection, its frames at the rate the task's last collection recorded
+  per worker; a run with neither is counted as unknown.
 """
 from __future__ import annotations
 
 import os
 import shutil
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from mbold.core import cache, settings
 from mbold.data import dataset
+from mbold.study import presets
+from mbold.study.manifest import NOTEBOOK
 from mbold.study.presets import StudyError
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
@@ -50,13 +55,13 @@ class Estimate:
 
 def estimate(study, todo: list, jobs: int) -> Estimate:
     """What the runs ``todo`` of ``study`` need."""
-    est, memory = Estimate(), []
+    est, memory, scales, shared_by_seeds = Estimate(), [], {}, set()
     cores = os.cpu_count() or 1
     for run in todo:
         shared = run.params.get("study", {})
         cfg = settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
             else None
-        seconds = study.previous_wall_seconds(run)
+        seconds = expected_seconds(study, run, scales, shared_by_seeds)
         if run.notebook == "a3_environments":
             episodes, folder = cfg.episodes, dataset.dataset_folder(cfg)
             workers = run.params.get("evaluation", {}).get("workers") or max(1, cores // jobs)
@@ -77,6 +82,25 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
             est.seconds += seconds / max(1, min(jobs, len(todo)))
     est.memory = sum(sorted(memory, reverse=True)[:max(1, jobs)])
     return est
+
+
+def expected_seconds(study, run, scales: dict, shared_by_seeds: set) -> float | None:
+    """The run's time from its earliest-found record (``records.earlier``: its own, else
+    another seed's), scaled to the run's preset (``Scale``); a learner shared by the
+    seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
+    without what scaling reads gives its wall time as it was; None without a record."""
+    for rec in study.records.earlier(run, any_seed=True):
+        if rec.get("notebook") != run.notebook or not isinstance(rec.get("wall_seconds"), (int, float)):
+            continue
+        try:
+            scale = scales.setdefault(run.preset, Scale(study.root, run.preset))
+            cost = scale.cost(rec)
+        except (KeyError, TypeError, ValueError, StudyError):  # an older record, or one of a preset now gone
+            return float(rec["wall_seconds"])
+        once = (run.notebook, run.task) not in shared_by_seeds
+        shared_by_seeds.add((run.notebook, run.task))
+        return cost.per_run + (cost.per_task if once else 0.0)
+    return None
 
 
 def check(study, todo: list, jobs: int, confirmed: bool = False) -> Estimate:
@@ -119,3 +143,105 @@ def _memory() -> int | None:
         return int(psutil.virtual_memory().total)
     except Exception:  # noqa: BLE001 (no psutil: no memory check)
         return None
+
+
+PER_TASK = ("VideoConfig",)  # learners trained once per task and shared by the seeds (A.2's video model)
+
+
+def evaluation_seconds(r: dict) -> float:
+    """The seconds a record says its run spent on the test goals: its
+    ``eval_seconds``, else the sum of its planners' ``seconds`` (``runs``), else its
+    planner's own (``seconds`` beside ``seconds_per_plan``), else 0."""
+    if "eval_seconds" in r:
+        return r["eval_seconds"]
+    runs = [v["seconds"] for v in (r.get("runs") or {}).values() if isinstance(v, dict) and "seconds" in v]
+    if runs:
+        return float(sum(runs))
+    return r.get("seconds", 0.0) if "seconds_per_plan" in r else 0.0
+
+
+@dataclass
+class Cost:
+    """A run's time at another preset's sizes: ``per_run`` seconds (its own learners
+    and the rest of its work), ``per_task`` (learners trained once per task and
+    shared by the seeds), and a row per learner it trained."""
+
+    per_run: float
+    per_task: float
+    learners: list
+
+
+class Scale:
+    """The study's one cost model: a record's wall time in parts, each scaled from the
+    sizes of the record's own preset to those of ``target``.
+
+    A learner the run trained: its seconds per update (``resources.learners``) times
+    the target's count of the same config field (``iterations``, RIG's ``env_steps``).
+    The rest of the wall time: the a3 notebook's all by the target's episodes; the
+    time on test goals (``evaluation_seconds``) by the target's goals against the
+    record's (``eval_goals`` where the notebook plans on those, else the test goals);
+    SoRB's search graph by the target's pairs of graph frames against the pairs
+    scored; the remainder (loading, diagnostics, a2's ladder and ranking, c3's
+    evaluation: times the records do not give apart) as it was."""
+
+    def __init__(self, root, target: str):
+        self.presets, self.target = presets.Presets(Path(root)), target
+        self.study = self.presets.study(target)
+        self._own: dict = {}
+
+    def cost(self, r: dict) -> Cost:
+        learners, per_run, per_task = self.learners(r)
+        trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
+        return Cost(per_run + self.rest(r, max(r["wall_seconds"] - trained, 0.0)), per_task, learners)
+
+    def own(self, preset: str):
+        """The study settings of a record's preset, read once."""
+        if preset not in self._own:
+            self._own[preset] = self.presets.study(preset)
+        return self._own[preset]
+
+    @staticmethod
+    def goals(study, planned: bool):
+        shared = study[1]
+        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
+
+    def config(self, nb: str, config: str, task: str):
+        """The target's config of class ``config`` from the settings of ``nb`` (or of
+        the first notebook with a config of that class: a1_ablations trains with a1's)."""
+        for name in (nb, *NOTEBOOK):
+            for group, ref in NOTEBOOK[name].configs().items():
+                if ref.endswith(":" + config):
+                    params = self.presets.load_params(self.target, name, self.study)[1]
+                    return settings.build(presets.config_class(ref), params[group], task)
+        raise ValueError(f"{nb}: no notebook's settings have a config {config}")
+
+    def learners(self, r: dict) -> tuple[list, float, float]:
+        """Each learner the run ``r`` trained at the target's count: (their rows, the
+        seconds of those trained per run, of those trained once per task)."""
+        rows, per_run, per_task = [], 0.0, 0.0
+        for m in (m for m in r["resources"]["learners"] if m["trained_here"]):
+            full = getattr(self.config(r["notebook"], m["config"], r["task"]), m["count"])
+            seconds = m["seconds_per_update"] * full
+            rows.append({"notebook": r["notebook"], "learner": m["learner"], "parameters": m["parameters"],
+                         "s per update": m["seconds_per_update"], f"{self.target} updates": full,
+                         f"{self.target} hours": seconds / 3600})
+            if m["config"] in PER_TASK:
+                per_task += seconds
+            else:
+                per_run += seconds
+        return rows, per_run, per_task
+
+    def rest(self, r: dict, rest: float) -> float:
+        """The run's time apart from training, ``rest``, at the target's sizes."""
+        nb, own = r["notebook"], self.own(r["preset"])
+        if nb == "a3_environments":
+            return rest * self.study[1]["dataset"]["episodes"] / own[1]["dataset"]["episodes"]
+        planned = "eval_goals" in NOTEBOOK[nb].shared
+        on_goals = min(evaluation_seconds(r), rest)
+        graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
+        search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
+        other = rest - on_goals - search
+        out = other + on_goals * self.goals(self.study, planned) / self.goals(own, planned)
+        if search:
+            out += search * self.config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
+        return out

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from mbold.core import cache
-from mbold.study import provenance
+from mbold.study import provenance, schema
 from mbold.study.presets import Run, StudyError
 from mbold.study.records import Records, progress_dir, read_json
 
@@ -53,6 +53,12 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
                          + (f" and {len(bad) - 5} more places" if len(bad) > 5 else "")
                          + f"; not recorded (kept as {kept}, the executed notebook as "
                            f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
+    try:
+        schema.check(run.notebook, record)
+    except schema.RecordError as e:
+        kept = rec_path.with_name(f".{final_path.stem}.invalid.json")
+        rec_path.replace(kept)
+        raise StudyError(f"{run.stem}: {e}; not recorded (kept as {kept}), the previous record stays") from None
     nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
     record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=here,
                   params=run.params, params_file=str(run.params_file.relative_to(records.root)),

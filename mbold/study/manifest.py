@@ -55,9 +55,9 @@ class Notebook:
     - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
     - ``evaluation``: the fields of ``Evaluation`` it reads;
     - ``shared``: the settings of the preset's ``study.yaml`` it reads;
-    - ``outcomes``: method -> (where its outcome lies in the record, its group); a
-      path is dot-separated keys, formatted with the record first
-      (``{planner[execute]}``), ``""`` the record itself;
+    - ``outcomes``: method (the tables' label) -> (where its outcome lies in the
+      record, its group); a path is dot-separated keys of the record
+      (``mbold.study.schema``), ``""`` the record itself;
     - ``curves``: model -> where its learning curve (``train.curve``) lies;
     - ``diagnostics``: cost -> where its A.1 diagnostics lie;
     - ``video``: where its video model's prediction metrics lie;
@@ -88,7 +88,6 @@ class Notebook:
 
 A2 = ("a3_environments", "a1_distance", "a2_mpc")
 PLANS = ("dataset", "goals", "eval_goals", "device")  # a notebook that plans on the first eval_goals test goals
-MBOLD_RUN = "runs.mbold (replan every {planner[execute]})"  # the a2 run that replans as its planner says
 # In execution order: a notebook may use the artifacts of the ones before it.
 NOTEBOOK = {
     "a3_environments": Notebook(
@@ -102,14 +101,15 @@ NOTEBOOK = {
         reads=A2[:2], settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig"},
         evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
                     "diagnostic_seeds", "n_gifs"), shared=PLANS,
-        outcomes={"MBOLD": (MBOLD_RUN, MAIN), "MBOLD, replan every 13": ("runs.mbold (replan every 13)", ABLATION),
+        outcomes={"MBOLD": ("runs.mbold", MAIN), "MBOLD, replan every 13": ("runs.replan_13", ABLATION),
                   "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
                   "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC),
                   "Visual Foresight, true simulator as model": ("ladder.simulator_pixel_cost", DIAGNOSTIC)},
         curves={"video model": "video.learning_curve", "video model, closed-loop validation": "video.validation_curve"},
         video="video"),
-    "b5_visual_foresight": Notebook(reads=("a3_environments", "a2_mpc"), shared=PLANS,
-                                    outcomes={"Visual Foresight": ("", MAIN)}),
+    "b5_visual_foresight": Notebook(reads=A2, shared=PLANS, evaluation=("eval_pairs", "n_gifs"),
+                                    outcomes={"Visual Foresight": ("", MAIN)},
+                                    diagnostics={"pixel cost (Visual Foresight)": "diagnostics"}),
     "b3_gcbc": Notebook(reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.gcbc:GCBCConfig"},
                         evaluation=("eval_pairs", "n_gifs"), outcomes={"GCBC": ("", MAIN)},
                         curves={"GCBC": "learning_curve"}),
@@ -161,7 +161,7 @@ def at(record: dict, path: str):
     """What lies at ``path`` (an ``outcomes`` or ``curves`` path) in ``record``, or None."""
     try:
         value = record
-        for key in path.format_map(record).split(".") if path else []:
+        for key in path.split(".") if path else []:
             value = value[key]
     except (KeyError, TypeError, IndexError):
         return None

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from mbold.core import cache
-from mbold.study import provenance
+from mbold.study import provenance, schema
 from mbold.study.presets import Presets, Run
 
 
@@ -85,16 +85,6 @@ class Records:
             return ""
         return (", ".join(f"{k} {n} goals" for k, n in counts.items())
                 + f" kept on {(key.get('machine') or {}).get('cpu', 'an unknown machine')}")
-
-    def previous_wall_seconds(self, run: Run) -> float | None:
-        """How long the run took when it last ran: its record, even if out of date,
-        else, with results elsewhere (``--results``), the checkout's own record of it
-        (the committed results), so that a study in a new results folder still knows
-        which runs are long."""
-        for rec in self.earlier(run):
-            if isinstance(rec.get("wall_seconds"), (int, float)):
-                return float(rec["wall_seconds"])
-        return None
 
     def earlier(self, run: Run, any_seed: bool = False):
         """The records of ``run`` there are, up to date or not: this folder's, then the
@@ -189,7 +179,7 @@ def _checked(path: Path) -> dict:
     if provenance.sealed(record) is False:
         raise ValueError(f"{path}: the record was changed after its run wrote it (its seal does not match); "
                          f"run it again (python -m mbold plan names it)")
-    return record
+    return schema.today(record)
 
 
 class Figures:

@@ -67,9 +67,6 @@ class Study:
     def status(self, runs: list[Run]) -> dict[str, str]:
         return self.records.status(runs)
 
-    def previous_wall_seconds(self, run: Run) -> float | None:
-        return self.records.previous_wall_seconds(run)
-
     def execute(self, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:
         return execute(self.records, run, progress, upstream)
 

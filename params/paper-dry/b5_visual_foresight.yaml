@@ -1,1 +1,1 @@
-evaluation: {n_gifs: 1}
+evaluation: {eval_pairs: 100, n_gifs: 1}
