@@ -768,17 +768,23 @@ def test_papermills_unknown_parameter_warning_is_dropped_for_checked_parameters(
     assert [r.getMessage() for r in caplog.records] == ["Input notebook has no kernel"]
 
 
-def test_a_record_that_is_not_its_schemas_is_an_error_naming_the_keys_and_the_previous_record_stays(root):
+def test_a_record_that_is_not_its_schemas_is_an_error_naming_the_keys_and_the_previous_record_stays(root, monkeypatch):
+    from mbold.study import execution
+
     study = Study(root, results=root / "results")
     run = study.plan("smoke", ["a3_environments"], tasks=["reach"])[0]
     fake_records(study, [run])
     before = study.paths(run)[1].read_text()
-    source = run.source.read_text()
-    (root / "notebooks" / "a3_environments.py").write_text(source + (
-        "\n# %%\nimport json\n_r = json.load(open(record_path))\ndel _r['coverage']\n_r['scripted_sucess'] = 1.0\n"
-        "json.dump(_r, open(record_path, 'w'))\n"))
+
+    def notebook_writes(name, source_text, params, nb_path, rec_path, records, progress):  # no kernel: its record
+        record = {"controllers": {}, "dataset": {}, "test_goals": {}, "scripted_sucess": 1.0, "figures": [],
+                  "resources": {}}
+        rec_path.write_text(json.dumps(record))
+        return record, []
+
+    monkeypatch.setattr(execution, "_papermill", notebook_writes)
     with pytest.raises(StudyError, match=r"a3_environments's record is not its schema's .*'coverage' is missing; "
                                          r"'scripted_sucess' is not in the schema"):
-        study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, force=True)
+        execution.execute(study.records, run, progress=False)
     assert study.paths(run)[1].read_text() == before
     assert (study.paths(run)[1].parent / ".a3_environments-reach-s0.invalid.json").exists()
