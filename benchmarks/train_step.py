@@ -20,7 +20,6 @@ where it is faster and passes this check.
 """
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time

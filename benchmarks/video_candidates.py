@@ -31,7 +31,6 @@ import time
 from pathlib import Path
 
 import mbold  # noqa: F401  (before torch: its thread settings)
-import numpy as np
 
 CANDIDATES = {
     "preset": {},  # the preset's video model as params/<preset>/a2_mpc.yaml has it

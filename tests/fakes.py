@@ -16,8 +16,8 @@ def runner_writes(path, **changes):
 
 def run_record(run, upstream: dict, **extra) -> dict:
     """What the runner records of ``run``'s inputs and code, for a record that is up to date."""
-    return {"inputs": run.inputs(), "code": run.code(), "fingerprint": run.fingerprint(), "upstream": upstream,
-            **extra}
+    return {"notebook": run.notebook, "task": run.task, "seed": run.seed, "inputs": run.inputs(), "code": run.code(),
+            "fingerprint": run.fingerprint(), "upstream": upstream, **extra}
 
 
 class FakeDataset:

@@ -117,3 +117,29 @@ def test_dasks_own_logs_stay_at_warning_unless_asked_for(monkeypatch):
         scheduler._quiet_dask()
     monkeypatch.delenv("MBOLD_DASK_LOG")
     scheduler._quiet_dask()
+
+
+def test_a_scheduler_address_that_is_no_scheduler_or_one_without_workers_is_one_clear_line(monkeypatch):
+    import socket
+    import threading
+
+    from distributed import LocalCluster
+
+    from mbold.study import scheduler
+
+    monkeypatch.setattr(scheduler, "CONNECT_SECONDS", 3.0)
+    monkeypatch.setattr(scheduler, "WORKER_SECONDS", 2.0)
+    server = socket.socket()  # a port that answers, but not as Dask does (a dashboard's)
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    threading.Thread(target=lambda: [server.accept()[0].sendall(b"HTTP/1.1 200 OK\r\n\r\n") for _ in range(5)],
+                     daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    with pytest.raises(scheduler.NoCluster, match=rf"no Dask scheduler answers at {address} within 3 s .*'Scheduler at:'"):
+        with scheduler.client(1, address):
+            pass
+    server.close()
+    with LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None) as empty:
+        with pytest.raises(scheduler.NoCluster, match=r"has no worker after 2 s: start workers with `dask worker tcp://"):
+            with scheduler.client(1, empty.scheduler_address):
+                pass

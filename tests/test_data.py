@@ -162,6 +162,11 @@ def test_a_damaged_dataset_is_named_moved_aside_and_collected_again(tmp_path, ca
     again = collect(cfg, root, workers=1)
     assert np.array_equal(np.asarray(again.images), good)
     assert (tmp_path / "ds.corrupt" / "images.npy").exists() and "collected again" in caplog.text
+    (root / "images.npy").unlink()  # a field file deleted from the cache
+    with pytest.raises(cache.CorruptArtifact, match="images.npy: missing"):
+        dataset.Dataset(root)
+    third = collect(cfg, root, workers=1)
+    assert np.array_equal(np.asarray(third.images), good)
 
 
 def test_a_truncated_shard_is_collected_again(tmp_path, caplog):

@@ -473,28 +473,30 @@ def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to
     committed.unlink()
     own.unlink()
     assert expected(Study(root), run) is None and expected(elsewhere, run) is None
-    # the smoke record of a run of the cpu preset: its training at the cpu preset's updates, the rest as it was
+    # a record of this preset from before its settings grew: its training at today's updates, the rest as it was
     study = Study(root)
     [cpu_a1] = study.plan("cpu", ["a1_distance"], tasks=["reach"], seeds=[0])
     learner = {"learner": "Q", "config": "QConfig", "count": "iterations", "updates": 6, "seconds": 0.06,
                "seconds_per_update": 0.01, "parameters": 1, "trained_here": True}
-    smoke_record = {"notebook": "a1_distance", "task": "reach", "preset": "smoke", "wall_seconds": 10.06,
-                    "resources": {"learners": [learner]}}
-    committed.write_text(json.dumps(smoke_record))
     cpu_record = root / "results" / "cpu" / "records" / f"{cpu_a1.stem}.json"
     cpu_record.parent.mkdir(parents=True)
-    cpu_record.write_text(json.dumps(smoke_record))  # the checkout's record of this very run, made at smoke's sizes
+    cpu_record.write_text(json.dumps({"notebook": "a1_distance", "task": "reach", "preset": "cpu", "wall_seconds": 10.06,
+                                      "resources": {"learners": [learner]}}))
     iterations = budget.Scale(root, "cpu").config("a1_distance", "QConfig", "reach").iterations
-    assert expected(study, cpu_a1) == pytest.approx(0.01 * iterations + 10.0)
-    # a planner on the test goals: its time on them by the goals it plans for
-    [cpu_b5] = study.plan("cpu", ["b5_visual_foresight"], tasks=["reach"], seeds=[0])
-    b5 = root / "results" / "cpu" / "records" / f"{cpu_b5.stem}.json"
-    b5.write_text(json.dumps({"notebook": "b5_visual_foresight", "task": "reach", "preset": "smoke",
+    assert iterations > 6 and expected(study, cpu_a1) == pytest.approx(0.01 * iterations + 10.0)
+    # a planner on 20 test goals, when the preset now plans on all 100: its time on them five times
+    [cpu_b5] = study.plan("cpu", ["b5_visual_foresight"], tasks=["reach"], seeds=[1])
+    b5 = root / "results" / "cpu" / "records" / "b5_visual_foresight-reach-s0.json"  # seed 0's, for seed 1
+    b5.write_text(json.dumps({"notebook": "b5_visual_foresight", "task": "reach", "preset": "cpu", "n_goals": 20,
                               "wall_seconds": 100.0, "seconds": 60.0, "seconds_per_plan": 1.0,
                               "resources": {"learners": []}}))
-    goals = budget.Scale.goals
-    ratio = goals(study.parameters.study("cpu"), True) / goals(study.parameters.study("smoke"), True)
-    assert ratio > 1 and expected(study, cpu_b5) == pytest.approx(40.0 + 60.0 * ratio)
+    assert budget.Scale.goals(study.parameters.study("cpu")[1], True) == 100
+    assert expected(study, cpu_b5) == pytest.approx(40.0 + 60.0 * 100 / 20)
+    # another preset's record is not this run's estimate: its remainder does not scale
+    b5.write_text(json.dumps({"notebook": "b5_visual_foresight", "task": "reach", "preset": "smoke", "n_goals": 4,
+                              "wall_seconds": 100.0, "seconds": 60.0, "seconds_per_plan": 1.0,
+                              "resources": {"learners": []}}))
+    assert expected(study, cpu_b5) is None
 
 
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):
@@ -788,3 +790,33 @@ def test_a_record_that_is_not_its_schemas_is_an_error_naming_the_keys_and_the_pr
         execution.execute(study.records, run, progress=False)
     assert study.paths(run)[1].read_text() == before
     assert (study.paths(run)[1].parent / ".a3_environments-reach-s0.invalid.json").exists()
+
+
+def test_a_runs_identity_is_whole_its_notebook_task_and_seed_in_its_fingerprint_and_its_record(root):
+    study = Study(root, results=root / "results")
+    runs = {r.stem: r for r in study.plan("smoke", ["a3_environments", "a1_distance"], seeds=[0, 1])}
+    prints = {stem: run.fingerprint() for stem, run in runs.items()}
+    assert len(set(prints.values())) == len(prints)  # a1 reach s0 and s1 share their parameters, not their run
+    fake_records(study, list(runs.values()))
+    assert not any(study.status(list(runs.values())).values())
+    s0, s1 = (study.paths(runs[f"a1_distance-reach-s{seed}"])[1] for seed in (0, 1))
+    s0.write_bytes(s1.read_bytes())  # seed 1's record copied over seed 0's
+    assert study.status(list(runs.values()))["a1_distance-reach-s0"] == \
+        "the record is a1_distance-reach-s1's, not this run's"
+    from mbold.study.records import read_record
+
+    with pytest.raises(ValueError, match=r"a1_distance-reach-s0.json: the record is a1_distance-reach-s1's"):
+        read_record(root / "results" / "smoke", "a1_distance", "reach", 0)
+
+
+def test_a_notebook_that_is_not_python_is_named_with_its_line_before_anything_runs(root, no_kernels):
+    source = root / "notebooks" / "b3_gcbc.py"
+    text = source.read_text()
+    source.write_text(text.replace("nb = Session(", "nb = Session((", 1))
+    line = 1 + source.read_text().splitlines().index(next(x for x in source.read_text().splitlines()
+                                                         if x.startswith("nb = Session((")))
+    study = Study(root, results=root / "results")
+    for attempt in (lambda: study.run("smoke", progress=False), lambda: study.status(study.plan("smoke"))):
+        with pytest.raises(StudyError, match=rf"{re.escape(str(source))}: line {line}: "):
+            attempt()
+    assert not no_kernels

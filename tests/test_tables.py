@@ -164,7 +164,7 @@ def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
 
     path = tmp_path / "records" / "a2_mpc-reach-s0.json"
     path.parent.mkdir()
-    runner_writes(path, notebook="a2_mpc", success_rate=0.5)
+    runner_writes(path, notebook="a2_mpc", task="reach", seed=0, success_rate=0.5)
     assert read_records(tmp_path)[0]["success_rate"] == 0.5
     path.write_text(path.read_text().replace('"success_rate": 0.5', '"success_rate": 0.95'))
     with pytest.raises(ValueError, match="a2_mpc-reach-s0.json: the record was changed after its run wrote it"):

@@ -170,6 +170,8 @@ class Dataset:
         self.meta = json.loads((self.root / "meta.json").read_text())
         for k in FIELDS:
             path = self.root / f"{k}.npy"
+            if not path.exists():
+                raise cache.CorruptArtifact(f"{path}: missing (the dataset's {k} field)")
             expected = self.meta.get("checksums", {}).get(k)
             if verify and expected and cache.checksum(path) != expected:
                 raise cache.CorruptArtifact(f"{path}: does not match the checksum recorded when the dataset was "

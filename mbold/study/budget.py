@@ -85,13 +85,15 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
 
 
 def expected_seconds(study, run, scales: dict, shared_by_seeds: set) -> float | None:
-    """The run's time from its earliest-found record (``records.earlier``: its own, else
-    another seed's), scaled to the run's preset (``Scale``); a learner shared by the
+    """The run's time from its first record found of this preset (``records.earlier``:
+    its own, else another seed's), scaled to the run's sizes (``Scale``: the preset's
+    goals may have changed since); a learner shared by the
     seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
     without what scaling reads gives its wall time as it was; None without a record."""
     for rec in study.records.earlier(run, any_seed=True):
-        if rec.get("notebook") != run.notebook or not isinstance(rec.get("wall_seconds"), (int, float)):
-            continue
+        if (rec.get("notebook") != run.notebook or rec.get("preset", run.preset) != run.preset
+                or not isinstance(rec.get("wall_seconds"), (int, float))):
+            continue  # another preset's remainder (loading, diagnostics) does not scale
         try:
             scale = scales.setdefault(run.preset, Scale(study.root, run.preset))
             cost = scale.cost(rec)
@@ -177,9 +179,10 @@ class Scale:
 
     A learner the run trained: its seconds per update (``resources.learners``) times
     the target's count of the same config field (``iterations``, RIG's ``env_steps``).
-    The rest of the wall time: the a3 notebook's all by the target's episodes; the
-    time on test goals (``evaluation_seconds``) by the target's goals against the
-    record's (``eval_goals`` where the notebook plans on those, else the test goals);
+    The rest of the wall time: the a3 notebook's all by the target's episodes against
+    the record's; the time on test goals (``evaluation_seconds``) by the target's goals
+    (``eval_goals`` where the notebook plans on those, else the test goals) against
+    the goals the record's run acted on;
     SoRB's search graph by the target's pairs of graph frames against the pairs
     scored; the remainder (loading, diagnostics, a2's ladder and ranking, c3's
     evaluation: times the records do not give apart) as it was."""
@@ -194,16 +197,17 @@ class Scale:
         trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
         return Cost(per_run + self.rest(r, max(r["wall_seconds"] - trained, 0.0)), per_task, learners)
 
-    def own(self, preset: str):
-        """The study settings of a record's preset, read once."""
-        if preset not in self._own:
-            self._own[preset] = self.presets.study(preset)
-        return self._own[preset]
+    def own(self, r: dict) -> dict:
+        """The shared settings a record's run read (its ``params``), the others as its
+        preset has them now."""
+        if r["preset"] not in self._own:
+            self._own[r["preset"]] = self.presets.study(r["preset"])[1]
+        return {**self._own[r["preset"]], **((r.get("params") or {}).get("study") or {})}
 
     @staticmethod
-    def goals(study, planned: bool):
-        shared = study[1]
-        return (shared["eval_goals"] if planned else None) or shared["goals"].get("n_goals", 100)
+    def goals(shared: dict, planned: bool):
+        """The test goals a run of these shared settings acts on (``eval_goals`` where it plans on those)."""
+        return (shared.get("eval_goals") if planned else None) or shared["goals"].get("n_goals", 100)
 
     def config(self, nb: str, config: str, task: str):
         """The target's config of class ``config`` from the settings of ``nb`` (or of
@@ -233,15 +237,16 @@ class Scale:
 
     def rest(self, r: dict, rest: float) -> float:
         """The run's time apart from training, ``rest``, at the target's sizes."""
-        nb, own = r["notebook"], self.own(r["preset"])
+        nb, own = r["notebook"], self.own(r)
         if nb == "a3_environments":
-            return rest * self.study[1]["dataset"]["episodes"] / own[1]["dataset"]["episodes"]
+            return rest * self.study[1]["dataset"]["episodes"] / own["dataset"]["episodes"]
         planned = "eval_goals" in NOTEBOOK[nb].shared
         on_goals = min(evaluation_seconds(r), rest)
         graph = r.get("graph") if isinstance(r.get("graph"), dict) else {}
         search = min(graph.get("distance_seconds", 0.0), rest - on_goals)
         other = rest - on_goals - search
-        out = other + on_goals * self.goals(self.study, planned) / self.goals(own, planned)
+        ran = r.get("n_goals") if isinstance(r.get("n_goals"), int) and r["n_goals"] > 0 else self.goals(own, planned)
+        out = other + on_goals * self.goals(self.study[1], planned) / ran
         if search:
             out += search * self.config(nb, "SoRBConfig", r["task"]).graph_size ** 2 / graph["pairs_scored"]
         return out

@@ -49,6 +49,20 @@ def config_class(ref: str):
     return getattr(importlib.import_module(module), name)
 
 
+def _python(source: Path, text: str | None = None) -> list[str]:
+    """The ``mbold`` modules the notebook at ``source`` (its ``text``) runs; a
+    ``StudyError`` naming the file and the line where a cell is not Python."""
+    try:
+        return provenance.modules(source.read_text() if text is None else text)
+    except SyntaxError as e:
+        raise StudyError(f"{source}: {e.msg}") from None
+
+
+def stem(notebook: str, task: str | None, seed: int | None) -> str:
+    """The name of a run's record, notebook and progress: ``a2_mpc-reach-s0``."""
+    return notebook if task is None else f"{notebook}-{task}-s{seed}"
+
+
 class StudyError(ValueError):
     """A problem with a preset, a notebook or a parameter file, found before running."""
 
@@ -65,18 +79,20 @@ class Run:
 
     @property
     def stem(self) -> str:
-        return self.notebook if self.task is None else f"{self.notebook}-{self.task}-s{self.seed}"
+        return stem(self.notebook, self.task, self.seed)
 
     def inputs(self, source_text: str | None = None) -> str:
-        """Hash of the parameters and of the notebook source (as executed, when given)."""
+        """Hash of which run this is (notebook, task, seed), its parameters and the
+        notebook source (as executed, when given)."""
         text = self.source.read_text() if source_text is None else source_text
-        blob = json.dumps({"params": self.params, "source": text}, sort_keys=True)
+        blob = json.dumps({"run": [self.notebook, self.task, self.seed], "params": self.params, "source": text},
+                          sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def code(self, source_text: str | None = None) -> dict[str, str]:
         """The digest of each ``mbold`` module the notebook runs (``provenance.modules``)."""
         text = self.source.read_text() if source_text is None else source_text
-        return provenance.code(provenance.modules(text))
+        return provenance.code(_python(self.source, text))
 
     def fingerprint(self, source_text: str | None = None) -> str:
         """Hash of the inputs (parameters, notebook source) and of the code they run."""
@@ -210,6 +226,7 @@ class Presets:
         for name in sorted(names, key=NOTEBOOKS.index):
             path, params, file_tasks, file_seeds = files[name]
             source = self.root / "notebooks" / f"{name}.py"
+            _python(source)
             if name in STUDY_WIDE:  # with a task or seed selection, only when named
                 if notebooks or not (tasks or seeds is not None):
                     runs.append(Run(name, None, None, dict(params), source, path, preset))

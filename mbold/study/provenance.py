@@ -40,7 +40,12 @@ def _modules(source: str) -> tuple[str, ...]:
             continue
         # IPython's magics and shell lines are not Python; they import nothing of ours
         text = "\n".join("" if line.lstrip().startswith(("%", "!")) else line for line in cell.source.splitlines())
-        found |= code_.closure(*code_.imports(ast.parse(text), None), strict=False)
+        try:
+            tree = ast.parse(text)
+        except SyntaxError as e:  # where it is in the notebook's own text
+            line = source[:max(source.find(cell.source), 0)].count("\n") + (e.lineno or 1)
+            raise SyntaxError(f"line {line}: {e.msg}: {(e.text or '').strip()!r}") from None
+        found |= code_.closure(*code_.imports(tree, None), strict=False)
     return tuple(sorted(found))
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from mbold.core import cache
 from mbold.study import provenance, schema
-from mbold.study.presets import Presets, Run
+from mbold.study.presets import Presets, Run, stem
 
 
 class Records:
@@ -53,6 +53,8 @@ class Records:
                 out[run.stem] = "the record has no seal: written before records were sealed"
             elif not provenance.sealed(rec):
                 out[run.stem] = "the record was changed after its run wrote it"
+            elif of(rec) != run.stem:
+                out[run.stem] = f"the record is {of(rec)}'s, not this run's"
             elif rec.get("fingerprint") != run.fingerprint():
                 modules = provenance.changed(run.code(), rec.get("code"))
                 out[run.stem] = ("parameters or notebook changed" if rec.get("inputs") != run.inputs() else
@@ -179,7 +181,15 @@ def _checked(path: Path) -> dict:
     if provenance.sealed(record) is False:
         raise ValueError(f"{path}: the record was changed after its run wrote it (its seal does not match); "
                          f"run it again (python -m mbold plan names it)")
+    if record.get("notebook") is not None and of(record) != path.stem:
+        raise ValueError(f"{path}: the record is {of(record)}'s, not {path.stem}'s; run {path.stem} again "
+                         f"(python -m mbold plan names it)")
     return schema.today(record)
+
+
+def of(record: dict) -> str:
+    """The run a record says it is of (its notebook, task and seed)."""
+    return stem(record.get("notebook", "?"), record.get("task"), record.get("seed"))
 
 
 class Figures:

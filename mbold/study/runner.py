@@ -30,6 +30,7 @@ from pathlib import Path
 from mbold.core import cache
 from mbold.envs import TASKS
 from mbold.study import budget, scheduler as dask_runs
+from mbold.study.scheduler import NoCluster
 from mbold.study.execution import execute
 from mbold.study.presets import NOTEBOOK, NOTEBOOKS, Presets, Run, StudyError
 from mbold.study.records import Records, RunnerLog
@@ -197,7 +198,7 @@ def main(argv=None) -> int:
             return 0
         Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
                                         jobs=args.jobs, scheduler=args.scheduler, yes=args.yes)
-    except StudyError as e:
+    except (StudyError, NoCluster) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0

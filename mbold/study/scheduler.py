@@ -43,9 +43,36 @@ import time
 
 TICK = 5.0  # seconds between looks at what the cluster is doing
 LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
+CONNECT_SECONDS = 30.0  # how long a given scheduler has to answer
+WORKER_SECONDS = 60.0  # and then to have a worker
 # Dask's settings for the runner's clusters (``client`` says why)
 CONFIG = {"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
           "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
+
+
+class NoCluster(ValueError):
+    """A scheduler that is not there, or has no worker (the runner prints it as one line)."""
+
+
+@contextlib.contextmanager
+def _remote(Client, address: str):
+    """A client of the scheduler at ``address``; a ``NoCluster`` in one line when none
+    answers there within ``CONNECT_SECONDS``, or when it has no worker after ``WORKER_SECONDS``."""
+    try:
+        c = Client(address, timeout=CONNECT_SECONDS)
+    except Exception as e:  # noqa: BLE001 (whatever answers there is not a scheduler: it fails in many ways)
+        raise NoCluster(f"no Dask scheduler answers at {address} within {CONNECT_SECONDS:.0f} s ({type(e).__name__}): "
+                         f"give the address the scheduler prints as 'Scheduler at:' (tcp://host:8786 by default), "
+                         f"not its dashboard's") from None
+    try:
+        try:
+            c.wait_for_workers(1, timeout=WORKER_SECONDS)
+        except TimeoutError:
+            raise NoCluster(f"the Dask scheduler at {address} has no worker after {WORKER_SECONDS:.0f} s: start "
+                             f"workers with `dask worker {address}` (docs/running.md)") from None
+        yield c
+    finally:
+        c.close()
 
 
 def _executing(c) -> dict:
@@ -82,7 +109,7 @@ def client(jobs: int, scheduler: str | None = None):
     dask.config.set(CONFIG)
     _quiet_dask()
     if scheduler:
-        with Client(scheduler) as c:
+        with _remote(Client, scheduler) as c:
             yield c
         return
     # every listener on loopback, on a free port: the scheduler serves its HTTP routes
