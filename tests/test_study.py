@@ -820,3 +820,15 @@ def test_a_notebook_that_is_not_python_is_named_with_its_line_before_anything_ru
         with pytest.raises(StudyError, match=rf"{re.escape(str(source))}: line {line}: "):
             attempt()
     assert not no_kernels
+
+
+def test_the_plan_gives_each_notebooks_hours_and_core_hours_and_where_they_were_measured():
+    from mbold.study import budget
+
+    est = budget.Estimate(expected={"a2_mpc-reach-s0": 3600.0, "a2_mpc-push-s0": None, "a2_mpc-door-s0": 1800.0,
+                                    "b5_visual_foresight-reach-s0": 720.0},
+                          measured={"a2_mpc-reach-s0": ("AMD EPYC", 2), "a2_mpc-door-s0": ("AMD EPYC", 2),
+                                    "b5_visual_foresight-reach-s0": ("Intel Xeon", 1)})
+    assert est.per_notebook() == [
+        "  a2_mpc: 3 runs, 1.5 h, 3.0 core-hours (1 not known yet), measured on AMD EPYC",
+        "  b5_visual_foresight: 1 runs, 0.2 h, 0.2 core-hours, measured on Intel Xeon"]

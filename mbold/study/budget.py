@@ -44,6 +44,26 @@ class Estimate:
     unknown: list = field(default_factory=list)  # runs whose time is not known
     expected: dict = field(default_factory=dict)  # stem -> seconds, or None where not known
     datasets: dict = field(default_factory=dict)  # a3 stem -> (the file setting its size, episodes, bytes)
+    measured: dict = field(default_factory=dict)  # stem -> (the CPU, the threads) of the record its time is from
+
+    def per_notebook(self) -> list[str]:
+        """Per notebook, the runs to do, their hours one after the other and their
+        core-hours (each run's hours times the threads its record ran with), and the
+        CPU those records ran on."""
+        rows: dict = {}
+        for stem, seconds in self.expected.items():
+            row = rows.setdefault(stem.split("-")[0], {"runs": 0, "unknown": 0, "s": 0.0, "core_s": 0.0, "on": set()})
+            row["runs"] += 1
+            if seconds is None:
+                row["unknown"] += 1
+                continue
+            cpu, threads = self.measured.get(stem, ("this machine's rate of collection", os.cpu_count() or 1))
+            row["s"] += seconds
+            row["core_s"] += seconds * threads
+            row["on"].add(cpu)
+        return [f"  {nb}: {r['runs']} runs, {r['s'] / 3600:.1f} h, {r['core_s'] / 3600:.1f} core-hours"
+                + (f" ({r['unknown']} not known yet)" if r["unknown"] else "")
+                + (f", measured on {'; '.join(sorted(r['on']))}" if r["on"] else "") for nb, r in rows.items()]
 
     def line(self) -> str:
         text = (f"estimate: {cache.size(self.disk)} to write to the cache, {cache.size(self.memory)} of memory at once, "
@@ -61,7 +81,7 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
         shared = run.params.get("study", {})
         cfg = settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
             else None
-        seconds = expected_seconds(study, run, scales, shared_by_seeds)
+        seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
         if run.notebook == "a3_environments":
             episodes, folder = cfg.episodes, dataset.dataset_folder(cfg)
             workers = run.params.get("evaluation", {}).get("workers") or max(1, cores // jobs)
@@ -84,16 +104,20 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     return est
 
 
-def expected_seconds(study, run, scales: dict, shared_by_seeds: set) -> float | None:
+def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: dict | None = None) -> float | None:
     """The run's time from its first record found of this preset (``records.earlier``:
     its own, else another seed's), scaled to the run's sizes (``Scale``: the preset's
     goals may have changed since); a learner shared by the
     seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
-    without what scaling reads gives its wall time as it was; None without a record."""
+    without what scaling reads gives its wall time as it was; None without a record.
+    ``measured`` gets the CPU and the threads of the record used, by the run's stem."""
     for rec in study.records.earlier(run, any_seed=True):
         if (rec.get("notebook") != run.notebook or rec.get("preset", run.preset) != run.preset
                 or not isinstance(rec.get("wall_seconds"), (int, float))):
             continue  # another preset's remainder (loading, diagnostics) does not scale
+        if measured is not None:
+            where = rec.get("machine") or {}
+            measured[run.stem] = (where.get("cpu", "an unknown CPU"), int(where.get("torch_threads") or 1))
         try:
             scale = scales.setdefault(run.preset, Scale(study.root, run.preset))
             cost = scale.cost(rec)

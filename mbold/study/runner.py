@@ -194,7 +194,8 @@ def main(argv=None) -> int:
                 print(f"done  {run.stem}" if not why else f"todo  {run.stem}  ({why}{'; ' + kept if kept else ''})")
             todo = [r for r in runs if state[r.stem]]
             if todo:
-                print(budget.estimate(study, todo, jobs=1).line() + " (one run at a time)")
+                est = budget.estimate(study, todo, jobs=1)
+                print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
             return 0
         Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
                                         jobs=args.jobs, scheduler=args.scheduler, yes=args.yes)
