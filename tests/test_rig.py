@@ -140,4 +140,14 @@ def test_sac_is_trained_by_the_study_loop_resumed_from_its_checkpoint_and_then_l
     a1 = policy.model.predict(z, deterministic=True)[0]
     a2 = loaded.model.predict(z, deterministic=True)[0]
     np.testing.assert_array_equal(a1, a2)
+    # kept in a models folder (the policy's actor alone), then read on a machine whose cache is empty
+    from mbold.core import context
+
+    with context.using(models=str(tmp_path / "models")):
+        rig.fit("reach", PixelCode(), dataset, goals, cfg)
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "empty"))
+        with LearnerCosts() as third:
+            elsewhere, _ = rig.fit("reach", PixelCode(), dataset, goals, cfg)
+    assert not third.learners[0]["trained_here"] and not (tmp_path / "empty" / "policies").exists()
+    np.testing.assert_array_equal(elsewhere.model.predict(z, deterministic=True)[0], a1)
     env.close()

@@ -780,7 +780,7 @@ def test_a_record_that_is_not_its_schemas_is_an_error_naming_the_keys_and_the_pr
 
     def notebook_writes(name, source_text, params, nb_path, rec_path, records, progress):  # no kernel: its record
         record = {"controllers": {}, "dataset": {}, "test_goals": {}, "scripted_sucess": 1.0, "figures": [],
-                  "resources": {}}
+                  "resources": {}, "models": []}
         rec_path.write_text(json.dumps(record))
         return record, []
 
@@ -832,3 +832,23 @@ def test_the_plan_gives_each_notebooks_hours_and_core_hours_and_where_they_were_
     assert est.per_notebook() == [
         "  a2_mpc: 3 runs, 1.5 h, 3.0 core-hours (1 not known yet), measured on AMD EPYC",
         "  b5_visual_foresight: 1 runs, 0.2 h, 0.2 core-hours, measured on Intel Xeon"]
+
+
+def test_a_model_a_record_lists_that_is_gone_or_edited_names_the_run_to_make_again(tmp_path):
+    from mbold.core import cache
+    from mbold.study.records import check_models
+
+    model = tmp_path / "models" / "distances" / "q-reach-abc.safetensors"
+    model.parent.mkdir(parents=True)
+    model.write_bytes(b"weights")
+    a1 = {"notebook": "a1_distance", "task": "reach", "seed": 0, "preset": "cpu",
+          "models": [{"path": "models/distances/q-reach-abc.safetensors", "sha256": cache.checksum(model)}]}
+    check_models(tmp_path, a1)
+    model.write_bytes(b"weightz")
+    again = "a1_distance-reach-s0 trained it; make that run again \\(python -m mbold run --preset cpu --notebook " \
+            "a1_distance --tasks reach --seeds 0 --force\\)"
+    with pytest.raises(cache.CorruptArtifact, match="is not the model it kept .*" + again):
+        check_models(tmp_path, a1)
+    model.unlink()
+    with pytest.raises(cache.CorruptArtifact, match="q-reach-abc.safetensors is missing: " + again):
+        check_models(tmp_path, a1)

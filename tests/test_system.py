@@ -128,3 +128,59 @@ class _Still:
 
     def restore(self, ckpt):
         pass
+
+
+class _Line(train.Learner):
+    """y = w x by least squares, in the shape ``train.train`` drives."""
+
+    def __init__(self, device):
+        super().__init__(torch.nn.Linear(1, 1), lr=0.05, device=device)
+        self.calls = 0
+
+    def loss(self, b):
+        self.calls += 1
+        return ((self.net(b["x"]) - 3 * b["x"]) ** 2).mean(), {"mse": 0.0}
+
+
+@dataclass
+class _LineConfig:
+    iterations: int = 20
+    log_every: int = 5
+    checkpoint_every: int = 10
+
+
+def test_a_model_kept_in_the_results_is_read_on_a_machine_without_it_and_an_edited_one_is_refused(tmp_path,
+                                                                                                   monkeypatch):
+    import numpy as np
+    import pytest
+
+    from fakes import FakeDataset
+    from mbold.core import cache, context
+    from mbold.study.session import LearnerCosts, ModelsKept
+
+    def batches(rng):
+        return {"x": rng.normal(size=(16, 1)).astype(np.float32)}
+
+    def trained(cache_dir):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / cache_dir))
+        made = []
+        with context.using(models=str(tmp_path / "results" / "models")), LearnerCosts() as costs, \
+                ModelsKept() as kept:
+            learner, log = train.train(lambda dev: made.append(_Line(dev)) or made[-1], batches, _LineConfig(),
+                                       FakeDataset(), 0, "toys", "line", "line")
+        return learner, log, made[-1].calls, costs.learners, kept.models
+
+    first, log, calls, costs, kept = trained("machine-1")
+    assert calls == 20 and costs[0]["trained_here"] and kept[0]["trained_here"]
+    [path] = (tmp_path / "results" / "models" / "toys").glob("line-reach-*.safetensors")
+    assert kept[0]["path"] == str(path) and kept[0]["sha256"] == cache.checksum(path)
+    assert open(path, "rb").read(8) != b"PK\x03\x04"  # no zip of pickles: safetensors' header
+    again, log2, calls2, costs2, kept2 = trained("machine-2")  # an empty cache
+    assert calls2 == 0 and not costs2[0]["trained_here"] and not kept2[0]["trained_here"]
+    assert costs2[0]["updates"] == costs[0]["updates"] == 20 and log2.equals(log)
+    assert torch.equal(again.net.weight, first.net.weight)
+    blob = bytearray(path.read_bytes())
+    blob[-1] ^= 1  # one bit of the weights changed
+    path.write_bytes(bytes(blob))
+    with pytest.raises(cache.CorruptArtifact, match=r"line-reach-.*safetensors: not the model that was kept"):
+        trained("machine-3")

@@ -8,7 +8,10 @@ a script or a test for a block of code::
         learner, log = qfunction.fit("reach", dataset)
 
 ``device``: a torch device name, or ``"auto"`` (CUDA when there is a GPU, else the
-CPU). ``progress``: progress bars on stderr.
+CPU). ``progress``: progress bars on stderr. ``models``: a folder where each trained
+model is kept once trained and read from before it is trained again
+(``mbold.learning.train``; the runner's ``results/<preset>/models``), or None (the
+cache alone).
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ from dataclasses import dataclass, replace
 class Context:
     device: str = "auto"
     progress: bool = True
+    models: str | None = None
 
 
 _CURRENT: contextvars.ContextVar[Context] = contextvars.ContextVar("mbold.context", default=Context())

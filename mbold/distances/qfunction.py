@@ -329,6 +329,17 @@ class QDistance(nn.Module):
             getattr(self, name).load_state_dict(ckpt[name])
         self.updates = ckpt["updates"]
 
+    def weights(self) -> dict:
+        """What planning reads: the target critics and actor (``q_value``), not the
+        online networks nor the optimisers."""
+        return {f"{part}.{k}": v for part in ("critic_target", "actor_target")
+                for k, v in getattr(self, part).state_dict().items()}
+
+    def load_weights(self, weights: dict) -> None:
+        for part in ("critic_target", "actor_target"):
+            getattr(self, part).load_state_dict({k.split(".", 1)[1]: v for k, v in weights.items()
+                                                 if k.startswith(part + ".")})
+
     # --- as a distance ---------------------------------------------------------
     @torch.no_grad()
     def q_value(self, obs, goal, chunk: int = 512) -> torch.Tensor:

@@ -81,3 +81,14 @@ class SB3Learner:
     def eval(self):
         self.model.policy.set_training_mode(False)
         return self
+
+    def weights(self) -> dict:
+        """What acting reads: the policy's actor (its mean action), no critics, replay
+        buffer or optimisers."""
+        return {k: v for k, v in self.model.policy.state_dict().items() if k.startswith("actor.")}
+
+    def load_weights(self, weights: dict) -> None:
+        missing, unexpected = self.model.policy.load_state_dict(weights, strict=False)
+        if unexpected or any(k.startswith("actor.") for k in missing):
+            raise ValueError(f"SB3Learner.load_weights: not this policy's actor (unexpected {unexpected[:3]}, "
+                             f"missing {[k for k in missing if k.startswith('actor.')][:3]})")

@@ -17,7 +17,9 @@ scalars join that update's log row (validation diagnostics along training).
 """
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import logging
 import math
 import time
@@ -341,6 +343,13 @@ class Learner:
         self.net.eval()
         return self
 
+    def weights(self) -> dict:
+        """What evaluation reads: the network's parameters and buffers."""
+        return self.net.state_dict()
+
+    def load_weights(self, weights: dict) -> None:
+        self.net.load_state_dict(weights)
+
 
 def train(make: Callable[[torch.device], object], batches: Callable[[np.random.Generator], dict], cfg, dataset,
           seed: int, kind: str, name: str, desc: str, key: dict | None = None,
@@ -361,10 +370,17 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     iterations, log_every, checkpoint_every = schedule or (cfg.iterations, cfg.log_every, cfg.checkpoint_every)
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device())
-    run_dir = folder(kind, name, cfg, dataset, seed, code or type(learner).__module__, key)
+    module, desc = code or type(learner).__module__, f"{desc} {dataset.task} s{seed}"
+    kept = kept_path(folder(kind, name, cfg, dataset, seed, module, key, make=False)) \
+        if hasattr(learner, "weights") else None
+    if kept is not None and kept.exists():  # trained before, here or elsewhere: the results' model is the one
+        return learner.eval(), read_kept(learner, kept, desc, cfg)
+    run_dir = folder(kind, name, cfg, dataset, seed, module, key)
     log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
-              checkpoint_every=checkpoint_every, desc=f"{desc} {dataset.task} s{seed}", config=cfg,
+              checkpoint_every=checkpoint_every, desc=desc, config=cfg,
               evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+    if kept is not None:
+        keep(learner, kept, log, cfg, desc)
     return learner.eval(), log
 
 
@@ -374,3 +390,64 @@ def folder(kind: str, name: str, cfg, dataset, seed: int, module: str, key: dict
     learner's (with ``make=False`` only its path, nothing created)."""
     full = {**cache_key(cfg, dataset, seed, device()), **(key or {})}
     return (cache.path if make else cache.folder)(kind, f"{name}-{dataset.task}", full, code=module)
+
+
+MODELS = logging.getLogger(f"{__name__}.model")  # each model kept in or read from the models folder
+MODELS.setLevel(logging.INFO)
+
+
+def kept_path(run_dir: Path) -> Path | None:
+    """Where the run context's models folder keeps the model of the cache folder
+    ``run_dir`` (``<kind>/<name>-<task>-<key>.safetensors``), or None without one."""
+    where = context.current().models
+    return Path(where) / run_dir.parent.name / f"{run_dir.name}.safetensors" if where else None
+
+
+def keep(learner, target: Path, log: pd.DataFrame, cfg, desc: str) -> None:
+    """The learner's ``weights()`` (what planning and evaluation read: no optimiser
+    states) written to ``target`` in safetensors, a format that holds tensors and
+    nothing that runs, beside ``<target>.json``: its SHA-256, its training log and
+    config, so that another machine reads the same model and its cost without
+    training it. Reported on ``MODELS``."""
+    from safetensors.torch import save
+
+    tensors = {k: v.detach().cpu().contiguous() for k, v in learner.weights().items()}
+    blob = save(tensors, metadata={"learner": desc})
+    cache.atomic_write_bytes(target, blob)
+    sha = hashlib.sha256(blob).hexdigest()
+    cache.atomic_write_json(_sidecar(target), {"sha256": sha, "bytes": len(blob), "learner": desc,
+                                               "config": type(cfg).__name__,
+                                               "log": {"columns": list(log.columns), "values": [log[c].tolist() for c in log.columns]}})
+    _report(target, sha, len(blob), trained=True)
+
+
+def read_kept(learner, target: Path, desc: str, cfg) -> pd.DataFrame:
+    """The model kept at ``target`` loaded into ``learner`` (``load_weights``) once its
+    SHA-256 is the one written beside it; returns its training log. A file that is
+    not what was kept is an error naming it: the records that used it planned with
+    the model it was."""
+    side = _sidecar(target)
+    meta = json.loads(side.read_text()) if side.exists() else None
+    blob = target.read_bytes()
+    sha = hashlib.sha256(blob).hexdigest()
+    if meta is None or sha != meta["sha256"]:
+        raise cache.CorruptArtifact(
+            f"{target}: not the model that was kept (its SHA-256 {sha[:12]} against "
+            f"{(meta or {}).get('sha256', 'none recorded')[:12]} in {side.name}): the records that planned with it "
+            f"used another; run again the run whose record lists it (its `models`) with --force")
+    from safetensors.torch import load
+
+    learner.load_weights({k: v.to(learner.device) for k, v in load(blob).items()})
+    log = pd.DataFrame(dict(zip(meta["log"]["columns"], meta["log"]["values"])))
+    _measured(learner, desc, cfg, log, trained=False)
+    _report(target, sha, len(blob), trained=False)
+    return log
+
+
+def _sidecar(target: Path) -> Path:
+    return target.with_suffix(".json")
+
+
+def _report(target: Path, sha: str, size: int, trained: bool) -> None:
+    MODELS.info("%s: %s", target, sha[:12], extra={"model": {"path": str(target), "sha256": sha, "bytes": size,
+                                                               "trained_here": trained}})

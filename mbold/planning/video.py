@@ -253,6 +253,14 @@ class VideoLearner:
         self.model.eval()
         return self
 
+    def weights(self) -> dict:
+        """What the planner reads: the video model's parameters and buffers."""
+        return self.model.state_dict()
+
+    def load_weights(self, weights: dict) -> None:
+        self.model.load_state_dict(weights)
+        self._inference_model = None
+
     @torch.no_grad()
     def predict(self, context, context_actions, actions, final_only: bool = False) -> torch.Tensor:
         """Imagine the frames that ``actions`` (N, H, A) lead to from ``context``

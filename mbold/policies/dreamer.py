@@ -348,6 +348,9 @@ class Dreamer:
         self.net.eval()
         return self
 
+    # no ``weights``: Dreamer (11.7M parameters at B.2's sizes, 47 MB) is trained and evaluated within one b2
+    # run, and stays in the cache alone
+
     # --- what the notebook shows ----------------------------------------------------------
     @torch.no_grad()
     def open_loop(self, obs, prev_action, context: int = 5) -> np.ndarray:

@@ -187,6 +187,21 @@ def _checked(path: Path) -> dict:
     return schema.today(record)
 
 
+def check_models(results_dir, record: dict) -> None:
+    """An error naming the run to make again when a model its ``record`` lists is not
+    in ``results_dir`` as its run kept it (gone, or another file): what reads the
+    record would otherwise train again and disagree with the record."""
+    for m in record.get("models") or []:
+        path = Path(results_dir) / m["path"]
+        found = cache.checksum(path) if path.exists() else None
+        if found != m["sha256"]:
+            why = "is missing" if found is None else f"is not the model it kept (SHA-256 {found[:12]}, not {m['sha256'][:12]})"
+            raise cache.CorruptArtifact(
+                f"{path} {why}: {of(record)} trained it; make that run again (python -m mbold run --preset "
+                f"{record.get('preset')} --notebook {record.get('notebook')} --tasks {record.get('task')} "
+                f"--seeds {record.get('seed')} --force)")
+
+
 def of(record: dict) -> str:
     """The run a record says it is of (its notebook, task and seed)."""
     return stem(record.get("notebook", "?"), record.get("task"), record.get("seed"))

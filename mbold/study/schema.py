@@ -20,7 +20,7 @@ OUTCOME = {"success_rate": NUMBER, "n_goals": int, "mean_final_distance": NUMBER
            "success_rate_every_box?": NUMBER}  # mbold.evaluate.summarise (every box: pushing's)
 ON_GOALS = {**OUTCOME, "per_goal": list}
 PLANNED = {**ON_GOALS, "execute": int, "planner": dict, "seconds": NUMBER, "seconds_per_plan": NUMBER}  # cem.run_on_goals
-SESSION = {"figures": list, "resources": dict}  # what the session adds
+SESSION = {"figures": list, "resources": dict, "models": list}  # what the session adds
 TRAINED = {"config": dict, "train_seconds": NUMBER, "learning_curve": dict}
 DISTANCE = {**TRAINED, "diagnostics": dict}
 RECORD = {

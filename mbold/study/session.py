@@ -46,7 +46,9 @@ class Session:
         self.params = _with_preset(name, preset, given)
         study = self.params.get("study", {})
         self.device = study.get("device", "auto")  # what the science computes on, while the session is open
-        self._context = context.enter(device=self.device)
+        # a run of the runner keeps its trained models in the results, where any machine reads them
+        self.models_dir = f"{self.results_dir}/models" if record_path else None
+        self._context = context.enter(device=self.device, models=self.models_dir)
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
         # built now, so that a wrong setting stops the first cell
@@ -55,7 +57,9 @@ class Session:
         self.configs = {g: settings.build(presets.config_class(ref), values, task)
                         for g, (ref, values) in {**shared, **own}.items()}
         self.costs = LearnerCosts().__enter__()  # left in close(), or when the session is collected
+        self.kept = ModelsKept().__enter__()
         weakref.finalize(self, self.costs.__exit__, None, None, None)
+        weakref.finalize(self, self.kept.__exit__, None, None, None)
 
     def config(self, group: str):
         """The config dataclass of one of the notebook's settings (``dataset`` and
@@ -85,8 +89,12 @@ class Session:
         return records.progress_dir(self.results_dir, self.stem) / f"{name}.json" if self.record_path else None
 
     def read(self, notebook: str, seed: int | None = None) -> dict:
-        """The record of another notebook's run of this task and seed (or ``seed``)."""
-        return records.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
+        """The record of another notebook's run of this task and seed (or ``seed``),
+        once every model it lists is in the results as it was kept (``records.check_models``)."""
+        record = records.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
+        if self.models_dir:
+            records.check_models(self.results_dir, record)
+        return record
 
     def diagnostics(self, distance, label: str):
         """A.1's diagnostics of ``distance`` on the a1 notebook's validation pairs, and a
@@ -147,16 +155,39 @@ class Session:
         learner of the run cost, ``mbold.learning.train.measure``, and the process's peak host
         and device memory) where the runner asked for it."""
         self.costs.__exit__(None, None, None)
+        self.kept.__exit__(None, None, None)
         if self._context is not None:
             context.leave(self._context)
             self._context = None
-        record = {**metrics, "figures": self.figs.saved, "resources": resources(self.costs.learners)}
+        models = [{**m, "path": _relative(m["path"], self.results_dir)} for m in self.kept.models]
+        record = {**metrics, "figures": self.figs.saved, "resources": resources(self.costs.learners), "models": models}
         if self.record_path:
             records.write_record(self.record_path, **record)
         return record
 
 
-class LearnerCosts(logging.Handler):
+class Reports(logging.Handler):
+    """While open, what the science reported on ``logger`` as the log records' ``field``,
+    in order, in ``seen``."""
+
+    def __init__(self, logger: logging.Logger, field: str):
+        super().__init__(logging.INFO)
+        self.logger, self.field, self.seen = logger, field, []
+
+    def __enter__(self):
+        self.logger.addHandler(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.logger.removeHandler(self)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        value = getattr(record, self.field, None)
+        if value is not None:
+            self.seen.append(dict(value))
+
+
+class LearnerCosts(Reports):
     """While open, what each learner trained or loaded cost (``train.measure``'s reports
     on ``train.COSTS``), in order, in ``learners``::
 
@@ -166,20 +197,25 @@ class LearnerCosts(logging.Handler):
     """
 
     def __init__(self):
-        super().__init__(logging.INFO)
-        self.learners: list[dict] = []
+        super().__init__(train.COSTS, "cost")
+        self.learners = self.seen
 
-    def __enter__(self) -> "LearnerCosts":
-        train.COSTS.addHandler(self)
-        return self
 
-    def __exit__(self, *exc) -> None:
-        train.COSTS.removeHandler(self)
+class ModelsKept(Reports):
+    """While open, each model kept in or read from the run's models folder
+    (``train.keep``, ``train.read_kept``), in ``models``."""
 
-    def emit(self, record: logging.LogRecord) -> None:
-        cost = getattr(record, "cost", None)
-        if cost is not None:
-            self.learners.append(dict(cost))
+    def __init__(self):
+        super().__init__(train.MODELS, "model")
+        self.models = self.seen
+
+
+def _relative(path: str, results_dir: str) -> str:
+    """A kept model's path within the results folder of the preset."""
+    try:
+        return str(Path(path).resolve().relative_to(Path(results_dir).resolve()))
+    except ValueError:
+        return path
 
 
 def resources(learners: list[dict]) -> dict:
