@@ -359,7 +359,10 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     learner built by ``make(device)`` (the run's device), trained by ``fit`` on
     ``batches`` for ``cfg.iterations`` updates (logged every ``cfg.log_every``,
     checkpointed every ``cfg.checkpoint_every``) in its cache folder, or loaded from
-    there when it was trained before; returns (learner in eval mode, log).
+    there when it was trained before; returns (learner in eval mode, log). Where the
+    run context names a models folder, a model kept there (``kept_path``) is read
+    instead, on any machine, and a model trained or loaded here is kept there
+    (``keep``, ``read_kept``).
 
     The folder is ``kind/name-<task>-<key>``, keyed by ``cfg``, the dataset, ``seed``,
     the precision ``cfg`` computes in here (``cache_key``), ``key``'s further entries
@@ -376,11 +379,12 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     if kept is not None and kept.exists():  # trained before, here or elsewhere: the results' model is the one
         return learner.eval(), read_kept(learner, kept, desc, cfg)
     run_dir = folder(kind, name, cfg, dataset, seed, module, key)
+    cached = (run_dir / "model.pt").exists()
     log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
               checkpoint_every=checkpoint_every, desc=desc, config=cfg,
               evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
     if kept is not None:
-        keep(learner, kept, log, cfg, desc)
+        keep(learner, kept, log, cfg, desc, trained=not cached)
     return learner.eval(), log
 
 
@@ -403,12 +407,12 @@ def kept_path(run_dir: Path) -> Path | None:
     return Path(where) / run_dir.parent.name / f"{run_dir.name}.safetensors" if where else None
 
 
-def keep(learner, target: Path, log: pd.DataFrame, cfg, desc: str) -> None:
+def keep(learner, target: Path, log: pd.DataFrame, cfg, desc: str, trained: bool = True) -> None:
     """The learner's ``weights()`` (what planning and evaluation read: no optimiser
     states) written to ``target`` in safetensors, a format that holds tensors and
     nothing that runs, beside ``<target>.json``: its SHA-256, its training log and
     config, so that another machine reads the same model and its cost without
-    training it. Reported on ``MODELS``."""
+    training it. Reported on ``MODELS``, with whether this process ``trained`` it."""
     from safetensors.torch import save
 
     tensors = {k: v.detach().cpu().contiguous() for k, v in learner.weights().items()}
@@ -418,7 +422,7 @@ def keep(learner, target: Path, log: pd.DataFrame, cfg, desc: str) -> None:
     cache.atomic_write_json(_sidecar(target), {"sha256": sha, "bytes": len(blob), "learner": desc,
                                                "config": type(cfg).__name__,
                                                "log": {"columns": list(log.columns), "values": [log[c].tolist() for c in log.columns]}})
-    _report(target, sha, len(blob), trained=True)
+    _report(target, sha, len(blob), trained=trained)
 
 
 def read_kept(learner, target: Path, desc: str, cfg) -> pd.DataFrame:
