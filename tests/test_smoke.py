@@ -94,9 +94,9 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         a2 = records["a2_mpc", task]
         assert 0.0 <= a2["success_rate"] <= 1.0 and a2["n_goals"] == 4
         assert sorted(r["execute"] for r in a2["runs"].values()) == [6, 13]  # the replanning ablation
-        # the models it planned with are kept in the results, each with its SHA-256: the Q-distance a1 trained
-        # (read here), the video model trained here
-        [q] = [m for m in records["a1_distance", task]["models"] if m["trained_here"]]
+        # the models it planned with are kept in the results, each with its SHA-256: the Q-distance a1 kept
+        # (trained there, or loaded from a cache an earlier test filled), read here; the video model trained here
+        [q] = records["a1_distance", task]["models"]
         kept = {m["path"]: m for m in a2["models"]}
         assert q["path"].startswith("models/distances/q-") and not kept[q["path"]]["trained_here"]
         [vid] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
