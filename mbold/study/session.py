@@ -159,7 +159,10 @@ class Session:
         if self._context is not None:
             context.leave(self._context)
             self._context = None
-        models = [{**m, "path": _relative(m["path"], self.results_dir)} for m in self.kept.models]
+        models: dict = {}  # each model once, as it was first kept or read
+        for m in self.kept.models:
+            models.setdefault(_relative(m["path"], self.results_dir), m)
+        models = [{**m, "path": path} for path, m in models.items()]
         record = {**metrics, "figures": self.figs.saved, "resources": resources(self.costs.learners), "models": models}
         if self.record_path:
             records.write_record(self.record_path, **record)
