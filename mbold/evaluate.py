@@ -45,7 +45,10 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
     depend on the episodes before it. With ``resume`` (a file), every finished
     goal's row is kept there, written atomically as it ends, and a call given the
     same file again goes on after the last kept goal: a stopped run loses at most
-    the episode it was in. ``timing``, if given, is filled with each goal's
+    the episode it was in; with a deadline in the run context, it starts no goal
+    that would not end before it (``context.ensure_time``, the longest episode so far
+    the estimate; ``context.OutOfTime`` stops it). With a machine in the run context,
+    each row names it (the machine and compute path that played the goal). ``timing``, if given, is filled with each goal's
     ``episode_seconds`` and ``plan_seconds`` (the controller's ``plan_seconds`` that
     the episode added, where it keeps them), the kept goals' included. A progress
     bar counts the goals where the run shows progress (``mbold.core.context``)."""
@@ -59,7 +62,11 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
 
         indices = tqdm(indices, desc=f"evaluate {getattr(controller, 'name', 'controller')} on {task}",
                        initial=len(kept.entries), total=n)
+    ctx = context.current()
     for i in indices:
+        if resume is not None:  # a kept evaluation stops before a goal it cannot finish in time
+            context.ensure_time(max((e["episode_seconds"] for e in kept.entries), default=None),
+                                f"goal {i} of {kept.what['controller']} on {task}")
         g = {**goal(goals, i), "index": i}
         timed = getattr(controller, "plan_seconds", None)
         before, t0 = len(timed) if timed is not None else 0, time.perf_counter()
@@ -71,7 +78,8 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
             frames.append(obs)
         if gif_dir is not None and i < gifs:
             write_gif(Path(gif_dir) / f"goal{i:03d}.gif", frames, g["goal_image"])
-        kept.add({"row": {"goal": i, **episode_outcome(task, info, g)}, "episode_seconds": time.perf_counter() - t0,
+        row = {"goal": i, **episode_outcome(task, info, g), **({"machine": ctx.machine} if ctx.machine else {})}
+        kept.add({"row": row, "episode_seconds": time.perf_counter() - t0,
                   "plan_seconds": list(timed[before:]) if timed is not None else []})
     entries = kept.entries[:n]
     if timing is not None:

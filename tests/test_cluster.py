@@ -43,6 +43,13 @@ def compared(results: Path) -> dict:
             "final_log": {k: v for k, v in a1["final_log"].items() if k != "seconds"}}
 
 
+def _scheduler_file(path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 @pytest.fixture
 def cluster(tmp_path):
     """A scheduler and two one-thread workers, ``cpu0`` and ``gpu0`` (``GPU=1``)."""
@@ -54,8 +61,8 @@ def cluster(tmp_path):
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         deadline = time.time() + 60
-        while not file.exists() and time.time() < deadline:
-            time.sleep(0.2)
+        while time.time() < deadline and "address" not in (_scheduler_file(file) or {}):
+            time.sleep(0.2)  # Dask writes the file in place: it can be seen empty, or half written
         address = json.loads(file.read_text())["address"]
         for name, extra in (("cpu0", []), ("gpu0", ["--resources", "GPU=1"])):
             procs.append(subprocess.Popen([DASK, "worker", "--scheduler-file", str(file), "--name", name,

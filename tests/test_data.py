@@ -65,6 +65,29 @@ def test_a_dataset_is_the_same_bytes_on_every_cpu(tmp_path, task):
     assert got == SAME_ON_EVERY_CPU[task]
 
 
+# The cpu preset's first shard of each task (episodes 0-99 of seed 0: a shard's episodes are
+# seeded by their index alone, so it is the first shard of the preset's 3000): the dataset a
+# machine without the cache collects again for a run that goes on there. Measured on AMD EPYC
+# with AVX-512 and AVX512_BF16 (about 50 s for the three on 2 cores).
+CPU_PRESET_FIRST_SHARD = {
+    "reach": {"images": "4844039a87ad1e2e", "actions": "ba2e6a1b37b1b1b9", "state": "49b5e9ff460dacfc"},
+    "push": {"images": "71a1a124af45be36", "actions": "ba2e6a1b37b1b1b9", "state": "9d9a7faa8252a80d"},
+    "door": {"images": "a777c61308e27f94", "actions": "622d256f674319aa", "state": "9a1cf573dcf52694"},
+}
+
+
+@pytest.mark.parametrize("task", ["reach", "push", "door"])
+def test_the_cpu_presets_first_shard_is_the_same_bytes_on_every_cpu(tmp_path, task):
+    from mbold.study.presets import Presets
+    from mbold.study.runner import ROOT
+
+    shared = Presets(ROOT).load_params("cpu", "a3_environments")[1]["study"]["dataset"]
+    cfg = CollectConfig(**{**shared, "task": task})
+    first = CollectConfig(**{**shared, "task": task, "episodes": cfg.shard_size})
+    ds = collect(first, tmp_path / task, workers=2)
+    assert {k: ds.meta["checksums"][k][:16] for k in CPU_PRESET_FIRST_SHARD[task]} == CPU_PRESET_FIRST_SHARD[task]
+
+
 def test_interrupted_collection_resumes(tmp_path):
     cfg = CollectConfig(task="reach", episodes=4, seed=0, shard_size=2)
     root = tmp_path / "ds"

@@ -85,18 +85,15 @@ def test_a_file_of_another_evaluation_or_an_unreadable_one_is_refused(envs, goal
         evaluate("reach", Planner(), goals, env=env, resume=kept)
 
 
-def test_the_runner_keeps_a_runs_goals_only_for_the_same_run_on_the_same_machine(tmp_path):
-    from mbold.study.execution import kind, resumable
-    from mbold.study.machine import machine
+def test_the_runner_keeps_a_runs_goals_only_for_the_same_run_on_any_machine(tmp_path):
+    from mbold.study.execution import resumable
 
-    folder, key = tmp_path / "progress" / "a2_mpc-reach-s0", {"fingerprint": "f1", "upstream": {"a": "u"},
-                                                              "machine": kind(machine())}
+    folder, key = tmp_path / "progress" / "a2_mpc-reach-s0", {"fingerprint": "f1", "upstream": {"a": "u"}}
     resumable(folder, key)
     (folder / "mbold.json").write_text("{}")
-    resumable(folder, json.loads(json.dumps(key)))  # the same run again: kept
+    resumable(folder, json.loads(json.dumps(key)))  # the same run again, wherever: kept
     assert (folder / "mbold.json").exists()
-    for changed in ({**key, "fingerprint": "f2"}, {**key, "upstream": {"a": "v"}},
-                    {**key, "machine": {**key["machine"], "auto_precision": "other"}}):
+    for changed in ({**key, "fingerprint": "f2"}, {**key, "upstream": {"a": "v"}}):
         resumable(folder, key)
         (folder / "mbold.json").write_text("{}")
         resumable(folder, changed)
@@ -112,5 +109,13 @@ def test_a_session_keeps_goals_only_when_a_runner_runs_it(tmp_path):
     from mbold.study.session import Session
 
     ran = Session("b3_gcbc", "reach", 1, "smoke", str(tmp_path / "smoke"), str(tmp_path / "r.json"))
-    assert ran.progress("gcbc") == tmp_path / "smoke" / "progress" / "b3_gcbc-reach-s1" / "gcbc.json"
+    first = ran.progress("gcbc")
+    assert first.parent == tmp_path / "smoke" / "progress" / "b3_gcbc-reach-s1" and first.name.startswith("gcbc.")
     assert Session("b3_gcbc", "reach", 1, "smoke", str(tmp_path / "smoke")).progress("gcbc") is None
+    first.parent.mkdir(parents=True)
+    first.write_text("{}")
+    assert ran.progress("gcbc") == first  # the same models: resumed
+    ran.kept.models.append({"path": "models/policies/gcbc-reach-x.safetensors", "sha256": "ab" * 32})
+    again = ran.progress("gcbc")  # goals played with other models are not resumed
+    assert again != first and not first.exists() and again.name.startswith("gcbc.")
+    ran.close()

@@ -220,10 +220,13 @@ def test_the_explorer_names_what_is_missing_and_trains_nothing(smoke, tmp_path, 
     assert not any((tmp_path / "empty-cache").rglob("model.pt")) and not any((tmp_path / "empty-cache").rglob("*.csv"))
 
 
-def test_up_to_date_runs_are_skipped(smoke):
+def test_up_to_date_runs_are_skipped(smoke, capsys):
     study, records, out = smoke
     assert study.run("smoke", ["a3_environments"], progress=False) == []
+    capsys.readouterr()
     assert study.run("smoke", progress=False) == []  # the tables too: nothing changed
+    [said] = capsys.readouterr().out.splitlines()  # one line, naming how to check the results and remake them
+    assert said.startswith("preset smoke: all 45 runs are up to date") and "mbold verify --preset smoke" in said
     assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], seeds=[0], force=True, progress=False)) == 1
 
 
@@ -273,3 +276,116 @@ def test_the_smoke_run_logged_its_wall_time(smoke):
     rec = records.every
     assert first["jobs"] == 2 and set(first["runs"]) == set(rec)
     assert first["seconds"] >= max(r["wall_seconds"] for r in rec.values())
+
+
+LATE = ("# %%\nimport pathlib as _pl, time as _t\nfrom mbold.core import context as _c\n"
+        "_mark, _ensure = _pl.Path({mark!r}), _c.ensure_time\n"
+        "def _late(needed, what):\n"
+        "    if {trigger!r} in what and not _mark.exists():  # the time is spent here, on the first machine only\n"
+        "        _mark.write_text(what)\n        _c.enter(deadline=_t.time() - 1)\n"
+        "    _ensure(needed, what)\n"
+        "_c.ensure_time = _late\n\n")
+
+
+def _stopping_at(notebook, trigger: str, mark) -> None:
+    """``notebook`` (a file) made to find its deadline passed at the first check whose
+    words hold ``trigger``, once: as if the time of a bounded invocation were spent there."""
+    text = notebook.read_text()
+    cut = text.index("# %%", text.index('# %% tags=["parameters"]') + 5)
+    notebook.write_text(text[:cut] + LATE.format(mark=str(mark), trigger=trigger) + text[cut:])
+
+
+def _science(rec: dict) -> dict:
+    """What a run computed: its record less the times and where and when it ran."""
+    rec = json.loads(json.dumps(rec))
+    for k in ("wall_seconds", "started", "finished", "seal", "machine", "commit", "code", "fingerprint", "inputs",
+              "upstream", "resources", "goals_by_machine", "params_file"):
+        rec.pop(k, None)
+    drop = ("seconds", "machine", "fps", "ms_per", "trained_here")  # times, and which machine trained a model
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items() if not any(d in k for d in drop)}
+        return [clean(x) for x in v] if isinstance(v, list) else v
+    return clean(rec)
+
+
+def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one_unbroken_run(smoke, root, tmp_path,
+                                                                                               monkeypatch):
+    """a1 and a2 of reach (seed 0), gone from a copy of the smoke results with the
+    models they kept, made again as three bounded invocations, each on a "machine" of
+    its own (an empty cache, a fresh copy of the results the last one left): the
+    first stops in a1's training (its checkpoint kept in the results), the second
+    finishes a1 and stops a2 after two goals, the third finishes a2 from the results'
+    models and goals. Their records are the unbroken smoke run's; nothing finished was
+    computed twice."""
+    from mbold.study import scheduler
+    from mbold.study.machine import label, machine
+
+    study, records, out = smoke
+    picked, results = (["a3_environments", "a1_distance", "a2_mpc"], ["reach"], [0]), tmp_path / "committed"
+    shutil.copytree(out, results / "smoke")
+    for notebook in ("a1_distance", "a2_mpc"):
+        (results / "smoke" / "records" / f"{notebook}-reach-s0.json").unlink()
+        for m in records[notebook, "reach"]["models"]:
+            for gone in (results / "smoke" / m["path"], (results / "smoke" / m["path"]).with_suffix(".json")):
+                gone.unlink(missing_ok=True)
+    _stopping_at(root / "notebooks" / "a1_distance.py", "updates 5 to 6", tmp_path / "a1-stopped")
+    _stopping_at(root / "notebooks" / "a2_mpc.py", "goal 2 of", tmp_path / "a2-stopped")
+    left, got = [], {}
+    for n in range(3):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / f"cache-{n}"))
+        fresh = tmp_path / f"machine-{n}"
+        shutil.copytree(results, fresh)
+        study = Study(root, results=fresh)
+        got.update({r["notebook"]: r for r in study.run("smoke", *picked, progress=False, jobs=2, seconds=3600)})
+        left.append([r.notebook for r in study.left])
+        results = fresh
+        if n == 0:
+            assert list((fresh / "smoke" / "models" / "distances").glob("q-reach-*.checkpoint.pt"))
+    assert left == [["a1_distance", "a2_mpc"], ["a2_mpc"], []]
+    assert set(got) == {"a1_distance", "a2_mpc"}
+    for notebook, rec in got.items():
+        assert _science(rec) == _science(records[notebook, "reach"]), notebook
+    a2 = got["a2_mpc"]  # its goals, played over two invocations, each named by the machine that played it
+    [(played_on, n)] = a2["goals_by_machine"].items()
+    threads = int(scheduler._threads(2))  # what each of two workers computes with
+    assert played_on == label({**machine(), "torch_threads": threads})
+    assert n >= sum(len(r["per_goal"]) for r in a2["runs"].values())
+    # the Q-distance trained once over two machines, the video model once: each kept, read by what came later
+    assert [m["trained_here"] for m in got["a1_distance"]["models"]] == [True]
+    assert {m["path"].split("/")[1]: m["trained_here"] for m in a2["models"]} == {"distances": False, "video": False}
+    assert not list((results / "smoke" / "models").rglob("*.checkpoint.pt"))
+    assert not (results / "smoke" / "progress" / "a2_mpc-reach-s0").exists()
+
+
+def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,
+                                                                                                     capsys):
+    """A copy of the smoke results (as a clone of committed ones): every replayable
+    run's first goals, played again from the models in the results, give their rows
+    exactly (the same machine and compute path). An outcome edited in a record, sealed
+    again as though its run had written it, is reported and fails the command."""
+    from mbold.study import provenance
+    from mbold.study.runner import main
+    from mbold.study.verify import REPLAYS, verify
+
+    results = tmp_path / "results"
+    shutil.copytree(smoke[2], results / "smoke")
+    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):  # reaching's alone: in seconds
+        other.unlink()
+    lines = []
+    replays = verify(Study(results=results), "smoke", goals=1, out=lines.append)
+    assert {r.run.split("-")[0] for r in replays} == set(REPLAYS) and not [s for s in lines if s.startswith("skip")]
+    assert {(r.run, r.evaluation) for r in replays} >= {("a2_mpc-reach-s0", "replan_13"), ("c3_q_policy-reach-s0",
+                                                                                           "mbold_actor")}
+    assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays), lines
+    path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
+    rec = json.loads(path.read_text())
+    rec["runs"]["mbold"]["per_goal"][1]["distance"] += 0.01
+    rec["seal"] = provenance.seal(rec)
+    path.write_text(json.dumps(rec))
+    capsys.readouterr()
+    assert main(["verify", "--preset", "smoke", "--goals", "2", "--notebook", "a2_mpc", "--results", str(results)]) == 1
+    said = capsys.readouterr().out.splitlines()
+    [diff] = [s for s in said if s.startswith("DIFF")]
+    assert diff.startswith("DIFF  a2_mpc-reach-s0 mbold: 1/2 goals exactly as recorded on this path")

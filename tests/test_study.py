@@ -381,11 +381,14 @@ def test_cli_plan_says_why(root, capsys, monkeypatch):
     # what a stopped run kept to resume from
     kept = out / "smoke" / "progress" / "a2_mpc-push-s1"
     kept.mkdir(parents=True)
-    (kept / "key.json").write_text(json.dumps({"machine": {"cpu": "Some CPU"}}))
-    (kept / "mbold-execute6.json").write_text(json.dumps({"what": {}, "entries": [{}, {}, {}]}))
-    (kept / "ceiling.json").write_text(json.dumps({"what": {}, "entries": []}))
+    (kept / "key.json").write_text(json.dumps({"fingerprint": "f"}))
+    rows = [{"row": {"goal": i, "machine": cpu}} for i, cpu in enumerate(["CPU A (cpu, AVX2, float32)"] * 2
+                                                                        + ["CPU B (cpu, AVX512, bfloat16)"])]
+    (kept / "mbold-execute6.3f2a.json").write_text(json.dumps({"what": {}, "entries": rows}))
+    (kept / "ceiling.3f2a.json").write_text(json.dumps({"what": {}, "entries": []}))
     assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
-    assert "todo  a2_mpc-push-s1  (no record; mbold-execute6 3 goals kept on Some CPU)" in capsys.readouterr().out
+    assert ("todo  a2_mpc-push-s1  (no record; mbold-execute6 3 goals played on CPU A (cpu, AVX2, float32); "
+            "CPU B (cpu, AVX512, bfloat16))") in capsys.readouterr().out
 
 
 def test_a_failed_rerun_keeps_the_previous_record(root):

@@ -11,12 +11,18 @@ a script or a test for a block of code::
 CPU). ``progress``: progress bars on stderr. ``models``: a folder where each trained
 model is kept once trained and read from before it is trained again
 (``mbold.learning.train``; the runner's ``results/<preset>/models``), or None (the
-cache alone).
+cache alone). ``deadline``: when the run's time is spent (``time.time()`` seconds, from
+``python -m mbold run --for``), or None: a kept evaluation starts no goal, and training
+no stretch of updates up to its next log row, that it cannot end before it
+(``ensure_time``); what was finished is kept and the next run goes on from there.
+``machine``: what a kept goal's row names as the machine and compute path that played
+it, or None.
 """
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import time
 from dataclasses import dataclass, replace
 
 
@@ -25,6 +31,13 @@ class Context:
     device: str = "auto"
     progress: bool = True
     models: str | None = None
+    deadline: float | None = None
+    machine: str | None = None
+
+
+class OutOfTime(Exception):
+    """What was to start next would not end before the run context's deadline; what
+    was finished before it is kept."""
 
 
 _CURRENT: contextvars.ContextVar[Context] = contextvars.ContextVar("mbold.context", default=Context())
@@ -55,3 +68,16 @@ def using(**changes):
         yield current()
     finally:
         leave(token)
+
+
+def ensure_time(needed: float | None, what: str) -> None:
+    """An ``OutOfTime`` naming ``what`` when the context has a deadline and fewer than
+    ``needed`` seconds are left before it (``needed`` None, not known yet: only once
+    the deadline has passed)."""
+    deadline = current().deadline
+    if deadline is None:
+        return
+    left = deadline - time.time()
+    if left <= 0 or (needed is not None and needed > left):
+        raise OutOfTime(f"{what} would take about {needed or 0:.0f} s and {max(0.0, left):.0f} s are left "
+                        f"before the run's deadline; stopped, what was finished is kept")

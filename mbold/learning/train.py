@@ -7,7 +7,11 @@ A learner has ``update(batch) -> info`` (a flat dict of named floats),
 ``checkpoint_every`` updates (atomically, with the random generators' states, so a
 resumed run continues exactly where the checkpoint was taken), resumes from the
 last checkpoint of an interrupted run, and stops with a clear error as soon as a
-loss or diagnostic is not finite (the last checkpoint stays). An ``evaluate()``
+loss or diagnostic is not finite (the last checkpoint stays). With a deadline in the
+run context (``mbold.core.context``), it starts no stretch of ``log_every`` updates that
+would not end before it (the last stretch's time the estimate): it checkpoints and
+raises ``context.OutOfTime``; ``train`` keeps that checkpoint in the results, where
+any machine goes on from it. An ``evaluate()``
 callback, if given, is called every ``evaluate_every`` updates and its named
 scalars join that update's log row (validation diagnostics along training).
 
@@ -84,16 +88,18 @@ def autocast(precision: str, device: torch.device):
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve(precision, device) == "bfloat16")
 
 
-def cache_key(cfg, dataset, seed: int, device) -> dict:
+def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
     """The cache key of a model trained with the dataclass ``cfg`` on ``dataset``: its
     config, the dataset's key, the seed, and the precision it computes in on
-    ``device``, so that a model trained in bfloat16 is never loaded where ``"auto"``
-    means float32 (another CPU, or ``MBOLD_FLOAT32_AVX2``), nor the other way."""
+    ``device``, so that a model trained in bfloat16 is never loaded from the cache
+    where ``"auto"`` means float32 (another CPU, or ``MBOLD_FLOAT32_AVX2``), nor the
+    other way. ``portable``: the key of the model kept in the results, with the
+    precision as configured: whichever machine trained it, it is the run's model."""
     from dataclasses import asdict
 
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
     if hasattr(cfg, "precision"):
-        key["precision"] = resolve(cfg.precision, device)
+        key["precision"] = cfg.precision if portable else resolve(cfg.precision, device)
     return key
 
 
@@ -208,18 +214,16 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
         log.info("%s: resuming at update %d of %d", desc, start, iterations)
 
     def save(target: Path, iteration: int) -> None:
-        _save({"learner": learner.checkpoint(), "iteration": iteration, "rows": rows,
-               "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-               "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None},
-              target)
-        cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
+        _save_state(target, learner, iteration, rows, rng, log_path)
 
     from tqdm.auto import tqdm
 
+    context.ensure_time(None, f"{desc}: update {start + 1}")  # nothing starts once the deadline has passed
     bar = tqdm(total=iterations, initial=start, desc=desc, unit="upd", disable=not context.current().progress,
                mininterval=5.0)
     sums: dict = {}
     t0 = time.perf_counter() - (rows[-1]["seconds"] if rows else 0.0)
+    stamp = time.perf_counter()
     for it in range(start, iterations):
         info = learner.update(batches(rng))
         stop_unless_finite(info, f"{desc}: ", f"at update {it + 1}", ckpt_path, bar)
@@ -231,6 +235,10 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
             due = evaluate is not None and evaluate_every and (done % evaluate_every == 0 or done == iterations)
             t0 = _log_row(rows, sums, done, (done - 1) % log_every + 1, t0, evaluate if due else None)
             sums = {}
+            stamp, took = time.perf_counter(), time.perf_counter() - stamp  # the last rows' updates, evaluation included
+            if done < iterations:
+                _in_time(took, f"{desc}: updates {done + 1} to {min(done + log_every, iterations)}",
+                         lambda: (bar.close(), save(ckpt_path, done)))
         if done % checkpoint_every == 0 and done < iterations:
             save(ckpt_path, done)
     bar.close()
@@ -239,11 +247,30 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
     return _measured(learner, desc, config, pd.DataFrame(rows), trained=True)
 
 
+def _save_state(target: Path, learner, iteration: int, rows: list, rng: np.random.Generator, log_path: Path) -> None:
+    """The learner's checkpoint at ``iteration`` with the log so far and every random
+    generator's state (``fit`` resumes from it exactly), and the log as CSV."""
+    _save({"learner": learner.checkpoint(), "iteration": iteration, "rows": rows,
+           "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+           "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}, target)
+    cache.atomic_write_text(log_path, pd.DataFrame(rows).to_csv(index=False))
+
+
 def _measured(learner, desc: str, config, log: pd.DataFrame, trained: bool) -> pd.DataFrame:
     """``log``, once ``measure`` has reported what ``learner`` cost, in its own units."""
     measure(desc, config, getattr(learner, "count", "iterations"), log, trained_parameters(learner), trained,
             column=getattr(learner, "column", "update"))
     return log
+
+
+def _in_time(seconds: float, what: str, stop: Callable[[], object]) -> None:
+    """``context.ensure_time``, with ``stop()`` (the bar closed, a checkpoint saved) before
+    its ``OutOfTime`` goes on."""
+    try:
+        context.ensure_time(seconds, what)
+    except context.OutOfTime:
+        stop()
+        raise
 
 
 def _check_counts(iterations: int, log_every: int, checkpoint_every: int, evaluate_every: int) -> None:
@@ -374,25 +401,50 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device())
     module, desc = code or type(learner).__module__, f"{desc} {dataset.task} s{seed}"
-    kept = kept_path(folder(kind, name, cfg, dataset, seed, module, key, make=False)) \
+    kept = kept_path(folder(kind, name, cfg, dataset, seed, module, key, make=False, portable=True)) \
         if hasattr(learner, "weights") else None
     if kept is not None and kept.exists():  # trained before, here or elsewhere: the results' model is the one
         return learner.eval(), read_kept(learner, kept, desc, cfg)
     run_dir = folder(kind, name, cfg, dataset, seed, module, key)
     cached = (run_dir / "model.pt").exists()
-    log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
-              checkpoint_every=checkpoint_every, desc=desc, config=cfg,
-              evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+    carried = kept.with_suffix(".checkpoint.pt") if kept is not None else None
+    if carried is not None:
+        _take_later(carried, run_dir / "checkpoint.pt", learner.device, finished=cached)
+    try:
+        log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
+                  checkpoint_every=checkpoint_every, desc=desc, config=cfg,
+                  evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+    except context.OutOfTime:
+        if carried is not None and (run_dir / "checkpoint.pt").exists():  # goes on from there, on any machine
+            cache.atomic_write_bytes(carried, (run_dir / "checkpoint.pt").read_bytes())
+        raise
     if kept is not None:
         keep(learner, kept, log, cfg, desc, trained=not cached)
+        carried.unlink(missing_ok=True)
     return learner.eval(), log
 
 
+def _take_later(carried: Path, local: Path, map_location, finished: bool) -> None:
+    """The checkpoint a run stopped by its deadline left in the results (``carried``)
+    copied over this machine's cache checkpoint (``local``) when it is further on
+    (or there is none here), so that training goes on where it stopped, wherever that
+    was; nothing when the cache holds the finished model."""
+    if finished or not carried.exists():
+        return
+    theirs = _load(carried, map_location)
+    ours = _load(local, map_location) if local.exists() else None
+    if theirs is not None and (ours is None or theirs["iteration"] > ours["iteration"]):
+        log.info("%s: going on from the checkpoint kept in the results at update %d", local.parent.name,
+                 theirs["iteration"])
+        cache.atomic_write_bytes(local, carried.read_bytes())
+
+
 def folder(kind: str, name: str, cfg, dataset, seed: int, module: str, key: dict | None = None,
-           make: bool = True) -> Path:
+           make: bool = True, portable: bool = False) -> Path:
     """The cache folder ``train`` trains in for these arguments, ``module`` the
-    learner's (with ``make=False`` only its path, nothing created)."""
-    full = {**cache_key(cfg, dataset, seed, device()), **(key or {})}
+    learner's (with ``make=False`` only its path, nothing created; ``portable``: the
+    name its model is kept under in the results, ``cache_key``)."""
+    full = {**cache_key(cfg, dataset, seed, device(), portable), **(key or {})}
     return (cache.path if make else cache.folder)(kind, f"{name}-{dataset.task}", full, code=module)
 
 

@@ -3,14 +3,17 @@ preset and those the runner injects, then its record checked (no NaN), completed
 with what identifies the run (parameters, inputs, code, commit, machine, times),
 sealed and put in place atomically. The executed notebook is kept either way
 (``.failed.ipynb`` when the run failed). What a stopped run had finished (its
-evaluations' kept goals, ``mbold.study.records.progress_dir``) is resumed by the next run
-of the same fingerprint and upstream on the same kind of machine, and cleared
-otherwise.
+evaluations' kept goals, ``mbold.study.records.progress_dir``, each row naming the machine
+that played it) is resumed by the next run of the same fingerprint and upstream, on
+any machine, and cleared otherwise. A run given a deadline (``MBOLD_DEADLINE`` in its
+kernel, ``mbold.core.context``) that stops at it raises ``Stopped``.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -22,10 +25,16 @@ from mbold.study.presets import Run, StudyError
 from mbold.study.records import Records, progress_dir, read_json
 
 
-def execute(records: Records, run: Run, progress: bool = True, upstream: list[Run] = ()) -> dict:
+class Stopped(StudyError):
+    """A run stopped at its deadline, what it finished kept to go on from."""
+
+
+def execute(records: Records, run: Run, progress: bool = True, upstream: list[Run] = (),
+            deadline: float | None = None) -> dict:
     """Run one notebook into ``records``' results folder; its record lands only if it
     finishes (the previous one stays until then). ``upstream``: the runs it depends
-    on, whose fingerprints the record keeps."""
+    on, whose fingerprints the record keeps; ``deadline`` (``time.time()`` seconds):
+    when the run stops starting goals and training (``Stopped``)."""
     from mbold.study.machine import machine  # torch and MuJoCo load only for a run, not for `plan`
 
     nb_path, final_path = records.paths(run)
@@ -41,9 +50,10 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     code, commit = run.code(source_text), provenance.commit(records.root)
     progress_folder = progress_dir(records.results / run.preset, run.stem)
     here = machine()
-    resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen, "machine": kind(here)})
+    resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen})
     start = time.time()
-    record, bad = _papermill(run.notebook, source_text, params, nb_path, rec_path, records, progress)
+    record, bad = _until(deadline, run, records, lambda: _papermill(run.notebook, source_text, params, nb_path,
+                                                                    rec_path, records, progress))
     if record is None:
         raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
     if bad:
@@ -60,6 +70,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
         rec_path.replace(kept)
         raise StudyError(f"{run.stem}: {e}; not recorded (kept as {kept}), the previous record stays") from None
     nb_path.with_suffix(".failed.ipynb").unlink(missing_ok=True)
+    record.update(goals_by_machine=played_on(progress_folder))
     record.update(notebook=run.notebook, task=run.task, seed=run.seed, preset=run.preset, machine=here,
                   params=run.params, params_file=str(run.params_file.relative_to(records.root)),
                   inputs=run.inputs(source_text), code=code, commit=commit,
@@ -108,12 +119,45 @@ def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_pat
     return record, bad
 
 
-def kind(machine: dict) -> dict:
-    """What of ``mbold.study.machine.machine()`` decides a run's numbers: a run resumes only
-    on a machine that agrees on all of it (the same seed trains another model in
-    another precision, or with another number of threads)."""
-    return {k: machine[k] for k in ("cpu", "device", "auto_precision", "float32_avx2", "torch_threads", "torch",
-                                    "mujoco", "numpy")}
+def played_on(folder: Path) -> dict:
+    """How many kept goals of a run's evaluations (its progress ``folder``) each
+    machine played, by the machine and compute path its rows name."""
+    from collections import Counter
+
+    seen = Counter(e.get("row", {}).get("machine", "not named") for p in sorted(folder.glob("*.json")) if p.name != "key.json"
+                   for e in (read_json(p) or {}).get("entries", ()))
+    return dict(sorted(seen.items()))
+
+
+def _until(deadline: float | None, run: Run, records: Records, papermill):
+    """``papermill()`` with ``deadline`` given to its kernel (``_deadline``); a notebook
+    stopped by it (``context.OutOfTime``) is ``Stopped``, saying what it kept, its
+    executed notebook not kept as failed."""
+    start = time.time()
+    try:
+        with _deadline(deadline):
+            return papermill()
+    except Exception as e:
+        if getattr(e, "ename", None) != "OutOfTime":  # papermill's error names the notebook's exception
+            raise
+        records.paths(run)[0].with_suffix(".failed.ipynb").unlink(missing_ok=True)
+        kept = records.kept(run)
+        raise Stopped(f"{run.stem}: stopped at the deadline after {(time.time() - start) / 60:.0f} min "
+                      f"({e.evalue})" + (f"; kept {kept}" if kept else "")) from None
+
+
+@contextlib.contextmanager
+def _deadline(deadline: float | None):
+    """Within: ``MBOLD_DEADLINE`` set to ``deadline`` for the kernels started (unset for None)."""
+    before = os.environ.pop("MBOLD_DEADLINE", None)
+    if deadline is not None:
+        os.environ["MBOLD_DEADLINE"] = repr(float(deadline))
+    try:
+        yield
+    finally:
+        os.environ.pop("MBOLD_DEADLINE", None)
+        if before is not None:
+            os.environ["MBOLD_DEADLINE"] = before
 
 
 def resumable(folder: Path, key: dict) -> None:

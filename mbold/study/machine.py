@@ -71,6 +71,13 @@ def machine() -> dict:
             "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
 
 
+def label(m: dict) -> str:
+    """A machine and its compute path in a few words, as a kept goal's row names
+    them: ``AMD EPYC 9R14 (cpu, AVX512, bfloat16, 1 thread)``."""
+    n = m["torch_threads"]
+    return f"{m['cpu']} ({m['device']}, {m['aten_capability']}, {m['auto_precision']}, {n} thread{'s' * (n != 1)})"
+
+
 def main() -> int:
     """``python -m mbold.system``: whether offscreen rendering works, and ``machine()``."""
     problem = check()

@@ -76,17 +76,16 @@ class Records:
 
     def kept(self, run: Run) -> str:
         """What a stopped run of ``run`` has kept to resume from (``mbold.study.execution``),
-        in words: each evaluation's finished goals and the machine they were played on;
+        in words: each evaluation's finished goals and the machines they were played on;
         "" when nothing is kept."""
         folder = progress_dir(self.results / run.preset, run.stem)
-        key = read_json(folder / "key.json") or {}
-        counts = {p.stem: len((read_json(p) or {}).get("entries", ())) for p in sorted(folder.glob("*.json"))
-                  if p.name != "key.json"}
-        counts = {k: n for k, n in counts.items() if n}
-        if not counts:
+        entries = {p.name.split(".")[0]: (read_json(p) or {}).get("entries", ()) for p in sorted(folder.glob("*.json"))
+                   if p.name != "key.json"}
+        entries = {k: e for k, e in entries.items() if e}
+        if not entries:
             return ""
-        return (", ".join(f"{k} {n} goals" for k, n in counts.items())
-                + f" kept on {(key.get('machine') or {}).get('cpu', 'an unknown machine')}")
+        machines = sorted({e.get("row", {}).get("machine", "an unnamed machine") for es in entries.values() for e in es})
+        return ", ".join(f"{k} {len(e)} goals" for k, e in entries.items()) + f" played on {'; '.join(machines)}"
 
     def earlier(self, run: Run, any_seed: bool = False):
         """The records of ``run`` there are, up to date or not: this folder's, then the

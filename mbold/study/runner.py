@@ -1,8 +1,9 @@
 """The study's runner: presets of parameter files, executed notebooks, records.
 
     python -m mbold run --preset cpu [--notebook NAME ...] [--tasks T ...] [--seeds S ...] [--force]
-                        [--jobs N | --scheduler ADDRESS] [--results DIR] [--yes]
+                        [--jobs N | --scheduler ADDRESS] [--results DIR] [--yes] [--for 2h20m]
     python -m mbold plan --preset cpu [--results DIR]
+    python -m mbold verify --preset cpu [--goals 3] [--notebook NAME ...] [--results DIR]   (mbold.study.verify)
 
 For each run of a preset (``mbold.study.presets``: one per notebook, task and seed) the
 runner executes ``notebooks/<name>.py`` with papermill (``mbold.study.execution``) and writes
@@ -17,7 +18,16 @@ folder and the cache can be written to and estimates what the runs need
 runs it reads have finished. One runner at a time works on a results folder and on
 a cache (a file lock on each; a second runner waits, saying which lock it waits for).
 Large artifacts live in the cache (``mbold.core.cache``), so a rerun reuses what earlier
-runs computed.
+runs computed; what outlives the machine lives in the results: the trained models
+(``results/<preset>/models``) and a stopped run's finished goals
+(``results/<preset>/progress``), from which any machine goes on.
+
+``--for 2h20m`` bounds an invocation: no run starts in its last two minutes, no kept
+goal and no stretch of training that would not end in time starts (``mbold.core.context``),
+a training stopped by it leaves its checkpoint in the results; the runner then says
+what it kept and what is left, and exits with ``EXIT_MORE`` (75) until an invocation
+finds the selection done (0). The same command, run again here or on another machine
+with the same results, goes on.
 """
 from __future__ import annotations
 
@@ -25,18 +35,20 @@ import argparse
 import functools
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from mbold.core import cache
 from mbold.envs import TASKS
 from mbold.study import budget, scheduler as dask_runs
 from mbold.study.scheduler import NoCluster
-from mbold.study.execution import execute
+from mbold.study.execution import Stopped, execute
 from mbold.study.presets import NOTEBOOK, NOTEBOOKS, Presets, Run, StudyError
 from mbold.study.records import Records, RunnerLog
 
 ROOT = Path(__file__).resolve().parents[2]
 STATUS_EVERY = 600  # seconds between the parallel runner's lines on what is running
+EXIT_MORE = 75  # sysexits' EX_TEMPFAIL: a bounded invocation stopped with runs left to do; run it again
 
 
 class Study:
@@ -73,7 +85,8 @@ class Study:
 
     # --- running ------------------------------------------------------------------
     def run(self, preset: str, notebooks=None, tasks=None, seeds=None, force: bool = False,
-            progress: bool = True, jobs: int = 1, scheduler: str | None = None, yes: bool = False) -> list[dict]:
+            progress: bool = True, jobs: int = 1, scheduler: str | None = None, yes: bool = False,
+            seconds: float | None = None) -> list[dict]:
         """Execute the selection's runs that are not up to date on Dask
         (``mbold.study.scheduler``): a local cluster of ``jobs`` workers, or the cluster of
         ``scheduler``. A run starts once the runs it reads (``READS``) of its task and
@@ -83,35 +96,61 @@ class Study:
         run's dependants do not run; the others do, then the first error is raised.
         Before any run starts, what the runs to do need is estimated (``mbold.study.budget``):
         more disk or memory than there is is refused, more than ``budget.MAX_HOURS``
-        needs ``yes``.
+        needs ``yes`` unless the invocation is bounded by ``seconds`` (``--for``).
         """
         if type(jobs) is not int or jobs < 1:
             raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
+        if seconds is not None and seconds <= 0:
+            raise StudyError(f"--for must be a positive time, got {seconds!r} seconds")
+        deadline = time.time() + seconds if seconds is not None else None
         runs = self.plan(preset, notebooks, tasks, seeds)
         self.check_folders(preset)
         with self.locks(preset):
-            return self._run(preset, runs, force, progress, jobs, scheduler, yes)
+            return self._run(preset, runs, force, progress, jobs, scheduler, yes, deadline)
 
     def _run(self, preset: str, runs: list, force: bool, progress: bool, jobs: int,
-             scheduler: str | None, yes: bool = False) -> list[dict]:
+             scheduler: str | None, yes: bool = False, deadline: float | None = None) -> list[dict]:
         full = self.plan(preset)
         state = self.status(full)
         todo = [r for r in runs if force or state[r.stem]]
-        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
-              + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         RunnerLog.load(self.results / preset / "runner.json")  # an unreadable log is named even with nothing to do
         if not todo:
+            print(f"preset {preset}: all {len(runs)} runs are up to date; replay a few goals of each from the "
+                  f"models in the results with `python -m mbold verify --preset {preset}`, or make them again from "
+                  f"nothing with `python -m mbold run --preset {preset} --results <another folder>`", flush=True)
             return []
-        est = budget.check(self, todo, jobs, confirmed=yes)
+        print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
+              + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
+        est = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
         reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
-        task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads)
+        task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline)
         log = RunnerLog(self.results / preset / "runner.json", jobs)
         try:
-            return dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler,
-                                       STATUS_EVERY, on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device})
+            done = dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler, STATUS_EVERY,
+                                       on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device},
+                                       deadline=deadline)
         finally:
             log.beat()
+        if deadline is not None:
+            self.left = self.report_left(preset, runs, jobs)
+        return done
+
+    left: list = []  # the runs of the selection a bounded invocation left to do
+
+    def report_left(self, preset: str, runs: list, jobs: int) -> list[Run]:
+        """What a bounded invocation leaves of ``runs``, said: the runs to do, what each
+        stopped one kept, the time they should take, and how to go on."""
+        state = self.status(self.plan(preset))
+        left = [r for r in runs if state[r.stem]]
+        if not left:
+            print(f"preset {preset}: every run of the selection is done", flush=True)
+            return []
+        kept = [f"  {r.stem}: {k}" for r in left if (k := self.records.kept(r))]
+        print(f"preset {preset}: stopped at the time bound with {len(left)} runs to do; "
+              f"{budget.estimate(self, left, jobs).line()}", *kept,
+              "run the same command again, here or on any machine with these results, to go on", sep="\n", flush=True)
+        return left
 
     def check_folders(self, preset: str) -> None:
         """The results folder and the cache are folders this process can write to."""
@@ -147,15 +186,45 @@ class Study:
         return stack
 
 
-def _execute(root: Path, results: Path, progress: bool, reads: dict, run: Run) -> dict:
-    """A Dask worker's task: one run, its output streamed when ``progress``."""
+def _execute(root: Path, results: Path, progress: bool, reads: dict, deadline: float | None, run: Run) -> dict:
+    """A Dask worker's task: one run, its output streamed when ``progress``; a run
+    stopped at the ``deadline`` returns ``{"stopped": why}``."""
     if progress:
         import logging
 
         logging.basicConfig(level=logging.INFO, format="%(message)s")
         for noisy in ("traitlets", "asyncio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.ERROR)
-    return execute(Records(results, root), run, progress, reads[run.stem])
+    try:
+        return execute(Records(results, root), run, progress, reads[run.stem], deadline)
+    except Stopped as e:
+        return {"stopped": str(e)}
+
+
+def duration(text: str) -> float:
+    """Seconds of a duration such as ``2h20m``, ``90m``, ``1h``, ``45s`` or ``3600``."""
+    import re
+
+    m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*", text)
+    if not text.strip() or m is None or not any(m.groups()):
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (write it as 2h20m, 90m, 45s or 3600)")
+    h, mins, secs = (float(g) if g else 0.0 for g in m.groups())
+    return h * 3600 + mins * 60 + secs
+
+
+def plan(study: Study, preset: str) -> int:
+    """``python -m mbold plan``: each run of ``preset``, done or to do and why, with what
+    a stopped run kept, and the time the runs to do should take."""
+    runs = study.plan(preset)
+    state = study.status(runs)
+    for run in runs:
+        why, kept = state[run.stem], study.records.kept(run)
+        print(f"done  {run.stem}" if not why else f"todo  {run.stem}  ({why}{'; ' + kept if kept else ''})")
+    todo = [r for r in runs if state[r.stem]]
+    if todo:
+        est = budget.estimate(study, todo, jobs=1)
+        print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
+    return 0
 
 
 def main(argv=None) -> int:
@@ -175,9 +244,19 @@ def main(argv=None) -> int:
                                        "(every worker must see this checkout, --results and MBOLD_CACHE)")
     r.add_argument("--yes", action="store_true",
                    help="go on when the runs to do should take longer than the runner's limit (mbold.study.budget)")
+    r.add_argument("--for", dest="bound", type=duration, metavar="TIME",
+                   help="stop starting goals, training and runs so as to end within TIME (2h20m, 90m): what "
+                        f"is finished is kept in the results; exits {EXIT_MORE} while runs are left, so that the "
+                        "same command, run again anywhere with these results, goes on")
     p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--results", help="results folder (default: results/ of the checkout)")
+    v = sub.add_parser("verify", help="play the first goals of the recorded planner and controller runs again from "
+                                      "the models in the results, and compare each outcome with its record")
+    v.add_argument("--preset", default="cpu")
+    v.add_argument("--goals", type=int, default=3, help="goals replayed per evaluation (default 3)")
+    v.add_argument("--notebook", nargs="+", help="only these notebooks (default: every one it can replay)")
+    v.add_argument("--results", help="results folder (default: results/ of the checkout)")
     args = ap.parse_args(argv)
     import logging
 
@@ -185,20 +264,18 @@ def main(argv=None) -> int:
     for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh"):
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
+        if args.command == "verify":
+            from mbold.study.verify import verify
+
+            replays = verify(Study(results=args.results), args.preset, args.goals, args.notebook)
+            return 1 if any(r.exact()[0] != r.exact()[1] for r in replays) else 0
         if args.command == "plan":
-            study = Study(results=args.results)
-            runs = study.plan(args.preset)
-            state = study.status(runs)
-            for run in runs:
-                why, kept = state[run.stem], study.records.kept(run)
-                print(f"done  {run.stem}" if not why else f"todo  {run.stem}  ({why}{'; ' + kept if kept else ''})")
-            todo = [r for r in runs if state[r.stem]]
-            if todo:
-                est = budget.estimate(study, todo, jobs=1)
-                print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
-            return 0
-        Study(results=args.results).run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
-                                        jobs=args.jobs, scheduler=args.scheduler, yes=args.yes)
+            return plan(Study(results=args.results), args.preset)
+        study = Study(results=args.results)
+        study.run(args.preset, args.notebook, args.tasks, args.seeds, args.force,
+                  jobs=args.jobs, scheduler=args.scheduler, yes=args.yes, seconds=args.bound)
+        if study.left:
+            return EXIT_MORE
     except (StudyError, NoCluster) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

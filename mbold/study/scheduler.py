@@ -17,6 +17,10 @@ thread is free, executed on Dask workers.
 - Among the runs ready, the one of highest priority starts first: the run on the
   longest remaining path of work through the runs that read it, in the seconds the
   runner expects of each (``fill``).
+- Runs carry no Dask dependencies: Dask places a task next to its dependencies'
+  results, so an hours-long run would hold every run that reads the same upstream
+  in its worker's queue while the other workers idle (its work stealing does not
+  move them: tasks of unknown duration look short).
 - The scheduler is given the plan (the runs, what each waits for, their expected
   seconds, the task a worker runs) and knows nothing else of the study.
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
@@ -27,6 +31,9 @@ thread is free, executed on Dask workers.
   recorded twice.
 - A failed run's dependants do not run; the other chains go on, and the first
   error is raised at the end.
+- With a ``deadline``, no run starts within ``START_SECONDS`` of it; a run that
+  stopped at it (its task returns ``{"stopped": why}``) is not an error, and what
+  reads it waits for the next invocation.
 - Dask's own logs (its scheduler, nannies and workers) are kept at warning level, so
   that what a run prints is the study's; ``MBOLD_DASK_LOG=info`` (or any level
   name) shows them.
@@ -45,6 +52,7 @@ TICK = 5.0  # seconds between looks at what the cluster is doing
 LOOPBACK = "127.0.0.1"  # where a local cluster listens (scheduler, workers, dashboard)
 CONNECT_SECONDS = 30.0  # how long a given scheduler has to answer
 WORKER_SECONDS = 60.0  # and then to have a worker
+START_SECONDS = 120.0  # no run starts closer than this to a deadline: its kernel, data and models take that to load
 # Dask's settings for the runner's clusters (``client`` says why)
 CONFIG = {"distributed.scheduler.worker-saturation": 1.0, "distributed.nanny.pre-spawn-environ": {},
           "distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
@@ -211,23 +219,20 @@ def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int) -> list
 
 
 def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, scheduler: str | None = None,
-              status_every: float = 600.0, on_device: set = frozenset()) -> list[dict]:
+              status_every: float = 600.0, on_device: set = frozenset(), deadline: float | None = None) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
     not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
-    (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the runs that compute on a device.
-
+    (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the runs that compute on a device;
+    ``deadline`` (``time.time()`` seconds): no run starts within ``START_SECONDS`` of it.
     A run is handed to Dask once the runs it reads have finished and a worker thread
-    is free, the ready run of highest priority first. Runs carry no Dask
-    dependencies: Dask places a task next to its dependencies' results, so an
-    hours-long run would hold every run that reads the same upstream in its
-    worker's queue while the other workers idle (its work stealing does not move
-    them: tasks of unknown duration look short)."""
+    is free, the ready run of highest priority first (no Dask dependencies: see the
+    module's docstring)."""
     from distributed import wait
 
-    records, failed, done = [], {}, set()
+    records, failed, done, halted = [], {}, set(), {}
     took = dict(expected)  # the expected seconds, each replaced by the wall time once its run ends
     with client(jobs, scheduler) as c:
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
@@ -237,7 +242,8 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
         waiting, futures, by_key = list(todo), {}, {}
         started, shown, beat = {}, time.time(), time.time()
         while len(done) < len(todo):
-            _drop_behind_failures(waiting, ups, failed, done)
+            _drop_behind_failures(waiting, ups, failed, done, halted)
+            waiting = _unless_late(waiting, deadline, done, halted)
             in_flight = sum(stem not in done for stem in futures)
             ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight)
             for run in ready:
@@ -250,8 +256,8 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
             finished = [r for r in todo if r.stem in futures and r.stem not in done and futures[r.stem].done()]
             for run in finished:
                 done.add(run.stem)
-                _collect(run, futures[run.stem], records, failed, log, took)
-                if run.stem not in failed:
+                _collect(run, futures[run.stem], records, failed, log, took, halted)
+                if run.stem not in failed and run.stem not in halted:
                     print(f"[{len(records)}/{len(todo)}] {run.stem} done in {took[run.stem]:.0f} s; "
                           f"{time_left(todo, done, took, jobs)}", flush=True)
             running = [f for stem, f in futures.items() if stem not in done]
@@ -272,6 +278,17 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     return records
 
 
+def _unless_late(waiting: list, deadline: float | None, done: set, halted: dict) -> list:
+    """``waiting``, or none of it within ``START_SECONDS`` of the ``deadline``: each
+    counted done and ``halted``, not started."""
+    if deadline is None or time.time() <= deadline - START_SECONDS:
+        return waiting
+    for run in waiting:
+        done.add(run.stem)
+        halted[run.stem] = "not started: the time is spent"
+    return []
+
+
 def _note_started(c, by_key: dict, started: dict, total: int) -> None:
     """Say each run a worker has begun computing since the last look, once, and when."""
     for key, worker in _executing(c).items():
@@ -288,25 +305,34 @@ def _show_running(started: dict, done: set) -> None:
         print("running: " + ", ".join(f"{s} ({(now - started[s]) / 60:.0f} min)" for s in going), flush=True)
 
 
-def _drop_behind_failures(waiting: list, ups: dict, failed: dict, done: set) -> None:
+def _drop_behind_failures(waiting: list, ups: dict, failed: dict, done: set, halted: dict) -> None:
     """Take the runs of ``waiting`` whose upstream run failed off it, each counted done
-    and failed with a line saying why: they are not run."""
-    for run in [r for r in waiting if any(u.stem in failed for u in ups[r.stem])]:
+    and failed with a line saying why: they are not run. Those whose upstream run
+    stopped at the deadline (``halted``) are not run either, and are no error."""
+    for run in [r for r in waiting if any(u.stem in failed or u.stem in halted for u in ups[r.stem])]:
         waiting.remove(run)
         done.add(run.stem)
-        because = next(u.stem for u in ups[run.stem] if u.stem in failed)
+        because = next(u.stem for u in ups[run.stem] if u.stem in failed or u.stem in halted)
+        if because in halted:
+            halted[run.stem] = f"not started: {because} stopped at the deadline"
+            continue
         failed[run.stem] = RuntimeError(f"{run.stem} not run: {because} failed")
         print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
 
 
-def _collect(run, fut, records: list, failed: dict, log, took: dict) -> None:
+def _collect(run, fut, records: list, failed: dict, log, took: dict, halted: dict) -> None:
     """The outcome of ``run``'s finished future: its record appended to ``records`` (its
-    wall time logged and put in ``took``), or its error in ``failed``, said."""
+    wall time logged and put in ``took``), its error in ``failed``, or why it stopped
+    at the deadline in ``halted``, said."""
     if fut.status != "finished":
         failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(f"{run.stem}: {fut.status}")
         print(f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
         return
     rec = fut.result()
+    if "stopped" in rec:
+        halted[run.stem] = rec["stopped"]
+        print(rec["stopped"], flush=True)
+        return
     records.append(rec)
     log.done(run.stem, rec["wall_seconds"])
     took[run.stem] = rec["wall_seconds"]

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
 import weakref
 from pathlib import Path
 
 from mbold.analysis import compare
-from mbold.core import context, settings
+from mbold.core import cache, context, settings
 from mbold.data.dataset import collect
 from mbold.data.testgoals import load_or_make
 from mbold.distances import diagnostics
@@ -29,7 +30,7 @@ from mbold.evaluate import summarise
 from mbold.learning import train
 from mbold.planning import video
 from mbold.planning.cem import CEMConfig, run_on_goals
-from mbold.study import presets, records
+from mbold.study import machine, presets, records
 from mbold.study.manifest import NOTEBOOK, SHARED
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,7 +49,8 @@ class Session:
         self.device = study.get("device", "auto")  # what the science computes on, while the session is open
         # a run of the runner keeps its trained models in the results, where any machine reads them
         self.models_dir = f"{self.results_dir}/models" if record_path else None
-        self._context = context.enter(device=self.device, models=self.models_dir)
+        self._context = context.enter(device=self.device, models=self.models_dir, deadline=deadline(),
+                                      machine=machine.label(machine.machine()) if record_path else None)
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
         # built now, so that a wrong setting stops the first cell
@@ -85,8 +87,19 @@ class Session:
     def progress(self, name: str) -> Path | None:
         """The file that keeps the finished goals of this run's evaluation ``name``
         (``mbold.evaluate.evaluate``'s ``resume``), so that a stopped run goes on where
-        it stopped; None when no runner runs the notebook (no record is asked for)."""
-        return records.progress_dir(self.results_dir, self.stem) / f"{name}.json" if self.record_path else None
+        it stopped, on any machine; None when no runner runs the notebook (no record is
+        asked for). Its name holds the digest of the models the run has kept or read
+        so far: goals played with other models (one trained again) are not resumed."""
+        if not self.record_path:
+            return None
+        folder = records.progress_dir(self.results_dir, self.stem)
+        target = folder / f"{name}.{cache.digest(sorted(m['sha256'] for m in self.kept.models))}.json"
+        for other in folder.glob(f"{name}.*.json"):
+            if other != target:
+                logging.getLogger("mbold").info("%s: played with other models; starting %s from the first goal",
+                                                other, name)
+                other.unlink()
+        return target
 
     def read(self, notebook: str, seed: int | None = None) -> dict:
         """The record of another notebook's run of this task and seed (or ``seed``),
@@ -219,6 +232,16 @@ def _relative(path: str, results_dir: str) -> str:
         return str(Path(path).resolve().relative_to(Path(results_dir).resolve()))
     except ValueError:
         return path
+
+
+def deadline() -> float | None:
+    """When the run's time is spent, as the runner says in ``MBOLD_DEADLINE``
+    (``time.time()`` seconds), or None."""
+    value = os.environ.get("MBOLD_DEADLINE")
+    try:
+        return float(value) if value else None
+    except ValueError:
+        raise ValueError(f"MBOLD_DEADLINE must be a time in seconds since the epoch, got {value!r}") from None
 
 
 def resources(learners: list[dict]) -> dict:

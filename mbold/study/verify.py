@@ -1,0 +1,242 @@
+"""Replaying committed goals: do the committed models, planning again here, give the
+outcomes the records hold?
+
+    python -m mbold verify --preset cpu --goals 3 [--results DIR]
+
+For each record of the results folder whose runs ``REPLAYS`` can rebuild (a2's MBOLD
+and its replanning ablation, b5's Visual Foresight, a3's reference controllers, b3's
+GCBC, C.1's and C.2's distances planned with, C.3's Q-policy and MBOLD's actor), the
+controllers are built again from the record and the models it lists, read from
+``results/<preset>/models`` and checked by their SHA-256 (no dataset is read and
+nothing is trained), and play the record's first ``goals`` test goals with the
+torch threads the record's rows name. A goal whose row names this machine's compute
+path (``mbold.study.machine.label``: device, kernels, precision, threads) must give
+its row exactly; a goal played on another path, or on one its row does not name,
+counts towards an agreement rate of the outcomes (success or not). Not replayed:
+RIG (b1: its policy is Stable-Baselines3's, rebuilt with its environment), Dreamer
+(b2: its model is not kept), SoRB (b4: its graph is drawn from the dataset) and the
+Q-distance variants of a1_ablations.
+"""
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mbold.study import records as records_
+from mbold.study.presets import StudyError
+
+
+@dataclass
+class Replayed:
+    """One evaluation of one run replayed: its goals' rows as recorded and as played here."""
+
+    run: str
+    evaluation: str
+    recorded: list
+    played: list = field(default_factory=list)
+    here: str = ""
+
+    def same_path(self, row: dict) -> bool:
+        return path_of(row.get("machine", "")) == path_of(self.here)
+
+    def exact(self) -> tuple[int, int]:
+        """(goals whose row is given exactly, goals on this machine's path)."""
+        pairs = [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r)]
+        return sum(_outcome(r) == _outcome(p) for r, p in pairs), len(pairs)
+
+    def agree(self) -> tuple[int, int]:
+        """(goals of another path with the recorded success, goals of another path)."""
+        pairs = [(r, p) for r, p in zip(self.recorded, self.played) if not self.same_path(r)]
+        return sum(r["success"] == p["success"] for r, p in pairs), len(pairs)
+
+    def line(self) -> str:
+        (same, on), (agreed, off) = self.exact(), self.agree()
+        parts = ([f"{same}/{on} goals exactly as recorded on this path"] if on else []) + (
+            [f"success as recorded on {agreed}/{off} goals of {_paths(self.recorded[:len(self.played)], self)}"]
+            if off else [])
+        return f"{'ok  ' if same == on else 'DIFF'}  {self.run} {self.evaluation}: " + "; ".join(parts)
+
+
+def path_of(label: str) -> str:
+    """The compute path of a machine's label: what its parentheses hold."""
+    m = re.search(r"\((.*)\)\s*$", label or "")
+    return m.group(1) if m else ""
+
+
+def _paths(rows: list, replay: Replayed) -> str:
+    seen = sorted({path_of(r.get("machine", "")) or "a path not named" for r in rows if not replay.same_path(r)})
+    return "another path (" + "; ".join(seen) + ")"
+
+
+def _outcome(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k != "machine"}
+
+
+def _threads(rows: list) -> int | None:
+    """The torch threads the rows' compute path names, where they all name the same."""
+    seen = {m.group(1) for r in rows if (m := re.search(r"(\d+) threads?\)\s*$", r.get("machine", "")))}
+    return int(seen.pop()) if len(seen) == 1 else None
+
+
+class Models:
+    """The models a preset's records list, read from its results folder by their SHA-256."""
+
+    def __init__(self, results: Path, preset: str):
+        self.folder, self.preset = Path(results) / preset, preset
+
+    def record(self, notebook: str, task: str, seed: int) -> dict:
+        return records_.read_record(self.folder, notebook, task, seed)
+
+    def read(self, record: dict, prefix: str, learner, cfg):
+        """``learner`` with the weights of the model under ``prefix`` that ``record`` lists."""
+        from mbold.learning import train
+
+        listed = [m for m in record.get("models", ()) if m["path"].startswith(prefix)]
+        if len(listed) != 1:
+            raise StudyError(f"{records_.of(record)}: its record lists {len(listed)} models under {prefix}, not one; "
+                             f"a record of older code (before models were kept) cannot be replayed: run it again")
+        records_.check_models(self.folder, {**record, "models": listed})
+        quiet = [(lg, lg.level) for lg in (train.COSTS, train.MODELS)]  # what was read is said by the replay's lines
+        for lg, _ in quiet:
+            lg.setLevel(logging.WARNING)
+        try:
+            train.read_kept(learner, self.folder / listed[0]["path"], Path(listed[0]["path"]).stem, cfg)
+        finally:
+            for lg, level in quiet:
+                lg.setLevel(level)
+        return learner.eval()
+
+    def video(self, a2: dict):
+        from mbold.planning import video
+
+        cfg = video.VideoConfig(**a2["video"]["config"])
+        return self.read(a2, "models/video/", video.VideoLearner(cfg, _device()), cfg)
+
+    def qdistance(self, record: dict, a1: dict):
+        from mbold.distances import qfunction
+
+        cfg = qfunction.QConfig(**a1["config"])
+        return self.read(record, f"models/distances/q-{record['task']}-",
+                         qfunction.QDistance(record["task"], cfg, _device()), cfg)
+
+    def planner(self, rec: dict, cost, name: str) -> dict:
+        """A learned ``cost`` planned with as ``Session.plan`` plans it: MBOLD's video model
+        and planner (the a2 record of the task and seed), the run's seed."""
+        from mbold.planning.cem import CEMConfig, CEMPlanner
+
+        a2 = self.record("a2_mpc", rec["task"], rec["seed"])
+        vid = self.video(a2)
+        return {name: (lambda: CEMPlanner(rec["task"], vid.imagine, cost, CEMConfig(**a2["planner"]), seed=rec["seed"],
+                                          name=name), rec["per_goal"])}
+
+
+def _device():
+    from mbold.learning import train
+
+    return train.device()
+
+
+def _a2(models: Models, rec: dict) -> dict:
+    from mbold.planning.cem import CEMConfig, CEMPlanner
+
+    vid = models.video(rec)
+    q = models.qdistance(rec, models.record("a1_distance", rec["task"], rec["seed"]))
+    return {label: ((lambda cfg=CEMConfig(**run["planner"]): CEMPlanner(rec["task"], vid.imagine, q.cost, cfg,
+                                                                         seed=rec["seed"], name="mbold")),
+                    run["per_goal"]) for label, run in rec["runs"].items()}
+
+
+def _b5(models: Models, rec: dict) -> dict:
+    from mbold.planning.cem import pixel_cost
+
+    return models.planner(rec, pixel_cost, "visual_foresight")
+
+
+def _c1(models: Models, rec: dict) -> dict:
+    from mbold.distances import vae
+
+    cfg = vae.VAEConfig(**rec["config"])
+    return models.planner(rec, models.read(rec, "models/distances/vae-", vae.VAE(cfg, _device()), cfg).cost,
+                          "vae_distance")
+
+
+def _c2(models: Models, rec: dict) -> dict:
+    from mbold.distances import temporal
+
+    cfg = temporal.TemporalConfig(**rec["config"])
+    model = models.read(rec, "models/distances/temporal-", temporal.TemporalDistance(cfg, _device()), cfg)
+    return models.planner(rec, model.cost, "temporal_distance")
+
+
+def _b3(models: Models, rec: dict) -> dict:
+    from mbold.policies import gcbc
+
+    cfg = gcbc.GCBCConfig(**rec["config"])
+    policy = models.read(rec, "models/policies/gcbc-", gcbc.GCBC(cfg, _device()), cfg)
+    return {"gcbc": (lambda: policy, rec["per_goal"])}
+
+
+def _c3(models: Models, rec: dict) -> dict:
+    from mbold.policies import qpolicy
+
+    task, cfg = rec["task"], qpolicy.QShooting.config(**rec["config"])
+    q = models.read(rec, "models/distances/q-shooting-", qpolicy.QShooting(task, cfg, _device()), cfg)
+    actor = models.qdistance(rec, models.record("a1_distance", task, rec["seed"]))
+    return {"q_policy": (lambda: qpolicy.QPolicy(q, seed=rec["seed"]), rec["runs"]["q_policy"]["per_goal"]),
+            "mbold_actor": (lambda: qpolicy.ActorPolicy(actor), rec["runs"]["mbold_actor"]["per_goal"])}
+
+
+def _a3(models: Models, rec: dict) -> dict:
+    from mbold.policies.scripted import NoOp, Scripted
+
+    made = {"noop": NoOp, "scripted": Scripted}
+    return {name: (made[name], o["per_goal"]) for name, o in rec["controllers"].items()}
+
+
+REPLAYS = {"a2_mpc": _a2, "b5_visual_foresight": _b5, "a3_environments": _a3, "b3_gcbc": _b3,
+           "c1_vae_distance": _c1, "c2_temporal_distance": _c2, "c3_q_policy": _c3}
+
+
+def verify(study, preset: str, goals: int = 3, notebooks=None, out=print) -> list[Replayed]:
+    """Every replayable run of ``preset`` (of ``notebooks``, if given) with a record in
+    ``study``'s results, its first ``goals`` goals played again (``Replayed``), a line
+    said for each."""
+    import torch
+
+    from mbold.core import context
+    from mbold.data.testgoals import GoalConfig, load_or_make
+    from mbold.evaluate import evaluate
+    from mbold.study.machine import label, machine
+
+    if type(goals) is not int or goals < 1:
+        raise StudyError(f"verify: --goals must be a positive number of goals, got {goals!r}")
+    models, done, threads = Models(study.results, preset), [], torch.get_num_threads()
+    unknown = sorted(set(notebooks or ()) - set(REPLAYS))
+    if unknown:
+        raise StudyError(f"verify: {unknown} cannot be replayed; the notebooks it replays are {sorted(REPLAYS)}")
+    runs = [r for r in study.plan(preset) if r.notebook in (notebooks or REPLAYS)
+            and study.records.record(r) is not None]
+    if not runs:
+        raise StudyError(f"verify: no record of {sorted(REPLAYS)} in {study.results / preset}: nothing to replay")
+    state = study.status(study.plan(preset))
+    for run in runs:
+        try:  # the record checked (its seal, its run), the models it lists read
+            rec = models.record(run.notebook, run.task, run.seed)
+            study_params = rec["params"]["study"]
+            with context.using(device=study_params.get("device", "auto")):
+                replays = REPLAYS[run.notebook](models, rec)
+        except (StudyError, OSError, KeyError, ValueError) as e:
+            out(f"skip  {run.stem}: {e}")
+            continue
+        test_goals = load_or_make(GoalConfig(**{**study_params["goals"], "task": run.task}))
+        with context.using(device=study_params.get("device", "auto"), progress=False):
+            for name, (make, rows) in replays.items():
+                torch.set_num_threads(_threads(rows[:goals]) or threads)
+                replay = Replayed(run.stem, name, rows[:goals], here=label(machine()))
+                replay.played = evaluate(run.task, make(), test_goals, limit=min(goals, len(rows)))
+                done.append(replay)
+                out(replay.line() + (f"  (the record is not up to date: {state[run.stem]})" if state[run.stem] else ""))
+    torch.set_num_threads(threads)
+    return done
