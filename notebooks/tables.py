@@ -219,6 +219,11 @@ if study_time:
     said.append(spent)
     print(spent)
     text += "\n" + spent + "\n"
+played = tables.goals_played_on(records)
+if played:  # a run's goals are one run's, wherever each was played
+    said.append(f"The goals were played on {played}.")
+    print(said[-1])
+    text += "\n" + said[-1] + "\n"
 save("wall_times", wall, text)
 wall
 

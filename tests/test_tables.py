@@ -218,6 +218,14 @@ def test_the_projection_names_every_machine_its_records_ran_on():
     assert tables.machines(mixed) == "cpu (AMD EPYC, 1 thread) for 2 records; cpu (AMD EPYC, 2 threads) for 1 record"
 
 
+def test_the_tables_name_the_machines_that_played_each_runs_goals():
+    a, b = "AMD EPYC (cpu, AVX512, bfloat16, 1 thread)", "Intel Xeon (cpu, AMX, bfloat16, 1 thread)"
+    stopped_and_continued = rec("a2_mpc", "reach", 0, goals_by_machine={a: 40, b: 62})
+    unbroken = rec("a2_mpc", "push", 0, goals_by_machine={a: 102})
+    assert tables.goals_played_on([stopped_and_continued, unbroken]) == f"{a}: 142 goals; {b}: 62 goals"
+    assert tables.goals_played_on([rec("a1_distance", "reach", 0)]) == ""
+
+
 def test_a_runs_time_on_the_test_goals_is_the_one_its_record_names():
     assert budget.evaluation_seconds({"eval_seconds": 3.0, "runs": {"q": {"seconds": 9.0}}}) == 3.0
     assert budget.evaluation_seconds({"runs": {"every 6": {"seconds": 2.0}, "every 13": {"seconds": 3.0}}}) == 5.0

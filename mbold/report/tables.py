@@ -311,6 +311,16 @@ def machines(records: list[dict]) -> str:
     return "; ".join(f"{w} for {n} record{'' if n == 1 else 's'}" for w, n in zip(words, seen.values()))
 
 
+def goals_played_on(records: list[dict]) -> str:
+    """Which machines and compute paths played the records' goals (their
+    ``goals_by_machine``: a run stopped and continued elsewhere counts each), in
+    words; "" when no record says."""
+    seen: Counter = Counter()
+    for r in records:
+        seen.update(r.get("goals_by_machine") or {})
+    return "; ".join(f"{label}: {n} goal{'' if n == 1 else 's'}" for label, n in sorted(seen.items()))
+
+
 def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, list]:
     """Per seed that both methods ran on ``task`` (rows of ``outcomes``), their
     outcomes on the goals both ran, in goal order: the input of ``stats.paired``."""
