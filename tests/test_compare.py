@@ -17,13 +17,13 @@ def test_a_clear_lead_holds_and_a_tie_is_inconclusive():
     assert '"MBOLD beats the VAE distance, as in the paper": holds (MBOLD - the VAE distance: +0.67 [' in s
     tie = compare.beside_mbold("GCBC", "push", goals(*[0] * 30), goals(*[0] * 30), paper_has_mbold_ahead=False)
     # no goal reached by one alone: the interval from the Wilson bounds of 0 in 30 on both sides
-    assert '"MBOLD beats GCBC": inconclusive (MBOLD - GCBC: +0.00 [-0.11, +0.11], McNemar p = 1;' in tie
+    assert '"MBOLD beats GCBC": inconclusive (MBOLD - GCBC: +0.00 [-0.11, +0.11], sign-flip p = 1;' in tie
 
 
 def test_methods_are_paired_on_the_goals_both_ran():
     p = compare.paired(goals(1, 1, 0, 0, 1, 1, 1, 1), goals(0, 1, 0, 0))  # the first four goals only
     assert p["goals"] == 4 and p["difference"] == pytest.approx(0.25)
-    assert p["mcnemar_p"] == pytest.approx(1.0)  # one goal reached by one alone
+    assert p["p"] == pytest.approx(1.0)  # one goal reached by one alone: either sign as likely
     assert p["verdict"] == "inconclusive"
     with pytest.raises(ValueError, match="no goal that both methods ran"):
         compare.paired(goals(1), [])

@@ -30,9 +30,12 @@ def test_means_and_stds_over_seeds():
     assert t.loc["MBOLD, replan every 13", ("reach", "std")] == 0.0
     assert np.isnan(t.loc["Visual Foresight", ("reach", "std")])  # one seed: no spread
     assert list(t.index[:2]) == ["MBOLD", "Visual Foresight"]  # main methods first
-    # three seeds: the bootstrap over goals stratified by seed, far narrower than one seed's Wilson
-    assert 0.6 < t.loc["MBOLD", ("reach", "low")] < 0.65 and 0.75 < t.loc["MBOLD", ("reach", "high")] < 0.8
-    assert tables.markdown(t).splitlines()[2].startswith("| MBOLD | 0.70 ± 0.20 [0.61, 0.79] (3 x 30) |")
+    # three seeds of the same 30 goals: the bootstrap over goals of each goal's mean (the records' rates
+    # stand for the first goals reached: 15 goals in 3 seeds, 6 in 2, 6 in 1), a little narrower than
+    # one seed's Wilson at 0.7 ([0.52, 0.83]): the goals, not the 90 goal-seed pairs, are the draws
+    low, high = t.loc["MBOLD", ("reach", "low")], t.loc["MBOLD", ("reach", "high")]
+    assert 0.55 < low < 0.6 and 0.8 < high < 0.85 and high - low < 0.31
+    assert tables.markdown(t).splitlines()[2].startswith("| MBOLD | 0.70 ± 0.20 [0.58, 0.82] (3 x 30) |")
 
 
 def test_a_method_missing_a_task_is_missing_not_zero():

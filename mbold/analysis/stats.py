@@ -1,28 +1,44 @@
 """Success rates with their 95% intervals, comparisons on the same goals and seeds,
 and the verdict rule the tables apply to the paper's statements.
 
-- A rate: of one seed, Wilson's interval (``scipy.stats.binomtest``); of several,
-  the percentile bootstrap over goals stratified by seed (``scipy.stats.bootstrap``
-  resamples the goals of each seed on their own), or Wilson's on the pooled
-  outcomes where every outcome is the same (a bootstrap of constant data has no
-  width).
-- A comparison of two methods: per seed, the per-goal difference of their outcomes
-  on the goals both ran; its mean with the same stratified bootstrap interval, and
-  McNemar's exact test (the binomial test of the goals only one of the two reached,
-  pooled over the seeds). Where every difference is the same (all ties, say), the bootstrap
-  has no width; the interval is then the conservative one from the Wilson intervals
-  of the two shares of goals that only one method reached: from a's lower bound
-  minus b's upper bound to a's upper bound minus b's lower bound.
+What a verdict is about: the task's goals, of which the 100 fixed test goals are a
+sample, and the learners' and planners' seeds. The seeds of a task plan on the same
+goals, share its dataset and video model, and a goal hard for a method is hard for it
+in every seed: the goals, not the goal-seed pairs, are the independent draws. So every
+interval resamples goals as clusters, the same goal indices for every seed and for
+both methods of a comparison; each goal counts with its mean over the seeds that ran
+it (the seeds are nested in the goals, so a goal's mean carries their spread within
+it: no second stage over seeds is added).
+
+- A rate: of one seed, Wilson's interval (``scipy.stats.binomtest``); of several, the
+  percentile bootstrap over goals of the mean of the per-goal means
+  (``scipy.stats.bootstrap``), or Wilson's on the goals where every per-goal mean is
+  the same (a bootstrap of constant data has no width).
+- A comparison of two methods: per goal, the mean over seeds of the difference of
+  their outcomes; the mean of those over goals, its percentile bootstrap interval
+  over goals, and the sign-flip permutation test of the per-goal differences
+  (``scipy.stats.permutation_test``, two-sided: under "no difference", each goal's
+  difference is as likely to have either sign). That test, rather than Wilcoxon's
+  signed rank (which drops the goals with no difference and ranks the rest, where
+  the differences take a few values) or McNemar's (for one outcome per goal), has
+  the bootstrap's unit and statistic, and its p is exact on few discordant goals
+  (four goals only one method reaches, all one way: p = 0.125). Where every
+  difference is the same (all ties, say), the bootstrap has no width; the interval
+  is then the conservative one from the Wilson intervals of the two shares of goals
+  that one method did better on: from a's lower bound minus b's upper bound to a's
+  upper bound minus b's lower bound.
 - The verdict on a statement "a beats b": *does not hold* where the interval lies
   below zero, or below the paper's own effect where the paper gives one; *holds*
-  where it lies above zero otherwise; either only where McNemar's test agrees
-  (p < 0.05): a percentile bootstrap is too narrow when few goals are reached by one
-  method alone (4 of 20, all one way, give an interval above zero at p = 0.125);
-  *inconclusive* else, with the interval's width
-  and about how many goals per seed would make it exclude zero at today's
-  difference (the width shrinks as one over the square root of the goals). A
-  statement "a and b are the same" holds where the interval lies within
+  where it lies above zero otherwise; either only where the sign-flip test agrees
+  (p < 0.05): a percentile bootstrap is too narrow when few goals differ; *inconclusive*
+  else, with the interval's width and about how many goals would make it exclude
+  zero at today's difference (the width shrinks as one over the square root of the
+  goals). A statement "a and b are the same" holds where the interval lies within
   ``EQUIVALENCE_MARGIN`` of zero and does not hold where it excludes zero.
+
+``tests/test_stats.py`` calibrates the rule on simulated goal-driven outcomes: how
+often it decides a difference that is not there, at one and three seeds, and how
+often the interval covers a known difference.
 """
 from __future__ import annotations
 
@@ -33,15 +49,35 @@ import numpy as np
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
 EQUIVALENCE_MARGIN = 0.1  # two success rates closer than this count as the same
+TEST = "sign-flip permutation test of the per-goal differences"
 
 
-def _bootstrap(samples: list[np.ndarray]) -> tuple[float, float]:
+def _mean(x, axis=-1):
+    return np.mean(x, axis=axis)
+
+
+def _bootstrap(per_goal: np.ndarray) -> tuple[float, float]:
+    """The percentile interval of the mean of ``per_goal`` (one value per goal), goals resampled."""
     from scipy.stats import bootstrap
 
-    res = bootstrap(tuple(samples), lambda *s, axis: np.concatenate(s, axis=axis).mean(axis=axis), vectorized=True,
-                    n_resamples=RESAMPLES, confidence_level=CONFIDENCE, method="percentile",
-                    rng=np.random.default_rng(0))
+    res = bootstrap((per_goal,), _mean, vectorized=True, n_resamples=RESAMPLES, confidence_level=CONFIDENCE,
+                    method="percentile", rng=np.random.default_rng(0))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def per_goal(outcomes: list) -> np.ndarray:
+    """``outcomes``: per seed, one value per goal, the seeds' goals the same goals in
+    the same order (a seed may have run fewer: the first ones). Each goal's mean
+    over the seeds that ran it."""
+    seeds = [np.asarray(o, dtype=float) for o in outcomes if len(o)]
+    if not seeds:
+        raise ValueError("stats: no outcomes")
+    n = max(len(s) for s in seeds)
+    total, count = np.zeros(n), np.zeros(n)
+    for s in seeds:
+        total[:len(s)] += s
+        count[:len(s)] += 1
+    return total / count
 
 
 def wilson(successes: int, n: int) -> tuple[float, float]:
@@ -53,43 +89,52 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
 
 
 def rate(outcomes: list) -> dict:
-    """``outcomes``: per seed, the success (0/1) of each goal. The success rate over
-    all of them, its 95% interval and how it was computed."""
-    seeds = [np.asarray(o, dtype=float) for o in outcomes if len(o)]
-    if not seeds:
-        raise ValueError("stats.rate: no outcomes")
-    pooled = np.concatenate(seeds)
-    k, n = int(pooled.sum()), len(pooled)
-    if len(seeds) == 1 or np.all(pooled == pooled[0]):
-        (lo, hi), how = wilson(k, n), "Wilson"
+    """``outcomes``: per seed, the success (0/1) of each goal. The success rate (the
+    mean over goals of each goal's mean over its seeds), its 95% interval and how it
+    was computed."""
+    seeds = [o for o in outcomes if len(o)]
+    m = per_goal(seeds)
+    r, goals = float(m.mean()), len(m)
+    if len(seeds) == 1 or np.all(m == m[0]):
+        (lo, hi), how = wilson(round(r * goals), goals), "Wilson" + (" over goals" if len(seeds) > 1 else "")
     else:
-        (lo, hi), how = _bootstrap(seeds), "bootstrap over goals, stratified by seed"
-    return {"rate": k / n, "low": lo, "high": hi, "seeds": len(seeds), "goals": min(len(s) for s in seeds),
+        (lo, hi), how = _bootstrap(m), "bootstrap over goals (each goal's mean over the seeds)"
+    return {"rate": r, "low": lo, "high": hi, "seeds": len(seeds), "goals": min(len(s) for s in seeds),
             "method": how}
+
+
+def sign_flip_p(d: np.ndarray) -> float:
+    """The two-sided p of the sign-flip permutation test that the per-goal differences
+    ``d`` are centred on zero (exact where the flips are fewer than ``RESAMPLES``)."""
+    from scipy.stats import permutation_test
+
+    d = d[d != 0]  # a goal with no difference flips to itself
+    if len(d) < 2:  # none, or one: either sign gives the same |mean|
+        return 1.0
+    res = permutation_test((d,), _mean, vectorized=True, permutation_type="samples", n_resamples=RESAMPLES,
+                           alternative="two-sided", rng=np.random.default_rng(0))
+    return float(min(1.0, res.pvalue))
 
 
 def paired(a: list, b: list) -> dict:
     """``a``, ``b``: per seed, the outcomes of two methods on the same goals (in the
-    same order). The mean difference a - b, its 95% interval and McNemar's exact
-    p-value of the goals only one of them reached, pooled over seeds."""
+    same order). The mean over goals of the per-goal difference a - b (each goal's
+    mean over seeds), its 95% interval over goals and the sign-flip test's p."""
     if len(a) != len(b) or any(len(x) != len(y) for x, y in zip(a, b)):
         raise ValueError("stats.paired: the two methods' outcomes are not on the same seeds and goals")
     diffs = [np.asarray(x, dtype=float) - np.asarray(y, dtype=float) for x, y in zip(a, b) if len(x)]
     if not diffs:
         raise ValueError("stats.paired: no goal that both methods ran")
-    pooled = np.concatenate(diffs)
-    d = float(pooled.mean())
-    if np.all(pooled == pooled[0]):
-        n, only_a, only_b = len(pooled), int((pooled > 0).sum()), int((pooled < 0).sum())
-        (a_lo, a_hi), (b_lo, b_hi) = wilson(only_a, n), wilson(only_b, n)
+    d = per_goal(diffs)
+    goals = len(d)
+    if np.all(d == d[0]):
+        only_a, only_b = int((d > 0).sum()), int((d < 0).sum())
+        (a_lo, a_hi), (b_lo, b_hi) = wilson(only_a, goals), wilson(only_b, goals)
         lo, hi = a_lo - b_hi, a_hi - b_lo
     else:
-        lo, hi = _bootstrap(diffs)
-    from scipy.stats import binomtest
-
-    only_a, only_b = int((pooled > 0).sum()), int((pooled < 0).sum())
-    return {"difference": d, "low": lo, "high": hi, "seeds": len(diffs), "goals": min(len(x) for x in diffs),
-            "mcnemar_p": float(binomtest(only_a, only_a + only_b).pvalue) if only_a + only_b else 1.0}
+        lo, hi = _bootstrap(d)
+    return {"difference": float(d.mean()), "low": lo, "high": hi, "seeds": len(diffs),
+            "goals": min(len(x) for x in diffs), "p": sign_flip_p(d), "test": TEST}
 
 
 def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -> dict:
@@ -97,12 +142,12 @@ def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -
     ``paired`` difference; ``paper_effect`` is the paper's own a - b where it gives one."""
     lo, hi, d, goals = diff["low"], diff["high"], diff["difference"], diff["goals"]
     width = hi - lo
-    p = diff.get("mcnemar_p")
-    decisive = p is None or p < 1 - CONFIDENCE  # McNemar's exact test agrees that the two differ
+    p = diff.get("p")
+    decisive = p is None or p < 1 - CONFIDENCE  # the sign-flip test agrees that the two differ
     undecided = None if decisive else {
         "verdict": "inconclusive",
-        "why": f"the interval [{lo:+.2f}, {hi:+.2f}] excludes 0, but McNemar's exact test gives p = {p:.2g}: too few "
-               "goals reached by one alone"}
+        "why": f"the interval [{lo:+.2f}, {hi:+.2f}] excludes 0, but the sign-flip test gives p = {p:.2g}: too few "
+               "goals on which the two differ"}
     if same:
         if lo > 0 or hi < 0:
             return {"verdict": "does not hold", "why": f"the interval [{lo:+.2f}, {hi:+.2f}] excludes 0"} if decisive \
@@ -110,7 +155,7 @@ def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -
         if -EQUIVALENCE_MARGIN <= lo and hi <= EQUIVALENCE_MARGIN:
             return {"verdict": "holds", "why": f"the interval lies within ±{EQUIVALENCE_MARGIN}"}
         return {"verdict": "inconclusive", "why": f"the interval is {width:.2f} wide; within ±{EQUIVALENCE_MARGIN} "
-                                                  f"needs about {_goals_for(width, 2 * EQUIVALENCE_MARGIN, goals)} goals per seed"}
+                                                  f"needs about {_goals_for(width, 2 * EQUIVALENCE_MARGIN, goals)} goals"}
     if hi < 0 and decisive:
         return {"verdict": "does not hold", "why": f"the interval [{lo:+.2f}, {hi:+.2f}] lies below 0"}
     if paper_effect is not None and hi < paper_effect:
@@ -120,12 +165,12 @@ def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -
         return {"verdict": "holds", "why": f"the interval [{lo:+.2f}, {hi:+.2f}] lies above 0"} if lo > 0 and decisive \
             else undecided
     if d > 0:
-        more = f"about {_goals_for(width, 2 * abs(d), goals)} goals per seed would exclude 0 at this difference"
+        more = f"about {_goals_for(width, 2 * abs(d), goals)} goals would exclude 0 at this difference"
     else:
         more = "no difference in the paper's direction at these goals"
     return {"verdict": "inconclusive", "why": f"the interval is {width:.2f} wide; {more}"}
 
 
 def _goals_for(width: float, target: float, goals: int) -> int:
-    """Goals per seed for an interval of ``width`` at ``goals`` to shrink to ``target``."""
+    """Goals for an interval of ``width`` at ``goals`` to shrink to ``target``."""
     return max(goals + 1, int(math.ceil(goals * (width / target) ** 2))) if target > 0 else goals

@@ -102,8 +102,9 @@ def video_candidates_table(record: dict, source: str = "results/benchmarks/video
         r = stats.rate([per_goal])
         return f"{r['rate']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
 
-    def diff(d):
-        return f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}], p = {d['mcnemar_p']:.2g}" if d else "—"
+    def diff(d):  # a benchmark of older code keeps McNemar's p: on one seed, the sign-flip test's
+        return (f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}], p = {d.get('p', d.get('mcnemar_p')):.2g}"
+                if d else "—")
 
     m = record["machine"]
     lines = [f"Measured on {m['cpu']} ({m['cores']} cores, one task per core), `{source}`:", "",

@@ -358,5 +358,5 @@ def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_eff
     return {"the paper says": statement,
             "ours": f"{ra['rate']:.2f} [{ra['low']:.2f}, {ra['high']:.2f}] against {rb['rate']:.2f} "
                     f"[{rb['low']:.2f}, {rb['high']:.2f}] ({d['seeds']} x {d['goals']})",
-            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]; McNemar p = {d['mcnemar_p']:.2g}",
+            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]; sign-flip p = {d['p']:.2g}",
             "verdict": v["verdict"], "why": v["why"]}
