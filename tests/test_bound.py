@@ -10,6 +10,7 @@ import torch
 from mbold.core import context
 from mbold.learning import train
 from mbold.study import runner
+from test_system import _Line, _LineConfig
 
 
 def test_the_time_left_is_checked_only_where_there_is_a_deadline():
@@ -37,27 +38,18 @@ def test_a_bound_that_is_no_duration_is_refused_naming_it(text):
         runner.duration(text)
 
 
-class _Line(train.Learner):
-    """y = 3x by one weight, its updates counted; ``late_at``: the update after which
-    the run's deadline passes (as if the time were spent there)."""
+class _LateLine(_Line):
+    """test_system's line learner, whose run finds its deadline passed after update
+    ``late_at`` (as if the time were spent there)."""
 
     def __init__(self, device, late_at: int | None = None):
-        torch.manual_seed(0)
-        super().__init__(torch.nn.Linear(1, 1, bias=False), lr=0.05, device=device)
-        self.late_at, self.calls = late_at, 0
+        super().__init__(device)
+        self.late_at = late_at
 
     def loss(self, b):
-        self.calls += 1
-        if self.calls == self.late_at:
+        if self.calls + 1 == self.late_at:
             context.enter(deadline=time.time() - 1)
-        return ((self.net(b["x"]) - 3 * b["x"]) ** 2).mean(), {"mse": 0.0}
-
-
-@dataclass
-class _LineConfig:
-    iterations: int = 20
-    log_every: int = 4
-    checkpoint_every: int = 10
+        return super().loss(b)
 
 
 def _batches(rng):
@@ -65,8 +57,8 @@ def _batches(rng):
 
 
 def test_training_stopped_at_its_deadline_goes_on_on_another_machine_from_the_results(tmp_path, monkeypatch):
-    """Stopped after update 6 (between checkpoints), the training checkpoints at its next
-    log row (update 8) into the results; a machine with an empty cache goes on from
+    """Stopped after update 3 (before the first checkpoint, at 10), the training
+    checkpoints at its next log row (update 5) into the results; a machine with an empty cache goes on from
     there, and the model and log are those of an unbroken run; the checkpoint leaves
     the results once the model is kept."""
     from fakes import FakeDataset
@@ -76,7 +68,7 @@ def test_training_stopped_at_its_deadline_goes_on_on_another_machine_from_the_re
         made = []
         token = context.enter(models=str(tmp_path / "results" / "models"))
         try:
-            learner, log = train.train(lambda dev: made.append(_Line(dev, late_at)) or made[-1], _batches,
+            learner, log = train.train(lambda dev: made.append(_LateLine(dev, late_at)) or made[-1], _batches,
                                        _LineConfig(), FakeDataset(), 0, "toys", "line", "line")
         finally:
             context.leave(token)
@@ -84,15 +76,15 @@ def test_training_stopped_at_its_deadline_goes_on_on_another_machine_from_the_re
 
     monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "unbroken-cache"))
     with context.using(models=str(tmp_path / "unbroken" / "models")):
-        whole, whole_log = train.train(lambda dev: _Line(dev), _batches, _LineConfig(), FakeDataset(), 0, "toys",
+        whole, whole_log = train.train(lambda dev: _LateLine(dev), _batches, _LineConfig(), FakeDataset(), 0, "toys",
                                        "line", "line")
-    with pytest.raises(context.OutOfTime, match=r"line reach s0: updates 9 to 12"):
-        trained("machine-1", late_at=6)
+    with pytest.raises(context.OutOfTime, match=r"line reach s0: updates 6 to 10"):
+        trained("machine-1", late_at=3)
     [carried] = (tmp_path / "results" / "models" / "toys").glob("line-reach-*.checkpoint.pt")
-    assert torch.load(carried, weights_only=True)["iteration"] == 8
+    assert torch.load(carried, weights_only=True)["iteration"] == 5
     assert not list((tmp_path / "results" / "models" / "toys").glob("*.safetensors"))  # not finished: not kept
     learner, log, calls = trained("machine-2")  # an empty cache: the results' checkpoint
-    assert calls == 12 and torch.equal(learner.net.weight, whole.net.weight)
+    assert calls == 15 and torch.equal(learner.net.weight, whole.net.weight)
     assert log.drop(columns="seconds").equals(whole_log.drop(columns="seconds"))
     assert not carried.exists() and list((tmp_path / "results" / "models" / "toys").glob("*.safetensors"))
 
