@@ -152,7 +152,9 @@ def findings(results: Path, preset: str) -> str:
     """What each run's notebook concluded, in its own words (the records' ``summary``)."""
     records = [json.loads(p.read_text()) for p in sorted((results / "records").glob("*.json"))]
     lines = [f"# Findings ({preset} preset)", "", "Each run's conclusions as its notebook computed them from its "
-             "results (the record's `summary`); the tables and the executed notebooks hold the numbers behind them. "
+             "results (the record's `summary`), by the statistics of the code that ran it: a change to the "
+             "statistics alone remakes the tables, not the runs, so the paper's statements are judged by today's rule "
+             "in the tables (`paper.md`). The tables and the executed notebooks hold the numbers behind them. "
              "Each sentence compares point estimates of one run; whether a difference is more than chance is for the "
              "intervals and paired tests over seeds and goals (the README's result table gives the intervals).", ""]
     for prefix, title in SECTIONS.items():

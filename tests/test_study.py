@@ -278,6 +278,24 @@ def test_a_library_change_makes_the_runs_that_use_it_stale_naming_the_module(roo
     assert why["tables"] == "code changed: mbold.envs.sawyer"
 
 
+def test_a_change_to_the_statistics_makes_only_the_tables_stale(root, monkeypatch, tmp_path):
+    """The verdict rule's level changed in mbold/analysis/stats.py, which every planning
+    notebook imports: the runs keep their records (their per-goal outcomes are what the
+    rule judges), the tables, which judge them, are to do."""
+    study = Study(root, results=root / "results")
+    fake_records(study, study.plan("smoke"))
+    stats_py, copy, original = code.origin("mbold.analysis.stats"), tmp_path / "stats.py", code.origin
+    text = stats_py.read_text()
+    assert "CONFIDENCE = 0.95" in text
+    copy.write_text(text.replace("CONFIDENCE = 0.95", "CONFIDENCE = 0.9"))
+    monkeypatch.setattr(code, "origin", lambda name: copy if name == "mbold.analysis.stats" else original(name))
+    why = study.status(study.plan("smoke"))
+    assert why.pop("tables") == "code changed: mbold.analysis.stats"
+    assert not any(why.values()), {k: v for k, v in why.items() if v}
+    assert "mbold.analysis.stats" in study.records.record(study.plan("smoke", ["tables"])[0])["code"]
+    assert not any(m.startswith("mbold.analysis") for m in study.plan("smoke", ["a2_mpc"])[0].code())
+
+
 def test_a_record_edited_by_hand_or_without_a_seal_is_not_up_to_date(root, capsys):
     study = Study(root, results=root / "results")
     runs = study.plan("smoke", tasks=["reach"])

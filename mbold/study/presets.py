@@ -90,9 +90,12 @@ class Run:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def code(self, source_text: str | None = None) -> dict[str, str]:
-        """The digest of each ``mbold`` module the notebook runs (``provenance.modules``)."""
+        """The digest of each ``mbold`` module the notebook runs (``provenance.modules``),
+        less those that judge outcomes rather than compute them (``provenance.computing``)
+        for every run but the study-wide ones (the tables), which judge."""
         text = self.source.read_text() if source_text is None else source_text
-        return provenance.code(_python(self.source, text))
+        names = _python(self.source, text)
+        return provenance.code(names if NOTEBOOK[self.notebook].study_wide else provenance.computing(names))
 
     def fingerprint(self, source_text: str | None = None) -> str:
         """Hash of the inputs (parameters, notebook source) and of the code they run."""

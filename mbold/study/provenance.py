@@ -4,6 +4,11 @@
   and, in turn, those they import (anywhere in a module, a function's lazy import
   included), with every package above them (importing ``mbold.envs.sawyer`` runs
   ``mbold/__init__.py`` and ``mbold/envs/__init__.py``).
+- ``computing(names)``: ``names`` less the modules that judge outcomes (``JUDGING``:
+  the statistics and the sentences beside MBOLD). A run's record keeps its per-goal
+  outcomes and the tables judge them by today's rule, so an edit there makes the
+  tables stale, not the runs; the sentences a notebook printed when it ran are of
+  the rule of that day.
 - ``code(names)``: each module's digest (``mbold.core.code.digests``: its syntax
   tree without docstrings, as in the cache's keys), so that a comment or a
   docstring changes nothing and any other edit shows, named.
@@ -47,6 +52,14 @@ def _modules(source: str) -> tuple[str, ...]:
             raise SyntaxError(f"line {line}: {e.msg}: {(e.text or '').strip()!r}") from None
         found |= code_.closure(*code_.imports(tree, None), strict=False)
     return tuple(sorted(found))
+
+
+JUDGING = ("mbold.analysis",)
+
+
+def computing(names) -> list[str]:
+    """``names`` less the modules of ``JUDGING`` (and their package)."""
+    return [n for n in names if not any(n == j or n.startswith(j + ".") for j in JUDGING)]
 
 
 def code(names) -> dict[str, str]:
