@@ -61,6 +61,7 @@ class Study:
         self.results = Path(results).expanduser().resolve() if results else self.root / "results"
         self.parameters = Presets(self.root)
         self.records = Records(self.results, self.root)
+        self.left: list[Run] = []  # the runs of the selection a bounded invocation left to do
 
     # --- presets (mbold.study.presets) and records (mbold.study.records) -------------------------
     def presets(self) -> list[str]:
@@ -135,8 +136,6 @@ class Study:
         if deadline is not None:
             self.left = self.report_left(preset, runs, jobs)
         return done
-
-    left: list = []  # the runs of the selection a bounded invocation left to do
 
     def report_left(self, preset: str, runs: list, jobs: int) -> list[Run]:
         """What a bounded invocation leaves of ``runs``, said: the runs to do, what each
