@@ -22,7 +22,7 @@ from pathlib import Path
 from mbold.core import cache
 from mbold.study import provenance, schema
 from mbold.study.presets import Run, StudyError
-from mbold.study.records import Records, progress_dir, read_json
+from mbold.study.records import Records, kept_goals, played_by, progress_dir, read_json
 
 
 class Stopped(StudyError):
@@ -124,8 +124,7 @@ def played_on(folder: Path) -> dict:
     machine played, by the machine and compute path its rows name."""
     from collections import Counter
 
-    seen = Counter(e.get("row", {}).get("machine", "not named") for p in sorted(folder.glob("*.json")) if p.name != "key.json"
-                   for e in (read_json(p) or {}).get("entries", ()))
+    seen = Counter(played_by(e) for entries in kept_goals(folder).values() for e in entries)
     return dict(sorted(seen.items()))
 
 

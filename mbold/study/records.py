@@ -78,13 +78,10 @@ class Records:
         """What a stopped run of ``run`` has kept to resume from (``mbold.study.execution``),
         in words: each evaluation's finished goals and the machines they were played on;
         "" when nothing is kept."""
-        folder = progress_dir(self.results / run.preset, run.stem)
-        entries = {p.name.split(".")[0]: (read_json(p) or {}).get("entries", ()) for p in sorted(folder.glob("*.json"))
-                   if p.name != "key.json"}
-        entries = {k: e for k, e in entries.items() if e}
+        entries = kept_goals(progress_dir(self.results / run.preset, run.stem))
         if not entries:
             return ""
-        machines = sorted({e.get("row", {}).get("machine", "an unnamed machine") for es in entries.values() for e in es})
+        machines = sorted({played_by(e) for es in entries.values() for e in es})
         return ", ".join(f"{k} {len(e)} goals" for k, e in entries.items()) + f" played on {'; '.join(machines)}"
 
     def earlier(self, run: Run, any_seed: bool = False):
@@ -158,6 +155,18 @@ class RunnerLog:
 def write_record(path, **metrics) -> dict:
     cache.atomic_write_json(Path(path), metrics)
     return metrics
+
+
+def kept_goals(folder: Path) -> dict[str, list]:
+    """The finished goals a run's progress ``folder`` keeps, by evaluation (those with any)."""
+    entries = {p.name.split(".")[0]: (read_json(p) or {}).get("entries", ()) for p in sorted(folder.glob("*.json"))
+               if p.name != "key.json"}
+    return {k: list(e) for k, e in entries.items() if e}
+
+
+def played_by(entry: dict) -> str:
+    """The machine and compute path a kept goal's row names."""
+    return entry.get("row", {}).get("machine", "an unnamed machine")
 
 
 def progress_dir(results_dir, stem: str) -> Path:

@@ -216,11 +216,11 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print) -> lis
     unknown = sorted(set(notebooks or ()) - set(REPLAYS))
     if unknown:
         raise StudyError(f"verify: {unknown} cannot be replayed; the notebooks it replays are {sorted(REPLAYS)}")
-    runs = [r for r in study.plan(preset) if r.notebook in (notebooks or REPLAYS)
-            and study.records.record(r) is not None]
+    every = study.plan(preset)
+    runs = [r for r in every if r.notebook in (notebooks or REPLAYS) and study.paths(r)[1].exists()]
     if not runs:
         raise StudyError(f"verify: no record of {sorted(REPLAYS)} in {study.results / preset}: nothing to replay")
-    state = study.status(study.plan(preset))
+    state = study.status(every)
     for run in runs:
         try:  # the record checked (its seal, its run), the models it lists read
             rec = models.record(run.notebook, run.task, run.seed)
