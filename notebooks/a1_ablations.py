@@ -66,26 +66,16 @@ mbold = compare.mbold_run(a2)["per_goal"][:n]
 rows = {"mbold (a1, a2)": {**summarise(mbold), **{k: a1["diagnostics"][k] for k in keys}}}
 rows.update({name: {**summarise(r["per_goal"]), **{k: r["diagnostics"][k] for k in keys}} for name, r in runs.items()})
 table = pd.DataFrame(rows).T
-said = []
-if "no_cql" in runs:  # the paper, door sliding: 41% without CQL, 58% with
-    p = compare.paired(mbold, runs["no_cql"]["per_goal"], paper_effect=compare.CQL_EFFECT_DOOR if task == "door" else None)
-    said.append(f"On {n} {task} goals without CQL {compare.rate(runs['no_cql']['per_goal'])}, with it "
-                f"{compare.rate(mbold)} (paper, door sliding: 41% and 58%). "
-                + compare.judged("CQL raises success", "with", "without", p))
-if "rewards_0_1" in runs:  # the paper: within one standard deviation over seeds
-    p = compare.paired(runs["rewards_0_1"]["per_goal"], mbold, same=True)
-    said.append(f"Rewards (0, 1) {compare.rate(runs['rewards_0_1']['per_goal'])} against (1, 10) {compare.rate(mbold)}. "
-                + compare.judged("the two reward schemes do the same", "(0, 1)", "(1, 10)", p))
-print("\n".join(said))
 table
 
 # %% [markdown]
 # ## Beside the paper
 # Door sliding: 41% without CQL against 58% with it; the two reward schemes within
-# one standard deviation. The sentences above judge both on this run's goals by
+# one standard deviation. The sentences below judge both on this run's goals by
 # `mbold.analysis.stats`' rule (a paired difference's 95% interval); the tables notebook
 # judges them on every seed's goals.
 
 # %%
-nb.close(runs=runs, n_goals=n, summary=said, video_record=f"a2_mpc-{task}-s{seed}",
-         distance_record=f"a1_distance-{task}-s{seed}")
+record = nb.close(runs=runs, n_goals=n, video_record=f"a2_mpc-{task}-s{seed}",
+                  distance_record=f"a1_distance-{task}-s{seed}")
+print(nb.said(record))

@@ -45,7 +45,6 @@ from IPython.display import display
 import numpy as np
 import pandas as pd
 
-from mbold.analysis import compare
 from mbold.learning import train
 from mbold.planning import video
 from mbold.distances import qfunction
@@ -185,48 +184,24 @@ if ladder_goals:
                           for k, v in ladder.items() if k != "goals"}).T)
 
 # %% [markdown]
-# ## What these numbers say
-# The same comparisons in words, computed from this run.
-
-# %%
-main = outcomes["mbold"]
-n = main["n_goals"]
-scripted = a3["controllers"]["scripted"]["per_goal"][:n]
-gain = float(np.mean(np.subtract(video_metrics["psnr"], video_metrics["psnr_copy"])))
-said = [f"MBOLD reaches {compare.rate(main['per_goal'])} of {n} {task} goals; the scripted controller, which "
-        f"reads the true state, {compare.rate(scripted)}.",
-        f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame "
-        f"(mean over the 13 steps; {video_metrics['psnr'][-1]:.1f} against {video_metrics['psnr_copy'][-1]:.1f} dB "
-        f"at the 13th)."]
-if ranking:
-    q, px = ranking["learned distance"], ranking["pixel cost"]
-    said.append(f"On {q['starts']} validation start states the model ranks CEM's samples as the simulator does with "
-                f"a rank correlation of {q['mean_spearman']:.2f} under the learned distance ({px['mean_spearman']:.2f} "
-                f"under the pixel cost); its best sequence is among the simulator's best {q['top']} in "
-                f"{q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
-if "replan_13" in outcomes:
-    r13 = outcomes["replan_13"]["per_goal"]
-    said.append(f"Replanning every {execute} steps: {compare.rate(main['per_goal'])}; every 13: {compare.rate(r13)}. "
-                + compare.judged(f"replanning every {execute} steps beats every 13", str(execute), "13",
-                                 compare.paired(main["per_goal"], r13)))
-if ladder:
-    said.append(compare.ladder_sentence(task, ladder))
-print("\n".join(said))
-
-# %% [markdown]
 # ## Beside the paper
 # A.2 reports that replanning every 6 steps is slightly better than every 13, and
 # the paper's main results have MBOLD reach most reaching goals and beat Visual
 # Foresight on pushing and door sliding (see the b5 notebook and the tables
-# notebook for the comparison across seeds).
+# notebook for the comparison across seeds). The run's record, then what its
+# numbers say in words (`mbold.analysis.findings`, which the website's findings
+# page renders from the same record).
 
 # %%
-nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_distance=main["mean_final_distance"],
-         seconds_per_plan=main["seconds_per_plan"], planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
-         video={"config": asdict(vcfg), "seed": video_seed, "digest": video.digest(vid), "train_seconds": video_seconds,
-                "parameters": sum(p.numel() for p in vid.model.parameters()), "inference_dtype": inference_dtype,
-                "learning_curve": train.curve(vlog, "video/l1"),
-                "validation_curve": train.curve(vlog, "val/l1") if "val/l1" in vlog else None,
-                "ranking": ranking, **video_metrics},
-         distance_record=f"a1_distance-{task}-s{seed}", summary=said)
+main = outcomes["mbold"]
+record = nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"],
+                  mean_final_distance=main["mean_final_distance"], seconds_per_plan=main["seconds_per_plan"],
+                  planner=asdict(cem_cfg), runs=outcomes, ladder=ladder,
+                  video={"config": asdict(vcfg), "seed": video_seed, "digest": video.digest(vid),
+                         "train_seconds": video_seconds, "parameters": sum(p.numel() for p in vid.model.parameters()),
+                         "inference_dtype": inference_dtype, "learning_curve": train.curve(vlog, "video/l1"),
+                         "validation_curve": train.curve(vlog, "val/l1") if "val/l1" in vlog else None,
+                         "ranking": ranking, **video_metrics},
+                  distance_record=f"a1_distance-{task}-s{seed}")
 env.close()
+print(nb.said(record))

@@ -42,7 +42,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mbold.analysis import compare
 from mbold.learning import train
 from mbold.distances import vae
 from mbold.evaluate import evaluate, summarise
@@ -125,11 +124,7 @@ rows = evaluate(task, policy, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_d
                 resume=nb.progress("rig"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
-table, mbold = nb.beside_references({"rig": rows})
-verdict = (f"RIG reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals after {env_steps:,} "
-           f"online steps. " + compare.beside_mbold("RIG", task, rows, mbold))
-print(verdict)
-table
+nb.beside_references({"rig": rows})
 
 # %% [markdown]
 # ## Beside the paper
@@ -138,11 +133,13 @@ table
 # 8-dimensional code of the whole image is dominated by the arm, so the latent
 # reward says little about a small object or the door, and goals drawn from the
 # prior are often codes no real frame has (the latent figure above shows how far
-# the two spread apart). The sentence above sets ours beside MBOLD's.
+# the two spread apart). The sentences below set ours beside MBOLD's.
 
 # %%
-nb.close(**out, per_goal=rows, config=asdict(cfg), vae_config=asdict(vae_cfg), vae_seconds=vae_seconds,
-         train_seconds=train_seconds, eval_seconds=eval_seconds, throughput=throughput, latent_spread=latent_spread,
-         test_curve={"env_steps": log["env_steps"].tolist(), "success": log["test_success"].tolist(),
-                     "goals": cfg.eval_goals},
-         learning_curve=train.curve(log, "critic_loss"), summary=verdict)
+record = nb.close(**out, per_goal=rows, config=asdict(cfg), vae_config=asdict(vae_cfg), vae_seconds=vae_seconds,
+                  train_seconds=train_seconds, eval_seconds=eval_seconds, throughput=throughput,
+                  latent_spread=latent_spread,
+                  test_curve={"env_steps": log["env_steps"].tolist(), "success": log["test_success"].tolist(),
+                              "goals": cfg.eval_goals},
+                  learning_curve=train.curve(log, "critic_loss"))
+print(nb.said(record))

@@ -41,7 +41,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from mbold.analysis import compare
 from mbold.learning import train
 from mbold.planning import video
 from mbold.evaluate import evaluate, summarise
@@ -135,22 +134,17 @@ for reward, learner in learners.items():
                     "learning_curve": train.curve(logs[reward], "model/loss"),
                     "test_curve": train.curve(logs[reward], "test_success") if "test_success" in logs[reward] else None}
 eval_seconds = time.perf_counter() - t0
-table, mbold = nb.beside_references({f"dreamer ({r})": rows for r, rows in rows_of.items()})
 main = runs["pixel_mse"]
-verdict = (f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
-           + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs else "")
-           + f", after {iterations:,} updates. "
-           + compare.beside_mbold("Dreamer", task, rows_of["pixel_mse"], mbold))
-print(verdict)
-table
+nb.beside_references({f"dreamer ({r})": rows for r, rows in rows_of.items()})
 
 # %% [markdown]
 # ## Beside the paper
 # The appendix gives B.2's settings, not its outcome: it says that Dreamer struggles
 # to learn with a pixel MSE reward, and that on reaching the end-effector reward,
-# which reads the true state, does better. The sentence above sets ours beside MBOLD's.
+# which reads the true state, does better. The sentences below set ours beside MBOLD's.
 
 # %%
-nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"], mean_final_distance=main["mean_final_distance"],
-         runs=runs, open_loop=open_loop, eval_seconds=eval_seconds, learning_curve=main["learning_curve"],
-         summary=verdict)
+record = nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"],
+                  mean_final_distance=main["mean_final_distance"], runs=runs, open_loop=open_loop,
+                  eval_seconds=eval_seconds, learning_curve=main["learning_curve"])
+print(nb.said(record))

@@ -37,7 +37,6 @@ from dataclasses import asdict
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mbold.analysis import compare
 from mbold.learning import train
 from mbold.evaluate import evaluate, summarise
 from mbold.data.goals import uniform_pairs
@@ -80,19 +79,16 @@ rows = evaluate(task, policy, goals, gifs=nb.evaluation.n_gifs, gif_dir=nb.gif_d
                 resume=nb.progress("gcbc"))
 eval_seconds = time.perf_counter() - t0
 out = summarise(rows)
-table, mbold = nb.beside_references({"gcbc": rows})
-verdict = (f"GCBC reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals. "
-           + compare.beside_mbold("GCBC", task, rows, mbold))
-print(verdict)
-table
+nb.beside_references({"gcbc": rows})
 
 # %% [markdown]
 # ## Beside the paper
 # The appendix gives B.3's settings, not its outcome; the paper's comparison (in
 # its main text) has GCBC a weak baseline on every task: random actions carry
-# little information about the way to a goal. The sentence above sets ours beside
+# little information about the way to a goal. The sentences below set ours beside
 # MBOLD's; the tables notebook gathers the seeds.
 
 # %%
-nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
-         action_error=err, learning_curve=train.curve(log, "gcbc/mse"), summary=verdict)
+record = nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
+                  action_error=err, learning_curve=train.curve(log, "gcbc/mse"))
+print(nb.said(record))

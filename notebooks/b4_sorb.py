@@ -145,19 +145,16 @@ mbold = compare.mbold_run(nb.read("a2_mpc"))["per_goal"]
 table.loc["sorb (MBOLD's goals)"] = pd.Series(summarise(rows[:len(mbold)]))
 table.loc["gcbc (b3)"] = pd.Series(summarise(b3["per_goal"]))
 table.loc["mbold (a2)"] = pd.Series(summarise(mbold))
-verdict = (f"SoRB reaches {out['success_rate']:.0%} of all {out['n_goals']} {task} goals (GCBC alone "
-           f"{summarise(b3['per_goal'])['success_rate']:.0%}); in the first episode it headed for a graph waypoint on "
-           f"{via_graph:.0%} of the steps. " + compare.beside_mbold("SoRB", task, rows, mbold, diag, a1["diagnostics"]))
-print(verdict)
 table
 
 # %% [markdown]
 # ## Beside the paper
 # B.4 reports only that GCBC reaches waypoints far better than the Q-learned
 # policy; the paper's comparison (its main text) has MBOLD ahead of SoRB. The
-# sentence above sets this run beside MBOLD's and GCBC's on the same goals.
+# sentences below set this run beside MBOLD's and GCBC's on the same goals.
 
 # %%
-nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
-         diagnostics=diag, graph=graph_stats, via_graph=via_graph,
-         learning_curve=train.curve(log, "critic/cross_entropy"), summary=verdict)
+record = nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
+                  diagnostics=diag, graph=graph_stats, via_graph=via_graph,
+                  learning_curve=train.curve(log, "critic/cross_entropy"))
+print(nb.said(record))

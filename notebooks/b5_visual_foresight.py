@@ -80,17 +80,18 @@ diag_table
 # planned for.
 
 # %%
-out, verdict, table = nb.beside_mbold(pixel_cost, "visual_foresight", "Visual Foresight",
-                                      paper_has_mbold_ahead=task != "reach")
-print(verdict + " The same video model and planner: the Q-distance against the pixel distance.")
+out, table = nb.beside_mbold(pixel_cost, "visual_foresight", "Visual Foresight")
 table
 
 # %% [markdown]
 # ## Beside the paper
 # The paper finds the pixel cost competitive on reaching, where the arm is most of
 # what the image shows, and clearly behind MBOLD on pushing and door sliding,
-# where the goal is about small objects that a pixel distance weighs little.
+# where the goal is about small objects that a pixel distance weighs little. The
+# sentences below set this run beside MBOLD's on the same goals.
 
 # %%
-nb.close(**out, video_record=f"a2_mpc-{task}-s{seed}", diagnostics=diag, pixel_cost_vs_task_distance=against_task,
-         inference_dtype=str(nb.mbold[1].inference_dtype).removeprefix("torch."), summary=verdict)
+record = nb.close(**out, video_record=f"a2_mpc-{task}-s{seed}", diagnostics=diag,
+                  pixel_cost_vs_task_distance=against_task,
+                  inference_dtype=str(nb.mbold[1].inference_dtype).removeprefix("torch."))
+print(nb.said(record))

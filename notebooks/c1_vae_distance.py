@@ -86,8 +86,7 @@ table
 # the goal as the cost.
 
 # %%
-out, verdict, table = nb.beside_mbold(model.cost, "vae_distance", "the VAE latent distance", diag)
-print(verdict)
+out, table = nb.beside_mbold(model.cost, "vae_distance", "the VAE latent distance")
 table
 
 # %% [markdown]
@@ -96,8 +95,9 @@ table
 # costs (in its main text) has this distance behind MBOLD's. A reason to expect it:
 # pixels that look alike are not states that are near in steps, and the latent
 # space weighs the arm, which covers most pixels, far above a small object or the
-# door. The sentence above sets ours beside that.
+# door. The sentences below set ours beside that.
 
 # %%
-nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
-         learning_curve=train.curve(log, "vae/loss"), video_record=f"a2_mpc-{task}-s{seed}", summary=verdict)
+record = nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+                  learning_curve=train.curve(log, "vae/loss"), video_record=f"a2_mpc-{task}-s{seed}")
+print(nb.said(record))

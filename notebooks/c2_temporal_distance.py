@@ -79,8 +79,7 @@ table
 # to the goal as the cost.
 
 # %%
-out, verdict, table = nb.beside_mbold(model.cost, "temporal_distance", "the temporal regression", diag)
-print(verdict)
+out, table = nb.beside_mbold(model.cost, "temporal_distance", "the temporal regression")
 table
 
 # %% [markdown]
@@ -89,8 +88,9 @@ table
 # costs (in its main text) has this distance behind MBOLD's. Reasons to expect it:
 # the random policy's step counts overstate how far states are, and without
 # negative goals the regression can ignore the objects when the arm pose agrees.
-# The sentence above sets ours beside that.
+# The sentences below set ours beside that.
 
 # %%
-nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
-         learning_curve=train.curve(log, "temporal/mse"), video_record=f"a2_mpc-{task}-s{seed}", summary=verdict)
+record = nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+                  learning_curve=train.curve(log, "temporal/mse"), video_record=f"a2_mpc-{task}-s{seed}")
+print(nb.said(record))

@@ -92,23 +92,16 @@ n = main["n_goals"]
 table = pd.DataFrame({k: summarise(v["per_goal"][:n]) for k, v in runs.items()}).T
 table.loc["mbold planner (a2)"] = pd.Series(summarise(main["per_goal"]))
 table.loc["q_policy (all goals)"] = pd.Series(summarise(runs["q_policy"]["per_goal"]))
-planner, qp, actor = main["per_goal"], runs["q_policy"]["per_goal"][:n], runs["mbold_actor"]["per_goal"][:n]
-verdict = (f"On the same {n} {task} goals: MBOLD's planner {compare.rate(planner)}, the random-shooting Q-policy "
-           f"{compare.rate(qp)}, MBOLD's actor {compare.rate(actor)}. The paper's order, planner first, then the "
-           "Q-policy, the actor last: "
-           + compare.judged("the planner beats the Q-policy", "planner", "Q-policy", compare.paired(planner, qp)) + " "
-           + compare.judged("the Q-policy beats the actor", "Q-policy", "actor", compare.paired(qp, actor)))
-print(verdict)
 table
 
 # %% [markdown]
 # ## Beside the paper
 # C.3: the actor of MBOLD's Q-learning "performs extremely poorly"; the
 # random-shooting Q-policy does much better but far worse than planning with the
-# video model. The table and the sentence above set ours beside that order, on the
-# same goals.
+# video model. The table above and the sentences below set ours beside that order,
+# on the same goals.
 
 # %%
-nb.close(**runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
-         distance_record=f"a1_distance-{task}-s{seed}", learning_curve=train.curve(log, "critic/bellman"),
-         summary=verdict)
+record = nb.close(**runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
+                  distance_record=f"a1_distance-{task}-s{seed}", learning_curve=train.curve(log, "critic/bellman"))
+print(nb.said(record))

@@ -16,7 +16,7 @@ def outcome(*hits):
 
 def b3_record(**changes):
     rec = {**outcome(1, 0), "config": {}, "train_seconds": 1.0, "eval_seconds": 2, "learning_curve": {},
-           "action_error": {}, "summary": "GCBC reaches 50%.", "figures": [], "resources": {}, "models": []}
+           "action_error": {}, "figures": [], "resources": {}, "models": []}
     return {**rec, **changes}
 
 
@@ -33,12 +33,13 @@ def test_a_record_as_its_notebook_writes_it_passes():
     schema.check("b3_gcbc", b3_record(success_rate_every_box=0.5))  # pushing's
     schema.check("a2_mpc", {"success_rate": 0.5, "n_goals": 2, "mean_final_distance": 0.1, "seconds_per_plan": 3.0,
                             "planner": {}, "runs": {"mbold": outcome(1, 0)}, "ladder": {}, "video": {},
-                            "distance_record": "a1_distance-reach-s0", "summary": [], "figures": [],
+                            "distance_record": "a1_distance-reach-s0", "figures": [],
                             "resources": {}, "models": []})  # no replanning ablation, no ladder: a seed without diagnostics
 
 
 @pytest.mark.parametrize("changes, says", [
-    ({"summary": None}, "'summary' is a NoneType, not str"),
+    ({"action_error": None}, "'action_error' is a NoneType, not dict"),
+    ({"summary": "GCBC reaches 50%."}, "'summary' is not in the schema"),  # the sentences are findings', not a run's
     ({"n_goals": 2.0}, "'n_goals' is a float, not int"),
     ({"n_goals": True}, "'n_goals' is a bool, not int"),
     ({"success": 0.5}, "'success' is not in the schema"),
@@ -57,7 +58,7 @@ def test_missing_keys_and_a_wrong_outcome_deep_in_the_record_are_named():
         schema.check("b3_gcbc", rec)
     a2 = {"success_rate": 0.5, "n_goals": 2, "mean_final_distance": 0.1, "seconds_per_plan": 3.0, "planner": {},
           "runs": {"mbold": outcome(1, 0), "replan_13": {"n_goals": 2}}, "ladder": {}, "video": {},
-          "distance_record": "", "summary": [], "figures": [], "resources": {}, "models": []}
+          "distance_record": "", "figures": [], "resources": {}, "models": []}
     with pytest.raises(schema.RecordError, match=r"runs.replan_13 \(MBOLD, replan every 13\): 'success_rate' is missing"):
         schema.check("a2_mpc", a2)
 

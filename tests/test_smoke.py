@@ -389,3 +389,31 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     said = capsys.readouterr().out.splitlines()
     [diff] = [s for s in said if s.startswith("DIFF")]
     assert diff.startswith("DIFF  a2_mpc-reach-s0 mbold: 1/2 goals exactly as recorded on this path")
+
+
+def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_them(smoke):
+    import sys
+
+    from mbold.analysis import findings
+
+    study, records, out = smoke
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        import build
+    finally:
+        sys.path.remove(str(ROOT / "docs"))
+    page = build.findings(out, "smoke")
+    assert "not rendered" not in page
+    sealed = {p.stem: json.loads(p.read_text()) for p in (out / "records").glob("*.json")}
+    judged = {stem: r for stem, r in sealed.items() if r.get("notebook") in findings.SAID}
+    assert {r["notebook"] for r in judged.values()} == set(findings.SAID)
+    verdicts = 0
+    for stem, r in judged.items():
+        assert "summary" not in r  # the sentences are the findings', rendered from the record
+        cells = json.loads((out / "notebooks" / f"{stem}.ipynb").read_text())["cells"]
+        printed = "".join("".join(o.get("text", "")) for c in cells for o in c.get("outputs", ()))
+        said = findings.said(r["notebook"], r["task"], r, {up.split("-")[0]: sealed[up] for up in r["upstream"]})
+        assert said and all(s in printed for s in said), (stem, said, printed[-2000:])
+        assert f"- **{r['notebook']}, {r['task']}, seed {r['seed']}**: " + " ".join(said) in page.splitlines()
+        verdicts += sum(s.count('": ') for s in said)
+    assert verdicts >= len(judged)  # every judged run's own verdicts, a2's on seed 0 only

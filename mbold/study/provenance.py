@@ -7,8 +7,9 @@
 - ``computing(names)``: ``names`` less the modules that judge outcomes (``JUDGING``:
   the statistics and the sentences beside MBOLD). A run's record keeps its per-goal
   outcomes and the tables judge them by today's rule, so an edit there makes the
-  tables stale, not the runs; the sentences a notebook printed when it ran are of
-  the rule of that day.
+  tables and the findings stale, not the runs: no record keeps a sentence that
+  judges it; the notebook printed them by the rule of the day it ran, the findings
+  page renders them from the records by today's (``mbold.analysis.findings``).
 - ``code(names)``: each module's digest (``mbold.core.code.digests``: its syntax
   tree without docstrings, as in the cache's keys), so that a comment or a
   docstring changes nothing and any other edit shows, named.

@@ -21,7 +21,7 @@ import os
 import weakref
 from pathlib import Path
 
-from mbold.analysis import compare
+from mbold.analysis import compare, findings
 from mbold.core import cache, context, settings
 from mbold.data.dataset import collect
 from mbold.data.testgoals import load_or_make
@@ -53,6 +53,7 @@ class Session:
                                       machine=machine.label(machine.machine()) if record_path else None)
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
+        self.upstream: dict[str, dict] = {}  # the records read, by notebook
         # built now, so that a wrong setting stops the first cell
         shared = {g: (ref, {**study[g], "task": task}) for g, ref in SHARED.items() if g in study}
         own = {g: (ref, self.params[g]) for g, ref in self.declared.configs().items()}
@@ -107,7 +108,13 @@ class Session:
         record = records.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
         if self.models_dir:
             records.check_models(self.results_dir, record)
+        self.upstream[notebook] = record
         return record
+
+    def said(self, record: dict) -> str:
+        """The sentences that judge this run, from its ``record`` and the records it read
+        (``mbold.analysis.findings``: the website renders the same from the results)."""
+        return "\n".join(findings.said(self.name, self.task, record, self.upstream))
 
     def diagnostics(self, distance, label: str):
         """A.1's diagnostics of ``distance`` on the a1 notebook's validation pairs, and a
@@ -123,7 +130,7 @@ class Session:
         """The notebook's policies beside the references on the test goals: each of
         ``runs`` (name -> per-goal rows of ``mbold.evaluate``) on all goals and on the
         goals MBOLD planned for, the a3 notebook's reference controllers, and MBOLD (the
-        a2 record). Returns (the table, MBOLD's per-goal rows)."""
+        a2 record)."""
         import pandas as pd
 
         a3 = self.read("a3_environments", seed=self.config("dataset").seed)  # a3 runs once per dataset
@@ -134,7 +141,7 @@ class Session:
         for name, rows in runs.items():
             table.loc[f"{name} (MBOLD's goals)"] = pd.Series(summarise(rows[:len(mbold)]))
         table.loc["mbold (a2)"] = pd.Series(summarise(mbold))
-        return table, mbold
+        return table
 
     @functools.cached_property
     def mbold(self) -> tuple:
@@ -150,18 +157,15 @@ class Session:
                             limit=self.eval_goals, gifs=self.evaluation.n_gifs if gifs is None else gifs,
                             gif_dir=self.gif_dir(gif_suffix), resume=self.progress(name), **kw)
 
-    def beside_mbold(self, cost, name: str, label: str, diag: dict | None = None, **verdict):
-        """``plan`` with ``cost``, then its success beside MBOLD's on the same goals (and,
-        for a learned cost, its diagnostics beside the Q-distance's): (outcome, verdict,
-        table); ``verdict`` goes to ``compare.beside_mbold``."""
+    def beside_mbold(self, cost, name: str, label: str):
+        """``plan`` with ``cost``, then its success beside MBOLD's on the same goals:
+        (outcome, table). The sentences that judge it are ``said``'s."""
         import pandas as pd
 
         out = self.plan(cost, name)
         mbold = compare.mbold_run(self.mbold[0])["per_goal"][:out["n_goals"]]
-        mbold_diag = self.read("a1_distance")["diagnostics"] if diag is not None else None
-        said = compare.beside_mbold(label, self.task, out["per_goal"], mbold, diag, mbold_diag, **verdict)
         ours, mbold = summarise(out["per_goal"]), summarise(mbold)
-        return out, said, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
+        return out, pd.DataFrame({label: ours, "mbold (a2, same goals)": mbold}).T
 
     def close(self, **metrics) -> dict:
         """Write the run's record (with its figures and ``resources``: what each
