@@ -124,3 +124,24 @@ def test_the_website_shows_every_benchmark_table_and_committed_table_it_names():
     for path in re.findall(r"<!-- include: (results/\S+\.md) -->", pages):
         assert (ROOT / path).is_file(), path
     assert "<!-- benchmark:" not in (ROOT / "README.md").read_text()  # the README is a front page
+
+
+MODELS_BOUND = 150 * 2**20  # bytes of a preset's committed results/<preset>/models, checkpoints included
+
+
+@pytest.mark.parametrize("preset", committed_presets())
+def test_the_committed_models_stay_under_their_bound(preset):
+    """The models a preset keeps in its results (``mbold.learning.train``: the weights
+    planning and evaluation read, and a stopped training's checkpoint) are committed
+    with its records; together they stay under ``MODELS_BOUND``, and every record names
+    only models that are there, with their size."""
+    from mbold.study.records import read_records
+
+    folder = ROOT / "results" / preset / "models"
+    files = [p for p in folder.rglob("*") if p.is_file()] if folder.exists() else []
+    total = sum(p.stat().st_size for p in files)
+    assert total <= MODELS_BOUND, f"results/{preset}/models holds {total / 2**20:.1f} MB (bound 150 MB)"
+    for r in read_records(ROOT / "results" / preset):
+        for m in r.get("models", ()):
+            path = ROOT / "results" / preset / m["path"]
+            assert path.is_file() and path.stat().st_size == m["bytes"], (r.get("notebook"), m["path"])
