@@ -7,7 +7,7 @@ PRESET ?= cpu
 # runs in parallel, each with cores/JOBS threads (the cpu preset is timed on 2 cores with 2)
 JOBS   ?= 2
 
-.PHONY: env system reproduce smoke test test-float32-avx2 nbval-store benchmarks lock clean-results lab docs docs-check
+.PHONY: env system reproduce smoke test test-float32-avx2 nbval-store benchmarks lock clean-results lab docs docs-check readme
 
 $(BIN)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -50,6 +50,9 @@ lab: env
 DOCS_PRESET ?= cpu
 docs: env
 	$(BIN)/python docs/build.py --preset $(DOCS_PRESET)
+
+readme: env
+	$(BIN)/python docs/readme.py --preset cpu
 
 docs-check: docs
 	$(BIN)/python docs/check.py

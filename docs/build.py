@@ -31,7 +31,7 @@ def stage(preset: str, src: Path) -> None:
         sys.exit(f"error: {results / 'notebooks'} has no executed notebooks: run the {preset} preset first")
     if src.exists():
         shutil.rmtree(src)
-    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("build.py", "check.py", "__pycache__"))
+    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("build.py", "check.py", "readme.py", "__pycache__"))
     for page in src.glob("*.md"):
         text = page.read_text()
         for name in re.findall(r"<!-- benchmark: (\w+) -->", text):  # its table, made from its committed JSON

@@ -92,7 +92,7 @@ def test_the_check_sees_a_changed_notebook_and_an_edited_record(tmp_path):
 
 def test_the_readme_result_table_is_the_cpu_records():
     """The README's result table is ``tables.front_markdown`` of the committed cpu
-    records, cell for cell."""
+    records, cell for cell (``make readme`` writes it)."""
     from mbold.study.records import read_records
     from mbold.report import tables
 
@@ -100,7 +100,7 @@ def test_the_readme_result_table_is_the_cpu_records():
     start = text.index("<!-- result-table:")
     block = text[text.index("\n", start) + 1:text.index("<!-- end result-table -->")]
     records = [r for r in read_records(ROOT / "results" / "cpu") if r.get("notebook") != "tables"]
-    assert block == tables.front_markdown(records)
+    assert block == tables.front_markdown(records), "the README's result table is not the records': `make readme`"
 
 
 def test_the_website_shows_every_benchmark_table_and_committed_table_it_names():

@@ -38,6 +38,22 @@ def test_means_and_stds_over_seeds():
     assert tables.markdown(t).splitlines()[2].startswith("| MBOLD | 0.70 ± 0.20 [0.58, 0.82] (3 x 30) |")
 
 
+def test_the_interval_over_seeds_resamples_the_goals_the_seeds_share():
+    from mbold.analysis import stats
+
+    rng = np.random.default_rng(3)
+    hits = [rng.random(40) < p for p in (0.3, 0.5, 0.7)]  # three seeds, each its own goals reached
+    recs = [rec("b3_gcbc", "push", s, success_rate=float(h.mean()), n_goals=40,
+                per_goal=[{"goal": g, "success": bool(x), "distance": 0.0} for g, x in enumerate(h)])
+            for s, h in enumerate(hits)]
+    t = tables.success_table(tables.outcomes(recs))
+    want = stats.rate([h.astype(int).tolist() for h in hits])
+    assert (t.loc["GCBC", ("push", "low")], t.loc["GCBC", ("push", "high")]) == (want["low"], want["high"])
+    # the same counts with every seed's successes on the same goals: each goal all or nothing, a wider interval
+    nested = tables.success_table(tables.outcomes([{**r, "per_goal": None} for r in recs]))
+    assert nested.loc["GCBC", ("push", "high")] - nested.loc["GCBC", ("push", "low")] > want["high"] - want["low"]
+
+
 def test_a_method_missing_a_task_is_missing_not_zero():
     recs = [a2("reach", 0, 0.5, 0.4), a2("push", 0, 0.0, 0.0), vf("reach", 0, 0.2)]
     t = tables.success_table(tables.outcomes(recs))
@@ -112,7 +128,7 @@ def test_mbold_and_its_replanning_ablation_are_read_by_their_keys_whatever_their
 
 
 def test_the_ladder_joins_a2_and_b5_on_the_same_goals():
-    goals = lambda *ok: [{"success": bool(x)} for x in ok]  # noqa: E731
+    goals = lambda *ok: [{"goal": i, "success": bool(x)} for i, x in enumerate(ok)]  # noqa: E731
     ladder = {"goals": 2, "simulator_true_cost": {"success_rate": 1.0, "n_goals": 2},
               "simulator_learned_distance": {"success_rate": 0.5, "n_goals": 2},
               "video_learned_distance": {"success_rate": 0.5, "n_goals": 2},

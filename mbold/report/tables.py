@@ -68,11 +68,18 @@ STATS = ("mean", "low", "high", "std", "seeds", "goals")
 
 
 def _interval(rows: pd.DataFrame) -> tuple[float, float]:
-    """The 95% interval of the success over ``rows`` (one per seed), from each seed's
-    count of goals reached: a rate's interval, Wilson's or the bootstrap stratified by
-    seed, depends on no more than that."""
-    counts = [(int(round(r * n)), int(n)) for r, n in zip(rows["success_rate"], rows["n_goals"])]
-    r = stats.rate([[1] * k + [0] * (n - k) for k, n in counts])
+    """The 95% interval of the success over ``rows`` (one per seed), goals as clusters
+    (``stats.rate``): each seed's outcomes on its first ``n_goals`` goals, in goal
+    order, from the rows' per-goal outcomes. Rows without them (hand-made or older
+    records) stand for their counts with the successes on the first goals of every
+    seed: for one seed that is Wilson's interval of the count, for several the widest
+    interval the counts allow (the seeds' successes on the same goals)."""
+    if all(isinstance(pg, dict) and len(pg) >= n for pg, n in zip(rows["per_goal"], rows["n_goals"])):
+        outcomes = [[pg[g] for g in sorted(pg)[:int(n)]] for pg, n in zip(rows["per_goal"], rows["n_goals"])]
+    else:
+        counts = [(int(round(r * n)), int(n)) for r, n in zip(rows["success_rate"], rows["n_goals"])]
+        outcomes = [[1] * k + [0] * (n - k) for k, n in counts]
+    r = stats.rate(outcomes)
     return r["low"], r["high"]
 
 
@@ -81,7 +88,10 @@ def success_table(df: pd.DataFrame, tasks=("reach", "push", "door")) -> pd.DataF
     interval over every seed's goals (``low``, ``high``), the std over seeds (NaN for
     one seed), the number of seeds and of goals per seed (columns ``(task, stat)``)."""
     g = df.groupby(["method", "task"])
-    intervals = g[["success_rate", "n_goals"]].apply(_interval)
+    if "per_goal" not in df:
+        df = df.assign(per_goal=None)
+        g = df.groupby(["method", "task"])
+    intervals = g[["success_rate", "n_goals", "per_goal"]].apply(_interval)
     table = pd.DataFrame({"mean": g["success_rate"].mean(), "low": intervals.str[0], "high": intervals.str[1],
                           "std": g["success_rate"].std(ddof=1), "seeds": g["seed"].nunique(), "goals": g["n_goals"].min()})
     wide = table.unstack("task")
@@ -159,12 +169,15 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
             continue
         lad, n = r["ladder"], r["ladder"]["goals"]
         vf = b5.get((r["task"], r["seed"]))
-        rates = [lad["simulator_true_cost"]["success_rate"], lad["simulator_learned_distance"]["success_rate"],
-                 float(np.mean([g["success"] for g in mbold_run(r)["per_goal"][:n]])),
-                 float(np.mean([g["success"] for g in vf["per_goal"][:n]])) if vf and len(vf["per_goal"]) >= n
-                 else float("nan"), lad.get("simulator_pixel_cost", {}).get("success_rate", float("nan"))]
-        rows += [{"method": rung, "group": DIAGNOSTIC, "task": r["task"], "seed": r["seed"], "n_goals": n,
-                  "success_rate": v} for rung, v in zip(LADDER, rates) if not np.isnan(v)]
+        rungs = [lad["simulator_true_cost"], lad["simulator_learned_distance"], mbold_run(r),
+                 vf if vf and len(vf.get("per_goal") or ()) >= n else None, lad.get("simulator_pixel_cost")]
+        for name, d in zip(LADDER, rungs):
+            if d is None:
+                continue
+            per_goal = {g["goal"]: bool(g["success"]) for g in d["per_goal"][:n]} if d.get("per_goal") else None
+            rate = float(np.mean(list(per_goal.values()))) if per_goal else d["success_rate"]
+            rows.append({"method": name, "group": DIAGNOSTIC, "task": r["task"], "seed": r["seed"], "n_goals": n,
+                         "success_rate": rate, "per_goal": per_goal})
     if not rows:
         return pd.DataFrame()
     df = pd.DataFrame(rows)
