@@ -554,6 +554,34 @@ def test_a_run_starts_once_its_upstream_finished_and_a_thread_is_free(root):
     assert to_start(waiting, done - {"a2_mpc-reach-s0"}, ups, prio, free=2) == []
 
 
+def test_two_runs_never_collect_the_same_dataset_at_once(root, tmp_path, monkeypatch):
+    """On a machine without a task's dataset, the first of its runs to start collects
+    it and its other runs wait until it is there; the runs of another task go on."""
+    from mbold.study import budget
+
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
+    study = Study(root)
+    runs = study.plan("smoke", ["a1_distance"], tasks=["reach", "door"], seeds=[0, 1])
+    ups = {r.stem: [] for r in runs}  # their a3 records are there: every one is ready
+    prio = {r.stem: 1.0 for r in runs}
+    datasets = budget.missing_datasets(runs)
+    assert set(datasets) == {r.stem for r in runs} and len(set(datasets.values())) == 2  # one per task
+
+    def collects(stem):
+        return datasets[stem] if not (datasets[stem] / "meta.json").exists() else None
+
+    first = to_start(runs, set(), ups, prio, 4, collects)
+    assert sorted(r.stem for r in first) == ["a1_distance-door-s0", "a1_distance-reach-s0"]
+    later = [r for r in runs if r not in first]
+    assert to_start(later, set(), ups, prio, 2, collects, {datasets[r.stem] for r in first}) == []
+    reach = datasets["a1_distance-reach-s0"]
+    reach.mkdir(parents=True)
+    (reach / "meta.json").write_text("{}")  # reaching's is collected: its other seed starts, door's still waits
+    assert [r.stem for r in to_start(later, set(), ups, prio, 2, collects, {datasets["a1_distance-door-s0"]})] == [
+        "a1_distance-reach-s1"]
+    assert budget.missing_datasets(runs).keys() == {"a1_distance-door-s0", "a1_distance-door-s1"}
+
+
 def test_only_what_a_worker_computes_counts_as_started():
     """Tasks queued on a worker are not yet running: the runner's "started" lines
     follow what the workers execute, at most one per one-thread worker."""

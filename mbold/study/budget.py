@@ -73,14 +73,25 @@ class Estimate:
         return text
 
 
+def collect_config(run) -> "dataset.CollectConfig | None":
+    """The dataset ``run`` reads (its preset's ``study.yaml``), or None for a study-wide run."""
+    shared = run.params.get("study", {})
+    return settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
+        else None
+
+
+def missing_datasets(todo: list) -> dict:
+    """The dataset folder of each run of ``todo`` (by stem) whose dataset is not collected yet."""
+    folders = {r.stem: dataset.dataset_folder(cfg) for r in todo for cfg in [collect_config(r)] if cfg is not None}
+    return {stem: f for stem, f in folders.items() if not (f / "meta.json").exists()}
+
+
 def estimate(study, todo: list, jobs: int) -> Estimate:
     """What the runs ``todo`` of ``study`` need."""
     est, memory, scales, shared_by_seeds = Estimate(), [], {}, set()
     cores = os.cpu_count() or 1
     for run in todo:
-        shared = run.params.get("study", {})
-        cfg = settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
-            else None
+        cfg = collect_config(run)
         seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
         if run.notebook == "a3_environments":
             episodes, folder = cfg.episodes, dataset.dataset_folder(cfg)

@@ -130,7 +130,7 @@ class Study:
         try:
             done = dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler, STATUS_EVERY,
                                        on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device},
-                                       deadline=deadline)
+                                       deadline=deadline, datasets=budget.missing_datasets(todo))
         finally:
             log.beat()
         if deadline is not None:

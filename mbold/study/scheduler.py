@@ -14,6 +14,9 @@ thread is free, executed on Dask workers.
 - A run that trains on a device (the plan says which) asks for one ``GPU`` resource
   where the cluster's workers have one, so two such runs never share a GPU; the
   others go to any worker.
+- Two runs never collect the same dataset at once: where a task's dataset is not in
+  the cache (a new machine), the first of its runs to start collects it and the
+  others of that task wait until it is there, while runs of other tasks go on.
 - Among the runs ready, the one of highest priority starts first: the run on the
   longest remaining path of work through the runs that read it, in the seconds the
   runner expects of each (``fill``).
@@ -22,7 +25,8 @@ thread is free, executed on Dask workers.
   in its worker's queue while the other workers idle (its work stealing does not
   move them: tasks of unknown duration look short).
 - The scheduler is given the plan (the runs, what each waits for, their expected
-  seconds, the task a worker runs) and knows nothing else of the study.
+  seconds, the dataset each reads that is not collected yet, the task a worker
+  runs) and knows nothing else of the study.
 - A worker that dies mid-run (killed, out of memory, its machine lost) is replaced
   and the scheduler gives the run to another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default); the run starts
@@ -211,28 +215,50 @@ def _threads_now(c) -> int:
     return sum(w.get("nthreads", 1) for w in c.scheduler_info()["workers"].values())
 
 
-def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int) -> list:
+def to_start(waiting: list, done: set, ups: dict, prio: dict, free: int, collects=None, collecting=()) -> list:
     """The runs to hand to the cluster now: of those ``waiting`` whose upstream runs
-    (``ups``, by stem) are all ``done``, the ``free`` of highest priority."""
+    (``ups``, by stem) are all ``done``, the ``free`` of highest priority. ``collects(stem)``:
+    the dataset folder a run would collect first (None when its dataset is there); a
+    run waits while another run collects the same dataset (``collecting``, the
+    folders of the runs in flight) or is started beside it now."""
     ready = sorted((r for r in waiting if all(u.stem in done for u in ups[r.stem])), key=lambda r: -prio[r.stem])
-    return ready[:max(0, free)]
+    chosen, busy = [], set(collecting)
+    for run in ready:
+        if len(chosen) >= free:
+            break
+        folder = collects(run.stem) if collects else None
+        if folder is not None:
+            if folder in busy:
+                continue
+            busy.add(folder)
+        chosen.append(run)
+    return chosen
 
 
 def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, scheduler: str | None = None,
-              status_every: float = 600.0, on_device: set = frozenset(), deadline: float | None = None) -> list[dict]:
+              status_every: float = 600.0, on_device: set = frozenset(), deadline: float | None = None,
+              datasets: dict | None = None) -> list[dict]:
     """Execute ``todo`` (runs in plan order) on Dask; returns the records of the runs
     that finished, in the order they finished. ``ups``: each run's upstream runs
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
     not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
     (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the runs that compute on a device;
-    ``deadline`` (``time.time()`` seconds): no run starts within ``START_SECONDS`` of it.
+    ``deadline`` (``time.time()`` seconds): no run starts within ``START_SECONDS`` of it;
+    ``datasets``: the dataset folder each run reads, by stem, of those not collected
+    when the plan was made (one run collects a dataset; the others of its task wait).
     A run is handed to Dask once the runs it reads have finished and a worker thread
     is free, the ready run of highest priority first (no Dask dependencies: see the
     module's docstring)."""
     from distributed import wait
 
     records, failed, done, halted = [], {}, set(), {}
+    datasets = datasets or {}
+
+    def collects(stem):  # the folder a run would collect, until its dataset is there
+        folder = datasets.get(stem)
+        return folder if folder is not None and not (folder / "meta.json").exists() else None
+
     took = dict(expected)  # the expected seconds, each replaced by the wall time once its run ends
     with client(jobs, scheduler) as c:
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
@@ -245,7 +271,8 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
             _drop_behind_failures(waiting, ups, failed, done, halted)
             waiting = _unless_late(waiting, deadline, done, halted)
             in_flight = sum(stem not in done for stem in futures)
-            ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight)
+            collecting = {collects(stem) for stem in futures if stem not in done} - {None}
+            ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight, collects, collecting)
             for run in ready:
                 waiting.remove(run)
                 fut = c.submit(task, run, key=f"{run.stem}-{time.time_ns()}", pure=False,
