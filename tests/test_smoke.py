@@ -371,13 +371,18 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
 
     results = tmp_path / "results"
     shutil.copytree(smoke[2], results / "smoke")
-    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):  # reaching's alone: in seconds
-        other.unlink()
+    # reaching's alone, in seconds, and door's ablations (door only) with the records whose models they read
+    kept = {"a1_ablations-door-s0", "a2_mpc-door-s0", "a1_distance-door-s0"}
+    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):
+        if other.stem not in kept:
+            other.unlink()
     lines = []
     replays = verify(Study(results=results), "smoke", goals=1, out=lines.append)
     assert {r.run.split("-")[0] for r in replays} == set(REPLAYS) and not [s for s in lines if s.startswith("skip")]
     assert {(r.run, r.evaluation) for r in replays} >= {("a2_mpc-reach-s0", "replan_13"), ("c3_q_policy-reach-s0",
-                                                                                           "mbold_actor")}
+                                                                                           "mbold_actor"),
+                                                        ("a1_ablations-door-s0", "mbold_no_cql"),
+                                                        ("a1_ablations-door-s0", "mbold_rewards_0_1")}
     assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays), lines
     path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
     rec = json.loads(path.read_text())

@@ -5,7 +5,8 @@ outcomes the records hold?
 
 For each record of the results folder whose runs ``REPLAYS`` can rebuild (a2's MBOLD
 and its replanning ablation, b5's Visual Foresight, a3's reference controllers, b3's
-GCBC, C.1's and C.2's distances planned with, C.3's Q-policy and MBOLD's actor), the
+GCBC, C.1's and C.2's distances planned with, C.3's Q-policy and MBOLD's actor, the
+Q-distance variants of a1_ablations planned with, each told by what trained it), the
 controllers are built again from the record and the models it lists, read from
 ``results/<preset>/models`` and checked by their SHA-256 (no dataset is read and
 nothing is trained), and play the record's first ``goals`` test goals with the
@@ -14,8 +15,7 @@ path (``mbold.study.machine.label``: device, kernels, precision, threads) must g
 its row exactly; a goal played on another path, or on one its row does not name,
 counts towards an agreement rate of the outcomes (success or not). Not replayed:
 RIG (b1: its policy is Stable-Baselines3's, rebuilt with its environment), Dreamer
-(b2: its model is not kept), SoRB (b4: its graph is drawn from the dataset) and the
-Q-distance variants of a1_ablations.
+(b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
 """
 from __future__ import annotations
 
@@ -121,15 +121,31 @@ class Models:
         return self.read(record, f"models/distances/q-{record['task']}-",
                          qfunction.QDistance(record["task"], cfg, _device()), cfg)
 
-    def planner(self, rec: dict, cost, name: str) -> dict:
+    def planner(self, rec: dict, cost, name: str, rows: list | None = None) -> dict:
         """A learned ``cost`` planned with as ``Session.plan`` plans it: MBOLD's video model
-        and planner (the a2 record of the task and seed), the run's seed."""
+        and planner (the a2 record of the task and seed), the run's seed; its recorded
+        ``rows`` (the record's ``per_goal`` unless given)."""
         from mbold.planning.cem import CEMConfig, CEMPlanner
 
         a2 = self.record("a2_mpc", rec["task"], rec["seed"])
         vid = self.video(a2)
         return {name: (lambda: CEMPlanner(rec["task"], vid.imagine, cost, CEMConfig(**a2["planner"]), seed=rec["seed"],
-                                          name=name), rec["per_goal"])}
+                                          name=name), rec["per_goal"] if rows is None else rows)}
+
+    def kept_as(self, rec: dict, kind: str, name: str, cfg, module: str) -> str:
+        """The path in the results of the model that ``mbold.learning.train.train``
+        keeps for ``cfg`` in ``rec``'s run (its task, seed and dataset's settings): where
+        a run finds it, so that a record's models are told apart by what trained them."""
+        from types import SimpleNamespace
+
+        from mbold.core import cache, settings
+        from mbold.data import dataset
+        from mbold.learning import train
+
+        data = settings.build(dataset.CollectConfig, {**rec["params"]["study"]["dataset"], "task": rec["task"]})
+        stand_in = SimpleNamespace(task=rec["task"], meta={"key": {**data.key(), "code": cache.code_digest(dataset.__name__)}})
+        run_dir = train.folder(kind, name, cfg, stand_in, rec["seed"], module, make=False, portable=True)
+        return f"models/{run_dir.parent.name}/{run_dir.name}.safetensors"
 
 
 def _device():
@@ -195,7 +211,19 @@ def _a3(models: Models, rec: dict) -> dict:
     return {name: (made[name], o["per_goal"]) for name, o in rec["controllers"].items()}
 
 
-REPLAYS = {"a2_mpc": _a2, "b5_visual_foresight": _b5, "a3_environments": _a3, "b3_gcbc": _b3,
+def _a1_ablations(models: Models, rec: dict) -> dict:
+    from mbold.distances import qfunction
+
+    a1, out = models.record("a1_distance", rec["task"], rec["seed"]), {}
+    for name, run in rec["runs"].items():
+        cfg = qfunction.QConfig(**{**a1["config"], **qfunction.ABLATIONS[name]})
+        path = models.kept_as(rec, "distances", qfunction.QDistance.cache_name, cfg, qfunction.__name__)
+        q = models.read(rec, path, qfunction.QDistance(rec["task"], cfg, _device()), cfg)
+        out.update(models.planner(rec, q.cost, f"mbold_{name}", run["per_goal"]))
+    return out
+
+
+REPLAYS = {"a2_mpc": _a2, "a1_ablations": _a1_ablations, "b5_visual_foresight": _b5, "a3_environments": _a3, "b3_gcbc": _b3,
            "c1_vae_distance": _c1, "c2_temporal_distance": _c2, "c3_q_policy": _c3}
 
 
