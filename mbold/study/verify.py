@@ -6,7 +6,8 @@ outcomes the records hold?
 For each record of the results folder whose runs ``REPLAYS`` can rebuild (a2's MBOLD
 and its replanning ablation, b5's Visual Foresight, a3's reference controllers, b3's
 GCBC, C.1's and C.2's distances planned with, C.3's Q-policy and MBOLD's actor, the
-Q-distance variants of a1_ablations planned with, each told by what trained it), the
+Q-distance variants of a1_ablations planned with, each told by what trained it, and
+RIG's policy acting on its VAE's latents), the
 controllers are built again from the record and the models it lists, read from
 ``results/<preset>/models`` and checked by their SHA-256 (no dataset is read and
 nothing is trained), and play the record's first ``goals`` test goals with the
@@ -14,8 +15,7 @@ torch threads the record's rows name. A goal whose row names this machine's comp
 path (``mbold.study.machine.label``: device, kernels, precision, threads) must give
 its row exactly; a goal played on another path, or on one its row does not name,
 counts towards an agreement rate of the outcomes (success or not). Not replayed:
-RIG (b1: its policy is Stable-Baselines3's, rebuilt with its environment), Dreamer
-(b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
+Dreamer (b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
 """
 from __future__ import annotations
 
@@ -194,6 +194,21 @@ def _b3(models: Models, rec: dict) -> dict:
     return {"gcbc": (lambda: policy, rec["per_goal"])}
 
 
+def _b1(models: Models, rec: dict) -> dict:
+    import math
+
+    from mbold.distances import vae
+    from mbold.learning.sb3 import SB3Learner
+    from mbold.policies import rig
+
+    vae_cfg, cfg, task = rig.VAEConfig(**rec["vae_config"]), rig.RIGConfig(**rec["config"]), rec["task"]
+    encoder = models.read(rec, "models/distances/vae-", vae.VAE(vae_cfg, _device()), vae_cfg)
+    chunk = math.gcd(cfg.eval_every, cfg.checkpoint_every)  # as rig.fit builds it: only the actor is read
+    learner = SB3Learner(rig._sac(cfg, rig.LatentGoalEnv(task, encoder), rec["seed"], _device()), cfg.env_steps, chunk)
+    models.read(rec, "models/policies/rig-", learner, cfg)
+    return {"rig": (lambda: rig.RIG(learner.model, encoder), rec["per_goal"])}
+
+
 def _c3(models: Models, rec: dict) -> dict:
     from mbold.policies import qpolicy
 
@@ -223,7 +238,7 @@ def _a1_ablations(models: Models, rec: dict) -> dict:
     return out
 
 
-REPLAYS = {"a2_mpc": _a2, "a1_ablations": _a1_ablations, "b5_visual_foresight": _b5, "a3_environments": _a3, "b3_gcbc": _b3,
+REPLAYS = {"a2_mpc": _a2, "a1_ablations": _a1_ablations, "b1_rig": _b1, "b5_visual_foresight": _b5, "a3_environments": _a3, "b3_gcbc": _b3,
            "c1_vae_distance": _c1, "c2_temporal_distance": _c2, "c3_q_policy": _c3}
 
 
