@@ -103,6 +103,21 @@ def test_the_readme_result_table_is_the_cpu_records():
     assert block == tables.front_markdown(records), "the README's result table is not the records': `make readme`"
 
 
+def test_make_readme_writes_the_records_table_between_its_markers_and_nothing_else():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        import readme
+    finally:
+        sys.path.remove(str(ROOT / "docs"))
+    text = "# x\n<!-- result-table: a note -->\n| old |\n<!-- end result-table -->\nafter\n"
+    assert readme.replaced(text, "| new |\n") == "# x\n<!-- result-table: a note -->\n| new |\n<!-- end result-table -->\nafter\n"
+    with pytest.raises(ValueError, match="no result table"):
+        readme.replaced("# x\n", "| new |\n")
+    assert readme.main(["--check"]) == 0  # the committed README is the committed records'
+
+
 def test_the_website_shows_every_benchmark_table_and_committed_table_it_names():
     """The website's pages name every ``mbold.report.bench`` table, which ``docs/build.py``
     makes from its committed ``results/benchmarks`` JSON when it builds them (so the
