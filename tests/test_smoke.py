@@ -357,6 +357,10 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
     assert {m["path"].split("/")[1]: m["trained_here"] for m in a2["models"]} == {"distances": False, "video": False}
     assert not list((results / "smoke" / "models").rglob("*.checkpoint.pt"))
     assert not (results / "smoke" / "progress" / "a2_mpc-reach-s0").exists()
+    # each invocation's log names the run its bound stopped and how long it had run
+    logged = json.loads((results / "smoke" / "runner.json").read_text())["invocations"][-3:]
+    assert [sorted(i.get("stopped", {})) for i in logged] == [["a1_distance-reach-s0"], ["a2_mpc-reach-s0"], []]
+    assert all(s > 0 for i in logged for s in i.get("stopped", {}).values())
 
 
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,

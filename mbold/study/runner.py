@@ -126,7 +126,7 @@ class Study:
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
         reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
         task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline)
-        log = RunnerLog(self.results / preset / "runner.json", jobs)
+        log = InvocationLog(self.results / preset / "runner.json", jobs)
         try:
             done = dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler, STATUS_EVERY,
                                        on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device},
@@ -198,6 +198,16 @@ def _execute(root: Path, results: Path, progress: bool, reads: dict, deadline: f
         return execute(Records(results, root), run, progress, reads[run.stem], deadline)
     except Stopped as e:
         return {"stopped": str(e)}
+
+
+class InvocationLog(RunnerLog):
+    """The runner's log of this invocation, with the runs its bound stopped and the
+    seconds each ran before it did (``stopped``: a run's time over every invocation
+    is its record's wall time and these)."""
+
+    def stopped(self, stem: str, seconds: float) -> None:
+        self.entry.setdefault("stopped", {})[stem] = round(seconds, 1)
+        self.beat()
 
 
 def duration(text: str) -> float:

@@ -243,7 +243,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
     not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
-    (``done(stem, seconds)``, ``beat()``); ``on_device``: the stems of the runs that compute on a device;
+    (``done(stem, seconds)``, ``beat()``, and ``stopped(stem, seconds)`` where it has it); ``on_device``: the stems of the runs that compute on a device;
     ``deadline`` (``time.time()`` seconds): no run starts within ``START_SECONDS`` of it;
     ``datasets``: the dataset folder each run reads, by stem, of those not collected
     when the plan was made (one run collects a dataset; the others of its task wait).
@@ -283,7 +283,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
             finished = [r for r in todo if r.stem in futures and r.stem not in done and futures[r.stem].done()]
             for run in finished:
                 done.add(run.stem)
-                _collect(run, futures[run.stem], records, failed, log, took, halted)
+                _collect(run, futures[run.stem], records, failed, log, took, halted, started)
                 if run.stem not in failed and run.stem not in halted:
                     print(f"[{len(records)}/{len(todo)}] {run.stem} done in {took[run.stem]:.0f} s; "
                           f"{time_left(todo, done, took, jobs)}", flush=True)
@@ -347,10 +347,11 @@ def _drop_behind_failures(waiting: list, ups: dict, failed: dict, done: set, hal
         print(f"{run.stem} not run: {because} failed", file=sys.stderr, flush=True)
 
 
-def _collect(run, fut, records: list, failed: dict, log, took: dict, halted: dict) -> None:
+def _collect(run, fut, records: list, failed: dict, log, took: dict, halted: dict, started: dict) -> None:
     """The outcome of ``run``'s finished future: its record appended to ``records`` (its
     wall time logged and put in ``took``), its error in ``failed``, or why it stopped
-    at the deadline in ``halted``, said."""
+    at the deadline in ``halted``, said, and the seconds it ran since it ``started``
+    logged where the log keeps stopped runs (``stopped``)."""
     if fut.status != "finished":
         failed[run.stem] = fut.exception() if fut.status == "error" else RuntimeError(f"{run.stem}: {fut.status}")
         print(f"{run.stem} failed: {failed[run.stem]}", file=sys.stderr, flush=True)
@@ -359,6 +360,8 @@ def _collect(run, fut, records: list, failed: dict, log, took: dict, halted: dic
     if "stopped" in rec:
         halted[run.stem] = rec["stopped"]
         print(rec["stopped"], flush=True)
+        if run.stem in started and hasattr(log, "stopped"):
+            log.stopped(run.stem, time.time() - started[run.stem])
         return
     records.append(rec)
     log.done(run.stem, rec["wall_seconds"])
