@@ -709,12 +709,26 @@ def test_a_dataset_too_large_for_the_disk_is_refused_before_any_kernel_starts(ro
     assert "TB to write to the cache" in capsys.readouterr().out
 
 
+def test_a_dataset_to_collect_is_counted_once_at_the_run_that_collects_it(root, tmp_path, monkeypatch):
+    """On a machine without the datasets, each is counted once: at a3 where a3 is to
+    run, else (a3's record in the results) at the first run of the task that reads it."""
+    from mbold.study import budget
+
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
+    study = Study(root, results=root / "results")
+    with_a3 = budget.estimate(study, study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach"]), 2)
+    assert list(with_a3.datasets) == ["a3_environments-reach-s0"] and with_a3.disk > 0
+    without = budget.estimate(study, study.plan("smoke", ["a1_distance"], tasks=["reach", "push"]), 2)
+    assert list(without.datasets) == ["a1_distance-reach-s0", "a1_distance-push-s0"]
+    assert without.disk > with_a3.disk
+
+
 def test_a_plan_past_the_memory_or_the_time_limit_is_refused_or_confirmed(root, no_kernels, monkeypatch):
     from mbold.study import budget
 
     study = Study(root, results=root / "results")
     monkeypatch.setattr(budget, "_memory", lambda: 1000)  # the k-NN tables of a1's runs do not fit
-    with pytest.raises(StudyError, match=r"need about [\d.]+ kB of memory at once, and this machine has 1\.0 kB"):
+    with pytest.raises(StudyError, match=r"need about [\d.]+ [kMG]?B of memory at once, and this machine has 1\.0 kB"):
         study.run("smoke", ["a1_distance"], progress=False)
     monkeypatch.setattr(budget, "_memory", lambda: None)
     monkeypatch.setattr(budget, "expected_seconds", lambda *args: 3600.0 * 40)

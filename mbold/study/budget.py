@@ -5,7 +5,9 @@ machine has, and one whose time estimate passes ``MAX_HOURS`` unless confirmed
 
 The estimates, and what they rest on:
 
-- disk: a dataset not yet collected (``dataset.disk_needed``: the shards still to write
+- disk: a dataset not yet collected, once, at the first run of its task in the plan
+  (a3, or on a machine whose results hold a3's record, whichever run reads it first;
+  ``dataset.disk_needed``: the shards still to write
   and the joined arrays, at their peak, of ``dataset.episode_bytes`` each); the other
   artifacts (checkpoints, test goals, figures) are megabytes and are not counted;
 - memory: a collection's workers each hold a shard twice (its episodes and their
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import os
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mbold.core import cache, settings
@@ -89,22 +91,27 @@ def missing_datasets(todo: list) -> dict:
 def estimate(study, todo: list, jobs: int) -> Estimate:
     """What the runs ``todo`` of ``study`` need."""
     est, memory, scales, shared_by_seeds = Estimate(), [], {}, set()
-    cores = os.cpu_count() or 1
+    cores, collected = os.cpu_count() or 1, set()
+    missing = missing_datasets(todo)
     for run in todo:
         cfg = collect_config(run)
         seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
-        if run.notebook == "a3_environments":
-            episodes, folder = cfg.episodes, dataset.dataset_folder(cfg)
-            workers = run.params.get("evaluation", {}).get("workers") or max(1, cores // jobs)
-            if not (folder / "meta.json").exists():
-                need = dataset.disk_needed(cfg, folder)
-                est.disk += need
-                est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
-                memory.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
-                rate = _collect_rate(study, run)
-                if rate:  # the collection's time, whatever an earlier run of another size took
-                    seconds = episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers)
-        elif cfg is not None:
+        folder = missing.get(run.stem)
+        if folder is not None and folder not in collected:  # the first run of the task collects it (plan order)
+            collected.add(folder)
+            episodes = cfg.episodes
+            workers = (run.params.get("evaluation", {}).get("workers") if run.notebook == "a3_environments"
+                       else None) or max(1, cores // jobs)
+            need = dataset.disk_needed(cfg, folder)
+            est.disk += need
+            est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
+            memory.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
+            rate = _collect_rate(study, replace(run, notebook="a3_environments"))
+            if rate:  # the collection's time, whatever an earlier run of another size took
+                took = episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers)
+                # a3's own time is its collection's; another run collects before its own work
+                seconds = took if run.notebook == "a3_environments" else (None if seconds is None else seconds + took)
+        if cfg is not None and run.notebook != "a3_environments":
             memory.append(int(TRAIN_SHARE * cfg.episodes * (dataset.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
         est.expected[run.stem] = seconds
         if seconds is None:

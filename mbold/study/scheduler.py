@@ -243,22 +243,16 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
     within ``todo``, by stem; ``task(run)``: what a worker does with a run (picklable),
     returning its record; ``expected``: each run's seconds where known (None where
     not: ``fill`` gives it its notebook's mean); ``log``: the invocation's ``RunnerLog``
-    (``done(stem, seconds)``, ``beat()``, and ``stopped(stem, seconds)`` where it has it); ``on_device``: the stems of the runs that compute on a device;
+    (``done(stem, seconds)``, ``beat()``, ``stopped(stem, seconds)`` where it has it);
+    ``on_device``: the stems of the runs that compute on a device;
     ``deadline`` (``time.time()`` seconds): no run starts within ``START_SECONDS`` of it;
-    ``datasets``: the dataset folder each run reads, by stem, of those not collected
-    when the plan was made (one run collects a dataset; the others of its task wait).
-    A run is handed to Dask once the runs it reads have finished and a worker thread
-    is free, the ready run of highest priority first (no Dask dependencies: see the
-    module's docstring)."""
+    ``datasets``: by stem, the folder of each run's dataset not collected at the plan.
+    A run goes to Dask once the runs it reads have finished and a worker thread is
+    free, the ready run of highest priority first (no Dask dependencies: see above)."""
     from distributed import wait
 
     records, failed, done, halted = [], {}, set(), {}
-    datasets = datasets or {}
-
-    def collects(stem):  # the folder a run would collect, until its dataset is there
-        folder = datasets.get(stem)
-        return folder if folder is not None and not (folder / "meta.json").exists() else None
-
+    collects = _to_collect(datasets or {})
     took = dict(expected)  # the expected seconds, each replaced by the wall time once its run ends
     with client(jobs, scheduler) as c:
         if c.dashboard_link and (scheduler or importlib.util.find_spec("bokeh")):
@@ -275,8 +269,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
             ready = to_start(waiting, done, ups, prio, _threads_now(c) - in_flight, collects, collecting)
             for run in ready:
                 waiting.remove(run)
-                fut = c.submit(task, run, key=f"{run.stem}-{time.time_ns()}", pure=False,
-                               priority=prio[run.stem],
+                fut = c.submit(task, run, key=f"{run.stem}-{time.time_ns()}", pure=False, priority=prio[run.stem],
                                resources={"GPU": 1} if gpu and run.stem in on_device else None)
                 futures[run.stem], by_key[fut.key] = fut, run
             _note_started(c, by_key, started, len(todo))
@@ -293,16 +286,33 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                     wait(running, timeout=TICK, return_when="FIRST_COMPLETED")
             elif not finished and waiting and not ready:
                 time.sleep(TICK)  # nothing running and nothing ready: a worker is being replaced
-            if time.time() - beat >= 60:
-                beat = time.time()
-                log.beat()
-            if time.time() - shown >= status_every:
-                shown = time.time()
-                _show_running(started, done)
+            beat, shown = _periodically(log, started, done, beat, shown, status_every)
     first = [e for stem, e in failed.items() if not any(u.stem in failed for u in ups[stem])]
     if first:
         raise first[0]
     return records
+
+
+def _periodically(log, started: dict, done: set, beat: float, shown: float, status_every: float):
+    """The log's heartbeat once a minute, what is running every ``status_every``
+    seconds; the times of the last of each."""
+    now = time.time()
+    if now - beat >= 60:
+        beat = now
+        log.beat()
+    if now - shown >= status_every:
+        shown = now
+        _show_running(started, done)
+    return beat, shown
+
+
+def _to_collect(datasets: dict):
+    """``to_start``'s ``collects``: the folder of ``datasets`` (by stem) a run would
+    collect, until its dataset is there."""
+    def collects(stem):
+        folder = datasets.get(stem)
+        return folder if folder is not None and not (folder / "meta.json").exists() else None
+    return collects
 
 
 def _unless_late(waiting: list, deadline: float | None, done: set, halted: dict) -> list:
