@@ -96,7 +96,7 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     for run in todo:
         cfg = collect_config(run)
         seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
-        folder = missing.get(run.stem)
+        folder, held = missing.get(run.stem), [0]  # the run's memory: its collection's, then its k-NN table's
         if folder is not None and folder not in collected:  # the first run of the task collects it (plan order)
             collected.add(folder)
             episodes = cfg.episodes
@@ -105,14 +105,15 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
             need = dataset.disk_needed(cfg, folder)
             est.disk += need
             est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
-            memory.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
+            held.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
             rate = _collect_rate(study, replace(run, notebook="a3_environments"))
             if rate:  # the collection's time, whatever an earlier run of another size took
                 took = episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers)
                 # a3's own time is its collection's; another run collects before its own work
                 seconds = took if run.notebook == "a3_environments" else (None if seconds is None else seconds + took)
         if cfg is not None and run.notebook != "a3_environments":
-            memory.append(int(TRAIN_SHARE * cfg.episodes * (dataset.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+            held.append(int(TRAIN_SHARE * cfg.episodes * (dataset.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
+        memory.append(max(held))
         est.expected[run.stem] = seconds
         if seconds is None:
             est.unknown.append(run.stem)
