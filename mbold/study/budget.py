@@ -75,16 +75,17 @@ class Estimate:
         return text
 
 
-def collect_config(run) -> "dataset.CollectConfig | None":
-    """The dataset ``run`` reads (its preset's ``study.yaml``), or None for a study-wide run."""
-    shared = run.params.get("study", {})
-    return settings.build(dataset.CollectConfig, {**shared["dataset"], "task": run.task}) if "dataset" in shared \
+def collect_config(shared: dict, task: str | None) -> "dataset.CollectConfig | None":
+    """The dataset a run of ``task`` reads by its study settings ``shared`` (its preset's
+    ``study.yaml``, as a run's and a record's params keep them), or None for a study-wide run."""
+    return settings.build(dataset.CollectConfig, {**shared["dataset"], "task": task}) if "dataset" in shared \
         else None
 
 
 def missing_datasets(todo: list) -> dict:
     """The dataset folder of each run of ``todo`` (by stem) whose dataset is not collected yet."""
-    folders = {r.stem: dataset.dataset_folder(cfg) for r in todo for cfg in [collect_config(r)] if cfg is not None}
+    configs = {r.stem: collect_config(r.params.get("study", {}), r.task) for r in todo}
+    folders = {stem: dataset.dataset_folder(cfg) for stem, cfg in configs.items() if cfg is not None}
     return {stem: f for stem, f in folders.items() if not (f / "meta.json").exists()}
 
 
@@ -94,7 +95,7 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     cores, collected = os.cpu_count() or 1, set()
     missing = missing_datasets(todo)
     for run in todo:
-        cfg = collect_config(run)
+        cfg = collect_config(run.params.get("study", {}), run.task)
         seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
         folder, held = missing.get(run.stem), [0]  # the run's memory: its collection's, then its k-NN table's
         if folder is not None and folder not in collected:  # the first run of the task collects it (plan order)

@@ -138,11 +138,13 @@ class Models:
         a run finds it, so that a record's models are told apart by what trained them."""
         from types import SimpleNamespace
 
-        from mbold.core import cache, settings
+        from mbold.core import cache
         from mbold.data import dataset
         from mbold.learning import train
+        from mbold.study.budget import collect_config
 
-        data = settings.build(dataset.CollectConfig, {**rec["params"]["study"]["dataset"], "task": rec["task"]})
+        data = collect_config(rec["params"]["study"], rec["task"])
+        # the key dataset.collect writes in its meta.json
         stand_in = SimpleNamespace(task=rec["task"], meta={"key": {**data.key(), "code": cache.code_digest(dataset.__name__)}})
         run_dir = train.folder(kind, name, cfg, stand_in, rec["seed"], module, make=False, portable=True)
         return f"models/{run_dir.parent.name}/{run_dir.name}.safetensors"
