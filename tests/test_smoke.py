@@ -7,6 +7,7 @@ import shutil
 
 import pytest
 
+from mbold.study import machine
 from mbold.study.runner import ROOT, Study
 
 
@@ -361,6 +362,9 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
     logged = json.loads((results / "smoke" / "runner.json").read_text())["invocations"][-3:]
     assert [sorted(i.get("stopped", {})) for i in logged] == [["a1_distance-reach-s0"], ["a2_mpc-reach-s0"], []]
     assert all(s > 0 for i in logged for s in i.get("stopped", {}).values())
+    # and the machine and compute path its runs ran on (a local cluster: this machine)
+    here = machine.machine()
+    assert {i["machine"] for i in logged} == {f"{here['cpu']} (cpu, {here['aten_capability']}, {here['auto_precision']})"}
 
 
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,

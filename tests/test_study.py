@@ -632,6 +632,18 @@ def test_runner_log_keeps_every_invocation(tmp_path):
     assert all(i["seconds"] >= 0 for i in data["invocations"])
 
 
+def test_an_invocation_on_a_local_cluster_names_the_machine_and_compute_path_its_runs_ran_on(tmp_path):
+    from mbold.study import machine
+    from mbold.study.runner import InvocationLog
+
+    here = machine.machine()
+    InvocationLog(tmp_path / "runner.json", jobs=2)
+    InvocationLog(tmp_path / "runner.json", jobs=2, local=False)  # a scheduler's workers may be anywhere
+    first, second = json.loads((tmp_path / "runner.json").read_text())["invocations"]
+    assert first["machine"] == f"{here['cpu']} ({here['device']}, {here['aten_capability']}, {here['auto_precision']})"
+    assert "machine" not in second
+
+
 def test_an_unreadable_runner_log_is_moved_aside_with_a_warning(tmp_path, capsys):
     path = tmp_path / "runner.json"
     log = RunnerLog(path, jobs=2)

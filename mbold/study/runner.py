@@ -126,7 +126,7 @@ class Study:
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
         reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
         task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline)
-        log = InvocationLog(self.results / preset / "runner.json", jobs)
+        log = InvocationLog(self.results / preset / "runner.json", jobs, local=scheduler is None)
         try:
             done = dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler, STATUS_EVERY,
                                        on_device={r.stem for r in todo if NOTEBOOK[r.notebook].device},
@@ -203,7 +203,19 @@ def _execute(root: Path, results: Path, progress: bool, reads: dict, deadline: f
 class InvocationLog(RunnerLog):
     """The runner's log of this invocation, with the runs its bound stopped and the
     seconds each ran before it did (``stopped``: a run's time over every invocation
-    is its record's wall time and these)."""
+    is its record's wall time and these), and, where it runs them on a local
+    cluster, the machine and compute path they ran on (``machine``: the CPU, the
+    device, ATen's kernels and what ``"auto"`` precision means there), so that the
+    study's time can be told per kind of machine."""
+
+    def __init__(self, path: Path, jobs: int, local: bool = True):
+        super().__init__(path, jobs)
+        if local:
+            from mbold.study import machine
+
+            m = machine.machine()
+            self.entry["machine"] = f"{m['cpu']} ({m['device']}, {m['aten_capability']}, {m['auto_precision']})"
+            self.beat()
 
     def stopped(self, stem: str, seconds: float) -> None:
         self.entry.setdefault("stopped", {})[stem] = round(seconds, 1)
