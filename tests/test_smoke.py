@@ -7,7 +7,6 @@ import shutil
 
 import pytest
 
-from mbold.study import machine
 from mbold.study.runner import ROOT, Study
 
 
@@ -363,7 +362,7 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
     assert [sorted(i.get("stopped", {})) for i in logged] == [["a1_distance-reach-s0"], ["a2_mpc-reach-s0"], []]
     assert all(s > 0 for i in logged for s in i.get("stopped", {}).values())
     # and the machine and compute path its runs ran on (a local cluster: this machine)
-    here = machine.machine()
+    here = machine()
     assert {i["machine"] for i in logged} == {f"{here['cpu']} (cpu, {here['aten_capability']}, {here['auto_precision']})"}
 
 
