@@ -203,15 +203,24 @@ else:
 # %% [markdown]
 # ## Wall time
 # Minutes each stage took on this preset (the record's wall time: a run's whole
-# notebook, training included unless its models came from the cache), summed over
-# seeds. With parallel jobs the stages overlap, so the study's own wall time, from
-# the runner's log, is less than their sum.
+# notebook, training included unless its models came from the results or the
+# cache, in the invocation that finished it), summed over seeds. With parallel jobs
+# the stages overlap, so the study's own wall time, from the runner's log, is less
+# than their sum. Below it, what each notebook's runs cost in all, per kind of
+# machine they ran on: every invocation a run took since its previous finish (a run
+# stopped by a bound and continued elsewhere counts each part where it ran), in
+# wall hours and core-hours.
 
 # %%
 wall = tables.wall_times(records, order=NOTEBOOKS).round(1)
 runner_log = Path(results_dir) / "runner.json"
-study_time = tables.runner_time(json.loads(runner_log.read_text())) if runner_log.exists() else None
+logged = json.loads(runner_log.read_text()) if runner_log.exists() else {"invocations": []}
+study_time = tables.runner_time(logged) if logged["invocations"] else None
+cost = tables.run_times(logged, records, order=NOTEBOOKS)
 text = tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n"
+if len(cost):
+    text += ("\nWhat the runs of these records cost, per kind of machine (from `runner.json`):\n\n"
+             + tables.frame_markdown(cost, index=False, digits=2))
 if study_time:
     spent = (f"The runner took {study_time['minutes']:.0f} min of wall time for {study_time['runs']} runs "
              f"over {study_time['invocations']} invocation(s), "
@@ -225,7 +234,7 @@ if played:  # a run's goals are one run's, wherever each was played
     print(said[-1])
     text += "\n" + said[-1] + "\n"
 save("wall_times", wall, text)
-wall
+display(wall, cost)
 
 # %% [markdown]
 # ## Beside the paper

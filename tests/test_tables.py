@@ -250,3 +250,30 @@ def test_a_runs_time_on_the_test_goals_is_the_one_its_record_names():
     assert budget.evaluation_seconds({"runs": {"every 6": {"seconds": 2.0}, "every 13": {"seconds": 3.0}}}) == 5.0
     assert budget.evaluation_seconds({"seconds": 4.0, "seconds_per_plan": 1.0}) == 4.0  # b5, c1, c2
     assert budget.evaluation_seconds({"wall_seconds": 4.0}) == 0.0
+
+
+def test_a_runs_time_is_every_part_of_it_since_its_previous_finish_on_the_machine_each_part_ran_on():
+    amd, intel = "AMD EPYC (cpu, AVX2, float32)", "Intel Xeon (cpu, AVX512, bfloat16)"
+    log = {"invocations": [
+        {"cores": 2, "jobs": 1, "runs": {"a2_mpc-push-s0": 100.0}},  # an older record of it, remade below
+        {"cores": 2, "jobs": 2, "runs": {"a1_distance-push-s0": 360.0}, "stopped": {"a2_mpc-push-s0": 3600.0}},
+        {"cores": 2, "jobs": 2, "machine": amd, "runs": {"a2_mpc-push-s0": 1800.0},
+         "stopped": {"a2_mpc-door-s0": 720.0}},
+    ]}
+    records = [{"notebook": "a1_distance", "task": "push", "seed": 0, "machine": {
+                    "cpu": "Intel Xeon", "device": "cpu", "aten_capability": "AVX512", "auto_precision": "bfloat16"}},
+               {"notebook": "a2_mpc", "task": "push", "seed": 0}]
+    t = tables.run_times(log, records, order=["a1_distance", "a2_mpc"])
+    got = {(r["notebook"], r["machine"]): (r["runs"], round(r["hours"], 3), round(r["core-hours"], 3))
+           for r in t.to_dict("records")}
+    assert got == {
+        ("a1_distance", intel): (1, 0.1, 0.1),  # its invocation names no machine: its record's
+        ("a2_mpc", tables.UNNAMED): (1, 1.0, 1.0),  # stopped where no machine is named, then finished on the AMD
+        ("a2_mpc", amd): (1, 0.5, 0.5),
+        ("a2_mpc (unfinished)", amd): (1, 0.2, 0.2),
+        ("total", intel): (1, 0.1, 0.1), ("total", tables.UNNAMED): (1, 1.0, 1.0),
+        ("total", amd): (2, 0.7, 0.7)}
+    # one job on two cores: two core-hours an hour
+    one = tables.run_times({"invocations": [{"cores": 2, "jobs": 1, "runs": {"a2_mpc-push-s0": 3600.0}}]}, records)
+    assert one["core-hours"].tolist() == [2.0, 2.0]
+    assert tables.run_times({"invocations": []}, records).empty

@@ -259,6 +259,56 @@ def runner_time(log: dict) -> dict:
             "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used)}
 
 
+UNNAMED = "a machine the runner's log does not name"
+
+
+def machine_kind(m: dict) -> str:
+    """A record's ``machine`` block as the runner's log names a kind of machine: its
+    CPU, device, ATen's kernels and what ``"auto"`` precision means there."""
+    return f"{m.get('cpu', '?')} ({m.get('device', '?')}, {m.get('aten_capability', '?')}, {m.get('auto_precision', '?')})"
+
+
+def run_times(log: dict, records: list[dict], order=None) -> pd.DataFrame:
+    """What each record's run cost, from the runner's log (``runner.json``): one row
+    per notebook and kind of machine, with the runs, their wall hours and core-hours
+    (hours times each run's threads, the invocation's cores over its jobs). A run's
+    time is every part of it since its previous finish: the invocations its bound
+    stopped it in (``stopped``) and the one that finished it, each on the machine that
+    invocation names (its ``machine``; an invocation that names none, its finishing
+    part on the record's own machine, the stopped parts on ``UNNAMED``). Only the runs
+    of ``records`` count, each by its last finish; a run stopped and not finished
+    since is a row of its own (``unfinished``). Notebooks in ``order`` when given."""
+    import re
+
+    kept = {f"{r['notebook']}-{r['task']}-s{r['seed']}" if r.get("task") else r["notebook"]: r for r in records}
+    parts, finished = {}, {}
+    for inv in log.get("invocations", []):
+        threads = max(1, int(inv.get("cores") or 1) // max(1, int(inv.get("jobs") or 1)))
+        for stem, seconds in (inv.get("stopped") or {}).items():
+            parts.setdefault(stem, []).append((inv.get("machine") or UNNAMED, seconds, threads))
+        for stem, seconds in inv.get("runs", {}).items():
+            rec = kept.get(stem, {})
+            where = inv.get("machine") or (machine_kind(rec["machine"]) if "machine" in rec else UNNAMED)
+            finished[stem] = parts.pop(stem, []) + [(where, seconds, threads)]  # a later finish remade the record
+    rows = [{"notebook": re.sub(r"-(reach|push|door)-s\d+$", "", stem), "machine": where, "stem": stem,
+             "hours": seconds / 3600, "core-hours": seconds * threads / 3600, "state": state}
+            for state, runs in (("finished", {s: p for s, p in finished.items() if s in kept}), ("unfinished", parts))
+            for stem, done in runs.items() for where, seconds, threads in done]
+    if not rows:
+        return pd.DataFrame(columns=["notebook", "machine", "runs", "hours", "core-hours"])
+    df = pd.DataFrame(rows)
+    if order:
+        rank = {nb: i for i, nb in enumerate(order)}
+        df = df.sort_values("notebook", key=lambda c: c.map(lambda nb: rank.get(nb, len(rank))), kind="stable")
+    df.loc[df["state"] == "unfinished", "notebook"] += " (unfinished)"
+    out = df.groupby(["notebook", "machine"], sort=False).agg(runs=("stem", "nunique"), hours=("hours", "sum"),
+                                                              **{"core-hours": ("core-hours", "sum")}).reset_index()
+    total = out.groupby("machine", sort=False)[["hours", "core-hours"]].sum().reset_index()
+    total.insert(0, "notebook", "total")
+    total.insert(2, "runs", [df[df["machine"] == m]["stem"].nunique() for m in total["machine"]])
+    return pd.concat([out, total], ignore_index=True)
+
+
 def projection(records: list[dict], root, preset: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     """What the preset ``preset`` derives from (``paper`` for ``paper-dry``) would cost
     on the machine that ran these records: (per learner, per notebook), each run's
