@@ -397,8 +397,10 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     rec["seal"] = provenance.seal(rec)
     path.write_text(json.dumps(rec))
     capsys.readouterr()
-    assert main(["verify", "--preset", "smoke", "--goals", "2", "--notebook", "a2_mpc", "--results", str(results)]) == 1
+    assert main(["verify", "--preset", "smoke", "--goals", "2", "--notebook", "a2_mpc", "--tasks", "reach",
+                 "--results", str(results)]) == 1
     said = capsys.readouterr().out.splitlines()
+    assert said and not [s for s in said if "door" in s]  # one task's runs: door's a2 record is left to another
     [diff] = [s for s in said if s.startswith("DIFF")]
     assert diff.startswith("DIFF  a2_mpc-reach-s0 mbold: 1/2 goals exactly as recorded on this path")
 

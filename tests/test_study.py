@@ -927,3 +927,13 @@ def test_a_model_a_record_lists_that_is_gone_or_edited_names_the_run_to_make_aga
     model.unlink()
     with pytest.raises(cache.CorruptArtifact, match="q-reach-abc.safetensors is missing: " + again):
         check_models(tmp_path, a1)
+
+
+@pytest.mark.parametrize("args, said", [
+    (["--goals", "0"], "--goals must be a positive number of goals, got 0"),
+    (["--notebook", "b4_sorb"], "['b4_sorb'] cannot be replayed"),
+    (["--tasks", "pull"], "no task ['pull'] in preset 'smoke'; its tasks are ['door', 'push', 'reach']"),
+])
+def test_verify_names_what_it_cannot_replay_before_replaying_anything(tmp_path, capsys, args, said):
+    assert main(["verify", "--preset", "smoke", "--results", str(tmp_path), *args]) != 0
+    assert said in capsys.readouterr().err

@@ -244,10 +244,11 @@ REPLAYS = {"a2_mpc": _a2, "a1_ablations": _a1_ablations, "b1_rig": _b1, "b5_visu
            "c1_vae_distance": _c1, "c2_temporal_distance": _c2, "c3_q_policy": _c3}
 
 
-def verify(study, preset: str, goals: int = 3, notebooks=None, out=print) -> list[Replayed]:
-    """Every replayable run of ``preset`` (of ``notebooks``, if given) with a record in
-    ``study``'s results, its first ``goals`` goals played again (``Replayed``), a line
-    said for each."""
+def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=None) -> list[Replayed]:
+    """Every replayable run of ``preset`` (of ``notebooks`` and ``tasks``, if given)
+    with a record in ``study``'s results, its first ``goals`` goals played again
+    (``Replayed``), a line said for each. Each task's runs can be replayed by a
+    process of its own, beside the others."""
     import torch
 
     from mbold.core import context
@@ -262,7 +263,12 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print) -> lis
     if unknown:
         raise StudyError(f"verify: {unknown} cannot be replayed; the notebooks it replays are {sorted(REPLAYS)}")
     every = study.plan(preset)
-    runs = [r for r in every if r.notebook in (notebooks or REPLAYS) and study.paths(r)[1].exists()]
+    known = {r.task for r in every}
+    if set(tasks or ()) - known:
+        raise StudyError(f"verify: no task {sorted(set(tasks) - known)} in preset {preset!r}; its tasks are "
+                         f"{sorted(t for t in known if t)}")
+    runs = [r for r in every if r.notebook in (notebooks or REPLAYS) and (not tasks or r.task in tasks)
+            and study.paths(r)[1].exists()]
     if not runs:
         raise StudyError(f"verify: no record of {sorted(REPLAYS)} in {study.results / preset}: nothing to replay")
     state = study.status(every)
