@@ -933,6 +933,7 @@ def test_a_model_a_record_lists_that_is_gone_or_edited_names_the_run_to_make_aga
     (["--goals", "0"], "--goals must be a positive number of goals, got 0"),
     (["--notebook", "b4_sorb"], "['b4_sorb'] cannot be replayed"),
     (["--tasks", "pull"], "no task ['pull'] in preset 'smoke'; its tasks are ['door', 'push', 'reach']"),
+    (["--seeds", "7"], "no seed [7] in preset 'smoke'; its seeds are [0, 1]"),
 ])
 def test_verify_names_what_it_cannot_replay_before_replaying_anything(tmp_path, capsys, args, said):
     assert main(["verify", "--preset", "smoke", "--results", str(tmp_path), *args]) != 0

@@ -279,6 +279,7 @@ def main(argv=None) -> int:
     v.add_argument("--notebook", nargs="+", help="only these notebooks (default: every one it can replay)")
     v.add_argument("--tasks", nargs="+", help=f"only these tasks, of {list(TASKS)} (one process per task runs "
                                                "them side by side)")
+    v.add_argument("--seeds", nargs="+", type=int, help="only these seeds")
     v.add_argument("--results", help="results folder (default: results/ of the checkout)")
     args = ap.parse_args(argv)
     import logging
@@ -290,7 +291,8 @@ def main(argv=None) -> int:
         if args.command == "verify":
             from mbold.study.verify import verify
 
-            replays = verify(Study(results=args.results), args.preset, args.goals, args.notebook, tasks=args.tasks)
+            replays = verify(Study(results=args.results), args.preset, args.goals, args.notebook, tasks=args.tasks,
+                             seeds=args.seeds)
             return 1 if any(r.exact()[0] != r.exact()[1] for r in replays) else 0
         if args.command == "plan":
             return plan(Study(results=args.results), args.preset)

@@ -244,8 +244,8 @@ REPLAYS = {"a2_mpc": _a2, "a1_ablations": _a1_ablations, "b1_rig": _b1, "b5_visu
            "c1_vae_distance": _c1, "c2_temporal_distance": _c2, "c3_q_policy": _c3}
 
 
-def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=None) -> list[Replayed]:
-    """Every replayable run of ``preset`` (of ``notebooks`` and ``tasks``, if given)
+def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=None, seeds=None) -> list[Replayed]:
+    """Every replayable run of ``preset`` (of ``notebooks``, ``tasks`` and ``seeds``, if given)
     with a record in ``study``'s results, its first ``goals`` goals played again
     (``Replayed``), a line said for each. Each task's runs can be replayed by a
     process of its own, beside the others."""
@@ -267,8 +267,11 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=
     if set(tasks or ()) - known:
         raise StudyError(f"verify: no task {sorted(set(tasks) - known)} in preset {preset!r}; its tasks are "
                          f"{sorted(t for t in known if t)}")
+    if set(seeds or ()) - {r.seed for r in every}:
+        raise StudyError(f"verify: no seed {sorted(set(seeds) - {r.seed for r in every})} in preset {preset!r}; "
+                         f"its seeds are {sorted({r.seed for r in every if r.seed is not None})}")
     runs = [r for r in every if r.notebook in (notebooks or REPLAYS) and (not tasks or r.task in tasks)
-            and study.paths(r)[1].exists()]
+            and (seeds is None or r.seed in seeds) and study.paths(r)[1].exists()]
     if not runs:
         raise StudyError(f"verify: no record of {sorted(REPLAYS)} in {study.results / preset}: nothing to replay")
     state = study.status(every)
