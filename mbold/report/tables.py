@@ -262,12 +262,6 @@ def runner_time(log: dict) -> dict:
 UNNAMED = "a machine the runner's log does not name"
 
 
-def machine_kind(m: dict) -> str:
-    """A record's ``machine`` block as the runner's log names a kind of machine: its
-    CPU, device, ATen's kernels and what ``"auto"`` precision means there."""
-    return f"{m.get('cpu', '?')} ({m.get('device', '?')}, {m.get('aten_capability', '?')}, {m.get('auto_precision', '?')})"
-
-
 def run_times(log: dict, records: list[dict], order=None) -> pd.DataFrame:
     """What each record's run cost, from the runner's log (``runner.json``): one row
     per notebook and kind of machine, with the runs, their wall hours and core-hours
@@ -288,7 +282,7 @@ def run_times(log: dict, records: list[dict], order=None) -> pd.DataFrame:
             parts.setdefault(stem, []).append((inv.get("machine") or UNNAMED, seconds, threads))
         for stem, seconds in inv.get("runs", {}).items():
             rec = kept.get(stem, {})
-            where = inv.get("machine") or (machine_kind(rec["machine"]) if "machine" in rec else UNNAMED)
+            where = inv.get("machine") or (budget.machine_kind(rec["machine"]) if "machine" in rec else UNNAMED)
             finished[stem] = parts.pop(stem, []) + [(where, seconds, threads)]  # a later finish remade the record
     rows = [{"notebook": re.sub(r"-(reach|push|door)-s\d+$", "", stem), "machine": where, "stem": stem,
              "hours": seconds / 3600, "core-hours": seconds * threads / 3600, "state": state}

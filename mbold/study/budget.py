@@ -38,6 +38,13 @@ KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table 
 TRAIN_SHARE = 0.9  # Table 2: the train split's share of trajectories
 
 
+def machine_kind(m: dict) -> str:
+    """A kind of machine as the runner's log names it and the costs are told by: a
+    ``machine.machine()`` block's CPU, device, ATen's kernels and what ``"auto"``
+    precision means there (``AMD EPYC (cpu, AVX2, float32)``)."""
+    return f"{m.get('cpu', '?')} ({m.get('device', '?')}, {m.get('aten_capability', '?')}, {m.get('auto_precision', '?')})"
+
+
 @dataclass
 class Estimate:
     disk: int = 0  # bytes to be written to the cache

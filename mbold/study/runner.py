@@ -213,8 +213,7 @@ class InvocationLog(RunnerLog):
         if local:
             from mbold.study import machine
 
-            m = machine.machine()
-            self.entry["machine"] = f"{m['cpu']} ({m['device']}, {m['aten_capability']}, {m['auto_precision']})"
+            self.entry["machine"] = budget.machine_kind(machine.machine())
             self.beat()
 
     def stopped(self, stem: str, seconds: float) -> None:
