@@ -267,11 +267,12 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=
     if set(tasks or ()) - known:
         raise StudyError(f"verify: no task {sorted(set(tasks) - known)} in preset {preset!r}; its tasks are "
                          f"{sorted(t for t in known if t)}")
-    if set(seeds or ()) - {r.seed for r in every}:
-        raise StudyError(f"verify: no seed {sorted(set(seeds) - {r.seed for r in every})} in preset {preset!r}; "
-                         f"its seeds are {sorted({r.seed for r in every if r.seed is not None})}")
+    known_seeds = {r.seed for r in every if r.seed is not None}
+    if set(seeds or ()) - known_seeds:
+        raise StudyError(f"verify: no seed {sorted(set(seeds) - known_seeds)} in preset {preset!r}; "
+                         f"its seeds are {sorted(known_seeds)}")
     runs = [r for r in every if r.notebook in (notebooks or REPLAYS) and (not tasks or r.task in tasks)
-            and (seeds is None or r.seed in seeds) and study.paths(r)[1].exists()]
+            and (not seeds or r.seed in seeds) and study.paths(r)[1].exists()]
     if not runs:
         raise StudyError(f"verify: no record of {sorted(REPLAYS)} in {study.results / preset}: nothing to replay")
     state = study.status(every)
