@@ -505,6 +505,11 @@ def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to
                                       "resources": {"learners": [learner]}}))
     iterations = budget.Scale(root, "cpu").config("a1_distance", "QConfig", "reach").iterations
     assert iterations > 6 and expected(study, cpu_a1) == pytest.approx(0.01 * iterations + 10.0)
+    # C.3 trains the a1 run's Q-learning with its own changes: a preset that cuts a1's updates cuts C.3's
+    dry = budget.Scale(root, "paper-dry")
+    assert dry.config("c3_q_policy", "QShootingConfig", "push").iterations == dry.config(
+        "a1_distance", "QConfig", "push").iterations < budget.Scale(root, "paper").config(
+        "c3_q_policy", "QShootingConfig", "push").iterations
     # a planner on 20 test goals, when the preset now plans on all 100: its time on them five times
     [cpu_b5] = study.plan("cpu", ["b5_visual_foresight"], tasks=["reach"], seeds=[1])
     b5 = root / "results" / "cpu" / "records" / "b5_visual_foresight-reach-s0.json"  # seed 0's, for seed 1

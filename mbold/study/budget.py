@@ -262,13 +262,27 @@ class Scale:
 
     def config(self, nb: str, config: str, task: str):
         """The target's config of class ``config`` from the settings of ``nb`` (or of
-        the first notebook with a config of that class: a1_ablations trains with a1's)."""
+        the first notebook with a config of that class: a1_ablations trains with a1's),
+        over those of the notebook whose config it extends (C.3's ``QShootingConfig``
+        starts from a1's ``QConfig``, as its notebook starts from the a1 record's)."""
         for name in (nb, *NOTEBOOK):
             for group, ref in NOTEBOOK[name].configs().items():
                 if ref.endswith(":" + config):
-                    params = self.presets.load_params(self.target, name, self.study)[1]
-                    return settings.build(presets.config_class(ref), params[group], task)
+                    cls = presets.config_class(ref)
+                    return settings.build(cls, {**self.extended(cls), **self.params(name, group)}, task)
         raise ValueError(f"{nb}: no notebook's settings have a config {config}")
+
+    def params(self, nb: str, group: str) -> dict:
+        return self.presets.load_params(self.target, nb, self.study)[1][group] or {}
+
+    def extended(self, cls) -> dict:
+        """The target's settings of the config ``cls`` derives from, where a notebook has one."""
+        for name, notebook in NOTEBOOK.items():
+            for group, ref in notebook.configs().items():
+                base = presets.config_class(ref)
+                if base is not cls and issubclass(cls, base):
+                    return dict(self.params(name, group))
+        return {}
 
     def learners(self, r: dict) -> tuple[list, float, float]:
         """Each learner the run ``r`` trained at the target's count: (their rows, the
