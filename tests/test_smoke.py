@@ -403,6 +403,7 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     assert said and not [s for s in said if "door" in s]  # one task's runs: door's a2 record is left to another
     [diff] = [s for s in said if s.startswith("DIFF")]
     assert diff.startswith("DIFF  a2_mpc-reach-s0 mbold: 1/2 goals exactly as recorded on this path")
+    assert f"; goal 1: distance {rec['runs']['mbold']['per_goal'][1]['distance']!r} recorded, " in diff
 
 
 def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_them(smoke):

@@ -943,3 +943,26 @@ def test_a_model_a_record_lists_that_is_gone_or_edited_names_the_run_to_make_aga
 def test_verify_names_what_it_cannot_replay_before_replaying_anything(tmp_path, capsys, args, said):
     assert main(["verify", "--preset", "smoke", "--results", str(tmp_path), *args]) != 0
     assert said in capsys.readouterr().err
+
+
+def test_verify_takes_a_float_to_rounding_on_the_same_path_and_nothing_else():
+    """A goal replayed on its row's path: equal rows are exact; floats 1e-14 apart are
+    rounding, said with their distance; a float moved by 1e-6 or a success flipped is a
+    difference, and so is a row with a key of its own."""
+    from mbold.study.verify import ROUNDING, Replayed, rounding
+
+    here = "AMD EPYC (cpu, AVX512, bfloat16, 1 thread)"
+    row = {"goal": 0, "success": True, "distance": 0.009359784220956827, "machine": here}
+    near = {**row, "distance": 0.009359784220956933}
+    assert rounding(row, dict(row)) == 0.0 and 0 < rounding(row, near) < 1e-13 < ROUNDING
+    for other in ({**row, "distance": row["distance"] * (1 + 1e-6)}, {**near, "success": False}, {**row, "extra": 1}):
+        assert rounding(row, other) is None
+    replay = Replayed("a3_environments-push-s0", "scripted", [row, row], [dict(row), near], here=here)
+    assert replay.exact() == (1, 2) and replay.ok
+    assert replay.line().startswith("ok    a3_environments-push-s0 scripted: 1/2 goals exactly as recorded on this "
+                                    "path and 1 to rounding (floats within 1.1e-14")
+    moved = Replayed("r", "e", [row], [{**row, "distance": 0.0194}], here=here)
+    assert not moved.ok and moved.line() == ("DIFF  r e: 0/1 goals exactly as recorded on this path; goal 0: "
+                                            "distance 0.009359784220956827 recorded, 0.0194 here")
+    elsewhere = Replayed("r", "e", [row], [{**row, "distance": 0.5}], here="AMD EPYC (cpu, AVX2, float32, 1 thread)")
+    assert elsewhere.ok and elsewhere.agree() == (1, 1)  # another path: success alone is compared

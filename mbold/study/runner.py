@@ -292,7 +292,7 @@ def main(argv=None) -> int:
 
             replays = verify(Study(results=args.results), args.preset, args.goals, args.notebook, tasks=args.tasks,
                              seeds=args.seeds)
-            return 1 if any(r.exact()[0] != r.exact()[1] for r in replays) else 0
+            return 0 if all(r.ok for r in replays) else 1
         if args.command == "plan":
             return plan(Study(results=args.results), args.preset)
         study = Study(results=args.results)

@@ -13,7 +13,9 @@ controllers are built again from the record and the models it lists, read from
 nothing is trained), and play the record's first ``goals`` test goals with the
 torch threads the record's rows name. A goal whose row names this machine's compute
 path (``mbold.study.machine.label``: device, kernels, precision, threads) must give
-its row exactly; a goal played on another path, or on one its row does not name,
+its row exactly, or with its floats no further from the record's than ``ROUNDING``
+(two CPU models that name the same path can differ in the last bits of MuJoCo's and
+numpy's arithmetic, and the line says by how much); a goal played on another path, or on one its row does not name,
 counts towards an agreement rate of the outcomes (success or not). Not replayed:
 Dreamer (b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
 """
@@ -26,6 +28,30 @@ from pathlib import Path
 
 from mbold.study import records as records_
 from mbold.study.presets import StudyError
+
+
+ROUNDING = 1e-9
+"""The relative difference allowed between a float of a goal's row and the same float played
+again on the same compute path: on an AMD EPYC of CPU family 26, a3's scripted pushing
+controller gave a final distance of 0.009359784220956933 where the record, made on another
+AMD EPYC with AVX-512 BF16 and so of the same label, holds 0.009359784220956827 (1.1e-14 apart); anything a change of code
+or model makes is many orders larger."""
+
+
+def rounding(recorded: dict, played: dict) -> float | None:
+    """The largest relative difference of the floats of two rows that differ in floats only
+    and by at most ``ROUNDING`` (0.0 for equal rows); None where they differ otherwise."""
+    a, b = _outcome(recorded), _outcome(played)
+    if a.keys() != b.keys():
+        return None
+    worst = 0.0
+    for k, x in a.items():
+        y = b[k]
+        if type(x) is float and type(y) is float:
+            worst = max(worst, abs(x - y) / max(abs(x), abs(y), 1e-300)) if x != y else worst
+        elif x != y:
+            return None
+    return worst if worst <= ROUNDING else None
 
 
 @dataclass
@@ -46,17 +72,42 @@ class Replayed:
         pairs = [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r)]
         return sum(_outcome(r) == _outcome(p) for r, p in pairs), len(pairs)
 
+    def rounded(self) -> list[float]:
+        """The relative differences of the goals on this machine's path given to within
+        ``ROUNDING`` but not exactly."""
+        pairs = [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r) and _outcome(r) != _outcome(p)]
+        return [d for d in (rounding(r, p) for r, p in pairs) if d is not None]
+
+    @property
+    def ok(self) -> bool:
+        """Whether every goal on this machine's path gave its row, exactly or to rounding."""
+        (same, on), near = self.exact(), self.rounded()
+        return same + len(near) == on
+
     def agree(self) -> tuple[int, int]:
         """(goals of another path with the recorded success, goals of another path)."""
         pairs = [(r, p) for r, p in zip(self.recorded, self.played) if not self.same_path(r)]
         return sum(r["success"] == p["success"] for r, p in pairs), len(pairs)
 
     def line(self) -> str:
-        (same, on), (agreed, off) = self.exact(), self.agree()
-        parts = ([f"{same}/{on} goals exactly as recorded on this path"] if on else []) + (
+        (same, on), (agreed, off), near = self.exact(), self.agree(), self.rounded()
+        rounded = (f" and {len(near)} to rounding (floats within {max(near):.1e} of the record's, relative)"
+                   if near else "")
+        parts = ([f"{same}/{on} goals exactly as recorded on this path{rounded}"] if on else []) + (
             [f"success as recorded on {agreed}/{off} goals of {_paths(self.recorded[:len(self.played)], self)}"]
             if off else [])
-        return f"{'ok  ' if same == on else 'DIFF'}  {self.run} {self.evaluation}: " + "; ".join(parts)
+        return f"{'ok  ' if self.ok else 'DIFF'}  {self.run} {self.evaluation}: " + "; ".join(parts + self.first_difference())
+
+    def first_difference(self) -> list[str]:
+        """Where the first goal on this path that gave neither its row nor its row to rounding
+        differs: each value recorded, then as played here."""
+        for r, p in zip(self.recorded, self.played):
+            if self.same_path(r) and rounding(r, p) is None:
+                a, b = _outcome(r), _outcome(p)
+                said = [f"{k} {a.get(k)!r} recorded, {b.get(k)!r} here" for k in sorted(a.keys() | b.keys())
+                        if a.get(k) != b.get(k)]
+                return [f"goal {r.get('goal')}: " + ", ".join(said)]
+        return []
 
 
 def path_of(label: str) -> str:
