@@ -18,10 +18,7 @@ from mbold.study.runner import ROOT, Study
 
 
 # preset -> why its committed records are not of today's parameters and notebooks
-KNOWN_STALE = {"cpu": "they were made with one seed and the planners on the first 20 test goals, before the preset "
-                      "ran every main-table method on all 100 goals and three seeds; the preset's clean-cache run "
-                      "remakes them",
-               "paper-dry": "its records were made before the notebooks kept each finished goal to resume from "
+KNOWN_STALE = {"paper-dry": "its records were made before the notebooks kept each finished goal to resume from "
                             "(a3, a2, b1-b4, c3), a2's diagnostic seeds and the tables' paired comparisons; "
                             "`python -m mbold run --preset paper-dry` remakes them"}
 
