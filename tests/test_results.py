@@ -18,9 +18,7 @@ from mbold.study.runner import ROOT, Study
 
 
 # preset -> why its committed records are not of today's parameters and notebooks
-KNOWN_STALE = {"paper-dry": "its records were made before the notebooks kept each finished goal to resume from "
-                            "(a3, a2, b1-b4, c3), a2's diagnostic seeds and the tables' paired comparisons; "
-                            "`python -m mbold run --preset paper-dry` remakes them"}
+KNOWN_STALE: dict[str, str] = {}
 
 
 def committed_presets() -> list[str]:
