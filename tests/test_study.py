@@ -955,7 +955,8 @@ def test_verify_takes_a_float_to_rounding_on_the_same_path_and_nothing_else():
     row = {"goal": 0, "success": True, "distance": 0.009359784220956827, "machine": here}
     near = {**row, "distance": 0.009359784220956933}
     assert rounding(row, dict(row)) == 0.0 and 0 < rounding(row, near) < 1e-13 < ROUNDING
-    for other in ({**row, "distance": row["distance"] * (1 + 1e-6)}, {**near, "success": False}, {**row, "extra": 1}):
+    for other in ({**row, "distance": row["distance"] * (1 + 1e-6)}, {**near, "success": False}, {**row, "extra": 1},
+                  {**row, "distance": float("nan")}, {**row, "distance": float("inf")}):
         assert rounding(row, other) is None
     replay = Replayed("a3_environments-push-s0", "scripted", [row, row], [dict(row), near], here=here)
     assert replay.exact() == (1, 2) and replay.ok

@@ -15,8 +15,8 @@ torch threads the record's rows name. A goal whose row names this machine's comp
 path (``mbold.study.machine.label``: device, kernels, precision, threads) must give
 its row exactly, or with its floats no further from the record's than ``ROUNDING``
 (two CPU models that name the same path can differ in the last bits of MuJoCo's and
-numpy's arithmetic, and the line says by how much); a goal played on another path, or on one its row does not name,
-counts towards an agreement rate of the outcomes (success or not). Not replayed:
+numpy's arithmetic, and the line says by how much); a goal played on another path,
+or on one its row does not name, counts towards an agreement rate of the outcomes (success or not). Not replayed:
 Dreamer (b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
 """
 from __future__ import annotations
@@ -34,8 +34,8 @@ ROUNDING = 1e-9
 """The relative difference allowed between a float of a goal's row and the same float played
 again on the same compute path: on an AMD EPYC of CPU family 26, a3's scripted pushing
 controller gave a final distance of 0.009359784220956933 where the record, made on another
-AMD EPYC with AVX-512 BF16 and so of the same label, holds 0.009359784220956827 (1.1e-14 apart); anything a change of code
-or model makes is many orders larger."""
+AMD EPYC with AVX-512 BF16 and so of the same label, holds 0.009359784220956827 (1.1e-14
+apart); anything a change of code or model makes is many orders larger."""
 
 
 def rounding(recorded: dict, played: dict) -> float | None:
@@ -47,11 +47,15 @@ def rounding(recorded: dict, played: dict) -> float | None:
     worst = 0.0
     for k, x in a.items():
         y = b[k]
-        if type(x) is float and type(y) is float:
-            worst = max(worst, abs(x - y) / max(abs(x), abs(y), 1e-300)) if x != y else worst
-        elif x != y:
+        if x == y:
+            continue
+        if type(x) is not float or type(y) is not float:
             return None
-    return worst if worst <= ROUNDING else None
+        d = abs(x - y) / max(abs(x), abs(y))
+        if not d <= ROUNDING:  # a NaN, or an infinity against a number, is a difference too
+            return None
+        worst = max(worst, d)
+    return worst
 
 
 @dataclass
@@ -75,8 +79,7 @@ class Replayed:
     def rounded(self) -> list[float]:
         """The relative differences of the goals on this machine's path given to within
         ``ROUNDING`` but not exactly."""
-        pairs = [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r) and _outcome(r) != _outcome(p)]
-        return [d for d in (rounding(r, p) for r, p in pairs) if d is not None]
+        return [d for r, p in zip(self.recorded, self.played) if self.same_path(r) and (d := rounding(r, p))]
 
     @property
     def ok(self) -> bool:
@@ -96,7 +99,8 @@ class Replayed:
         parts = ([f"{same}/{on} goals exactly as recorded on this path{rounded}"] if on else []) + (
             [f"success as recorded on {agreed}/{off} goals of {_paths(self.recorded[:len(self.played)], self)}"]
             if off else [])
-        return f"{'ok  ' if self.ok else 'DIFF'}  {self.run} {self.evaluation}: " + "; ".join(parts + self.first_difference())
+        head = f"{'ok  ' if self.ok else 'DIFF'}  {self.run} {self.evaluation}: "
+        return head + "; ".join(parts + self.first_difference())
 
     def first_difference(self) -> list[str]:
         """Where the first goal on this path that gave neither its row nor its row to rounding
