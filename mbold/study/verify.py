@@ -16,8 +16,8 @@ path (``mbold.study.machine.label``: device, kernels, precision, threads) must g
 its row exactly, or with its floats no further from the record's than ``ROUNDING``
 (two CPU models that name the same path can differ in the last bits of MuJoCo's and
 numpy's arithmetic, and the line says by how much); a goal played on another path,
-or on one its row does not name, counts towards an agreement rate of the outcomes (success or not). Not replayed:
-Dreamer (b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
+or on one its row does not name, counts towards an agreement rate of the outcomes
+(success or not). Not replayed: Dreamer (b2: its model is not kept) and SoRB (b4: its graph is drawn from the dataset).
 """
 from __future__ import annotations
 
@@ -73,19 +73,22 @@ class Replayed:
 
     def exact(self) -> tuple[int, int]:
         """(goals whose row is given exactly, goals on this machine's path)."""
-        pairs = [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r)]
+        pairs = self._on_path()
         return sum(_outcome(r) == _outcome(p) for r, p in pairs), len(pairs)
+
+    def _on_path(self) -> list[tuple[dict, dict]]:
+        """(recorded, played) of each goal whose row names this machine's path."""
+        return [(r, p) for r, p in zip(self.recorded, self.played) if self.same_path(r)]
 
     def rounded(self) -> list[float]:
         """The relative differences of the goals on this machine's path given to within
         ``ROUNDING`` but not exactly."""
-        return [d for r, p in zip(self.recorded, self.played) if self.same_path(r) and (d := rounding(r, p))]
+        return [d for r, p in self._on_path() if (d := rounding(r, p))]
 
     @property
     def ok(self) -> bool:
         """Whether every goal on this machine's path gave its row, exactly or to rounding."""
-        (same, on), near = self.exact(), self.rounded()
-        return same + len(near) == on
+        return all(rounding(r, p) is not None for r, p in self._on_path())
 
     def agree(self) -> tuple[int, int]:
         """(goals of another path with the recorded success, goals of another path)."""
@@ -105,8 +108,8 @@ class Replayed:
     def first_difference(self) -> list[str]:
         """Where the first goal on this path that gave neither its row nor its row to rounding
         differs: each value recorded, then as played here."""
-        for r, p in zip(self.recorded, self.played):
-            if self.same_path(r) and rounding(r, p) is None:
+        for r, p in self._on_path():
+            if rounding(r, p) is None:
                 a, b = _outcome(r), _outcome(p)
                 said = [f"{k} {a.get(k)!r} recorded, {b.get(k)!r} here" for k in sorted(a.keys() | b.keys())
                         if a.get(k) != b.get(k)]
