@@ -79,3 +79,19 @@ table
 record = nb.close(runs=runs, n_goals=n, video_record=f"a2_mpc-{task}-s{seed}",
                   distance_record=f"a1_distance-{task}-s{seed}")
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import A2, ABLATION, PLANS, Notebook
+
+STUDY = Notebook(
+    reads=A2, settings={"ablations": "mbold.distances.qfunction:Ablations"}, evaluation=("eval_pairs", "n_gifs"),
+    shared=PLANS, outcomes={"MBOLD without CQL": ("runs.no_cql", ABLATION),
+                            "MBOLD, rewards (0, 1)": ("runs.rewards_0_1", ABLATION)},
+    curves={"Q-distance, no_cql": "runs.no_cql.learning_curve",
+            "Q-distance, rewards_0_1": "runs.rewards_0_1.learning_curve"},
+    diagnostics={"Q-distance, no_cql": "runs.no_cql.diagnostics",
+                 "Q-distance, rewards_0_1": "runs.rewards_0_1.diagnostics"},
+    record={"runs": dict, "n_goals": int, "video_record": str, "distance_record": str})

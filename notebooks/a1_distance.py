@@ -224,3 +224,17 @@ nb.close(config=asdict(cfg), tau=learner.tau, device=str(learner.device), iterat
          diagnostics_curve={m: train.curve(log, f"diag/{m}") for m in ("spearman", "auc")} if len(along) else None,
          diagnostics=diag, workspace=basin,
          dataset={"episodes": len(ds), "train": len(ds.split("train")), "val": len(val)})
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import Notebook
+from mbold.study.schema import DISTANCE, NUMBER
+
+STUDY = Notebook(
+    settings={"method": "mbold.distances.qfunction:QConfig"}, evaluation=("eval_pairs",), shared=("dataset", "device"),
+    curves={"MBOLD Q-distance": "learning_curve", "MBOLD Q-distance, validation": "diagnostics_curve.spearman"},
+    diagnostics={"MBOLD Q-distance": "diagnostics"},
+    record={**DISTANCE, "tau": NUMBER, "device": str, "iterations": int, "fit_seconds": NUMBER, "ms_per_update": NUMBER,
+            "final_log": dict, "diagnostics_curve": (dict, None), "workspace": dict, "dataset": dict})

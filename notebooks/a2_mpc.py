@@ -205,3 +205,24 @@ record = nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"],
                   distance_record=f"a1_distance-{task}-s{seed}")
 env.close()
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import ABLATION, DIAGNOSTIC, MAIN, PLANS, Notebook
+from mbold.study.schema import NUMBER, OUTCOME
+
+STUDY = Notebook(
+    reads=("a3_environments", "a1_distance"),
+    settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig"},
+    evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
+                "diagnostic_seeds", "n_gifs"), shared=PLANS,
+    outcomes={"MBOLD": ("runs.mbold", MAIN), "MBOLD, replan every 13": ("runs.replan_13", ABLATION),
+              "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
+              "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC),
+              "Visual Foresight, true simulator as model": ("ladder.simulator_pixel_cost", DIAGNOSTIC)},
+    curves={"video model": "video.learning_curve", "video model, closed-loop validation": "video.validation_curve"},
+    video="video",
+    record={**OUTCOME, "seconds_per_plan": NUMBER, "planner": dict, "runs": dict, "ladder": dict, "video": dict,
+            "distance_record": str})

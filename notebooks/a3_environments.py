@@ -216,3 +216,14 @@ nb.close(dataset={"episodes": len(ds), "frames": int(frames), "collect_fps": fps
                  "splits": {k: len(ds.split(k)) for k in ("train", "val", "test")}},
          coverage=coverage, test_goals=goal_stats, controllers={name: dict(o) for name, o in outcomes.items()})
 env.close()
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import REFERENCE, Notebook
+
+STUDY = Notebook(
+    reads=(), evaluation=("workers", "n_gifs"), shared=("dataset", "goals"), device=False,
+    outcomes={"no-op": ("controllers.noop", REFERENCE), "scripted (true state)": ("controllers.scripted", REFERENCE)},
+    record={"controllers": dict, "coverage": dict, "dataset": dict, "test_goals": dict})

@@ -143,3 +143,17 @@ record = nb.close(**out, per_goal=rows, config=asdict(cfg), vae_config=asdict(va
                               "goals": cfg.eval_goals},
                   learning_curve=train.curve(log, "critic_loss"))
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import MAIN, Notebook
+from mbold.study.schema import NUMBER, ON_GOALS, TRAINED
+
+STUDY = Notebook(
+    reads=("a3_environments", "a2_mpc"),
+    settings={"vae_model": "mbold.policies.rig:VAEConfig", "method": "mbold.policies.rig:RIGConfig"},
+    outcomes={"RIG": ("", MAIN)}, curves={"RIG soft Q (critic loss)": "learning_curve"},
+    record={**ON_GOALS, **TRAINED, "vae_config": dict, "vae_seconds": NUMBER, "eval_seconds": NUMBER,
+            "throughput": dict, "latent_spread": dict, "test_curve": dict})

@@ -148,3 +148,17 @@ record = nb.close(success_rate=main["success_rate"], n_goals=main["n_goals"],
                   mean_final_distance=main["mean_final_distance"], runs=runs, open_loop=open_loop,
                   eval_seconds=eval_seconds, learning_curve=main["learning_curve"])
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import MAIN, Notebook
+from mbold.study.schema import NUMBER, OUTCOME
+
+STUDY = Notebook(
+    reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.dreamer:DreamerConfig"},
+    evaluation=("curve_every", "curve_goals", "hand_reward", "n_gifs"),
+    outcomes={"Dreamer": ("runs.pixel_mse", MAIN), "Dreamer, end-effector reward": ("runs.ee_distance", MAIN)},
+    curves={"Dreamer world model": "learning_curve"},
+    record={**OUTCOME, "runs": dict, "open_loop": dict, "eval_seconds": NUMBER, "learning_curve": dict})

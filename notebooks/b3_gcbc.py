@@ -92,3 +92,15 @@ nb.beside_references({"gcbc": rows})
 record = nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_seconds, eval_seconds=eval_seconds,
                   action_error=err, learning_curve=train.curve(log, "gcbc/mse"))
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import MAIN, Notebook
+from mbold.study.schema import NUMBER, ON_GOALS, TRAINED
+
+STUDY = Notebook(
+    reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.gcbc:GCBCConfig"},
+    evaluation=("eval_pairs", "n_gifs"), outcomes={"GCBC": ("", MAIN)}, curves={"GCBC": "learning_curve"},
+    record={**ON_GOALS, **TRAINED, "eval_seconds": NUMBER, "action_error": dict})

@@ -158,3 +158,16 @@ record = nb.close(**out, per_goal=rows, config=asdict(cfg), train_seconds=train_
                   diagnostics=diag, graph=graph_stats, via_graph=via_graph,
                   learning_curve=train.curve(log, "critic/cross_entropy"))
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import A2, MAIN, PLANS, Notebook
+from mbold.study.schema import DISTANCE, NUMBER, ON_GOALS
+
+STUDY = Notebook(
+    reads=(*A2, "b3_gcbc"), settings={"method": "mbold.policies.sorb:SoRBConfig"},
+    evaluation=("eval_pairs", "n_gifs"), shared=PLANS, outcomes={"SoRB": ("", MAIN)},
+    curves={"SoRB distributional Q": "learning_curve"}, diagnostics={"SoRB distributional Q": "diagnostics"},
+    record={**ON_GOALS, **DISTANCE, "eval_seconds": NUMBER, "graph": dict, "via_graph": NUMBER})

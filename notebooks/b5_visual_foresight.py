@@ -95,3 +95,16 @@ record = nb.close(**out, video_record=f"a2_mpc-{task}-s{seed}", diagnostics=diag
                   pixel_cost_vs_task_distance=against_task,
                   inference_dtype=str(nb.mbold[1].inference_dtype).removeprefix("torch."))
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import A2, MAIN, PLANS, Notebook
+from mbold.study.schema import PLANNED
+
+STUDY = Notebook(
+    reads=A2, shared=PLANS, evaluation=("eval_pairs", "n_gifs"), outcomes={"Visual Foresight": ("", MAIN)},
+    diagnostics={"pixel cost (Visual Foresight)": "diagnostics"},
+    record={**PLANNED, "video_record": str, "inference_dtype": str, "diagnostics": dict,
+            "pixel_cost_vs_task_distance": (float, None)})

@@ -101,3 +101,15 @@ table
 record = nb.close(**out, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
                   learning_curve=train.curve(log, "vae/loss"), video_record=f"a2_mpc-{task}-s{seed}")
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import A2, ABLATION, PLANS, Notebook
+from mbold.study.schema import DISTANCE, PLANNED
+
+STUDY = Notebook(
+    reads=A2, settings={"method": "mbold.distances.vae:VAEConfig"}, evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
+    outcomes={"VAE distance": ("", ABLATION)}, curves={"VAE distance": "learning_curve"},
+    diagnostics={"VAE distance": "diagnostics"}, record={**PLANNED, **DISTANCE, "video_record": str})

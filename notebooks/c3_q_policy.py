@@ -105,3 +105,17 @@ table
 record = nb.close(**runs["q_policy"], runs=runs, config=asdict(cfg), train_seconds=train_seconds, diagnostics=diag,
                   distance_record=f"a1_distance-{task}-s{seed}", learning_curve=train.curve(log, "critic/bellman"))
 print(nb.said(record))
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import A2, ABLATION, Notebook
+from mbold.study.schema import DISTANCE, ON_GOALS
+
+STUDY = Notebook(
+    reads=A2, settings={"method": "mbold.policies.qpolicy:QShootingConfig"}, evaluation=("eval_pairs", "n_gifs"),
+    outcomes={"Q-function policy": ("runs.q_policy", ABLATION),
+              "MBOLD's actor as policy": ("runs.mbold_actor", ABLATION)},
+    curves={"random-shooting Q": "learning_curve"}, diagnostics={"random-shooting Q": "diagnostics"},
+    record={**ON_GOALS, **DISTANCE, "runs": dict, "distance_record": str})

@@ -295,3 +295,13 @@ if record_path:
     write_record(record_path, records=len(records), tables=written, figures=figs.saved,
                          claims=paper.to_dict(orient="records"), summary=said,
                          study_time=study_time)
+
+# %% tags=["study"]
+# What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
+# settings, what its record holds and where its outcomes lie. The runner reads this cell
+# without running the notebook, and no run's fingerprint holds it.
+from mbold.study.manifest import Notebook
+
+STUDY = Notebook(  # runs once per preset, after every other run, and reads every record
+    reads=(), evaluation=(), shared=(), device=False, study_wide=True,
+    record={"records": int, "tables": list, "figures": list, "claims": list, "study_time": dict, "summary": list})

@@ -1,9 +1,13 @@
 """The library's layers: a lower layer never imports a higher one, and no module's
 imports, lazy ones included, come back to it.
 
-The layers, lowest first: the core (``mbold.core``), the science (the tasks, data,
-learning, distances, planning, policies and evaluation), the analysis
-(``mbold.analysis``), the study (``mbold.study``) and the report (``mbold.report``).
+The layers, lowest first: the core (``mbold.core``); the science in its own order,
+each package a layer: the tasks (``envs``), their datasets (``data``), the networks
+and the one training loop (``learning``), playing a controller on the test goals
+(``evaluate``), the distances, the planning (the video model and CEM) and the
+policies (the baselines); the analysis (``mbold.analysis``), the study
+(``mbold.study``) and the report (``mbold.report``). So the planner importing a
+baseline, or a distance importing the planner, fails here.
 ``mbold`` itself (the environment switches every module needs before mujoco and
 torch) and the entry points (``mbold.__main__``, ``mbold.system``) sit outside them.
 """
@@ -13,8 +17,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "mbold"
-LAYERS = {"core": 0, "envs": 1, "data": 1, "learning": 1, "distances": 1, "planning": 1, "policies": 1,
-          "evaluate": 1, "analysis": 2, "study": 3, "report": 4}
+LAYERS = {"core": 0, "envs": 1, "data": 2, "learning": 3, "evaluate": 4, "distances": 5, "planning": 6,
+          "policies": 7, "analysis": 8, "study": 9, "report": 10}
 OUTSIDE = {"mbold", "mbold.__main__", "mbold.system"}
 
 

@@ -1,4 +1,5 @@
-"""Each notebook's record against its schema (mbold/study/schema.py)."""
+"""Each notebook's record against its schema (its declaration's ``record``, built of
+mbold/study/schema.py's blocks)."""
 import pytest
 
 from mbold.study import schema
@@ -21,11 +22,11 @@ def b3_record(**changes):
 
 
 def test_every_notebook_has_a_schema_and_every_outcome_a_place_in_it():
-    assert set(schema.RECORD) == set(NOTEBOOK)
     for name, nb in NOTEBOOK.items():
+        assert nb.record, f"{name}: its declaration names no record"
         for method, (path, _) in nb.outcomes.items():
             top = path.split(".")[0]
-            assert path == "" or top in schema.RECORD[name], f"{name}: {method} lies at {path}, not in its schema"
+            assert path == "" or top in nb.record, f"{name}: {method} lies at {path}, not in its schema"
 
 
 def test_a_record_as_its_notebook_writes_it_passes():

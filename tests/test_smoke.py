@@ -432,3 +432,124 @@ def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_t
         assert f"- **{r['notebook']}, {r['task']}, seed {r['seed']}**: " + " ".join(said) in page.splitlines()
         verdicts += sum(s.count('": ') for s in said)
     assert verdicts >= len(judged)  # every judged run's own verdicts, a2's on seed 0 only
+
+
+def _checkout_copy(tmp_path, edits: dict) -> dict:
+    """A copy of the checkout's code, notebooks and parameters with ``edits`` (path ->
+    (old text, new text)) made, and the environment that runs it instead of the checkout."""
+    copy = tmp_path / "checkout"
+    for d in ("mbold", "notebooks", "params"):
+        shutil.copytree(ROOT / d, copy / d, ignore=shutil.ignore_patterns("__pycache__"))
+    for path, (old, new) in edits.items():
+        text = (copy / path).read_text()
+        assert old in text, (path, old)
+        (copy / path).write_text(text.replace(old, new))
+    return {**os.environ, "PYTHONPATH": str(copy)}
+
+
+def _mbold(env: dict, *args) -> tuple[int, str]:
+    """``python -m mbold ARGS`` run from the copy of ``env`` (``_checkout_copy``)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "mbold", *args], env=env, cwd=env["PYTHONPATH"],
+                          capture_output=True, text=True, timeout=900)
+    return done.returncode, done.stdout + done.stderr
+
+
+def _requalify(env: dict, results, *selection) -> tuple[int, str]:
+    return _mbold(env, "requalify", "--preset", "smoke", "--goals", "2", "--rows", "2", "--results", str(results),
+                  *selection)
+
+
+def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
+    """A renamed library function (mbold.evaluate's episode_outcome, and where it is
+    called): the smoke records of a3 and a1 for reaching are "requalify" in plan; their
+    goals and the Q-distance's first log rows, replayed with the renamed code, are the
+    records', which are sealed again with today's digests and say so; the runs that read
+    them stay up to date."""
+    results = tmp_path / "results"
+    shutil.copytree(smoke[2], results / "smoke")
+    rename = ("episode_outcome", "outcome_of_episode")
+    env = _checkout_copy(tmp_path, {"mbold/evaluate.py": rename, "mbold/report/explore.py": rename})
+    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
+    assert "requalify a1_distance-reach-s0  (code changed: mbold.evaluate" in planned, planned
+    code, said = _requalify(env, results, "--notebook", "a3_environments", "a1_distance", "--tasks", "reach",
+                            "--seeds", "0")
+    assert code == 0, said
+    for stem in ("a3_environments-reach-s0", "a1_distance-reach-s0"):
+        assert f"ok    {stem}: " in said, said
+        rec = json.loads((results / "smoke" / "records" / f"{stem}.json").read_text())
+        [entry] = rec["requalified"]
+        assert entry["code_changed"] == ["mbold.evaluate"] and entry["fingerprint_was"] == smoke[1].every[stem][
+            "fingerprint"]
+        was = json.loads((smoke[2] / "records" / f"{stem}.json").read_text())
+        assert {k: v for k, v in rec.items() if k not in ("code", "fingerprint", "upstream", "requalified", "seal")} \
+            == {k: v for k, v in was.items() if k not in ("code", "fingerprint", "upstream", "seal")}
+    a1 = json.loads((results / "smoke" / "records" / "a1_distance-reach-s0.json").read_text())
+    assert [i for i in a1["requalified"][0]["replayed"]["items"] if i.startswith("learner models/distances/q-reach")]
+    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
+    assert "done  a1_distance-reach-s0" in planned and "done  a3_environments-reach-s0" in planned, planned
+    assert "requalify a2_mpc-reach-s0  (code changed: mbold.evaluate" in planned  # not selected, still to replay
+    assert not (results / "smoke" / "requalify").exists() or not list((results / "smoke" / "requalify").iterdir())
+
+
+def test_a_changed_number_has_the_record_refused_naming_the_first_difference(smoke, tmp_path):
+    """Reaching's success threshold changed in the code (5 cm to 0.1 mm): the a3 record's
+    first goal, replayed, is no longer a success; the record stays to do and the
+    command fails, naming the goal and the value recorded and now; plan says the same."""
+    results = tmp_path / "results"
+    shutil.copytree(smoke[2], results / "smoke")
+    env = _checkout_copy(tmp_path, {"mbold/envs/sawyer.py": ('0.05, "arm end effector")', '0.0001, "arm end effector")')})
+    before = (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text()
+    code, said = _requalify(env, results, "--notebook", "a3_environments", "--tasks", "reach", "--seeds", "0")
+    assert code == 1, said
+    assert "DIFF  a3_environments-reach-s0: controllers.scripted goal 0: success True recorded, False now" in said, said
+    assert (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text() == before
+    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
+    line = next(s for s in planned.splitlines() if "a3_environments-reach-s0" in s)
+    assert line.startswith("todo  a3_environments-reach-s0") and "its requalification found controllers." in line
+
+
+TOY = '''# %% [markdown]
+# # A toy notebook: the smallest a study can run
+
+# %% tags=["parameters"]
+task = "reach"
+seed = 0
+preset = "smoke"
+results_dir = ""
+record_path = ""
+
+# %%
+print(task, seed)
+
+# %% tags=["study"]
+from mbold.study.manifest import Notebook
+
+STUDY = Notebook(evaluation=(), shared=(), record={"said": str})
+'''
+
+
+def test_a_new_notebook_is_its_file_and_its_parameters_and_stales_no_other_run(smoke, tmp_path):
+    """A toy notebook added to a copy of the checkout (its file, with its declaration,
+    and the smoke preset's parameter file): plan lists its runs to do after a3's, and
+    every run of the smoke results as it was, done."""
+    results = tmp_path / "results"
+    shutil.copytree(smoke[2], results / "smoke")
+    before = _mbold(_checkout_copy(tmp_path / "before", {}), "plan", "--preset", "smoke", "--results",
+                    str(results))[1]
+    env = _checkout_copy(tmp_path, {})
+    (tmp_path / "checkout" / "notebooks" / "z_toy.py").write_text(TOY)
+    (tmp_path / "checkout" / "params" / "smoke" / "z_toy.yaml").write_text("tasks: [reach]\n")
+    code, planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))
+    assert code == 0, planned
+    def runs(text):  # each run of a task but the toy's, as plan lists it
+        return [s for s in text.splitlines() if s.startswith(("done", "todo", "requalify")) and "-s" in s.split()[1]
+                and not s.split()[1].startswith("z_toy")]
+    lines = planned.splitlines()
+    assert [s for s in lines if s.startswith("todo  z_toy")] == ["todo  z_toy-reach-s0  (no record)",
+                                                                  "todo  z_toy-reach-s1  (no record)"]
+    assert runs(planned) == runs(before) and runs(planned) and all(s.startswith("done") for s in runs(planned)), planned
+    order = [s.split()[1] for s in lines if s.startswith(("done", "todo"))]
+    assert order.index("z_toy-reach-s0") > order.index("a3_environments-reach-s0")

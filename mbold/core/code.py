@@ -7,7 +7,8 @@
 - ``digests(names)``: each module's digest, of its syntax tree without docstrings,
   so that a comment or a docstring changes nothing and any other edit shows.
 - ``digest(*names)``: one digest of the code of ``names`` and their closures, the
-  part of a cache key that says which code made an artifact.
+  part of a cache key that says which code made an artifact; ``digest_from(known,
+  *names)``: the same as code of other module digests (a record's) gave it.
 """
 from __future__ import annotations
 
@@ -36,6 +37,17 @@ def digest(*names: str) -> str:
     h = hashlib.sha256()
     for name, value in digests(closure(*names)).items():
         h.update(f"{name}={value};".encode())
+    return h.hexdigest()[:16]
+
+
+def digest_from(known: dict, *names: str) -> str | None:
+    """``digest(*names)`` as code whose module digests were ``known`` (a record's ``code``)
+    gave it, over today's closure of ``names``; None where ``known`` lacks one of its modules."""
+    h = hashlib.sha256()
+    for name in sorted(closure(*names)):
+        if name not in known:
+            return None
+        h.update(f"{name}={known[name]};".encode())
     return h.hexdigest()[:16]
 
 

@@ -16,7 +16,13 @@ cache alone). ``deadline``: when the run's time is spent (``time.time()`` second
 no stretch of updates up to its next log row, that it cannot end before it
 (``ensure_time``); what was finished is kept and the next run goes on from there.
 ``machine``: what a kept goal's row names as the machine and compute path that played
-it, or None.
+it, or None. ``replay``: a requalification's replay of a run (``mbold.study.requalify``),
+or None: ``{"goals": N, "rows": R, "learners": [...], "code": {...}, "out": path}``:
+every evaluation plays its first N goals alone, each learner named in ``learners``
+is trained again for its first R log rows and compared with the training log kept
+beside its model (``mbold.learning.train``), a model is found by the name the code
+of ``code`` (the record's) gave it where today's code names it otherwise, and what
+was replayed is written to ``out``.
 """
 from __future__ import annotations
 
@@ -33,6 +39,7 @@ class Context:
     models: str | None = None
     deadline: float | None = None
     machine: str | None = None
+    replay: dict | None = None
 
 
 class OutOfTime(Exception):

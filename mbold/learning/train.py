@@ -403,6 +403,9 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     module, desc = code or type(learner).__module__, f"{desc} {dataset.task} s{seed}"
     kept = kept_path(folder(kind, name, cfg, dataset, seed, module, key, make=False, portable=True)) \
         if hasattr(learner, "weights") else None
+    if context.current().replay is not None:
+        return _replay(make, learner, batches, cfg, dataset, seed, (kind, name, module, key), desc, kept,
+                       (iterations, log_every), evaluate, evaluate_every)
     if kept is not None and kept.exists():  # trained before, here or elsewhere: the results' model is the one
         return learner.eval(), read_kept(learner, kept, desc, cfg)
     run_dir = folder(kind, name, cfg, dataset, seed, module, key)
@@ -422,6 +425,72 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
         keep(learner, kept, log, cfg, desc, trained=not cached)
         carried.unlink(missing_ok=True)
     return learner.eval(), log
+
+
+class ReplayEnd(Exception):
+    """A requalification's replay went as far as it can: a learner that is not kept was
+    trained again for its first rows, and the run cannot go on without training it whole."""
+
+
+def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc: str, kept: Path | None,
+            counts: tuple, evaluate, evaluate_every: int):
+    """``train`` in a requalification's replay (the run context's ``replay``): the learner
+    trained again from its seed for its first rows of log, in a folder of its own that
+    nothing reads, when the replay names its model by its SHA-256 (or it keeps none); what was played
+    and the kept log's same rows written to the replay's ``out``; then the kept model
+    read, found by today's name or by the name the record's code gave it. A learner
+    that is not kept ends the replay there (``ReplayEnd``)."""
+    import tempfile
+
+    replay = context.current().replay
+    then = _kept_then(named, cfg, dataset, seed, replay["code"]) if kept is not None else None
+    found = kept if kept is None or kept.exists() else then
+    if kept is not None and found is None:
+        raise FileNotFoundError(f"{desc}: no kept model at {kept}, nor where the record's code kept it; "
+                                f"the record lists its models (`models`)")
+    sha = cache.checksum(found) if found is not None else None
+    entry = {"learner": desc, "sha256": sha, "today": _in_results(kept)}
+    listed = sha in replay["learners"]
+    iterations, log_every = counts
+    if sha is None or listed:
+        with tempfile.TemporaryDirectory() as tmp:
+            log = fit(learner, batches, min(iterations, replay["rows"] * log_every), tmp, seed=seed,
+                      log_every=log_every, checkpoint_every=iterations, desc=f"{desc} (replayed)", config=cfg,
+                      evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+        entry["played"] = json.loads(log.drop(columns="seconds").to_json(orient="records"))
+        if sha is not None:
+            side = json.loads(_sidecar(found).read_text())["log"]
+            rows = pd.DataFrame(dict(zip(side["columns"], side["values"]))).head(len(log))
+            entry["kept"] = json.loads(rows.drop(columns="seconds").to_json(orient="records"))
+    with open(replay["out"], "a") as f:
+        f.write(json.dumps(entry) + "\n")
+    if sha is None:
+        raise ReplayEnd(f"{desc}: its first {len(entry['played'])} rows replayed; it is not kept, so the run "
+                        f"goes no further")
+    torch.manual_seed(seed)
+    learner = make(device())
+    return learner.eval(), read_kept(learner, found, desc, cfg)
+
+
+def _in_results(path: Path | None) -> str | None:
+    """A kept model's path as a record lists it: ``models/<kind>/<file>``."""
+    return None if path is None else str(path.relative_to(path.parents[2]))
+
+
+def _kept_then(named: tuple, cfg, dataset, seed: int, code_then: dict) -> Path | None:
+    """Where the code whose module digests are ``code_then`` (a record's ``code``) kept
+    the model that ``train`` names ``named`` (kind, name, module, key), when that file
+    is there; None otherwise (the record's code does not name every module, or no such file)."""
+    from mbold.core import code as code_
+
+    kind, name, module, key = named
+    learner_code, data_code = code_.digest_from(code_then, module), code_.digest_from(code_then, "mbold.data.dataset")
+    if learner_code is None or data_code is None:
+        return None
+    then = {**cache_key(cfg, dataset, seed, device(), portable=True), **(key or {}), "code": learner_code}
+    then["dataset"] = {**then["dataset"], "code": data_code}
+    path = kept_path(cache.folder(kind, f"{name}-{dataset.task}", then))
+    return path if path is not None and path.exists() else None
 
 
 def _take_later(carried: Path, local: Path, map_location, finished: bool) -> None:

@@ -1,13 +1,21 @@
-"""Each notebook's facts, declared once: what it reads, its settings, where it runs,
-and what its record offers the tables.
+"""What the study knows of each notebook, declared with the notebook: what it reads, its
+settings, where it runs, what its record holds and offers the tables.
 
-The runner (``mbold.study.presets``, ``mbold.study.runner``), the notebooks' opening
-(``mbold.study.session.Session``) and the tables (``mbold.report.tables``) read ``NOTEBOOK``
-and nothing else about a notebook.
+Each notebook of ``notebooks/`` has a cell tagged ``study`` (its last) that sets ``STUDY``
+to a ``Notebook``; the study reads that cell alone (``declared``), never running the
+notebook, and no run's fingerprint holds it (``mbold.study.provenance.without_study``),
+so adding a notebook (its file and its parameter files) changes no other run. The
+runner (``mbold.study.presets``, ``mbold.study.runner``), the notebooks' opening
+(``mbold.study.session.Session``), the records' schema (``mbold.study.schema``) and the
+tables (``mbold.report.tables``) read ``NOTEBOOK`` and nothing else about a notebook.
+``NOTEBOOKS`` is their execution order: each after the notebooks it reads, in name
+order among those ready together, the study-wide ones last.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from mbold.core import settings
 
@@ -63,7 +71,8 @@ class Notebook:
     - ``video``: where its video model's prediction metrics lie;
     - ``device``: whether it computes on a device (a GPU where the cluster has them);
     - ``study_wide``: whether it runs once per preset, after every other run, rather
-      than per (task, seed)."""
+      than per (task, seed);
+    - ``record``: its record's keys and their types (``mbold.study.schema``)."""
 
     reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
     settings: dict = field(default_factory=dict)
@@ -75,6 +84,7 @@ class Notebook:
     video: str | None = None
     device: bool = True
     study_wide: bool = False
+    record: dict = field(default_factory=dict)
 
     def configs(self) -> dict:
         """Each of the notebook's own settings and the config dataclass it maps onto."""
@@ -86,75 +96,75 @@ class Notebook:
         return [*(["study"] if self.shared else []), *self.configs()]
 
 
-A2 = ("a3_environments", "a1_distance", "a2_mpc")
+A2 = ("a3_environments", "a1_distance", "a2_mpc")  # what a notebook that plans with MBOLD's models reads
 PLANS = ("dataset", "goals", "eval_goals", "device")  # a notebook that plans on the first eval_goals test goals
-# In execution order: a notebook may use the artifacts of the ones before it.
-NOTEBOOK = {
-    "a3_environments": Notebook(
-        reads=(), evaluation=("workers", "n_gifs"), shared=("dataset", "goals"), device=False,
-        outcomes={"no-op": ("controllers.noop", REFERENCE), "scripted (true state)": ("controllers.scripted", REFERENCE)}),
-    "a1_distance": Notebook(
-        settings={"method": "mbold.distances.qfunction:QConfig"}, evaluation=("eval_pairs",), shared=("dataset", "device"),
-        curves={"MBOLD Q-distance": "learning_curve", "MBOLD Q-distance, validation": "diagnostics_curve.spearman"},
-        diagnostics={"MBOLD Q-distance": "diagnostics"}),
-    "a2_mpc": Notebook(
-        reads=A2[:2], settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig"},
-        evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
-                    "diagnostic_seeds", "n_gifs"), shared=PLANS,
-        outcomes={"MBOLD": ("runs.mbold", MAIN), "MBOLD, replan every 13": ("runs.replan_13", ABLATION),
-                  "true simulator, true-state cost (the planner's ceiling)": ("ladder.simulator_true_cost", DIAGNOSTIC),
-                  "MBOLD, true simulator as model": ("ladder.simulator_learned_distance", DIAGNOSTIC),
-                  "Visual Foresight, true simulator as model": ("ladder.simulator_pixel_cost", DIAGNOSTIC)},
-        curves={"video model": "video.learning_curve", "video model, closed-loop validation": "video.validation_curve"},
-        video="video"),
-    "b5_visual_foresight": Notebook(reads=A2, shared=PLANS, evaluation=("eval_pairs", "n_gifs"),
-                                    outcomes={"Visual Foresight": ("", MAIN)},
-                                    diagnostics={"pixel cost (Visual Foresight)": "diagnostics"}),
-    "b3_gcbc": Notebook(reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.gcbc:GCBCConfig"},
-                        evaluation=("eval_pairs", "n_gifs"), outcomes={"GCBC": ("", MAIN)},
-                        curves={"GCBC": "learning_curve"}),
-    "b4_sorb": Notebook(reads=(*A2, "b3_gcbc"), settings={"method": "mbold.policies.sorb:SoRBConfig"},
-                        evaluation=("eval_pairs", "n_gifs"), shared=PLANS, outcomes={"SoRB": ("", MAIN)},
-                        curves={"SoRB distributional Q": "learning_curve"},
-                        diagnostics={"SoRB distributional Q": "diagnostics"}),
-    "c1_vae_distance": Notebook(reads=A2, settings={"method": "mbold.distances.vae:VAEConfig"},
-                                evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
-                                outcomes={"VAE distance": ("", ABLATION)}, curves={"VAE distance": "learning_curve"},
-                                diagnostics={"VAE distance": "diagnostics"}),
-    "c2_temporal_distance": Notebook(reads=A2, settings={"method": "mbold.distances.temporal:TemporalConfig"},
-                                     evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
-                                     outcomes={"temporal distance regression": ("", ABLATION)},
-                                     curves={"temporal distance regression": "learning_curve"},
-                                     diagnostics={"temporal distance regression": "diagnostics"}),
-    "c3_q_policy": Notebook(reads=A2, settings={"method": "mbold.policies.qpolicy:QShootingConfig"},
-                            evaluation=("eval_pairs", "n_gifs"),
-                            outcomes={"Q-function policy": ("runs.q_policy", ABLATION),
-                                      "MBOLD's actor as policy": ("runs.mbold_actor", ABLATION)},
-                            curves={"random-shooting Q": "learning_curve"},
-                            diagnostics={"random-shooting Q": "diagnostics"}),
-    "a1_ablations": Notebook(reads=A2, settings={"ablations": "mbold.distances.qfunction:Ablations"},
-                             evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
-                             outcomes={"MBOLD without CQL": ("runs.no_cql", ABLATION),
-                                       "MBOLD, rewards (0, 1)": ("runs.rewards_0_1", ABLATION)},
-                             curves={"Q-distance, no_cql": "runs.no_cql.learning_curve",
-                                     "Q-distance, rewards_0_1": "runs.rewards_0_1.learning_curve"},
-                             diagnostics={"Q-distance, no_cql": "runs.no_cql.diagnostics",
-                                          "Q-distance, rewards_0_1": "runs.rewards_0_1.diagnostics"}),
-    "b1_rig": Notebook(reads=("a3_environments", "a2_mpc"),
-                       settings={"vae_model": "mbold.policies.rig:VAEConfig", "method": "mbold.policies.rig:RIGConfig"},
-                       outcomes={"RIG": ("", MAIN)}, curves={"RIG soft Q (critic loss)": "learning_curve"}),
-    "b2_dreamer": Notebook(reads=("a3_environments", "a2_mpc"),
-                           settings={"method": "mbold.policies.dreamer:DreamerConfig"},
-                           evaluation=("curve_every", "curve_goals", "hand_reward", "n_gifs"),
-                           outcomes={"Dreamer": ("runs.pixel_mse", MAIN),
-                                     "Dreamer, end-effector reward": ("runs.ee_distance", MAIN)},
-                           curves={"Dreamer world model": "learning_curve"}),
-    "tables": Notebook(reads=(), evaluation=(), shared=(), device=False, study_wide=True),  # reads every record
-}
-NOTEBOOKS = tuple(NOTEBOOK)
-READS = {name: nb.reads for name, nb in NOTEBOOK.items() if not nb.study_wide}
-STUDY_WIDE = tuple(name for name, nb in NOTEBOOK.items() if nb.study_wide)
-CURVE_MODELS = [model for nb in NOTEBOOK.values() for model in nb.curves]  # the order the figures show them in
+FOLDER = Path(__file__).resolve().parents[2] / "notebooks"
+MARK = '# %% tags=["study"]'  # the cell that declares a notebook
+
+
+def declared(folder: Path = FOLDER) -> dict[str, Notebook]:
+    """Each notebook of ``folder`` that declares itself (a cell tagged ``study``), in
+    execution order; a declaration that sets no ``Notebook`` is an error naming its file."""
+    found = {}
+    for path in sorted(Path(folder).glob("*.py")):
+        text = path.read_text()
+        if MARK in text:
+            found[path.stem] = _declaration(str(path), text)
+    return {name: found[name] for name in _order(found)}
+
+
+def study_cell(text: str) -> tuple[int, int]:
+    """Where a notebook's declaration lies in its ``text``: (start, end) of its cell tagged
+    ``study``, from its marker to the next cell's or the end; (-1, -1) without one."""
+    start = text.find(MARK)
+    if start < 0:
+        return -1, -1
+    end = text.find("\n# %%", start + len(MARK))
+    return start, len(text) if end < 0 else end + 1
+
+
+@functools.lru_cache(maxsize=64)
+def _declaration(path: str, text: str) -> Notebook:
+    namespace: dict = {}
+    start, end = study_cell(text)
+    exec(compile("\n" * text[:start].count("\n") + text[start:end], f"{path}", "exec", dont_inherit=True),
+         namespace)
+    study = namespace.get("STUDY")
+    if not isinstance(study, Notebook):
+        raise ValueError(f"{path}: its cell tagged 'study' sets no STUDY = Notebook(...)")
+    unknown = [r for r in study.reads if not (Path(path).parent / f"{r}.py").exists()]
+    if unknown:
+        raise ValueError(f"{path}: it reads {unknown[0]!r}, which is no notebook of {Path(path).parent}")
+    return study
+
+
+def _order(found: dict[str, Notebook]) -> list[str]:
+    """Execution order: each notebook after the ones it reads, by name among those ready,
+    the study-wide ones last."""
+    order, left = [], {n: set(nb.reads) for n, nb in found.items() if not nb.study_wide}
+    while left:
+        ready = sorted(n for n, reads in left.items() if reads <= set(order))
+        if not ready:
+            raise ValueError(f"notebooks that read each other: {sorted(left)}")
+        order.append(ready[0])
+        del left[ready[0]]
+    return order + sorted(n for n, nb in found.items() if nb.study_wide)
+
+
+def __getattr__(name: str):
+    """``NOTEBOOK`` (the declarations), ``NOTEBOOKS`` (their order), ``READS``, ``STUDY_WIDE``
+    and ``CURVE_MODELS`` (the order the figures show the learning curves in), read from the
+    notebooks when first asked for."""
+    if name not in DERIVED:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    notebooks = declared()
+    return {"NOTEBOOK": notebooks, "NOTEBOOKS": tuple(notebooks),
+            "READS": {n: nb.reads for n, nb in notebooks.items() if not nb.study_wide},
+            "STUDY_WIDE": tuple(n for n, nb in notebooks.items() if nb.study_wide),
+            "CURVE_MODELS": [model for nb in notebooks.values() for model in nb.curves]}[name]
+
+
+DERIVED = ("NOTEBOOK", "NOTEBOOKS", "READS", "STUDY_WIDE", "CURVE_MODELS")
 
 
 def at(record: dict, path: str):

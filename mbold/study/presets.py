@@ -83,8 +83,9 @@ class Run:
 
     def inputs(self, source_text: str | None = None) -> str:
         """Hash of which run this is (notebook, task, seed), its parameters and the
-        notebook source (as executed, when given)."""
-        text = self.source.read_text() if source_text is None else source_text
+        notebook source (as executed, when given), its declaration aside
+        (``provenance.without_study``)."""
+        text = provenance.without_study(self.source.read_text() if source_text is None else source_text)
         blob = json.dumps({"run": [self.notebook, self.task, self.seed], "params": self.params, "source": text},
                           sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -1,6 +1,7 @@
 """What a run computed with, and whether its record is the one it wrote.
 
 - ``modules(source)``: the ``mbold`` modules a notebook runs: those its cells import
+  (its declaration aside, ``without_study``)
   and, in turn, those they import (anywhere in a module, a function's lazy import
   included), with every package above them (importing ``mbold.envs.sawyer`` runs
   ``mbold/__init__.py`` and ``mbold/envs/__init__.py``).
@@ -39,7 +40,7 @@ def modules(source: str) -> list[str]:
 def _modules(source: str) -> tuple[str, ...]:
     import jupytext
 
-    nb = jupytext.reads(source, fmt="py:percent")
+    nb = jupytext.reads(without_study(source), fmt="py:percent")
     found: set[str] = set()
     for cell in nb.cells:
         if cell.cell_type != "code":
@@ -53,6 +54,19 @@ def _modules(source: str) -> tuple[str, ...]:
             raise SyntaxError(f"line {line}: {e.msg}: {(e.text or '').strip()!r}") from None
         found |= code_.closure(*code_.imports(tree, None), strict=False)
     return tuple(sorted(found))
+
+
+def without_study(source: str) -> str:
+    """A notebook's ``source`` less its declaration, the cell tagged ``study``
+    (``mbold.study.manifest.study_cell``): what the study knows of the notebook, not what
+    it computes."""
+    from mbold.study.manifest import study_cell
+
+    start, end = study_cell(source)
+    if start < 0:
+        return source
+    head, tail = source[:start].rstrip("\n"), source[end:]
+    return head + ("\n\n" + tail if tail else "\n")
 
 
 JUDGING = ("mbold.analysis",)

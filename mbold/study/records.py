@@ -4,8 +4,10 @@ the runner's invocations (``runner.json``).
 
 A run is up to date when its record is sealed and unchanged (``mbold.study.provenance``),
 holds the fingerprint the run has today (its parameters, notebook source and the
-code of the ``mbold`` modules it runs) and the fingerprints of the runs it reads,
-and those are up to date in turn.
+code of the ``mbold`` modules it runs) and the fingerprints of the runs it reads
+(or one they were requalified from, ``fingerprints``), and those are up to date in
+turn. A run whose code alone changed is ``code changed: <modules>``: a requalification
+(``mbold.study.requalify``) can seal it again without running it.
 
 What the notebooks write: a notebook run writes one JSON record (``write_record``) with its metrics; the
 runner adds what identifies the run (notebook, task, seed, parameters, wall time)
@@ -63,7 +65,7 @@ class Records:
                 ups, seen = Presets.upstream(run, runs), rec.get("upstream") or {}
                 stale = [u.stem for u in ups if out.get(u.stem)]
                 changed = [u.stem for u in ups if not out.get(u.stem)
-                           and seen.get(u.stem) != (self.record(u) or {}).get("fingerprint")]
+                           and seen.get(u.stem) not in fingerprints(self.record(u) or {})]
                 # the same fingerprint, run again after this run began: its content may differ
                 # (its own upstream changed), and this run read the earlier one
                 began = rec.get("started") or rec.get("finished") or ""
@@ -98,6 +100,12 @@ class Records:
             if isinstance(rec, dict):
                 yield rec
 
+
+
+def fingerprints(record: dict) -> set:
+    """The fingerprints a record answers to: its own and, where it was requalified
+    (``mbold.study.requalify``), those of the code it was first made with."""
+    return {record.get("fingerprint"), *(q.get("fingerprint_was") for q in record.get("requalified") or [])}
 
 
 def read_json(path: Path):

@@ -4,6 +4,7 @@
                         [--jobs N | --scheduler ADDRESS] [--results DIR] [--yes] [--for 2h20m]
     python -m mbold plan --preset cpu [--results DIR]
     python -m mbold verify --preset cpu [--goals 3] [--notebook NAME ...] [--results DIR]   (mbold.study.verify)
+    python -m mbold requalify --preset cpu [--goals 2] [--rows 2] [--for 1h]            (mbold.study.requalify)
 
 For each run of a preset (``mbold.study.presets``: one per notebook, task and seed) the
 runner executes ``notebooks/<name>.py`` with papermill (``mbold.study.execution``) and writes
@@ -235,19 +236,31 @@ def duration(text: str) -> float:
 def plan(study: Study, preset: str) -> int:
     """``python -m mbold plan``: each run of ``preset``, done or to do and why, with what
     a stopped run kept, and the time the runs to do should take."""
+    from mbold.study import requalify
+
     runs = study.plan(preset)
     state = study.status(runs)
+    waiting = {r.stem for r in requalify.candidates(study, runs, state)}
     for run in runs:
         why, kept = state[run.stem], study.records.kept(run)
-        print(f"done  {run.stem}" if not why else f"todo  {run.stem}  ({why}{'; ' + kept if kept else ''})")
-    todo = [r for r in runs if state[r.stem]]
+        refused = requalify.refusal(study.results, run) if run.stem in waiting else ""
+        if refused:
+            waiting.discard(run.stem)
+            why += f"; its requalification found {refused}"
+        label = "done " if not why else "requalify" if run.stem in waiting else "todo "
+        print(f"{label} {run.stem}" + (f"  ({why}{'; ' + kept if kept else ''})" if why else ""))
+    if waiting:
+        print(f"{len(waiting)} runs changed in code alone: python -m mbold requalify --preset {preset} replays them "
+              f"instead of running them again")
+    todo = [r for r in runs if state[r.stem] and r.stem not in waiting]
     if todo:
         est = budget.estimate(study, todo, jobs=1)
         print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
     return 0
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m mbold``: run, plan, verify, requalify."""
     ap = argparse.ArgumentParser(prog="python -m mbold", description="Run the MBOLD study's notebooks.")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="execute the notebooks of a preset")
@@ -280,11 +293,27 @@ def main(argv=None) -> int:
                                                "them side by side)")
     v.add_argument("--seeds", nargs="+", type=int, help="only these seeds")
     v.add_argument("--results", help="results folder (default: results/ of the checkout)")
-    args = ap.parse_args(argv)
+    q = sub.add_parser("requalify", help="replay the runs whose library code alone changed (their first goals and "
+                                         "learner updates) and seal again those that compute as recorded")
+    q.add_argument("--preset", default="cpu")
+    q.add_argument("--goals", type=int, default=2, help="goals replayed per evaluation (default 2)")
+    q.add_argument("--rows", type=int, default=2, help="training-log rows replayed per learner (default 2)")
+    q.add_argument("--notebook", nargs="+", help=f"only these notebooks, of {list(NOTEBOOKS)}")
+    q.add_argument("--tasks", nargs="+", help=f"only these tasks, of {list(TASKS)}")
+    q.add_argument("--seeds", nargs="+", type=int, help="only these seeds")
+    q.add_argument("--results", help="results folder (default: results/ of the checkout)")
+    q.add_argument("--for", dest="bound", type=duration, metavar="TIME", help="start no replay after TIME less the "
+                                                                              "longest replay so far")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
     import logging
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh"):
+    for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh", *(("papermill",) if args.command ==
+                                                                              "requalify" else ())):
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "verify":
@@ -293,6 +322,12 @@ def main(argv=None) -> int:
             replays = verify(Study(results=args.results), args.preset, args.goals, args.notebook, tasks=args.tasks,
                              seeds=args.seeds)
             return 0 if all(r.ok for r in replays) else 1
+        if args.command == "requalify":
+            from mbold.study.requalify import requalify
+
+            said = requalify(Study(results=args.results), args.preset, args.goals, args.rows, args.notebook,
+                             args.tasks, args.seeds, seconds=args.bound)
+            return 1 if any(v.startswith(("refused", "failed")) for v in said.values()) else 0
         if args.command == "plan":
             return plan(Study(results=args.results), args.preset)
         study = Study(results=args.results)

@@ -1,19 +1,21 @@
-"""What each notebook's record holds: its keys and their types, checked before the
-runner seals it.
+"""What a notebook's record holds: its keys and their types, checked before the runner
+seals it.
 
 A notebook's record is the mapping its last cell gives ``Session.close`` with the
-session's ``figures`` and ``resources``. ``RECORD[notebook]`` names every key of it and
-the type of its value: each must be there (a key ending in ``?`` may be absent) and no
-other; ``None`` in a type's tuple lets the value be None. Every ``outcomes`` path of
-the notebook's manifest entry that the record holds is an ``OUTCOME``, its per-goal rows
-each with the goal's index and its success. The tables and the website read a record
-by these keys and the manifest's paths, never by a label.
+session's ``figures`` and ``resources``. Its declaration's ``record``
+(``mbold.study.manifest.Notebook``, the notebook's cell tagged ``study``, built of the
+blocks below) names every key of it and the type of its value: each must be there (a
+key ending in ``?`` may be absent) and no other; ``None`` in a type's tuple lets the
+value be None. Every ``outcomes`` path of the declaration that the record holds is an
+``OUTCOME``, its per-goal rows each with the goal's index and its success. The tables
+and the website read a record by these keys and the declaration's paths, never by a
+label.
 """
 from __future__ import annotations
 
 import re
 
-from mbold.study.manifest import NOTEBOOK, at
+from mbold.study import manifest
 
 NUMBER = (int, float)
 OUTCOME = {"success_rate": NUMBER, "n_goals": int, "mean_final_distance": NUMBER,
@@ -23,28 +25,6 @@ PLANNED = {**ON_GOALS, "execute": int, "planner": dict, "seconds": NUMBER, "seco
 SESSION = {"figures": list, "resources": dict, "models": list}  # what the session adds
 TRAINED = {"config": dict, "train_seconds": NUMBER, "learning_curve": dict}
 DISTANCE = {**TRAINED, "diagnostics": dict}
-RECORD = {
-    "a3_environments": {"controllers": dict, "coverage": dict, "dataset": dict, "test_goals": dict},
-    "a1_distance": {**DISTANCE, "tau": NUMBER, "device": str, "iterations": int, "fit_seconds": NUMBER,
-                    "ms_per_update": NUMBER, "final_log": dict, "diagnostics_curve": (dict, None), "workspace": dict,
-                    "dataset": dict},
-    "a2_mpc": {**OUTCOME, "seconds_per_plan": NUMBER, "planner": dict, "runs": dict, "ladder": dict, "video": dict,
-               "distance_record": str},
-    "b5_visual_foresight": {**PLANNED, "video_record": str, "inference_dtype": str, "diagnostics": dict,
-                            "pixel_cost_vs_task_distance": (float, None)},
-    "b3_gcbc": {**ON_GOALS, **TRAINED, "eval_seconds": NUMBER, "action_error": dict},
-    "b4_sorb": {**ON_GOALS, **DISTANCE, "eval_seconds": NUMBER, "graph": dict, "via_graph": NUMBER},
-    "c1_vae_distance": {**PLANNED, **DISTANCE, "video_record": str},
-    "c2_temporal_distance": {**PLANNED, **DISTANCE, "video_record": str},
-    "c3_q_policy": {**ON_GOALS, **DISTANCE, "runs": dict, "distance_record": str},
-    "a1_ablations": {"runs": dict, "n_goals": int, "video_record": str, "distance_record": str},
-    "b1_rig": {**ON_GOALS, **TRAINED, "vae_config": dict, "vae_seconds": NUMBER, "eval_seconds": NUMBER,
-               "throughput": dict, "latent_spread": dict, "test_curve": dict},
-    "b2_dreamer": {**OUTCOME, "runs": dict, "open_loop": dict, "eval_seconds": NUMBER, "learning_curve": dict},
-    "tables": {"records": int, "tables": list, "figures": list, "claims": list, "study_time": dict, "summary": list},
-}
-
-
 def today(record: dict) -> dict:
     """A record of older code with today's keys: the a2 notebook's ``runs`` were keyed
     by their labels, ``"mbold (replan every 6)"`` (the planner's own replanning, now
@@ -64,18 +44,19 @@ class RecordError(ValueError):
 
 
 def check(notebook: str, record: dict) -> None:
-    """A ``RecordError`` naming every key of ``record`` that its notebook's schema
-    (``RECORD``, and ``SESSION`` but for the tables) does not allow, or misses."""
-    wrong = _wrong(record, {**RECORD[notebook], **({} if NOTEBOOK[notebook].study_wide else SESSION)})
-    for method, (path, _) in NOTEBOOK[notebook].outcomes.items():
-        found = at(record, path)
+    """A ``RecordError`` naming every key of ``record`` that its notebook's schema (its
+    declaration's ``record``, and ``SESSION`` but for the tables) does not allow, or misses."""
+    declared = manifest.NOTEBOOK[notebook]
+    wrong = _wrong(record, {**declared.record, **({} if declared.study_wide else SESSION)})
+    for method, (path, _) in declared.outcomes.items():
+        found = manifest.at(record, path)
         if found is not None:
             where = path or "the record"
             wrong += [f"{where} ({method}): {w}" for w in _wrong(found, ON_GOALS, extra=True)]
             wrong += [f"{where} ({method}): per_goal[{i}] {w}" for i, row in enumerate(found.get("per_goal") or [])
                       for w in _row(row)]
     if wrong:
-        raise RecordError(f"{notebook}'s record is not its schema's (mbold/study/schema.py): " + "; ".join(wrong[:8])
+        raise RecordError(f"{notebook}'s record is not its schema's (notebooks/{notebook}.py, its cell tagged 'study'): " + "; ".join(wrong[:8])
                           + (f"; and {len(wrong) - 8} more" if len(wrong) > 8 else ""))
 
 

@@ -50,7 +50,8 @@ class Session:
         # a run of the runner keeps its trained models in the results, where any machine reads them
         self.models_dir = f"{self.results_dir}/models" if record_path else None
         self._context = context.enter(device=self.device, models=self.models_dir, deadline=deadline(),
-                                      machine=machine.label(machine.machine()) if record_path else None)
+                                      machine=machine.label(machine.machine()) if record_path else None,
+                                      replay=replaying())
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
         self.upstream: dict[str, dict] = {}  # the records read, by notebook
@@ -246,6 +247,15 @@ def deadline() -> float | None:
         return float(value) if value else None
     except ValueError:
         raise ValueError(f"MBOLD_DEADLINE must be a time in seconds since the epoch, got {value!r}") from None
+
+
+def replaying() -> dict | None:
+    """The requalification's replay the runner asks for in ``MBOLD_REPLAY`` (JSON, the run
+    context's ``replay``: ``mbold.study.requalify``), or None."""
+    import json
+
+    value = os.environ.get("MBOLD_REPLAY")
+    return json.loads(value) if value else None
 
 
 def resources(learners: list[dict]) -> dict:
