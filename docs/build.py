@@ -151,26 +151,26 @@ def benchmark(name: str, path: Path) -> str:
 def findings(results: Path, preset: str) -> str:
     """What each run's outcomes say, in the sentences its notebook prints
     (``mbold.analysis.findings``), rendered from the records by today's statistics."""
-    from mbold.analysis import findings as judged
     from mbold.study import schema
+    from mbold.study.manifest import NOTEBOOK
 
     by_name = {p.stem: schema.today(json.loads(p.read_text())) for p in sorted((results / "records").glob("*.json"))}
     lines = [f"# Findings ({preset} preset)", "", "Each run's outcomes in the sentences its notebook prints, rendered "
              "here from the committed records (and the records each run read) by the statistics of this build "
-             "(`mbold/analysis/findings.py`): a change to the statistics remakes this page and the tables, not the "
+             "(`mbold/analysis/`, and each notebook's sentences in its cell tagged `study`): a change to the statistics remakes this page and the tables, not the "
              "runs. Each sentence is about one run: one task and seed, its goals. The paper's statements are "
              "judged across seeds, goals as clusters, in the tables (`paper.md`); the tables and the executed "
              "notebooks hold the numbers behind them.", ""]
     for prefix, title in SECTIONS.items():
         mine = [(name, r) for name, r in by_name.items() if r.get("notebook", "").split("_")[0] == prefix
-                and r.get("notebook") in judged.SAID]
+                and getattr(NOTEBOOK.get(r.get("notebook")), "said", None)]
         if not mine:
             continue
         lines += [f"## {title}", ""]
         for name, r in mine:
             upstream = {up.split("-")[0]: by_name[up] for up in r.get("upstream", {}) if up in by_name}
             try:
-                said = judged.said(r["notebook"], r["task"], r, upstream)
+                said = NOTEBOOK[r["notebook"]].said(r["task"], r, upstream)
             except KeyError as missing:  # a record of older code, or one whose upstream record is not here
                 said = [f"(not rendered: the record, or a record it read, has no {missing}; `python -m mbold "
                         f"plan --preset {preset}` says whether it is current)"]

@@ -84,7 +84,28 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import A2, ABLATION, PLANS, Notebook
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    runs, n = r["runs"], r["n_goals"]
+    mbold = findings.mbold_rows(up)[:n]
+    out = []
+    if "no_cql" in runs:  # the paper, door sliding: 41% without CQL, 58% with
+        p = compare.paired(mbold, runs["no_cql"]["per_goal"],
+                           paper_effect=compare.CQL_EFFECT_DOOR if task == "door" else None)
+        out.append(f"On {n} {task} goals without CQL {compare.rate(runs['no_cql']['per_goal'])}, with it "
+                   f"{compare.rate(mbold)} (paper, door sliding: 41% and 58%). "
+                   + compare.judged("CQL raises success", "with", "without", p))
+    if "rewards_0_1" in runs:
+        p = compare.paired(runs["rewards_0_1"]["per_goal"], mbold, same=True)
+        out.append(f"Rewards (0, 1) {compare.rate(runs['rewards_0_1']['per_goal'])} against (1, 10) "
+                   f"{compare.rate(mbold)}. " + compare.judged("the two reward schemes do the same", "(0, 1)",
+                                                                "(1, 10)", p))
+    return out
+
 
 STUDY = Notebook(
     reads=A2, settings={"ablations": "mbold.distances.qfunction:Ablations"}, evaluation=("eval_pairs", "n_gifs"),
@@ -94,4 +115,5 @@ STUDY = Notebook(
             "Q-distance, rewards_0_1": "runs.rewards_0_1.learning_curve"},
     diagnostics={"Q-distance, no_cql": "runs.no_cql.diagnostics",
                  "Q-distance, rewards_0_1": "runs.rewards_0_1.diagnostics"},
-    record={"runs": dict, "n_goals": int, "video_record": str, "distance_record": str})
+    record={"runs": dict, "n_goals": int, "video_record": str, "distance_record": str},
+    said=said)

@@ -210,8 +210,36 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import ABLATION, DIAGNOSTIC, MAIN, PLANS, Notebook
 from mbold.study.schema import NUMBER, OUTCOME
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    main, v = r["runs"]["mbold"], r["video"]
+    n, rows = main["n_goals"], main["per_goal"]
+    scripted = up["a3_environments"]["controllers"]["scripted"]["per_goal"][:n]
+    gain = sum(a - b for a, b in zip(v["psnr"], v["psnr_copy"])) / len(v["psnr"])
+    out = [f"MBOLD reaches {compare.rate(rows)} of {n} {task} goals; the scripted controller, which reads the true "
+           f"state, {compare.rate(scripted)}.",
+           f"The video model's open-loop predictions are {gain:+.1f} dB PSNR against copying the last frame (mean "
+           f"over the 13 steps; {v['psnr'][-1]:.1f} against {v['psnr_copy'][-1]:.1f} dB at the 13th)."]
+    if v.get("ranking"):
+        q, px = v["ranking"]["learned distance"], v["ranking"]["pixel cost"]
+        out.append(f"On {q['starts']} validation start states the model ranks CEM's samples as the simulator does "
+                   f"with a rank correlation of {q['mean_spearman']:.2f} under the learned distance "
+                   f"({px['mean_spearman']:.2f} under the pixel cost); its best sequence is among the simulator's "
+                   f"best {q['top']} in {q['best_in_top_rate']:.0%} of them ({px['best_in_top_rate']:.0%}).")
+    if "replan_13" in r["runs"]:
+        execute, r13 = r["planner"]["execute"], r["runs"]["replan_13"]["per_goal"]
+        out.append(f"Replanning every {execute} steps: {compare.rate(rows)}; every 13: {compare.rate(r13)}. "
+                   + compare.judged(f"replanning every {execute} steps beats every 13", str(execute), "13",
+                                    compare.paired(rows, r13)))
+    if r.get("ladder"):
+        out.append(compare.ladder_sentence(task, r["ladder"]))
+    return out
+
 
 STUDY = Notebook(
     reads=("a3_environments", "a1_distance"),
@@ -225,4 +253,5 @@ STUDY = Notebook(
     curves={"video model": "video.learning_curve", "video model, closed-loop validation": "video.validation_curve"},
     video="video",
     record={**OUTCOME, "seconds_per_plan": NUMBER, "planner": dict, "runs": dict, "ladder": dict, "video": dict,
-            "distance_record": str})
+            "distance_record": str},
+    said=said)

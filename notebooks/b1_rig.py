@@ -148,12 +148,22 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import MAIN, Notebook
 from mbold.study.schema import NUMBER, ON_GOALS, TRAINED
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    return [f"RIG reaches {r['success_rate']:.0%} of all {r['n_goals']} {task} goals after "
+            f"{r['throughput']['env_steps']:,} online steps. " + compare.beside_mbold("RIG", task, r["per_goal"],
+                                                                                     findings.mbold_rows(up))]
+
 
 STUDY = Notebook(
     reads=("a3_environments", "a2_mpc"),
     settings={"vae_model": "mbold.policies.rig:VAEConfig", "method": "mbold.policies.rig:RIGConfig"},
     outcomes={"RIG": ("", MAIN)}, curves={"RIG soft Q (critic loss)": "learning_curve"},
     record={**ON_GOALS, **TRAINED, "vae_config": dict, "vae_seconds": NUMBER, "eval_seconds": NUMBER,
-            "throughput": dict, "latent_spread": dict, "test_curve": dict})
+            "throughput": dict, "latent_spread": dict, "test_curve": dict},
+    said=said)

@@ -153,12 +153,25 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import MAIN, Notebook
 from mbold.study.schema import NUMBER, OUTCOME
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    main, runs = r["runs"]["pixel_mse"], r["runs"]
+    return [f"Dreamer (pixel MSE reward) reaches {main['success_rate']:.0%} of all {main['n_goals']} {task} goals"
+            + (f", with the end-effector reward {runs['ee_distance']['success_rate']:.0%}" if "ee_distance" in runs
+               else "")
+            + f", after {main['config']['iterations']:,} updates. "
+            + compare.beside_mbold("Dreamer", task, main["per_goal"], findings.mbold_rows(up))]
+
 
 STUDY = Notebook(
     reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.dreamer:DreamerConfig"},
     evaluation=("curve_every", "curve_goals", "hand_reward", "n_gifs"),
     outcomes={"Dreamer": ("runs.pixel_mse", MAIN), "Dreamer, end-effector reward": ("runs.ee_distance", MAIN)},
     curves={"Dreamer world model": "learning_curve"},
-    record={**OUTCOME, "runs": dict, "open_loop": dict, "eval_seconds": NUMBER, "learning_curve": dict})
+    record={**OUTCOME, "runs": dict, "open_loop": dict, "eval_seconds": NUMBER, "learning_curve": dict},
+    said=said)

@@ -97,10 +97,19 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import MAIN, Notebook
 from mbold.study.schema import NUMBER, ON_GOALS, TRAINED
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    return [f"GCBC reaches {r['success_rate']:.0%} of all {r['n_goals']} {task} goals. "
+            + compare.beside_mbold("GCBC", task, r["per_goal"], findings.mbold_rows(up))]
+
 
 STUDY = Notebook(
     reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.gcbc:GCBCConfig"},
     evaluation=("eval_pairs", "n_gifs"), outcomes={"GCBC": ("", MAIN)}, curves={"GCBC": "learning_curve"},
-    record={**ON_GOALS, **TRAINED, "eval_seconds": NUMBER, "action_error": dict})
+    record={**ON_GOALS, **TRAINED, "eval_seconds": NUMBER, "action_error": dict},
+    said=said)

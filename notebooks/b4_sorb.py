@@ -163,11 +163,23 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import A2, MAIN, PLANS, Notebook
 from mbold.study.schema import DISTANCE, NUMBER, ON_GOALS
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    return [f"SoRB reaches {r['success_rate']:.0%} of all {r['n_goals']} {task} goals (GCBC alone "
+            f"{up['b3_gcbc']['success_rate']:.0%}); in the first episode it headed for a graph waypoint on "
+            f"{r['via_graph']:.0%} of the steps. "
+            + compare.beside_mbold("SoRB", task, r["per_goal"], findings.mbold_rows(up), r["diagnostics"],
+                                   up["a1_distance"]["diagnostics"])]
+
 
 STUDY = Notebook(
     reads=(*A2, "b3_gcbc"), settings={"method": "mbold.policies.sorb:SoRBConfig"},
     evaluation=("eval_pairs", "n_gifs"), shared=PLANS, outcomes={"SoRB": ("", MAIN)},
     curves={"SoRB distributional Q": "learning_curve"}, diagnostics={"SoRB distributional Q": "diagnostics"},
-    record={**ON_GOALS, **DISTANCE, "eval_seconds": NUMBER, "graph": dict, "via_graph": NUMBER})
+    record={**ON_GOALS, **DISTANCE, "eval_seconds": NUMBER, "graph": dict, "via_graph": NUMBER},
+    said=said)

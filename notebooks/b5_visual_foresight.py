@@ -100,6 +100,7 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import findings
 from mbold.study.manifest import A2, MAIN, PLANS, Notebook
 from mbold.study.schema import PLANNED
 
@@ -107,4 +108,6 @@ STUDY = Notebook(
     reads=A2, shared=PLANS, evaluation=("eval_pairs", "n_gifs"), outcomes={"Visual Foresight": ("", MAIN)},
     diagnostics={"pixel cost (Visual Foresight)": "diagnostics"},
     record={**PLANNED, "video_record": str, "inference_dtype": str, "diagnostics": dict,
-            "pixel_cost_vs_task_distance": (float, None)})
+            "pixel_cost_vs_task_distance": (float, None)},
+    said=findings.beside("Visual Foresight", ahead=lambda task: task != "reach", then=(
+    " The same video model and planner: the Q-distance against the pixel distance.")))

@@ -106,10 +106,12 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import findings
 from mbold.study.manifest import A2, ABLATION, PLANS, Notebook
 from mbold.study.schema import DISTANCE, PLANNED
 
 STUDY = Notebook(
     reads=A2, settings={"method": "mbold.distances.vae:VAEConfig"}, evaluation=("eval_pairs", "n_gifs"), shared=PLANS,
     outcomes={"VAE distance": ("", ABLATION)}, curves={"VAE distance": "learning_curve"},
-    diagnostics={"VAE distance": "diagnostics"}, record={**PLANNED, **DISTANCE, "video_record": str})
+    diagnostics={"VAE distance": "diagnostics"}, record={**PLANNED, **DISTANCE, "video_record": str},
+    said=findings.beside("the VAE latent distance", diagnosed=True))

@@ -99,6 +99,7 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import findings
 from mbold.study.manifest import A2, ABLATION, PLANS, Notebook
 from mbold.study.schema import DISTANCE, PLANNED
 
@@ -106,4 +107,5 @@ STUDY = Notebook(
     reads=A2, settings={"method": "mbold.distances.temporal:TemporalConfig"}, evaluation=("eval_pairs", "n_gifs"),
     shared=PLANS, outcomes={"temporal distance regression": ("", ABLATION)},
     curves={"temporal distance regression": "learning_curve"},
-    diagnostics={"temporal distance regression": "diagnostics"}, record={**PLANNED, **DISTANCE, "video_record": str})
+    diagnostics={"temporal distance regression": "diagnostics"}, record={**PLANNED, **DISTANCE, "video_record": str},
+    said=findings.beside("the temporal regression", diagnosed=True))

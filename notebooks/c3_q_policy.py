@@ -110,12 +110,27 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+from mbold.analysis import compare, findings
 from mbold.study.manifest import A2, ABLATION, Notebook
 from mbold.study.schema import DISTANCE, ON_GOALS
+
+
+def said(task: str, r: dict, up: dict) -> list[str]:
+    """The sentences that judge a run of this notebook, from its record and those it read."""
+    planner = findings.mbold_rows(up)
+    n = len(planner)
+    qp, actor = r["runs"]["q_policy"]["per_goal"][:n], r["runs"]["mbold_actor"]["per_goal"][:n]
+    return [f"On the same {n} {task} goals: MBOLD's planner {compare.rate(planner)}, the random-shooting Q-policy "
+            f"{compare.rate(qp)}, MBOLD's actor {compare.rate(actor)}. The paper's order, planner first, then the "
+            "Q-policy, the actor last: "
+            + compare.judged("the planner beats the Q-policy", "planner", "Q-policy", compare.paired(planner, qp))
+            + " " + compare.judged("the Q-policy beats the actor", "Q-policy", "actor", compare.paired(qp, actor))]
+
 
 STUDY = Notebook(
     reads=A2, settings={"method": "mbold.policies.qpolicy:QShootingConfig"}, evaluation=("eval_pairs", "n_gifs"),
     outcomes={"Q-function policy": ("runs.q_policy", ABLATION),
               "MBOLD's actor as policy": ("runs.mbold_actor", ABLATION)},
     curves={"random-shooting Q": "learning_curve"}, diagnostics={"random-shooting Q": "diagnostics"},
-    record={**ON_GOALS, **DISTANCE, "runs": dict, "distance_record": str})
+    record={**ON_GOALS, **DISTANCE, "runs": dict, "distance_record": str},
+    said=said)

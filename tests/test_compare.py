@@ -59,15 +59,16 @@ def test_mbold_run_is_the_one_that_replans_as_the_planner_says():
 
 
 def test_the_findings_are_rendered_from_records_by_todays_statistics(monkeypatch):
-    from mbold.analysis import findings, stats
+    from mbold.analysis import stats
+    from mbold.study.manifest import NOTEBOOK
 
     rows = goals(*[1] * 12, *[0] * 8)
     gcbc = {"success_rate": 0.2, "n_goals": 20, "per_goal": goals(*[1] * 4, *[0] * 16)}
     upstream = {"a2_mpc": {"runs": {"mbold": {"per_goal": rows, "n_goals": 20}}}}
-    [said] = findings.said("b3_gcbc", "push", gcbc, upstream)
+    [said] = NOTEBOOK["b3_gcbc"].said("push", gcbc, upstream)
     assert said.startswith("GCBC reaches 20% of all 20 push goals. On the same 20 push goals GCBC reaches 20% [")
     assert '"MBOLD beats GCBC, as in the paper": holds (MBOLD - GCBC: +0.40' in said
     monkeypatch.setattr(stats, "verdict", lambda diff, **kw: {"verdict": "inconclusive", "why": "a changed rule"})
-    [again] = findings.said("b3_gcbc", "push", gcbc, upstream)
+    [again] = NOTEBOOK["b3_gcbc"].said("push", gcbc, upstream)
     assert '"MBOLD beats GCBC, as in the paper": inconclusive (' in again and again.endswith("a changed rule).")
-    assert findings.said("a1_distance", "push", {}, {}) == []  # it judges nothing
+    assert NOTEBOOK["a1_distance"].said is None  # it judges nothing

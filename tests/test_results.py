@@ -155,26 +155,3 @@ def test_the_committed_models_stay_under_their_bound(preset):
         for m in r.get("models", ()):
             path = ROOT / "results" / preset / m["path"]
             assert path.is_file() and path.stat().st_size == m["bytes"], (r.get("notebook"), m["path"])
-
-
-def test_verify_finds_each_committed_q_distance_by_the_settings_that_trained_it():
-    """``verify.Models.kept_as`` (how a1_ablations' variants are told apart) gives, for
-    each committed a1 record of today's code, the path of the model it lists."""
-    from mbold.distances import qfunction
-    from mbold.study.verify import Models
-
-    study = Study(ROOT)
-    runs = study.plan("cpu", ["a1_distance"])
-    state = study.status(runs)
-    models, checked = Models(ROOT / "results", "cpu"), 0
-    for run in runs:
-        path = study.paths(run)[1]
-        if state[run.stem]:
-            continue  # not of today's code: kept under another key, made again by the run
-        rec = json.loads(path.read_text())
-        cfg = qfunction.QConfig(**rec["config"])
-        assert models.kept_as(rec, "distances", qfunction.QDistance.cache_name, cfg, qfunction.__name__) == \
-            rec["models"][0]["path"], path.name
-        checked += 1
-    if not checked:
-        pytest.skip("no committed a1 record of the cpu preset is of today's code")

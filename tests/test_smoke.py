@@ -368,29 +368,31 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
 
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,
                                                                                                      capsys):
-    """A copy of the smoke results (as a clone of committed ones): every replayable
-    run's first goals, played again from the models in the results, give their rows
-    exactly (the same machine and compute path). An outcome edited in a record, sealed
-    again as though its run had written it, is reported and fails the command."""
+    """A copy of the smoke results (as a clone of committed ones): every run's first goals,
+    played again by its notebook from the models in the results, give their rows exactly
+    (the same machine and compute path), Dreamer's first log rows its learning curve. An
+    outcome edited in a record, sealed again as though its run had written it, is
+    reported and fails the command; so does a record whose model is gone."""
     from mbold.study import provenance
     from mbold.study.runner import main
-    from mbold.study.verify import REPLAYS, verify
+    from mbold.study.verify import verify
 
     results = tmp_path / "results"
     shutil.copytree(smoke[2], results / "smoke")
-    # reaching's alone, in seconds, and door's ablations (door only) with the records whose models they read
-    kept = {"a1_ablations-door-s0", "a2_mpc-door-s0", "a1_distance-door-s0"}
-    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):
-        if other.stem not in kept:
-            other.unlink()
+    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):  # reaching's alone, seed 0
+        other.unlink()
+    for other in (results / "smoke" / "records").glob("*-s1.json"):
+        other.unlink()
     lines = []
     replays = verify(Study(results=results), "smoke", goals=1, out=lines.append)
-    assert {r.run.split("-")[0] for r in replays} == set(REPLAYS) and not [s for s in lines if s.startswith("skip")]
-    assert {(r.run, r.evaluation) for r in replays} >= {("a2_mpc-reach-s0", "replan_13"), ("c3_q_policy-reach-s0",
-                                                                                           "mbold_actor"),
-                                                        ("a1_ablations-door-s0", "mbold_no_cql"),
-                                                        ("a1_ablations-door-s0", "mbold_rewards_0_1")}
-    assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays), lines
+    assert {r.run.split("-")[0] for r in replays} == {nb for nb, task in smoke[1] if task == "reach"}
+    assert all(r.ok for r in replays) and not [s for s in lines if s.startswith(("skip", "DIFF"))], lines
+    assert {(r.run, r.evaluation) for r in replays} >= {("a2_mpc-reach-s0", "runs.replan_13"),
+                                                        ("c3_q_policy-reach-s0", "runs.mbold_actor"),
+                                                        ("b4_sorb-reach-s0", "record")}
+    assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays if not r.note), lines
+    [dreamer] = [s for s in lines if s.startswith("ok    b2_dreamer-reach-s0 learner Dreamer")]
+    assert dreamer.endswith("its first 2 log rows as recorded; its goals not replayed, its model not kept")
     path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
     rec = json.loads(path.read_text())
     rec["runs"]["mbold"]["per_goal"][1]["distance"] += 0.01
@@ -400,16 +402,21 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     assert main(["verify", "--preset", "smoke", "--goals", "2", "--notebook", "a2_mpc", "--tasks", "reach",
                  "--results", str(results)]) == 1
     said = capsys.readouterr().out.splitlines()
-    assert said and not [s for s in said if "door" in s]  # one task's runs: door's a2 record is left to another
     [diff] = [s for s in said if s.startswith("DIFF")]
-    assert diff.startswith("DIFF  a2_mpc-reach-s0 mbold: 1/2 goals exactly as recorded on this path")
+    assert diff.startswith("DIFF  a2_mpc-reach-s0 runs.mbold: 1/2 goals exactly as recorded on this path")
     assert f"; goal 1: distance {rec['runs']['mbold']['per_goal'][1]['distance']!r} recorded, " in diff
+    gcbc = next(m for m in smoke[1]["b3_gcbc", "reach"]["models"])
+    (results / "smoke" / gcbc["path"]).unlink()
+    assert main(["verify", "--preset", "smoke", "--goals", "1", "--notebook", "b3_gcbc", "--tasks", "reach",
+                 "--results", str(results)]) == 1
+    [skip] = [s for s in capsys.readouterr().out.splitlines() if s.startswith("skip")]
+    assert skip.startswith("skip  b3_gcbc-reach-s0: CorruptArtifact: ") and "is missing" in skip
 
 
 def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_them(smoke):
     import sys
 
-    from mbold.analysis import findings
+    from mbold.study.manifest import NOTEBOOK
 
     study, records, out = smoke
     sys.path.insert(0, str(ROOT / "docs"))
@@ -420,14 +427,15 @@ def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_t
     page = build.findings(out, "smoke")
     assert "not rendered" not in page
     sealed = {p.stem: json.loads(p.read_text()) for p in (out / "records").glob("*.json")}
-    judged = {stem: r for stem, r in sealed.items() if r.get("notebook") in findings.SAID}
-    assert {r["notebook"] for r in judged.values()} == set(findings.SAID)
+    sayers = {name for name, nb in NOTEBOOK.items() if nb.said}
+    judged = {stem: r for stem, r in sealed.items() if r.get("notebook") in sayers}
+    assert {r["notebook"] for r in judged.values()} == sayers
     verdicts = 0
     for stem, r in judged.items():
         assert "summary" not in r  # the sentences are the findings', rendered from the record
         cells = json.loads((out / "notebooks" / f"{stem}.ipynb").read_text())["cells"]
         printed = "".join("".join(o.get("text", "")) for c in cells for o in c.get("outputs", ()))
-        said = findings.said(r["notebook"], r["task"], r, {up.split("-")[0]: sealed[up] for up in r["upstream"]})
+        said = NOTEBOOK[r["notebook"]].said(r["task"], r, {up.split("-")[0]: sealed[up] for up in r["upstream"]})
         assert said and all(s in printed for s in said), (stem, said, printed[-2000:])
         assert f"- **{r['notebook']}, {r['task']}, seed {r['seed']}**: " + " ".join(said) in page.splitlines()
         verdicts += sum(s.count('": ') for s in said)
@@ -504,7 +512,7 @@ def test_a_changed_number_has_the_record_refused_naming_the_first_difference(smo
     before = (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text()
     code, said = _requalify(env, results, "--notebook", "a3_environments", "--tasks", "reach", "--seeds", "0")
     assert code == 1, said
-    assert "DIFF  a3_environments-reach-s0: controllers.scripted goal 0: success True recorded, False now" in said, said
+    assert "DIFF  a3_environments-reach-s0: controllers.scripted goal 0: success True recorded, False here" in said, said
     assert (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text() == before
     planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
     line = next(s for s in planned.splitlines() if "a3_environments-reach-s0" in s)

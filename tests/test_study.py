@@ -936,7 +936,7 @@ def test_a_model_a_record_lists_that_is_gone_or_edited_names_the_run_to_make_aga
 
 @pytest.mark.parametrize("args, said", [
     (["--goals", "0"], "--goals must be a positive number of goals, got 0"),
-    (["--notebook", "b4_sorb"], "['b4_sorb'] cannot be replayed"),
+    (["--notebook", "tables"], "['tables'] run once for the whole preset and plan nothing: nothing to replay"),
     (["--tasks", "pull"], "no task ['pull'] in preset 'smoke'; its tasks are ['door', 'push', 'reach']"),
     (["--seeds", "7"], "no seed [7] in preset 'smoke'; its seeds are [0, 1]"),
 ])
@@ -949,7 +949,7 @@ def test_verify_takes_a_float_to_rounding_on_the_same_path_and_nothing_else():
     """A goal replayed on its row's path: equal rows are exact; floats 1e-14 apart are
     rounding, said with their distance; a float moved by 1e-6 or a success flipped is a
     difference, and so is a row with a key of its own."""
-    from mbold.study.verify import ROUNDING, Replayed, rounding
+    from mbold.study.replay import ROUNDING, Replayed, rounding
 
     here = "AMD EPYC (cpu, AVX512, bfloat16, 1 thread)"
     row = {"goal": 0, "success": True, "distance": 0.009359784220956827, "machine": here}

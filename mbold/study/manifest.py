@@ -72,7 +72,9 @@ class Notebook:
     - ``device``: whether it computes on a device (a GPU where the cluster has them);
     - ``study_wide``: whether it runs once per preset, after every other run, rather
       than per (task, seed);
-    - ``record``: its record's keys and their types (``mbold.study.schema``)."""
+    - ``record``: its record's keys and their types (``mbold.study.schema``);
+    - ``said``: ``(task, record, upstream) -> sentences`` that judge a run from its record
+      and those it read (``mbold.analysis.findings``), or None."""
 
     reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
     settings: dict = field(default_factory=dict)
@@ -85,6 +87,7 @@ class Notebook:
     device: bool = True
     study_wide: bool = False
     record: dict = field(default_factory=dict)
+    said: object = None
 
     def configs(self) -> dict:
         """Each of the notebook's own settings and the config dataclass it maps onto."""

@@ -7,16 +7,14 @@ checked by replay with today's code instead of being run again.
 ``plan`` lists such a run as ``requalify`` (its parameters, notebook source and the
 records it reads are those of its record; only digests of ``mbold`` modules differ).
 For each, in execution order, its notebook is executed again with today's code in a
-folder of its own (a copy of the preset's records; the models of the results read
-where they are, never written), with a replay in its run context
-(``mbold.core.context``): every evaluation plays its first ``goals`` goals alone, and
-every learner whose model the run made (the first run in execution order whose record
-lists it), or that keeps no model (Dreamer), is trained again from its seed for its
-first ``rows`` rows of training log (``mbold.learning.train``). Then
+replay (``mbold.study.replay``): every evaluation plays its first ``goals`` goals alone,
+and every learner whose model the run made (the first run in execution order whose
+record lists its SHA-256), or that keeps no model (Dreamer), is trained again from its
+seed for its first ``rows`` rows of training log. Then
 
 - each evaluation's rows (the ``outcomes`` of its notebook's manifest) are compared
   with the record's first ``goals``, on this machine's compute path only, exactly or
-  to ``verify.ROUNDING``;
+  to ``replay.ROUNDING``;
 - each learner's rows with the rows of the log kept beside its model, or, where it
   keeps none, with the learning curve of the record that holds them, wherever its
   first rows were trained (the records do not say).
@@ -36,21 +34,16 @@ its learners alone. The tables are not requalified: they are cheap to make again
 """
 from __future__ import annotations
 
-import contextlib
-import json
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 from mbold.core import cache
 from mbold.study import provenance
-from mbold.study.execution import _papermill
+from mbold.study.machine import label, machine
 from mbold.study.manifest import NOTEBOOK, at
 from mbold.study.presets import Run, StudyError
-from mbold.study.records import Records, read_json
-from mbold.study.verify import ROUNDING, path_of, rounding
+from mbold.study.records import read_json
+from mbold.study.replay import difference, learner_difference, path_of, played_again, rounding, threads
 
 GOALS, ROWS = 2, 2  # what a requalification replays by default: the reliability page says why
 CODE_CHANGED = "code changed"
@@ -82,31 +75,35 @@ class Ledger:
         self.renamed: dict = seen.get("renamed", {}) if seen.get("fingerprint") == fingerprint else {}
 
     def note(self, item: str, ok: bool, path: str, said: str = "") -> None:
-        """``item`` compared on ``path``: a match stays a match; a difference is kept
-        until a match (another path's) replaces it."""
-        if not (self.items.get(item) or {}).get("ok"):
-            self.items[item] = {"ok": ok, "path": path, **({"said": said} if said else {})}
+        """``item`` compared on ``path``: a match stays a match; a difference is kept, with
+        the paths tried, until a match (another path's) replaces it."""
+        seen = self.items.get(item) or {}
+        if not seen.get("ok"):
+            tried = sorted({*seen.get("tried", [seen["path"]] if seen else []), path})
+            self.items[item] = {"ok": ok, "path": path, "tried": tried, **({"said": said} if said else {})}
 
-    def save(self) -> None:
+    def save(self, refused: str = "") -> None:
         cache.atomic_write_json(self.path, {"fingerprint": self.fingerprint, "items": self.items,
-                                            "renamed": self.renamed})
+                                            "renamed": self.renamed, **({"refused": refused} if refused else {})})
 
-    def refused(self) -> str:
-        """The first difference kept, in words, or ""."""
-        return next((f"{k}: {v['said']}" for k, v in sorted(self.items.items()) if not v["ok"]), "")
+    def differs(self, item: str, paths: set) -> str:
+        """``item``'s difference in words once it was tried on every path of ``paths`` and
+        matched on none, else ""."""
+        seen = self.items.get(item) or {}
+        done = not seen.get("ok") and seen and paths <= set(seen.get("tried", [seen.get("path")]))
+        return f"{item}: {seen.get('said', '')}" if done else ""
 
 
 def refusal(results: Path, run: Run) -> str:
     """What a requalification of ``run`` found different for today's fingerprint, or ""."""
-    return Ledger(results, run, run.fingerprint()).refused()
+    seen = read_json(Path(results) / run.preset / "requalify" / f"{run.stem}.json") or {}
+    return seen.get("refused", "") if seen.get("fingerprint") == run.fingerprint() else ""
 
 
 def requalify(study, preset: str, goals: int = GOALS, rows: int = ROWS, notebooks=None, tasks=None, seeds=None,
               seconds: float | None = None, out=print) -> dict[str, str]:
     """Every run of the selection whose code alone changed, replayed and, where all is
     equal, sealed again (module docstring): run -> what became of it."""
-    from mbold.study.machine import label, machine
-
     for name, value in (("goals", goals), ("rows", rows)):
         if type(value) is not int or value < 1:
             raise StudyError(f"requalify: --{name} must be a positive number, got {value!r}")
@@ -132,59 +129,60 @@ def requalify(study, preset: str, goals: int = GOALS, rows: int = ROWS, notebook
         try:
             said[run.stem] = _one(study, run, every, made, goals, rows, out)
         except Exception as e:  # noqa: BLE001  (the notebook's own error, said; the other runs go on)
-            said[run.stem] = f"failed: {getattr(e, 'ename', type(e).__name__)}: {getattr(e, 'evalue', e)}"
-            out(f"FAIL  {run.stem}: {said[run.stem][len('failed: '):]}")
+            why = f"{getattr(e, 'ename', type(e).__name__)}: {getattr(e, 'evalue', e)}"
+            said[run.stem] = f"failed: {why}"
+            Ledger(study.results, run, run.fingerprint()).save(refused=f"the replay failed: {why}")
+            out(f"FAIL  {run.stem}: {why}")
         longest = max(longest, time.time() - t0)
     _prune(study.results / preset)
     return said
 
 
 def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, out) -> str:
-    from mbold.study.machine import label, machine
-
     rec = study.records.record(run)
-    fingerprint, here = run.fingerprint(), label({**machine(), "torch_threads": _threads(rec)})
+    fingerprint, here = run.fingerprint(), path_of(label({**machine(), "torch_threads": threads(rec)}))
     ledger = Ledger(study.results, run, fingerprint)
-    need = _goal_items(run, rec, goals)
+    need = {item: path_of(p) for item, p in _goal_items(run, rec, goals).items()}
     mine = {m["sha256"]: m["path"] for m in rec.get("models") or [] if made.get(m["sha256"]) == run.stem}
-    if not ledger.items.get("ended") and not any(path_of(p) == path_of(here) for p in need.values()) and not mine:
-        paths = sorted({path_of(p) or "a path not named" for p in need.values()})
-        out(f"wait  {run.stem}: its goals were played on {'; '.join(paths)}, not here ({path_of(here)})")
+    # where its learners' first rows may have been trained: the record's path, or one its goals were played on
+    trained_on = {path_of(label(rec["machine"])) if rec.get("machine") else "", *need.values()} - {""}
+    if here not in (set(need.values()) if not mine else trained_on):
+        paths = sorted(set(need.values()) if not mine else trained_on) or ["a path not named"]
+        out(f"wait  {run.stem}: its goals and models were made on {'; '.join(paths)}, not here ({here})")
         return f"needs {'; '.join(paths)}"
     t0 = time.time()
-    played, entries, ended = _replay(study, run, rec, list(mine), goals, rows)
+    played, entries, ended = played_again(study, run, rec, list(mine), goals, rows)
     for item, (recorded, now) in _goal_pairs(run, rec, played, goals).items():
-        if path_of(need[item]) == path_of(here):
+        if need[item] == here:
             d = rounding(recorded, now)
-            ledger.note(item, d is not None, path_of(here), "" if d is not None else _first(recorded, now))
+            ledger.note(item, d is not None, here, "" if d is not None else difference(recorded, now))
     for e in entries:
         if e.get("sha256") and e.get("today"):
             ledger.renamed[e["sha256"]] = e["today"]
         if "played" in e:
-            item, said = _learner(e, rec)
-            ledger.note(item, not said, path_of(here), said)
+            item, said = learner_difference(e, rec)
+            ledger.note(item, not said, here, said)
     if ended:
-        ledger.items["ended"] = {"ok": True, "path": path_of(here), "said": "a learner that is not kept"}
-    ledger.save()
+        ledger.items["ended"] = {"ok": True, "path": here, "said": "a learner that is not kept"}
     required = {f"learner {m}" for m in mine.values()} | {k for k in ledger.items if k.startswith("learner ")} | (
         {"ended"} if ledger.items.get("ended") else set(need))
-    missing = sorted(k for k in required if k not in ledger.items)
+    refused = next((d for k in sorted(required) if (d := ledger.differs(k, {need[k]} if k in need else trained_on))),
+                   "")
+    ledger.save(refused)
+    left = sorted(k for k in required if not (ledger.items.get(k) or {}).get("ok"))
     took = time.time() - t0
-    if ledger.refused():
-        out(f"DIFF  {run.stem}: {ledger.refused()} ({took:.0f} s)")
-        return f"refused: {ledger.refused()}"
-    if missing:
-        paths = sorted({path_of(need[k]) for k in missing if k in need})
-        out(f"part  {run.stem}: {len(required) - len(missing)} of {len(required)} items equal here; the others "
-            f"were played on {'; '.join(paths)} ({took:.0f} s)")
+    if refused:
+        out(f"DIFF  {run.stem}: {refused} ({took:.0f} s)")
+        return f"refused: {refused}"
+    if left:
+        paths = sorted(set().union(*(({need[k]} if k in need else trained_on)
+                                     - set((ledger.items.get(k) or {}).get("tried", ())) for k in left)))
+        out(f"part  {run.stem}: {len(required) - len(left)} of {len(required)} items equal here; the others wait "
+            f"for {'; '.join(paths)} ({took:.0f} s)")
         return f"needs {'; '.join(paths)}"
     _seal(study, run, rec, every, ledger, goals, rows, required)
     out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s)")
     return "requalified"
-
-
-def _threads(rec: dict) -> int:
-    return int((rec.get("machine") or {}).get("torch_threads") or 1)
 
 
 def _goal_items(run: Run, rec: dict, goals: int) -> dict[str, str]:
@@ -204,95 +202,6 @@ def _goal_pairs(run: Run, rec: dict, played: dict | None, goals: int) -> dict:
         for r, p in zip(recorded, now.get("per_goal", [])):
             out[f"{path or 'record'} goal {r['goal']}"] = (r, p)
     return out
-
-
-def _first(recorded: dict, now: dict) -> str:
-    keys = sorted((recorded.keys() | now.keys()) - {"machine"})
-    return ", ".join(f"{k} {recorded.get(k)!r} recorded, {now.get(k)!r} now" for k in keys
-                     if recorded.get(k) != now.get(k))
-
-
-def _learner(entry: dict, rec: dict) -> tuple[str, str]:
-    """(the learner's item, "" or its first difference): its replayed rows against the
-    rows kept beside its model, or against a learning curve of ``rec``."""
-    played = entry["played"]
-    if entry.get("sha256"):
-        listed = [m["path"] for m in rec.get("models") or [] if m["sha256"] == entry["sha256"]]
-        item = f"learner {listed[0] if listed else entry['today']}"
-        for kept, now in zip(entry["kept"], played):
-            for k, v in kept.items():
-                if v is not None and not _close(v, now.get(k)):
-                    return item, f"update {kept.get('update')}: {k} {v!r} kept, {now.get(k)!r} now"
-        return item, "" if len(entry["kept"]) == len(played) else f"{len(entry['kept'])} rows kept, {len(played)} now"
-    item = f"learner {entry['learner']}"
-    for curve in _curves(rec):
-        ups, metric = curve["update"][:len(played)], curve["metric"]
-        if ups == [r["update"] for r in played] and all(metric in r for r in played):
-            diff = [(u, v, r[metric]) for u, v, r in zip(ups, curve["value"], played) if not _close(v, r[metric])]
-            return item, "" if not diff else f"update {diff[0][0]}: {metric} {diff[0][1]!r} recorded, {diff[0][2]!r} now"
-    return item, f"no learning curve of the record has its first {len(played)} rows"
-
-
-def _close(a, b) -> bool:
-    if a == b:
-        return True
-    if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (a, b)):
-        return False
-    return abs(a - b) <= ROUNDING * max(abs(a), abs(b))
-
-
-def _curves(value):
-    """Every learning curve (``train.curve``) in a record."""
-    if isinstance(value, dict):
-        if {"metric", "update", "value"} <= value.keys():
-            yield value
-        for v in value.values():
-            yield from _curves(v)
-
-
-def _replay(study, run: Run, rec: dict, mine: list, goals: int, rows: int):
-    """The run's notebook executed again in a replay: (its record or None, what its
-    learners replayed, whether it ended at a learner that is not kept)."""
-    preset = run.preset
-    with tempfile.TemporaryDirectory(prefix=f"requalify-{run.stem}-") as tmp:
-        base = Path(tmp) / "results" / preset
-        shutil.copytree(study.results / preset / "records", base / "records")
-        (base / "models").parent.mkdir(parents=True, exist_ok=True)
-        if (study.results / preset / "models").exists():
-            (base / "models").symlink_to((study.results / preset / "models").resolve(), target_is_directory=True)
-        records = Records(Path(tmp) / "results", study.root)
-        nb_path, _ = records.paths(run)
-        rec_path = base / "records" / f".{run.stem}.replay.json"
-        out_path = Path(tmp) / "replay.jsonl"
-        out_path.touch()
-        replay = {"goals": goals, "rows": rows, "learners": mine, "code": rec.get("code") or {}, "out": str(out_path)}
-        params = {**run.params, "preset": preset, "results_dir": base, "record_path": rec_path,
-                  "task": run.task, "seed": run.seed}
-        ended = False
-        with _env(MBOLD_REPLAY=json.dumps(replay), OMP_NUM_THREADS=str(_threads(rec))):
-            try:
-                played, _ = _papermill(run.notebook, run.source.read_text(), params, nb_path, rec_path, records,
-                                       progress=False)
-            except Exception as e:
-                if getattr(e, "ename", None) != "ReplayEnd":
-                    raise
-                played, ended = None, True
-        entries = [json.loads(line) for line in out_path.read_text().splitlines() if line.strip()]
-    return played, entries, ended
-
-
-@contextlib.contextmanager
-def _env(**values):
-    before = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in before.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items) -> None:

@@ -284,8 +284,8 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="list the runs of a preset, whether they are up to date, and why not")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--results", help="results folder (default: results/ of the checkout)")
-    v = sub.add_parser("verify", help="play the first goals of the recorded planner and controller runs again from "
-                                      "the models in the results, and compare each outcome with its record")
+    v = sub.add_parser("verify", help="play the first goals of every recorded run again, its notebook reading the "
+                                      "models in the results, and compare each outcome with its record")
     v.add_argument("--preset", default="cpu")
     v.add_argument("--goals", type=int, default=3, help="goals replayed per evaluation (default 3)")
     v.add_argument("--notebook", nargs="+", help="only these notebooks (default: every one it can replay)")
@@ -312,8 +312,8 @@ def main(argv=None) -> int:
     import logging
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh", *(("papermill",) if args.command ==
-                                                                              "requalify" else ())):
+    for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh",
+                  *(("papermill",) if args.command in ("requalify", "verify") else ())):
         logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
         if args.command == "verify":

@@ -21,7 +21,7 @@ import os
 import weakref
 from pathlib import Path
 
-from mbold.analysis import compare, findings
+from mbold.analysis import compare
 from mbold.core import cache, context, settings
 from mbold.data.dataset import collect
 from mbold.data.testgoals import load_or_make
@@ -114,8 +114,9 @@ class Session:
 
     def said(self, record: dict) -> str:
         """The sentences that judge this run, from its ``record`` and the records it read
-        (``mbold.analysis.findings``: the website renders the same from the results)."""
-        return "\n".join(findings.said(self.name, self.task, record, self.upstream))
+        (its declaration's ``said``: the website renders the same from the results)."""
+        say = self.declared.said
+        return "\n".join(say(self.task, record, self.upstream) if say else [])
 
     def diagnostics(self, distance, label: str):
         """A.1's diagnostics of ``distance`` on the a1 notebook's validation pairs, and a
