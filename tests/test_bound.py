@@ -134,3 +134,28 @@ def test_a_kept_evaluation_starts_no_goal_after_its_deadline_and_goes_on_from_th
         rows = evaluate("reach", Planner(), goals, env=envs["reach"], resume=kept)
     assert [r.pop("machine") for r in rows] == ["machine A"] * 2 + ["machine B"] * 2
     assert rows == whole
+
+
+def test_a_bound_too_short_to_start_a_run_is_refused_before_anything_runs(tmp_path, capsys):
+    """``--for 1m`` could start nothing (no run starts in an invocation's last two minutes)
+    and would exit 75 every time, a loop on 75 never ending: it is one line, exit 2."""
+    assert runner.main(["run", "--preset", "smoke", "--results", str(tmp_path), "--for", "1m"]) == 2
+    err = capsys.readouterr().err
+    assert "--for must be longer than 120 s, got 60.0 seconds" in err and not (tmp_path / "smoke").exists()
+
+
+def test_a_progress_folder_that_links_out_of_the_results_is_refused_and_left_alone(tmp_path):
+    """``results/<preset>/progress`` made a link to a folder elsewhere: the runner refuses to
+    clear a run's progress through it, naming the link, and the folder it points to keeps
+    its files."""
+    from mbold.study.execution import resumable
+    from mbold.study.presets import StudyError
+
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "a3_environments-reach-s0").mkdir(parents=True)
+    (elsewhere / "a3_environments-reach-s0" / "keep.txt").write_text("mine")
+    (tmp_path / "results" / "smoke").mkdir(parents=True)
+    (tmp_path / "results" / "smoke" / "progress").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(StudyError, match=r"progress is a link \(to .*elsewhere\)"):
+        resumable(tmp_path / "results" / "smoke" / "progress" / "a3_environments-reach-s0", {"fingerprint": "x"})
+    assert (elsewhere / "a3_environments-reach-s0" / "keep.txt").read_text() == "mine"

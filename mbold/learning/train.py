@@ -452,8 +452,8 @@ def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc:
     entry = {"learner": desc, "sha256": sha, "today": _in_results(kept)}
     listed = sha in replay["learners"]
     iterations, log_every = counts
-    if sha is None or listed:
-        with tempfile.TemporaryDirectory() as tmp:
+    if sha is None or listed:  # its evaluations along training on every goal, as when it was trained
+        with tempfile.TemporaryDirectory() as tmp, context.using(replay=None):
             log = fit(learner, batches, min(iterations, replay["rows"] * log_every), tmp, seed=seed,
                       log_every=log_every, checkpoint_every=iterations, desc=f"{desc} (replayed)", config=cfg,
                       evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)

@@ -80,6 +80,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     record["seal"] = provenance.seal(record)
     cache.atomic_write_json(final_path, record)
     rec_path.unlink(missing_ok=True)
+    inside(progress_folder)
     shutil.rmtree(progress_folder, ignore_errors=True)
     return record
 
@@ -162,6 +163,7 @@ def _deadline(deadline: float | None):
 def resumable(folder: Path, key: dict) -> None:
     """``folder`` (a run's progress) made ready for a run identified by ``key``: kept
     when it holds the progress of the same key, emptied otherwise."""
+    inside(folder)
     seen = read_json(folder / "key.json")
     if seen != key:
         if seen is not None or folder.exists():
@@ -169,6 +171,17 @@ def resumable(folder: Path, key: dict) -> None:
                                             "another run's progress" if seen else "no key")
         shutil.rmtree(folder, ignore_errors=True)
         cache.atomic_write_json(folder / "key.json", key)
+
+
+def inside(folder: Path) -> None:
+    """A ``StudyError`` when a run's progress ``folder``, or a folder above it up to the
+    preset's results, is a link: what the runner clears there would be cleared through it,
+    outside the results."""
+    folder = Path(folder)
+    for above in (folder, folder.parent):  # <preset>/progress/<run>, <preset>/progress
+        if above.is_symlink():
+            raise StudyError(f"{above} is a link (to {above.resolve()}): the runner clears a run's progress there "
+                             f"and would clear what the link points to; make it a folder of the results")
 
 
 def not_finite(value, path: str = "") -> list[str]:

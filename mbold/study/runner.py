@@ -102,8 +102,10 @@ class Study:
         """
         if type(jobs) is not int or jobs < 1:
             raise StudyError(f"jobs must be a positive integer, got {jobs!r}")
-        if seconds is not None and seconds <= 0:
-            raise StudyError(f"--for must be a positive time, got {seconds!r} seconds")
+        if seconds is not None and seconds <= dask_runs.START_SECONDS:
+            raise StudyError(f"--for must be longer than {dask_runs.START_SECONDS:.0f} s, got {seconds!r} seconds: no "
+                             f"run starts in an invocation's last {dask_runs.START_SECONDS:.0f} s, so a shorter bound "
+                             f"would start none and exit {EXIT_MORE} every time")
         deadline = time.time() + seconds if seconds is not None else None
         runs = self.plan(preset, notebooks, tasks, seeds)
         self.check_folders(preset)
