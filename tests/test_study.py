@@ -946,22 +946,25 @@ def test_verify_names_what_it_cannot_replay_before_replaying_anything(tmp_path, 
 
 
 def test_verify_takes_a_float_to_rounding_on_the_same_path_and_nothing_else():
-    """A goal replayed on its row's path: equal rows are exact; floats 1e-14 apart are
-    rounding, said with their distance; a float moved by 1e-6 or a success flipped is a
-    difference, and so is a row with a key of its own."""
+    """A goal replayed on its row's path: equal rows are exact; floats 1e-16 m apart are
+    rounding, said with their distance, and so is door sliding's 1.24e-9 m near zero
+    (``ROUNDING``); a float moved by 1e-4 of itself (0.9 micrometres) or a success flipped
+    is a difference, and so is a row with a key of its own."""
     from mbold.study.replay import ROUNDING, Replayed, rounding
 
     here = "AMD EPYC (cpu, AVX512, bfloat16, 1 thread)"
     row = {"goal": 0, "success": True, "distance": 0.009359784220956827, "machine": here}
     near = {**row, "distance": 0.009359784220956933}
     assert rounding(row, dict(row)) == 0.0 and 0 < rounding(row, near) < 1e-13 < ROUNDING
-    for other in ({**row, "distance": row["distance"] * (1 + 1e-6)}, {**near, "success": False}, {**row, "extra": 1},
+    door = {**row, "distance": 6.234466400356631e-06}
+    assert 1e-9 < rounding(door, {**door, "distance": 6.233228565521998e-06}) < ROUNDING
+    for other in ({**row, "distance": row["distance"] * (1 + 1e-4)}, {**near, "success": False}, {**row, "extra": 1},
                   {**row, "distance": float("nan")}, {**row, "distance": float("inf")}):
         assert rounding(row, other) is None
     replay = Replayed("a3_environments-push-s0", "scripted", [row, row], [dict(row), near], here=here)
     assert replay.exact() == (1, 2) and replay.ok
     assert replay.line().startswith("ok    a3_environments-push-s0 scripted: 1/2 goals exactly as recorded on this "
-                                    "path and 1 to rounding (floats within 1.1e-14")
+                                    "path and 1 to rounding (floats within 1.1e-16")
     moved = Replayed("r", "e", [row], [{**row, "distance": 0.0194}], here=here)
     assert not moved.ok and moved.line() == ("DIFF  r e: 0/1 goals exactly as recorded on this path; goal 0: "
                                             "distance 0.009359784220956827 recorded, 0.0194 here")

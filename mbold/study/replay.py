@@ -33,17 +33,23 @@ from mbold.study.manifest import NOTEBOOK, at
 from mbold.study.presets import Run
 from mbold.study.records import Records
 
-ROUNDING = 1e-9
-"""The relative difference allowed between a float of a goal's row and the same float played
-again on the same compute path: on an AMD EPYC of CPU family 26, a3's scripted pushing
-controller gave a final distance of 0.009359784220956933 where the record, made on another
-AMD EPYC with AVX-512 BF16 and so of the same label, holds 0.009359784220956827 (1.1e-14
-apart); anything a change of code or model makes is many orders larger."""
+ROUNDING = 1e-8
+"""The difference allowed between a float of a goal's row and the same float played again on
+the same compute path, relative to the float or to 1 (a row's floats are distances in metres,
+of positions of the order of a metre), whichever is larger. Two CPU models that share a
+path's label differ in the last bits of MuJoCo's and numpy's arithmetic, and a planner can
+carry them on: on an AMD EPYC of CPU family 26, a3's scripted pushing controller ended
+0.009359784220956933 from its goal where the record, made on another AMD EPYC with AVX-512
+BF16, holds 0.009359784220956827 (1.1e-14 apart), and a2's true-state-cost planner on door
+sliding's goal 1 ended 6.233228565521998e-06 from it where the record holds
+6.234466400356631e-06 (1.24e-9 m apart, the same success; the run's ten other replayed
+items were exact). What a change of code or model makes is many orders larger."""
 
 
 def rounding(recorded: dict, played: dict) -> float | None:
-    """The largest relative difference of the floats of two rows that differ in floats only
-    and by at most ``ROUNDING`` (0.0 for equal rows); None where they differ otherwise."""
+    """The largest difference of the floats of two rows, relative to the float or to 1
+    (``ROUNDING``), where they differ in floats only and by at most ``ROUNDING`` (0.0 for
+    equal rows); None where they differ otherwise."""
     a, b = _outcome(recorded), _outcome(played)
     if a.keys() != b.keys():
         return None
@@ -54,7 +60,7 @@ def rounding(recorded: dict, played: dict) -> float | None:
             continue
         if type(x) is not float or type(y) is not float:
             return None
-        d = abs(x - y) / max(abs(x), abs(y))
+        d = abs(x - y) / max(abs(x), abs(y), 1.0)
         if not d <= ROUNDING:  # a NaN, or an infinity against a number, is a difference too
             return None
         worst = max(worst, d)
@@ -108,7 +114,7 @@ class Replayed:
             return f"{'skip' if self.failed and not self.evaluation else 'ok  ' if self.ok else 'DIFF'}  {self.run}" \
                    + (f" {self.evaluation}" if self.evaluation else "") + f": {self.note}"
         (same, on), (agreed, off), near = self.exact(), self.agree(), self.rounded()
-        rounded = (f" and {len(near)} to rounding (floats within {max(near):.1e} of the record's, relative)"
+        rounded = (f" and {len(near)} to rounding (floats within {max(near):.1e} of the record's)"
                    if near else "")
         parts = ([f"{same}/{on} goals exactly as recorded on this path{rounded}"] if on else []) + (
             [f"success as recorded on {agreed}/{off} goals of {_paths(self.recorded[:len(self.played)], self)}"]
