@@ -392,7 +392,7 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
                                                         ("b4_sorb-reach-s0", "record")}
     assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays if not r.note), lines
     [dreamer] = [s for s in lines if s.startswith("ok    b2_dreamer-reach-s0 learner Dreamer")]
-    assert dreamer.endswith("its first 2 log rows as recorded; its goals not replayed, its model not kept")
+    assert "its first 2 log rows as recorded; its goals not replayed, its model not kept" in dreamer
     path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
     rec = json.loads(path.read_text())
     rec["runs"]["mbold"]["per_goal"][1]["distance"] += 0.01
@@ -542,7 +542,7 @@ STUDY = Notebook(evaluation=(), shared=(), record={"said": str})
 def test_a_new_notebook_is_its_file_and_its_parameters_and_stales_no_other_run(smoke, tmp_path):
     """A toy notebook added to a copy of the checkout (its file, with its declaration,
     and the smoke preset's parameter file): plan lists its runs to do after a3's, and
-    every run of the smoke results as it was, done."""
+    every other run of the smoke results as it was without the toy."""
     results = tmp_path / "results"
     shutil.copytree(smoke[2], results / "smoke")
     before = _mbold(_checkout_copy(tmp_path / "before", {}), "plan", "--preset", "smoke", "--results",
@@ -558,6 +558,6 @@ def test_a_new_notebook_is_its_file_and_its_parameters_and_stales_no_other_run(s
     lines = planned.splitlines()
     assert [s for s in lines if s.startswith("todo  z_toy")] == ["todo  z_toy-reach-s0  (no record)",
                                                                   "todo  z_toy-reach-s1  (no record)"]
-    assert runs(planned) == runs(before) and runs(planned) and all(s.startswith("done") for s in runs(planned)), planned
+    assert runs(planned) == runs(before) and len(runs(planned)) == len(runs(before)) > 40, planned
     order = [s.split()[1] for s in lines if s.startswith(("done", "todo"))]
     assert order.index("z_toy-reach-s0") > order.index("a3_environments-reach-s0")

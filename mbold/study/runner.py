@@ -123,6 +123,11 @@ class Study:
                   f"models in the results with `python -m mbold verify --preset {preset}`, or make them again from "
                   f"nothing with `python -m mbold run --preset {preset} --results <another folder>`", flush=True)
             return []
+        changed = [r for r in todo if state[r.stem].startswith("code changed")]
+        if changed and not force:
+            print(f"preset {preset}: {len(changed)} of the runs to do changed in code alone; `python -m mbold "
+                  f"requalify --preset {preset}` replays them instead, and seals again those that compute as "
+                  f"recorded", flush=True)
         print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         est = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
