@@ -40,10 +40,9 @@ from pathlib import Path
 from mbold.core import cache
 from mbold.study import provenance
 from mbold.study.machine import label, machine
-from mbold.study.manifest import NOTEBOOK, at
 from mbold.study.presets import Run, StudyError
 from mbold.study.records import read_json
-from mbold.study.replay import difference, learner_difference, path_of, played_again, rounding, threads
+from mbold.study.replay import difference, evaluations, learner_difference, path_of, played_again, rounding, threads
 
 GOALS, ROWS = 2, 2  # what a requalification replays by default: the reliability page says why
 CODE_CHANGED = "code changed"
@@ -142,7 +141,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
     rec = study.records.record(run)
     fingerprint, here = run.fingerprint(), path_of(label({**machine(), "torch_threads": threads(rec)}))
     ledger = Ledger(study.results, run, fingerprint)
-    need = {item: path_of(p) for item, p in _goal_items(run, rec, goals).items()}
+    need = {f"{e.evaluation} goal {r['goal']}": path_of(r.get("machine", ""))
+            for e in evaluations(run, rec, None, goals, here) for r in e.recorded}
     mine = {m["sha256"]: m["path"] for m in rec.get("models") or [] if made.get(m["sha256"]) == run.stem}
     # where its learners' first rows may have been trained: the record's path, or one its goals were played on
     trained_on = {path_of(label(rec["machine"])) if rec.get("machine") else "", *need.values()} - {""}
@@ -152,10 +152,12 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
         return f"needs {'; '.join(paths)}"
     t0 = time.time()
     played, entries, ended = played_again(study, run, rec, list(mine), goals, rows)
-    for item, (recorded, now) in _goal_pairs(run, rec, played, goals).items():
-        if need[item] == here:
-            d = rounding(recorded, now)
-            ledger.note(item, d is not None, here, "" if d is not None else difference(recorded, now))
+    for e in evaluations(run, rec, played, goals, here):
+        for recorded, now in zip(e.recorded, e.played):
+            if path_of(recorded.get("machine", "")) == here:
+                d = rounding(recorded, now)
+                ledger.note(f"{e.evaluation} goal {recorded['goal']}", d is not None, here,
+                            "" if d is not None else difference(recorded, now))
     for e in entries:
         if e.get("sha256") and e.get("today"):
             ledger.renamed[e["sha256"]] = e["today"]
@@ -183,25 +185,6 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
     _seal(study, run, rec, every, ledger, goals, rows, required)
     out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s)")
     return "requalified"
-
-
-def _goal_items(run: Run, rec: dict, goals: int) -> dict[str, str]:
-    """Each goal row the replay compares, ``<outcome> goal <i>`` -> the path it was played on."""
-    out = {}
-    for path, _ in NOTEBOOK[run.notebook].outcomes.values():
-        found = at(rec, path)
-        for row in (found or {}).get("per_goal", [])[:goals]:
-            out[f"{path or 'record'} goal {row['goal']}"] = row.get("machine", "")
-    return out
-
-
-def _goal_pairs(run: Run, rec: dict, played: dict | None, goals: int) -> dict:
-    out = {}
-    for path, _ in NOTEBOOK[run.notebook].outcomes.values():
-        recorded, now = (at(rec, path) or {}).get("per_goal", [])[:goals], (at(played or {}, path) or {})
-        for r, p in zip(recorded, now.get("per_goal", [])):
-            out[f"{path or 'record'} goal {r['goal']}"] = (r, p)
-    return out
 
 
 def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items) -> None:
