@@ -55,7 +55,7 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
     env = env or make(task)
     n = count(goals) if limit is None else min(limit, count(goals))
     replay = context.current().replay
-    if replay is not None:  # a requalification plays the first goals alone
+    if replay is not None:  # a replay (verify, requalify) plays the first goals alone
         n = min(n, replay["goals"])
     kept = Kept(resume, {"task": task, "controller": getattr(controller, "name", type(controller).__name__),
                          "steps": steps})

@@ -16,8 +16,8 @@ cache alone). ``deadline``: when the run's time is spent (``time.time()`` second
 no stretch of updates up to its next log row, that it cannot end before it
 (``ensure_time``); what was finished is kept and the next run goes on from there.
 ``machine``: what a kept goal's row names as the machine and compute path that played
-it, or None. ``replay``: a requalification's replay of a run (``mbold.study.requalify``),
-or None: ``{"goals": N, "rows": R, "learners": [...], "code": {...}, "out": path}``:
+it, or None. ``replay``: a replay of a run (``mbold.study.replay``, for ``verify`` and
+``requalify``), or None: ``{"goals": N, "rows": R, "learners": [...], "code": {...}, "out": path}``:
 every evaluation plays its first N goals alone, each learner named in ``learners``
 is trained again for its first R log rows and compared with the training log kept
 beside its model (``mbold.learning.train``), a model is found by the name the code

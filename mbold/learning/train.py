@@ -428,13 +428,13 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
 
 
 class ReplayEnd(Exception):
-    """A requalification's replay went as far as it can: a learner that is not kept was
+    """A replay of a run (``mbold.study.replay``) went as far as it can: a learner that is not kept was
     trained again for its first rows, and the run cannot go on without training it whole."""
 
 
 def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc: str, kept: Path | None,
             counts: tuple, evaluate, evaluate_every: int):
-    """``train`` in a requalification's replay (the run context's ``replay``): the learner
+    """``train`` in a replay of a run (the run context's ``replay``: ``mbold.study.replay``): the learner
     trained again from its seed for its first rows of log, in a folder of its own that
     nothing reads, when the replay names its model by its SHA-256 (or it keeps none); what was played
     and the kept log's same rows written to the replay's ``out``; then the kept model
