@@ -146,18 +146,29 @@ def _until(deadline: float | None, run: Run, records: Records, papermill):
                       f"({e.evalue})" + (f"; kept {kept}" if kept else "")) from None
 
 
-@contextlib.contextmanager
 def _deadline(deadline: float | None):
     """Within: ``MBOLD_DEADLINE`` set to ``deadline`` for the kernels started (unset for None)."""
-    before = os.environ.pop("MBOLD_DEADLINE", None)
-    if deadline is not None:
-        os.environ["MBOLD_DEADLINE"] = repr(float(deadline))
+    return environment(MBOLD_DEADLINE=None if deadline is None else repr(float(deadline)))
+
+
+@contextlib.contextmanager
+def environment(**values):
+    """Within: the environment variables ``values`` set for the kernels started (a None one
+    unset), as they were after."""
+    before = {k: os.environ.get(k) for k in values}
+    _set(values)
     try:
         yield
     finally:
-        os.environ.pop("MBOLD_DEADLINE", None)
-        if before is not None:
-            os.environ["MBOLD_DEADLINE"] = before
+        _set(before)
+
+
+def _set(values: dict) -> None:
+    for k, v in values.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 def resumable(folder: Path, key: dict) -> None:

@@ -19,16 +19,14 @@ an agreement rate of its success.
 """
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mbold.study.execution import _papermill
+from mbold.study.execution import _papermill, environment
 from mbold.study.manifest import NOTEBOOK, at
 from mbold.study.presets import Run
 from mbold.study.records import Records
@@ -229,7 +227,7 @@ def played_again(study, run: Run, rec: dict, learners: list, goals: int, rows: i
         params = {**run.params, "preset": preset, "results_dir": base, "record_path": rec_path,
                   "task": run.task, "seed": run.seed}
         ended = False
-        with _env(MBOLD_REPLAY=json.dumps(replay), OMP_NUM_THREADS=str(threads(rec))):
+        with environment(MBOLD_REPLAY=json.dumps(replay), OMP_NUM_THREADS=str(threads(rec))):
             try:
                 played, _ = _papermill(run.notebook, run.source.read_text(), params, nb_path, rec_path, records,
                                        progress=False)
@@ -239,17 +237,3 @@ def played_again(study, run: Run, rec: dict, learners: list, goals: int, rows: i
                 played, ended = None, True
         entries = [json.loads(line) for line in out_path.read_text().splitlines() if line.strip()]
     return played, entries, ended
-
-
-@contextlib.contextmanager
-def _env(**values):
-    before = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in before.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v

@@ -70,8 +70,10 @@ class Ledger:
         self.path = Path(results) / run.preset / "requalify" / f"{run.stem}.json"
         seen = read_json(self.path) or {}
         self.fingerprint = fingerprint
-        self.items: dict = seen.get("items", {}) if seen.get("fingerprint") == fingerprint else {}
-        self.renamed: dict = seen.get("renamed", {}) if seen.get("fingerprint") == fingerprint else {}
+        ours = seen if seen.get("fingerprint") == fingerprint else {}
+        self.items: dict = ours.get("items", {})
+        self.renamed: dict = ours.get("renamed", {})
+        self.refused: str = ours.get("refused", "")  # what the last replay of today's code found different
 
     def note(self, item: str, ok: bool, path: str, said: str = "") -> None:
         """``item`` compared on ``path``: a match stays a match; a difference is kept, with
@@ -95,8 +97,7 @@ class Ledger:
 
 def refusal(results: Path, run: Run) -> str:
     """What a requalification of ``run`` found different for today's fingerprint, or ""."""
-    seen = read_json(Path(results) / run.preset / "requalify" / f"{run.stem}.json") or {}
-    return seen.get("refused", "") if seen.get("fingerprint") == run.fingerprint() else ""
+    return Ledger(results, run, run.fingerprint()).refused
 
 
 def requalify(study, preset: str, goals: int = GOALS, rows: int = ROWS, notebooks=None, tasks=None, seeds=None,
@@ -109,10 +110,11 @@ def requalify(study, preset: str, goals: int = GOALS, rows: int = ROWS, notebook
     deadline = time.time() + seconds if seconds is not None else None
     every = study.plan(preset)
     chosen = {r.stem for r in study.plan(preset, notebooks, tasks, seeds)}
+    selected = bool(notebooks or tasks or seeds is not None)
     state, made = study.status(every), owners(study, every)
     todo = [r for r in candidates(study, every, state) if r.stem in chosen]
     if not todo:
-        out(f"preset {preset}: no run whose code alone changed" + (" in the selection" if chosen else ""))
+        out(f"preset {preset}: no run whose code alone changed" + (" in the selection" if selected else ""))
         return {}
     here = label(machine())
     out(f"preset {preset}: {len(todo)} runs whose code alone changed; replaying {goals} goals of each evaluation "
@@ -200,15 +202,15 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
         if not (base / m["path"]).exists() or cache.checksum(base / m["path"]) != m["sha256"]:
             raise StudyError(f"{run.stem}: {base / m['path']} is not the model its record lists (SHA-256 "
                              f"{m['sha256'][:12]}); not sealed again")
-    ups = study.upstream(run, every)
+    ups, code = study.upstream(run, every), run.code()
     entry = {"at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(study.root),
              "from_commit": rec.get("commit"), "fingerprint_was": rec.get("fingerprint"),
-             "code_changed": provenance.changed(run.code(), rec.get("code")),
+             "code_changed": provenance.changed(code, rec.get("code")),
              "paths": sorted({v["path"] for v in ledger.items.values()}),
              "renamed": {was["path"]: m["path"] for was, m in zip(rec.get("models") or [], models)
                          if was["path"] != m["path"]},
              "replayed": {"goals_each": goals, "rows_each": rows, "items": sorted(items)}}
-    new = {**rec, "code": run.code(), "fingerprint": run.fingerprint(),
+    new = {**rec, "code": code, "fingerprint": run.fingerprint(),
            "upstream": {u.stem: (study.records.record(u) or {}).get("fingerprint") for u in ups},
            "models": models,
            "requalified": [*(rec.get("requalified") or []), entry]}
@@ -220,11 +222,10 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
 
 def _prune(base: Path) -> None:
     """Each model a requalification renamed that no record of ``base`` lists any more, removed."""
-    listed = {m["path"] for p in (base / "records").glob("*.json") for m in (read_json(p) or {}).get("models") or []}
-    renamed = set()
-    for p in (base / "records").glob("*.json"):
-        for q in (read_json(p) or {}).get("requalified") or []:
-            renamed |= set(q.get("renamed") or {})
+    listed, renamed = set(), set()
+    for rec in (read_json(p) or {} for p in (base / "records").glob("*.json")):
+        listed |= {m["path"] for m in rec.get("models") or []}
+        renamed |= {old for q in rec.get("requalified") or [] for old in q.get("renamed") or {}}
     for old in renamed - listed:
         for f in (base / old, (base / old).with_suffix(".json")):
             f.unlink(missing_ok=True)
