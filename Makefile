@@ -30,7 +30,10 @@ smoke:
 # their learned numbers masked by tests/nbval_sanitize.cfg): two test processes, one thread each
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 PYTEST := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
+# (the stored notebooks' kernels keep their results in results/nbval: cleared first, so that
+# none resumes what an earlier test session kept)
 test: system
+	rm -rf results/nbval
 	$(PYTEST) $(NBVAL) tests tests/notebooks
 
 # the tests whose numbers depend on the compute path, on the float32/AVX2 path

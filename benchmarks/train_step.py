@@ -1,5 +1,5 @@
 """Time of one update of every learner of the study, in float32 and under bfloat16
-autocast (``precision``, ``mbold.learning.train.autocast``), in the same run, on real data
+autocast (``precision``, ``mbold.learning.compute.autocast``), in the same run, on real data
 (a 60-episode pushing dataset collected here), at the cpu preset's batch sizes and
 network sizes, one thread per process:
 

@@ -9,7 +9,7 @@ many times over (``benchmarks/threads.py``). Import mbold before torch.
 
 ``MBOLD_FLOAT32_AVX2=1`` makes any machine compute as a CPU without native
 bfloat16 does: every ``precision="auto"`` learner and the planner's imagination
-in float32 (``mbold.learning.train.fast_dtype``), and torch's own kernels, oneDNN's and
+in float32 (``mbold.learning.compute.fast_dtype``), and torch's own kernels, oneDNN's and
 MKL's limited to AVX2 (``ATEN_CPU_CAPABILITY``, ``ONEDNN_MAX_CPU_ISA``,
 ``MKL_ENABLE_INSTRUCTIONS``, each unless the user set it). It must be set before
 torch is imported.

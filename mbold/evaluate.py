@@ -9,6 +9,7 @@ Table 4's quantity and threshold.
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -94,7 +95,16 @@ def evaluate(task: str, controller, goals: dict, steps: int = 30, env=None,
 class Kept:
     """The finished goals of one ``evaluate`` call, kept in ``path`` (none: in memory
     only) with what was evaluated (``what``), so that a file of another evaluation
-    is refused rather than resumed."""
+    is refused rather than resumed.
+
+    Each entry carries a check: a digest of the entry, of ``what``, of the file's name
+    (which names the models it was played with, ``Session.progress``) and of the run's
+    key beside it (``key.json``, the run's fingerprint, where the runner keeps one). A
+    file read back is resumed only when its entries are goals 0, 1, 2, ... in order,
+    their numbers finite and every check holds: a row edited, duplicated or moved from
+    another run by accident is refused, naming the file and the entry. The check is a
+    digest, not a signature: whoever recomputes it can forge a row; ``python -m mbold
+    verify`` is what replays the goals."""
 
     def __init__(self, path, what: dict):
         self.path, self.what, self.entries = (Path(path) if path else None), what, []
@@ -107,10 +117,44 @@ class Kept:
             if saved.get("what") != what:
                 raise ValueError(f"{self.path} keeps the goals of {saved.get('what')}, not of {what}: "
                                  f"one file per evaluation")
-            self.entries = saved["entries"]
+            for i, entry in enumerate(saved.get("entries", [])):
+                wrong = self._wrong(i, entry)
+                if wrong:
+                    raise ValueError(f"{self.path}: kept entry {i} {wrong}; nothing was resumed from the file: "
+                                     f"remove it to evaluate from the first goal")
+                self.entries.append(entry)
+
+    def _bind(self) -> str:
+        if self.path is None:
+            return ""
+        key = self.path.parent / "key.json"
+        return self.path.name + (key.read_text() if key.exists() else "")
+
+    def _check(self, entry: dict) -> str:
+        return cache.digest({"bind": self._bind(), "what": self.what,
+                             "entry": {k: v for k, v in entry.items() if k != "check"}})
+
+    def _wrong(self, i: int, entry) -> str | None:
+        """What is wrong with ``entry`` as the ``i``-th kept goal, or None."""
+        if not isinstance(entry, dict) or not isinstance(entry.get("row"), dict):
+            return "is not a goal's row"
+        if entry["row"].get("goal") != i:
+            return f"is goal {entry['row'].get('goal')!r} where goal {i} comes (the goals are kept in order, each once)"
+        bad = [k for k, v in [*entry["row"].items(), ("episode_seconds", entry.get("episode_seconds")),
+                              *(("plan_seconds", v) for v in entry.get("plan_seconds", []))]
+               if not isinstance(v, (bool, str)) and not (isinstance(v, (int, float)) and math.isfinite(v))]
+        if bad:
+            return f"(goal {i}) has a value that is not a finite number: {', '.join(sorted(set(bad)))}"
+        if entry.get("check") != self._check(entry):
+            return f"(goal {i}) does not match its check: it was changed after it was played, or kept for other " \
+                   f"models or another run"
+        return None
 
     def add(self, entry: dict) -> None:
-        self.entries.append(entry)
+        wrong = self._wrong(len(self.entries), {**entry, "check": self._check(entry)})
+        if wrong:
+            raise ValueError(f"{self.path or 'an evaluation'}: goal {len(self.entries)} {wrong}")
+        self.entries.append({**entry, "check": self._check(entry)})
         if self.path is not None:
             cache.atomic_write_json(self.path, {"what": self.what, "entries": self.entries})
 

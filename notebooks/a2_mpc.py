@@ -243,7 +243,8 @@ def said(task: str, r: dict, up: dict) -> list[str]:
 
 STUDY = Notebook(
     reads=("a3_environments", "a1_distance"),
-    settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig"},
+    settings={"video_model": "mbold.planning.video:VideoConfig", "planner": "mbold.planning.cem:CEMConfig",
+              "evaluation": "mbold.study.manifest:PlanningEvaluation"},
     evaluation=("video_eval_windows", "ranking_starts", "replan_ablation", "replan_goals", "ladder_goals",
                 "diagnostic_seeds", "n_gifs"), shared=PLANS,
     outcomes={"MBOLD": ("runs.mbold", MAIN), "MBOLD, replan every 13": ("runs.replan_13", ABLATION),

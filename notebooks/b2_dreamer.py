@@ -169,7 +169,8 @@ def said(task: str, r: dict, up: dict) -> list[str]:
 
 
 STUDY = Notebook(
-    reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.dreamer:DreamerConfig"},
+    reads=("a3_environments", "a2_mpc"), settings={"method": "mbold.policies.dreamer:DreamerConfig",
+                                                    "evaluation": "mbold.study.manifest:CurveEvaluation"},
     evaluation=("curve_every", "curve_goals", "hand_reward", "n_gifs"),
     outcomes={"Dreamer": ("runs.pixel_mse", MAIN), "Dreamer, end-effector reward": ("runs.ee_distance", MAIN)},
     curves={"Dreamer world model": "learning_curve"},

@@ -30,10 +30,10 @@ def run_variant(task: str, precision: str) -> dict:
 
     matplotlib.use("Agg")
     import mbold  # noqa: F401
-    from mbold.learning import train
+    from mbold.learning import compute
     from mbold.study.runner import Study
 
-    train.fast_dtype = lambda device: getattr(torch, precision)
+    compute.fast_dtype = lambda device: getattr(torch, precision)
     run = Study().plan("smoke", ["a1_distance"], tasks=[task])[0]
     out = Path(tempfile.mkdtemp(prefix="mbold-paths-"))
     injected = {**run.params, "task": task, "seed": run.seed, "preset": "smoke", "results_dir": str(out),

@@ -85,6 +85,47 @@ def test_a_file_of_another_evaluation_or_an_unreadable_one_is_refused(envs, goal
         evaluate("reach", Planner(), goals, env=env, resume=kept)
 
 
+def edit(path, change):
+    """The kept file at ``path`` with ``change(saved)`` applied to what it holds."""
+    saved = json.loads(path.read_text())
+    change(saved)
+    path.write_text(json.dumps(saved))
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda s: s["entries"][1]["row"].update(success=True, distance=0.001), r"entry 1 \(goal 1\) does not match its check"),
+    (lambda s: s["entries"].__setitem__(1, s["entries"][0]), r"entry 1 is goal 0 where goal 1 comes"),
+    (lambda s: s["entries"].pop(0), r"entry 0 is goal 1 where goal 0 comes"),
+    (lambda s: s["entries"][0]["row"].update(distance=float("inf")), r"entry 0 \(goal 0\) has a value that is not a finite number: distance"),
+    (lambda s: s["entries"][1].update(episode_seconds=float("nan")), r"entry 1 \(goal 1\) has a value that is not a finite number: episode_seconds"),
+])
+def test_an_edited_duplicated_or_not_finite_kept_goal_is_refused_naming_the_file(envs, goals, tmp_path, change, message):
+    env, kept = envs["reach"], tmp_path / "kept.json"
+    evaluate("reach", Planner(), goals, env=env, limit=2, resume=kept)
+    before = kept.read_text()
+    assert evaluate("reach", Planner(), goals, env=env, limit=2, resume=kept)  # as kept, it is resumed
+    edit(kept, change)
+    with pytest.raises(ValueError, match=rf"kept\.json: kept {message}.*nothing was resumed"):
+        evaluate("reach", Planner(), goals, env=env, resume=kept)
+    assert kept.read_text() != before  # the file is left as it was found, for whoever looks
+
+
+def test_a_kept_goal_is_bound_to_its_run_and_models(envs, goals, tmp_path):
+    env = envs["reach"]
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "key.json").write_text('{"fingerprint": "one"}')
+    (tmp_path / "b" / "key.json").write_text('{"fingerprint": "two"}')
+    evaluate("reach", Planner(), goals, env=env, limit=1, resume=tmp_path / "a" / "mbold.m1.json")
+    moved = tmp_path / "b" / "mbold.m1.json"  # the same file in another run's progress
+    moved.write_text((tmp_path / "a" / "mbold.m1.json").read_text())
+    with pytest.raises(ValueError, match="does not match its check"):
+        evaluate("reach", Planner(), goals, env=env, resume=moved)
+    renamed = tmp_path / "a" / "mbold.m2.json"  # kept for other models
+    renamed.write_text((tmp_path / "a" / "mbold.m1.json").read_text())
+    with pytest.raises(ValueError, match="does not match its check"):
+        evaluate("reach", Planner(), goals, env=env, resume=renamed)
+
+
 def test_the_runner_keeps_a_runs_goals_only_for_the_same_run_on_any_machine(tmp_path):
     from mbold.study.execution import resumable
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from mbold.learning import train
+from mbold.learning import compute, train
 from mbold.distances import qfunction
 from mbold.distances.qfunction import QConfig, QDistance, q_of_steps, steps
 from mbold.data.goals import GoalSampler, future_goal_times
@@ -238,14 +238,14 @@ def batches(rng):
 
 
 def test_fit_resumes_exactly_where_it_stopped(tmp_path):
-    whole = train.fit(Regression(), batches, 40, tmp_path / "a", seed=3, log_every=5,
+    whole = train.loop(Regression(), batches, 40, tmp_path / "a", seed=3, log_every=5,
                       checkpoint_every=10)
     with pytest.raises(FloatingPointError):  # interrupted at update 25: checkpoint at 20 kept
-        train.fit(Regression(explode_at=25), batches, 40, tmp_path / "b", seed=3, log_every=5,
+        train.loop(Regression(explode_at=25), batches, 40, tmp_path / "b", seed=3, log_every=5,
                   checkpoint_every=10)
     assert (tmp_path / "b" / "checkpoint.pt").exists()
     resumed_learner = Regression()
-    resumed = train.fit(resumed_learner, batches, 40, tmp_path / "b", seed=3, log_every=5,
+    resumed = train.loop(resumed_learner, batches, 40, tmp_path / "b", seed=3, log_every=5,
                         checkpoint_every=10)
     assert resumed_learner.calls == 20  # only the updates after the checkpoint
     pd.testing.assert_frame_equal(whole.drop(columns="seconds"), resumed.drop(columns="seconds"))
@@ -254,18 +254,18 @@ def test_fit_resumes_exactly_where_it_stopped(tmp_path):
 
 def test_fit_stops_on_nan_naming_the_update(tmp_path):
     with pytest.raises(FloatingPointError, match=r"loss = nan.*update 7"):
-        train.fit(Regression(explode_at=7), batches, 20, tmp_path, log_every=5)
+        train.loop(Regression(explode_at=7), batches, 20, tmp_path, log_every=5)
 
 
 def test_finished_run_is_loaded_not_retrained(tmp_path):
-    train.fit(Regression(), batches, 10, tmp_path, log_every=5)
+    train.loop(Regression(), batches, 10, tmp_path, log_every=5)
     again = Regression()
-    log = train.fit(again, batches, 10, tmp_path, log_every=5)
+    log = train.loop(again, batches, 10, tmp_path, log_every=5)
     assert again.calls == 0 and again.w.item() != 0 and len(log) == 2
 
 
 def test_device_auto_is_cuda_only_when_available():
-    assert train.device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    assert compute.device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
 
 
 def test_curve_averages_the_log_into_bins_and_names_a_missing_column():
@@ -281,11 +281,11 @@ def test_curve_averages_the_log_into_bins_and_names_a_missing_column():
 
 def test_an_unreadable_checkpoint_is_moved_aside_and_training_starts_again(tmp_path, caplog):
     with pytest.raises(FloatingPointError):
-        train.fit(Regression(explode_at=25), batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
+        train.loop(Regression(explode_at=25), batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
     ckpt = tmp_path / "checkpoint.pt"
     ckpt.write_bytes(ckpt.read_bytes()[:50])  # truncated
     again = Regression()
-    log = train.fit(again, batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
+    log = train.loop(again, batches, 40, tmp_path, seed=3, log_every=5, checkpoint_every=10)
     assert again.calls == 40 and len(log) == 8  # from the start
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
 
@@ -307,7 +307,7 @@ def test_a_checkpoint_that_would_run_code_is_refused_not_run(tmp_path, caplog):
     torch.save({"learner": _Payload(marker), "iteration": 30}, tmp_path / "checkpoint.pt")
     assert not marker.exists()
     again = Regression()
-    log = train.fit(again, batches, 20, tmp_path, log_every=5, checkpoint_every=10)
+    log = train.loop(again, batches, 20, tmp_path, log_every=5, checkpoint_every=10)
     assert not marker.exists(), "unpickling the crafted checkpoint ran its code"
     assert again.calls == 20 and len(log) == 4  # from the start
     assert (tmp_path / "checkpoint.pt.corrupt").exists() and "cannot be read" in caplog.text
@@ -322,7 +322,7 @@ def test_a_checkpoint_that_does_not_fit_on_the_disk_leaves_no_partial_file(tmpfs
     (disk / "run").mkdir()
     (disk / "other").write_bytes(bytes(shutil.disk_usage(disk).free))  # the disk is full
     with pytest.raises(cache.DiskFull, match=f"{disk / 'run'}: the disk is full: (checkpoint.pt|log.csv)"):
-        train.fit(Regression(), batches, 20, disk / "run", log_every=5, checkpoint_every=10)
+        train.loop(Regression(), batches, 20, disk / "run", log_every=5, checkpoint_every=10)
     assert not list((disk / "run").iterdir())
 
 
@@ -333,12 +333,12 @@ def test_diagnostics_join_the_log_every_so_many_updates(tmp_path):
         calls.append(1)
         return {"diag/score": float(len(calls))}
 
-    log = train.fit(Regression(), batches, 20, tmp_path, log_every=5, evaluate=evaluate,
+    log = train.loop(Regression(), batches, 20, tmp_path, log_every=5, evaluate=evaluate,
                     evaluate_every=10)
     assert log["diag/score"].tolist()[1::2] == [1.0, 2.0] and log["diag/score"].isna().sum() == 2
     assert train.curve(log, "diag/score")["update"] == [10, 20]
     with pytest.raises(ValueError, match="multiple of log_every"):
-        train.fit(Regression(), batches, 20, tmp_path / "b", log_every=5, evaluate=evaluate, evaluate_every=7)
+        train.loop(Regression(), batches, 20, tmp_path / "b", log_every=5, evaluate=evaluate, evaluate_every=7)
 
 
 def test_the_release_cql_gap_is_the_density_gap_less_log_n_and_4_log_2():
@@ -368,14 +368,14 @@ def test_negatives_share_the_future_halfs_transitions():
 
 
 def test_autocast_resolves_auto_and_rejects_unknown_precisions():
-    with train.autocast("bfloat16", "cpu"):
+    with compute.autocast("bfloat16", "cpu"):
         assert torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
-    with train.autocast("float32", "cpu"):
+    with compute.autocast("float32", "cpu"):
         assert not torch.is_autocast_enabled("cpu")
-    with train.autocast("auto", "cpu"):
-        assert torch.is_autocast_enabled("cpu") == (train.fast_dtype(torch.device("cpu")) == torch.bfloat16)
+    with compute.autocast("auto", "cpu"):
+        assert torch.is_autocast_enabled("cpu") == (compute.fast_dtype(torch.device("cpu")) == torch.bfloat16)
     with pytest.raises(ValueError, match="precision must be one of"):
-        train.autocast("float16", "cpu")
+        compute.autocast("float16", "cpu")
     with pytest.raises(ValueError, match="QConfig.precision"):
         QConfig(precision="half")
 

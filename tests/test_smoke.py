@@ -508,7 +508,8 @@ def test_a_changed_number_has_the_record_refused_naming_the_first_difference(smo
     command fails, naming the goal and the value recorded and now; plan says the same."""
     results = tmp_path / "results"
     shutil.copytree(smoke[2], results / "smoke")
-    env = _checkout_copy(tmp_path, {"mbold/envs/sawyer.py": ('0.05, "arm end effector")', '0.0001, "arm end effector")')})
+    env = _checkout_copy(tmp_path, {"mbold/core/tasks.py": ('(0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector",',
+                                                           '(0.6, 0.6, 0.3, 0.3), 0.0001, "arm end effector",')})
     before = (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text()
     code, said = _requalify(env, results, "--notebook", "a3_environments", "--tasks", "reach", "--seeds", "0")
     assert code == 1, said

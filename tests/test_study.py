@@ -6,6 +6,7 @@ import os
 import re
 
 import pytest
+import yaml
 
 from fakes import run_record, runner_writes
 from mbold.core import code
@@ -18,9 +19,18 @@ from mbold.study.runner import ROOT, Study, main
 
 
 def write(root, preset, name, text):
-    """Override keys of a parameter file (YAML keeps the last of a repeated key)."""
+    """Override top-level keys of a parameter file with those of ``text`` (YAML); text that
+    is not a mapping of keys is appended as it is."""
     path = root / "params" / preset / f"{name}.yaml"
-    path.write_text(path.read_text() + "\n" + text)
+    old = yaml.safe_load(path.read_text()) or {}
+    try:
+        new = yaml.safe_load(text)
+    except yaml.YAMLError:
+        new = None
+    if isinstance(new, dict):
+        path.write_text(yaml.safe_dump({**old, **new}, sort_keys=False))
+    else:
+        path.write_text(path.read_text() + "\n" + text)
     return path
 
 
@@ -78,6 +88,29 @@ def test_a_preset_derives_from_one_other_preset_only(root, base, message):
     with pytest.raises(StudyError) as e:
         Study(root).plan("paper-dry")
     assert str(e.value).startswith(f"{path}: key 'base': ") and message in str(e.value)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("eval_goals: 2\neval_goals: 3\n", "the key 'eval_goals' a second time (first at line"),
+    ("fresh: {episodes: 4, episodes: 5}\n", "the key 'episodes' a second time"),
+    ("x: &a [1, 2]\ndataset: {episodes: *a}\n", "an alias (*name): params files take no anchors or aliases"),
+])
+def test_a_key_given_twice_or_an_alias_is_refused_naming_the_file(root, text, message):
+    path = root / "params" / "smoke" / "study.yaml"
+    path.write_text(path.read_text() + "\n" + text)
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("smoke")
+    assert str(e.value).startswith(f"{path}: not valid YAML: ") and message in str(e.value)
+
+
+def test_nested_aliases_are_refused_before_they_expand(root):
+    path = root / "params" / "smoke" / "b3_gcbc.yaml"
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi"))
+    path.write_text(path.read_text() + "\n" + bomb)
+    with pytest.raises(StudyError) as e:
+        Study(root).plan("smoke", ["b3_gcbc"])
+    assert "an alias" in str(e.value) and len(str(e.value)) < 2000
 
 
 def test_wrong_type_names_file_and_key(root):
@@ -144,7 +177,7 @@ def test_a_selection_that_matches_no_run_is_an_error(root):
 @pytest.mark.parametrize("name,text,message", [
     ("a1_distance", "method: {iterations: 0}\n", "key 'method': QConfig.iterations must be at least 1, got 0"),
     ("study", "dataset: {episodes: -3}\n", "key 'dataset': CollectConfig.episodes must be at least 1, got -3"),
-    ("a2_mpc", "evaluation: {ladder_goals: -1}\n", "key 'evaluation': Evaluation.ladder_goals must be at least 0"),
+    ("a2_mpc", "evaluation: {ladder_goals: -1}\n", "key 'evaluation': PlanningEvaluation.ladder_goals must be at least 0"),
     ("a1_distance", "method: {gamma: 1.5}\n", "QConfig.gamma must be in (0, 1], got 1.5"),
     ("study", "eval_goals: many\n", "key 'eval_goals' must be a positive integer or null"),
     ("c3_q_policy", "method: {iterations: 2.5}\n", "QShootingConfig.iterations must be an integer, got 2.5"),
@@ -785,8 +818,8 @@ def test_a_record_with_nan_is_an_error_and_the_previous_record_stays(root):
     # the notebook's own record, with one metric made NaN just before it is written
     (root / "notebooks" / "a3_environments.py").write_text(source + (
         "\n# %%\nimport json, math\n_r = json.load(open(record_path))\n_r['scripted_success'] = math.nan\n"
-        "_r['nested'] = {'rates': [0.5, math.nan]}\njson.dump(_r, open(record_path, 'w'))\n"))
-    with pytest.raises(StudyError, match=r"record has NaN at scripted_success, nested\.rates\[1\]"):
+        "_r['nested'] = {'rates': [0.5, math.nan, -math.inf]}\njson.dump(_r, open(record_path, 'w'))\n"))
+    with pytest.raises(StudyError, match=r"record has NaN or an infinity at scripted_success, nested\.rates\[1\], nested\.rates\[2\]"):
         study.run("smoke", ["a3_environments"], tasks=["reach"], progress=False, force=True)
     assert study.paths(run)[1].read_text() == before
     assert study.paths(run)[0].with_suffix(".failed.ipynb").exists()

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import torch
 
-from mbold.learning import train
+from mbold.learning import compute, train
 from mbold.study.machine import machine
 
 PROBE = ("import json, os, mbold, torch; from mbold.study.machine import machine; "
@@ -28,7 +28,7 @@ def test_the_machine_block_names_the_cpu_kernels_precision_and_versions():
     m = machine()
     assert m["cpu"] and m["cores"] >= 1 and m["torch_threads"] >= 1
     assert m["aten_capability"] == torch.backends.cpu.get_cpu_capability()
-    assert m["auto_precision"] == ("bfloat16" if train.fast_dtype(torch.device("cpu")) == torch.bfloat16 else "float32")
+    assert m["auto_precision"] == ("bfloat16" if compute.fast_dtype(torch.device("cpu")) == torch.bfloat16 else "float32")
     assert m["torch"] == torch.__version__ and m["mujoco"] and m["numpy"]
     json.dumps(m)  # it goes into a JSON record
 
@@ -56,9 +56,9 @@ class Data:
 
 def test_a_cache_key_holds_the_precision_the_model_computes_in(monkeypatch):
     cpu = torch.device("cpu")
-    monkeypatch.setattr(train, "fast_dtype", lambda device: torch.bfloat16)
+    monkeypatch.setattr(compute, "fast_dtype", lambda device: torch.bfloat16)
     native = train.cache_key(Config(), Data(), 0, cpu)
-    monkeypatch.setattr(train, "fast_dtype", lambda device: torch.float32)
+    monkeypatch.setattr(compute, "fast_dtype", lambda device: torch.float32)
     other = train.cache_key(Config(), Data(), 0, cpu)
     assert native["precision"] == "bfloat16" and other["precision"] == "float32" and native != other
     assert train.cache_key(Config("float32"), Data(), 0, cpu)["precision"] == "float32"
@@ -96,7 +96,7 @@ def test_the_device_and_progress_bars_are_the_runs_context_and_a_session_sets_th
     from mbold.study.session import Session
 
     with context.using(device="meta", progress=True):
-        assert train.device() == torch.device("meta") and train.device("cpu") == torch.device("cpu")
+        assert compute.device() == torch.device("meta") and compute.device("cpu") == torch.device("cpu")
         with context.using(progress=False):
             assert context.current() == context.Context(device="meta", progress=False)
         assert context.current().progress
@@ -104,13 +104,13 @@ def test_the_device_and_progress_bars_are_the_runs_context_and_a_session_sets_th
     with pytest.raises(TypeError, match="devcie"):
         context.enter(devcie="cpu")
     nb = Session("a3_environments", "reach", 0, "smoke", study={"device": "meta"})
-    assert train.device() == torch.device("meta")
+    assert compute.device() == torch.device("meta")
     nb.close()
-    assert train.device() == torch.device("cpu")
+    assert compute.device() == torch.device("cpu")
     with context.using(progress=True):  # the training loop draws its bar only where the context says so
-        train.fit(_Still(), lambda rng: {}, 1, tmp_path / "shown", log_every=1, desc="shown")
+        train.loop(_Still(), lambda rng: {}, 1, tmp_path / "shown", log_every=1, desc="shown")
     with context.using(progress=False):
-        train.fit(_Still(), lambda rng: {}, 1, tmp_path / "hidden", log_every=1, desc="hidden")
+        train.loop(_Still(), lambda rng: {}, 1, tmp_path / "hidden", log_every=1, desc="hidden")
     err = capsys.readouterr().err
     assert "shown" in err and "hidden" not in err
 
@@ -184,3 +184,44 @@ def test_a_model_kept_in_the_results_is_read_on_a_machine_without_it_and_an_edit
     path.write_bytes(bytes(blob))
     with pytest.raises(cache.CorruptArtifact, match=r"line-reach-.*safetensors: not the model that was kept"):
         trained("machine-3")
+
+
+def test_a_forced_run_trains_again_a_kept_model_no_other_record_lists(tmp_path, monkeypatch):
+    """A model edited with its sidecar's SHA-256 rewritten reads as kept; under ``run --force``
+    (the run context's ``remake``) it is trained again and kept over, unless another run's
+    record lists it as it is."""
+    import json
+
+    import numpy as np
+
+    from fakes import FakeDataset
+    from mbold.core import cache, context
+    from mbold.learning import store
+
+    def batches(rng):
+        return {"x": rng.normal(size=(16, 1)).astype(np.float32)}
+
+    def trained(cache_dir, remake=None):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / cache_dir))
+        made = []
+        with context.using(models=str(tmp_path / "results" / "models"), remake=remake):
+            learner, _ = train.train(lambda dev: made.append(_Line(dev)) or made[-1], batches, _LineConfig(),
+                                     FakeDataset(), 0, "toys", "line", "line")
+        return learner, made[-1].calls
+
+    first, _ = trained("machine-1")
+    [path] = (tmp_path / "results" / "models" / "toys").glob("line-reach-*.safetensors")
+    honest = cache.checksum(path)
+    from safetensors.torch import load, save
+
+    forged = {k: v + 1.0 for k, v in load(path.read_bytes()).items()}
+    blob = save(forged, metadata={"learner": "line"})
+    path.write_bytes(blob)
+    side = json.loads(store.sidecar(path).read_text())
+    store.sidecar(path).write_text(json.dumps({**side, "sha256": cache.checksum(path)}))
+    read, calls = trained("machine-2")  # a plain run reads it: the seal is consistent
+    assert calls == 0 and not torch.equal(read.net.weight, first.net.weight)
+    vouched, calls = trained("machine-3", remake=(cache.checksum(path),))  # another record lists it as it is
+    assert calls == 0
+    again, calls = trained("machine-4", remake=(honest,))  # no record lists the forged file: trained again
+    assert calls == 20 and torch.equal(again.net.weight, first.net.weight) and cache.checksum(path) == honest

@@ -22,7 +22,9 @@ every evaluation plays its first N goals alone, each learner named in ``learners
 is trained again for its first R log rows and compared with the training log kept
 beside its model (``mbold.learning.train``), a model is found by the name the code
 of ``code`` (the record's) gave it where today's code names it otherwise, and what
-was replayed is written to ``out``.
+was replayed is written to ``out``. ``remake``: under ``run --force``, the SHA-256 of
+the models that other runs' records list, or None: a model kept in the models folder
+with another SHA-256 is trained again rather than read (``mbold.learning.train``).
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ class Context:
     deadline: float | None = None
     machine: str | None = None
     replay: dict | None = None
+    remake: tuple | None = None
 
 
 class OutOfTime(Exception):

@@ -14,14 +14,14 @@ import types
 import typing
 from dataclasses import fields
 
-TASKS = ("reach", "push", "door")  # mbold.envs.TASKS, without importing the simulator
+from mbold.core.tasks import TASKS
 
 # the allowed values of the enumerated settings
 CQL_GAPS = ("release", "density")  # A.1's CQL gap: the release's logsumexp - log N, or CQL(H)'s
 ACTION_JOINS = ("fc1", "features")  # where the action enters the critic
 ENCODERS = ("appendix", "release")  # the image encoder's variant
 IMAGE_RANGES = ("symmetric", "unit")  # images in [-1, 1] or [0, 1]
-PRECISIONS = ("auto", "float32", "bfloat16")  # a learner's forward pass (mbold.learning.train.autocast)
+PRECISIONS = ("auto", "float32", "bfloat16")  # a learner's forward pass (mbold.learning.compute.autocast)
 CEM_EXECUTED = ("best", "mean")  # what CEM executes of its last iteration
 CEM_ELITE_WEIGHTS = ("exp", "uniform")  # how CEM's elites make the new mean
 DEVICE = re.compile(r"auto|cpu|cuda(:\d+)?")  # "auto": CUDA when available

@@ -66,7 +66,7 @@ class CollectConfig:
         """What the dataset's content depends on (the cache key)."""
         return {"task": self.task, "episodes": self.episodes, "seed": self.seed,
                 "beta": self.beta, "shard_size": self.shard_size, "split": list(self.split),
-                "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}
+                "spec": SPECS[self.task].scene(), "env_version": ENV_VERSION}
 
 
 def filtered_noise(rng: np.random.Generator, steps: int, std, beta: float = 0.5,

@@ -22,6 +22,7 @@ rejection-sampled so that reaching them needs real motion:
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 
 import mujoco
@@ -51,7 +52,7 @@ class GoalConfig:
                        positive=("push_min_move", "push_hand_clearance"), choices={"task": tuple(SPECS)})
 
     def key(self) -> dict:
-        return {**asdict(self), "spec": asdict(SPECS[self.task]), "env_version": ENV_VERSION}
+        return {**asdict(self), "spec": SPECS[self.task].scene(), "env_version": ENV_VERSION}
 
 
 def accepts(task: str, start: dict, goal: dict, cfg: GoalConfig | None = None) -> bool:
@@ -145,7 +146,6 @@ def load_or_make(cfg: GoalConfig) -> dict:
                 return goals
             raise ValueError(f"{count(goals)} goals, expected {cfg.n_goals}")
         except Exception as e:  # a truncated or damaged file
-            import logging
 
             logging.getLogger(__name__).warning("%s cannot be read (%s); moved to %s and drawn again", target, e,
                                                 cache.move_aside(target))

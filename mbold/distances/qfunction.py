@@ -40,7 +40,7 @@ Defaults are Table 2's. Where A.1 is silent they are the authors' release's, eac
 a ``QConfig`` field: the CQL gap above; a negative goal reuses the transition of
 a future-goal example, only the goal swapped (``negatives_share_transitions``),
 so each state sees one real and one negative goal; negatives are used or not per
-task (the release has none for reaching: ``NEGATIVES``, ``negative_goals``); the
+task (the release has none for reaching: ``TaskSpec.knn_negatives``, ``negative_goals``); the
 action joins the critic after its first linear layer (``action_join``); images
 enter in [-1, 1] (``image_range``). The release's encoder differs from A.1's
 (``encoder``; A.1 stands, see ``mbold.learning.nets``). Our own choices where both are
@@ -59,13 +59,10 @@ import torch
 from torch import nn
 
 from mbold.core import settings
+from mbold.core.tasks import SPECS
 from mbold.data.goals import GoalSampler
 from mbold.distances import diagnostics
-from mbold.learning import nets, train
-
-TAU = {"reach": 3.0, "push": 3.0, "door": 10.0}  # Table 2: CQL slack per task
-NEGATIVES = {"reach": False, "push": True, "door": True}  # k-NN negative goals per task (release: none for reaching)
-
+from mbold.learning import compute, nets, train
 
 @dataclass
 class QConfig:
@@ -81,7 +78,7 @@ class QConfig:
     r_goal: float = 10.0  # reward on the step that reaches it (ablation: 1)
     cql: bool = True  # Lagrangian CQL on (ablation: off)
     cql_actions: int = 10  # uniform random actions per state in the CQL term
-    cql_tau: float = 0.0  # slack; 0 takes the task's value from Table 2 (TAU)
+    cql_tau: float = 0.0  # slack; 0 takes the task's value from Table 2 (TaskSpec.cql_tau)
     cql_gap: str = "release"  # "release": logsumexp - log N, mean over critics; "density": CQL(H)'s, per critic
     alpha_lr: float = 1e-3  # Adam on log alpha
     log_alpha_init: float = 0.0  # alpha starts at 1
@@ -91,24 +88,24 @@ class QConfig:
     batch_size: int = 64  # half future goals, half negative goals
     p: float = 0.3  # geometric parameter of future-goal relabeling
     future_goals: bool = True  # draw future goals
-    negative_goals: bool | None = None  # draw k-NN negative goals; None: per task as the release (NEGATIVES)
+    negative_goals: bool | None = None  # draw k-NN negative goals; None: per task as the release (TaskSpec.knn_negatives)
     negatives_share_transitions: bool = True  # negatives reuse the future half's transitions (release)
     knn_frames: int = 200_000  # dataset frames in the k-NN index
     # networks where A.1 is silent or differs from the release (mbold.learning.nets)
     action_join: str = "fc1"  # the action enters after the critic's first linear layer (release) or "features"
     encoder: str = "appendix"  # "appendix" (A.1, stride 2 throughout) or the release's variant
     image_range: str = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
-    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.train.autocast)
+    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     diagnostics_every: int = 0  # updates between A.1's diagnostics on validation pairs, logged (0: never)
     diagnostics_pairs: int = 500  # validation pairs per logged diagnostic
 
     def tau(self, task: str) -> float:
-        return self.cql_tau or TAU[task]
+        return self.cql_tau or SPECS[task].cql_tau
 
     def negatives(self, task: str) -> bool:
-        return NEGATIVES[task] if self.negative_goals is None else self.negative_goals
+        return SPECS[task].knn_negatives if self.negative_goals is None else self.negative_goals
 
     def __post_init__(self):
         settings.check(self, at_least_1=("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames",
@@ -289,7 +286,7 @@ class QDistance(nn.Module):
     # --- one update -------------------------------------------------------------
     def critic_step(self, b: dict) -> dict:
         """The critics' gradient step, then the CQL multiplier's."""
-        with train.autocast(self.cfg.precision, self.device):
+        with compute.autocast(self.cfg.precision, self.device):
             loss, info = self.critic_loss(b)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -307,7 +304,7 @@ class QDistance(nn.Module):
         info = self.critic_step(b)
         self.updates += 1
         if self.updates % self.cfg.policy_delay == 0:
-            with train.autocast(self.cfg.precision, self.device):
+            with compute.autocast(self.cfg.precision, self.device):
                 p_loss, p_info = self.actor_loss(b)
             self.actor_opt.zero_grad(set_to_none=True)
             p_loss.backward()

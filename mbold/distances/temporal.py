@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.learning import nets, train
+from mbold.learning import compute, nets, train
 from mbold.core import settings
 from mbold.data.goals import uniform_pairs
 
@@ -34,11 +34,11 @@ class TemporalConfig:
     iterations: int = 3_125_000  # C.2: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.learning.train.autocast)
+    precision: str = "auto"  # the loss's forward pass (mbold.learning.compute.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("maxdist", "batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), choices={"precision": train.PRECISIONS})
+                       positive=("lr",), choices={"precision": compute.PRECISIONS})
 
 
 def label(steps, maxdist: int = 10) -> np.ndarray:

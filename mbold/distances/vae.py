@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.learning import nets, train
+from mbold.learning import compute, nets, train
 from mbold.core import settings
 
 
@@ -39,11 +39,11 @@ class VAEConfig:
     iterations: int = 3_125_000  # C.1: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.learning.train.autocast)
+    precision: str = "auto"  # the loss's forward pass (mbold.learning.compute.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("latent", "batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), at_least_0=("kl_weight",), choices={"precision": train.PRECISIONS})
+                       positive=("lr",), at_least_0=("kl_weight",), choices={"precision": compute.PRECISIONS})
 
 
 def decoder_convs() -> nn.Sequential:

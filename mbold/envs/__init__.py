@@ -1,7 +1,6 @@
 """A.3: the three Sawyer tasks, their success checks and their fixed test goals."""
-from mbold.envs.sawyer import SPECS, SawyerTask, TaskSpec, goal_distance, is_success
-
-TASKS = tuple(SPECS)
+from mbold.core.tasks import SPECS, TASKS, TaskSpec
+from mbold.envs.sawyer import SawyerTask, goal_distance, is_success
 
 
 def make(task: str, **kwargs) -> SawyerTask:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import mbold  # noqa: F401  (selects the EGL backend before mujoco loads)
 
 import atexit
+import pathlib
 import weakref
 
 import mujoco
@@ -60,7 +61,6 @@ def decimate(verts: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndar
 def decimate_meshes(spec: mujoco.MjSpec, cell: float, min_faces: int = 200) -> None:
     """Replace every file mesh of ``spec`` with more than ``min_faces`` triangles by
     its vertex-clustered copy, in place."""
-    import pathlib
 
     base = pathlib.Path(spec.modelfiledir) / (spec.meshdir or "")
     for mesh in spec.meshes:

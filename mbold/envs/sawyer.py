@@ -31,7 +31,6 @@ the fingers can push sideways.
 from __future__ import annotations
 
 import pathlib
-from dataclasses import dataclass
 from functools import cached_property
 
 import mbold  # noqa: F401  (selects the EGL backend before mujoco loads)
@@ -43,6 +42,7 @@ import numpy as np
 from gymnasium import spaces
 from metaworld.sawyer_xyz_env import SawyerMocapBase
 
+from mbold.core.tasks import SPECS
 from mbold.envs.render import Camera, decimate_meshes
 
 ASSETS = pathlib.Path(metaworld.__file__).parent / "assets"
@@ -55,34 +55,6 @@ CAMERA = "oblique"
 HAND_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
 N_ARM_JOINTS = 7
 
-
-@dataclass(frozen=True)
-class TaskSpec:
-    """Constants of one task (A.3, Table 4, and the reference notes)."""
-
-    name: str
-    action_scale: float  # metres of mocap motion per unit action
-    hand_low: tuple  # lower corner of the box the hand is kept in (world frame, m)
-    hand_high: tuple  # upper corner of that box
-    hand_start_z: float  # height of the hand at the start of an episode
-    start_spread: float  # the hand starts uniformly within this many metres (x and y) of the table centre
-    noise_std: tuple  # Table 4: std of the data-collection Gaussian per action dimension
-    threshold: float  # Table 4: success distance threshold (m)
-    compared: str  # Table 4: what the success threshold is measured on
-    n_objects: int = 0  # objects whose positions are reported per frame
-    reduce: str = "mean"  # how several objects' distances combine for success: mean (release) or max
-
-
-SPECS = {
-    # reaching: the release's 5 cm band of hand heights and start at the table centre
-    "reach": TaskSpec("reach", 0.1, (-0.2, 0.4, 0.06), (0.2, 0.8, 0.11), 0.07, 0.0,
-                      (0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector"),
-    "push": TaskSpec("push", 0.1, (-0.3, 0.35, 0.06), (0.3, 0.85, 0.11), 0.07, 0.2,
-                     (0.6, 0.6, 0.3, 0.3), 0.05, "object", n_objects=3),
-    # door: Table 4's data std; the release collected with [0.6, 0.6, 0.6, 0.3]
-    "door": TaskSpec("door", 0.2, (-0.4, 0.4, 0.06), (0.4, 0.8, 0.12), 0.08, 0.2,
-                     (0.3, 0.3, 0.3, 0.15), 0.075, "slide", n_objects=1),
-}
 
 BOX_HALF = (0.03, 0.04, 0.06)  # reference notes: box half-size
 BOX_RGBA = ((0.85, 0.15, 0.1, 1), (0.1, 0.7, 0.2, 1), (0.15, 0.3, 0.9, 1))

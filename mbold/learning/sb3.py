@@ -1,6 +1,6 @@
 """A Stable-Baselines3 algorithm in the shape ``mbold.learning.train`` drives.
 
-``train.fit`` counts updates; an online algorithm counts environment steps. Here
+``train.loop`` counts updates; an online algorithm counts environment steps. Here
 one update is ``chunk`` environment steps of the algorithm's own ``learn`` (its
 rollouts and gradient steps as it schedules them), so that the study's one
 training loop gives it what every other learner has: the progress bar, the stop
@@ -32,7 +32,7 @@ class SB3Learner:
 
     @property
     def updates(self) -> int:
-        """The ``train.fit`` updates that ``total`` environment steps take."""
+        """The ``train.loop`` updates that ``total`` environment steps take."""
         return -(-self.total // self.chunk)
 
     def _optimisers(self) -> None:

@@ -2,7 +2,7 @@
 
 A learner has ``update(batch) -> info`` (a flat dict of named floats),
 ``checkpoint() -> dict`` and ``restore(dict)``; ``batches(rng)`` draws a batch.
-``fit`` runs the updates with a progress bar, keeps a CSV log of every info key
+``loop`` runs the updates with a progress bar, keeps a CSV log of every info key
 (averaged over ``log_every`` updates), writes a checkpoint every
 ``checkpoint_every`` updates (atomically, with the random generators' states, so a
 resumed run continues exactly where the checkpoint was taken), resumes from the
@@ -21,12 +21,13 @@ scalars join that update's log row (validation diagnostics along training).
 """
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import logging
 import math
+import tempfile
 import time
+from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
@@ -34,58 +35,11 @@ import numpy as np
 import pandas as pd
 import torch
 
-import mbold
-from mbold.core import cache, context, settings
+from mbold.core import cache, context
+from mbold.learning import store
+from mbold.learning.compute import autocast, device, resolve
 
 log = logging.getLogger(__name__)
-
-
-def device(name: str | None = None) -> torch.device:
-    """The torch device ``name`` (default: the run's, ``mbold.core.context``);
-    ``auto``: CUDA when there is a GPU, else the CPU."""
-    name = name or context.current().device
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
-PRECISIONS = settings.PRECISIONS
-
-
-def fast_dtype(device: torch.device) -> torch.dtype:
-    """bfloat16 where the hardware computes it natively (CUDA GPUs with bf16, CPUs with
-    AVX-512 BF16 or AMX), float32 elsewhere and wherever ``MBOLD_FLOAT32_AVX2`` is set."""
-    if mbold.FLOAT32_AVX2:
-        return torch.float32
-    if device.type == "cuda":
-        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
-    return torch.bfloat16 if native_cpu_bfloat16() else torch.float32
-
-
-def native_cpu_bfloat16() -> bool:
-    """Whether this CPU computes bfloat16 natively (AVX-512 BF16 or AMX)."""
-    return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
-
-
-def resolve(precision: str, device) -> str:
-    """The precision a learner configured with ``precision`` computes in on ``device``:
-    ``"auto"`` becomes ``"bfloat16"`` where the hardware has it natively
-    (``fast_dtype``), else ``"float32"``."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    if precision == "auto":
-        return "bfloat16" if fast_dtype(torch.device(device)) == torch.bfloat16 else "float32"
-    return precision
-
-
-def autocast(precision: str, device: torch.device):
-    """The context a learner's forward pass runs in: ``"float32"`` as written,
-    ``"bfloat16"`` under torch's autocast (matrix products and convolutions in
-    bfloat16, reductions and the weights themselves in float32), ``"auto"`` as
-    ``resolve`` says. The backward pass follows the forward's dtypes; call it
-    outside the context."""
-    device = torch.device(device)
-    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve(precision, device) == "bfloat16")
 
 
 def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
@@ -95,7 +49,6 @@ def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
     where ``"auto"`` means float32 (another CPU, or ``MBOLD_FLOAT32_AVX2``), nor the
     other way. ``portable``: the key of the model kept in the results, with the
     precision as configured: whichever machine trained it, it is the run's model."""
-    from dataclasses import asdict
 
     key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
     if hasattr(cfg, "precision"):
@@ -170,7 +123,7 @@ def trained_parameters(*objects) -> int:
 
 def continue_from(finished, run_dir) -> bool:
     """Start the run in ``run_dir`` from the final state of the finished run in
-    ``finished`` (the same learner, settings and seed, with fewer updates): ``fit``
+    ``finished`` (the same learner, settings and seed, with fewer updates): ``loop``
     resumes from there as from a checkpoint, and where the updates depend only on the
     update count (a constant learning rate and schedules of the count), the run it
     finishes is the one a longer run from scratch makes. False, and nothing done,
@@ -186,7 +139,7 @@ def continue_from(finished, run_dir) -> bool:
     return True
 
 
-def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
+def loop(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
         desc: str = "train", evaluate: Callable[[], dict] | None = None,
         evaluate_every: int = 0, config=None) -> pd.DataFrame:
@@ -249,7 +202,7 @@ def fit(learner, batches: Callable[[np.random.Generator], dict], iterations: int
 
 def _save_state(target: Path, learner, iteration: int, rows: list, rng: np.random.Generator, log_path: Path) -> None:
     """The learner's checkpoint at ``iteration`` with the log so far and every random
-    generator's state (``fit`` resumes from it exactly), and the log as CSV."""
+    generator's state (``loop`` resumes from it exactly), and the log as CSV."""
     _save({"learner": learner.checkpoint(), "iteration": iteration, "rows": rows,
            "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}, target)
@@ -275,10 +228,10 @@ def _in_time(seconds: float, what: str, stop: Callable[[], object]) -> None:
 
 def _check_counts(iterations: int, log_every: int, checkpoint_every: int, evaluate_every: int) -> None:
     if iterations < 1 or log_every < 1 or checkpoint_every < 1:
-        raise ValueError(f"fit: iterations ({iterations}), log_every ({log_every}) and "
+        raise ValueError(f"loop: iterations ({iterations}), log_every ({log_every}) and "
                          f"checkpoint_every ({checkpoint_every}) must be positive")
     if evaluate_every and (evaluate_every < 0 or evaluate_every % log_every):
-        raise ValueError(f"fit: evaluate_every ({evaluate_every}) must be a positive multiple of "
+        raise ValueError(f"loop: evaluate_every ({evaluate_every}) must be a positive multiple of "
                          f"log_every ({log_every})")
 
 
@@ -331,7 +284,7 @@ def curve(log: pd.DataFrame, column: str, points: int = 100) -> dict:
 
 
 class Learner:
-    """One network trained with Adam on one loss, in the shape ``fit`` drives:
+    """One network trained with Adam on one loss, in the shape ``loop`` drives:
     subclasses define ``loss(batch) -> (loss, info)`` on a batch of tensors, whose
     forward pass runs under ``autocast(precision)``."""
 
@@ -383,13 +336,13 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
           evaluate: Callable[[object], dict] | None = None, evaluate_every: int = 0, schedule: tuple | None = None,
           code: str | None = None):
     """The one way a model of the study is trained: torch seeded with ``seed``, the
-    learner built by ``make(device)`` (the run's device), trained by ``fit`` on
+    learner built by ``make(device)`` (the run's device), trained by ``loop`` on
     ``batches`` for ``cfg.iterations`` updates (logged every ``cfg.log_every``,
     checkpointed every ``cfg.checkpoint_every``) in its cache folder, or loaded from
     there when it was trained before; returns (learner in eval mode, log). Where the
-    run context names a models folder, a model kept there (``kept_path``) is read
+    run context names a models folder, a model kept there (``store.path``) is read
     instead, on any machine, and a model trained or loaded here is kept there
-    (``keep``, ``read_kept``).
+    (``mbold.learning.store``).
 
     The folder is ``kind/name-<task>-<key>``, keyed by ``cfg``, the dataset, ``seed``,
     the precision ``cfg`` computes in here (``cache_key``), ``key``'s further entries
@@ -401,20 +354,20 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     torch.manual_seed(seed)  # the networks' initialisation
     learner = make(device())
     module, desc = code or type(learner).__module__, f"{desc} {dataset.task} s{seed}"
-    kept = kept_path(folder(kind, name, cfg, dataset, seed, module, key, make=False, portable=True)) \
+    kept = store.path(folder(kind, name, cfg, dataset, seed, module, key, make=False, portable=True)) \
         if hasattr(learner, "weights") else None
     if context.current().replay is not None:
         return _replay(make, learner, batches, cfg, dataset, seed, (kind, name, module, key), desc, kept,
                        (iterations, log_every), evaluate, evaluate_every)
-    if kept is not None and kept.exists():  # trained before, here or elsewhere: the results' model is the one
-        return learner.eval(), read_kept(learner, kept, desc, cfg)
+    if kept is not None and kept.exists() and not store.remade(kept):  # trained before, here or elsewhere: the results' model is the one
+        return learner.eval(), _measured(learner, desc, cfg, store.read(learner, kept, desc, cfg), trained=False)
     run_dir = folder(kind, name, cfg, dataset, seed, module, key)
     cached = (run_dir / "model.pt").exists()
     carried = kept.with_suffix(".checkpoint.pt") if kept is not None else None
     if carried is not None:
         _take_later(carried, run_dir / "checkpoint.pt", learner.device, finished=cached)
     try:
-        log = fit(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
+        log = loop(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
                   checkpoint_every=checkpoint_every, desc=desc, config=cfg,
                   evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
     except context.OutOfTime:
@@ -422,7 +375,7 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
             cache.atomic_write_bytes(carried, (run_dir / "checkpoint.pt").read_bytes())
         raise
     if kept is not None:
-        keep(learner, kept, log, cfg, desc, trained=not cached)
+        store.write(learner, kept, log, cfg, desc, trained=not cached)
         carried.unlink(missing_ok=True)
     return learner.eval(), log
 
@@ -440,7 +393,6 @@ def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc:
     and the kept log's same rows written to the replay's ``out``; then the kept model
     read, found by today's name or by the name the record's code gave it. A learner
     that is not kept ends the replay there (``ReplayEnd``)."""
-    import tempfile
 
     replay = context.current().replay
     then = _kept_then(named, cfg, dataset, seed, replay["code"]) if kept is not None else None
@@ -454,12 +406,12 @@ def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc:
     iterations, log_every = counts
     if sha is None or listed:  # its evaluations along training on every goal, as when it was trained
         with tempfile.TemporaryDirectory() as tmp, context.using(replay=None):
-            log = fit(learner, batches, min(iterations, replay["rows"] * log_every), tmp, seed=seed,
+            log = loop(learner, batches, min(iterations, replay["rows"] * log_every), tmp, seed=seed,
                       log_every=log_every, checkpoint_every=iterations, desc=f"{desc} (replayed)", config=cfg,
                       evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
         entry["played"] = json.loads(log.drop(columns="seconds").to_json(orient="records"))
         if sha is not None:
-            side = json.loads(_sidecar(found).read_text())["log"]
+            side = json.loads(store.sidecar(found).read_text())["log"]
             rows = pd.DataFrame(dict(zip(side["columns"], side["values"]))).head(len(log))
             entry["kept"] = json.loads(rows.drop(columns="seconds").to_json(orient="records"))
     with open(replay["out"], "a") as f:
@@ -469,7 +421,7 @@ def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc:
                         f"goes no further")
     torch.manual_seed(seed)
     learner = make(device())
-    return learner.eval(), read_kept(learner, found, desc, cfg)
+    return learner.eval(), _measured(learner, desc, cfg, store.read(learner, found, desc, cfg), trained=False)
 
 
 def _in_results(path: Path | None) -> str | None:
@@ -489,7 +441,7 @@ def _kept_then(named: tuple, cfg, dataset, seed: int, code_then: dict) -> Path |
         return None
     then = {**cache_key(cfg, dataset, seed, device(), portable=True), **(key or {}), "code": learner_code}
     then["dataset"] = {**then["dataset"], "code": data_code}
-    path = kept_path(cache.folder(kind, f"{name}-{dataset.task}", then))
+    path = store.path(cache.folder(kind, f"{name}-{dataset.task}", then))
     return path if path is not None and path.exists() else None
 
 
@@ -515,64 +467,3 @@ def folder(kind: str, name: str, cfg, dataset, seed: int, module: str, key: dict
     name its model is kept under in the results, ``cache_key``)."""
     full = {**cache_key(cfg, dataset, seed, device(), portable), **(key or {})}
     return (cache.path if make else cache.folder)(kind, f"{name}-{dataset.task}", full, code=module)
-
-
-MODELS = logging.getLogger(f"{__name__}.model")  # each model kept in or read from the models folder
-MODELS.setLevel(logging.INFO)
-
-
-def kept_path(run_dir: Path) -> Path | None:
-    """Where the run context's models folder keeps the model of the cache folder
-    ``run_dir`` (``<kind>/<name>-<task>-<key>.safetensors``), or None without one."""
-    where = context.current().models
-    return Path(where) / run_dir.parent.name / f"{run_dir.name}.safetensors" if where else None
-
-
-def keep(learner, target: Path, log: pd.DataFrame, cfg, desc: str, trained: bool = True) -> None:
-    """The learner's ``weights()`` (what planning and evaluation read: no optimiser
-    states) written to ``target`` in safetensors, a format that holds tensors and
-    nothing that runs, beside ``<target>.json``: its SHA-256, its training log and
-    config, so that another machine reads the same model and its cost without
-    training it. Reported on ``MODELS``, with whether this process ``trained`` it."""
-    from safetensors.torch import save
-
-    tensors = {k: v.detach().cpu().contiguous() for k, v in learner.weights().items()}
-    blob = save(tensors, metadata={"learner": desc})
-    cache.atomic_write_bytes(target, blob)
-    sha = hashlib.sha256(blob).hexdigest()
-    cache.atomic_write_json(_sidecar(target), {"sha256": sha, "bytes": len(blob), "learner": desc,
-                                               "config": type(cfg).__name__,
-                                               "log": {"columns": list(log.columns), "values": [log[c].tolist() for c in log.columns]}})
-    _report(target, sha, len(blob), trained=trained)
-
-
-def read_kept(learner, target: Path, desc: str, cfg) -> pd.DataFrame:
-    """The model kept at ``target`` loaded into ``learner`` (``load_weights``) once its
-    SHA-256 is the one written beside it; returns its training log. A file that is
-    not what was kept is an error naming it: the records that used it planned with
-    the model it was."""
-    side = _sidecar(target)
-    meta = json.loads(side.read_text()) if side.exists() else None
-    blob = target.read_bytes()
-    sha = hashlib.sha256(blob).hexdigest()
-    if meta is None or sha != meta["sha256"]:
-        raise cache.CorruptArtifact(
-            f"{target}: not the model that was kept (its SHA-256 {sha[:12]} against "
-            f"{(meta or {}).get('sha256', 'none recorded')[:12]} in {side.name}): the records that planned with it "
-            f"used another; run again the run whose record lists it (its `models`) with --force")
-    from safetensors.torch import load
-
-    learner.load_weights({k: v.to(learner.device) for k, v in load(blob).items()})
-    log = pd.DataFrame(dict(zip(meta["log"]["columns"], meta["log"]["values"])))
-    _measured(learner, desc, cfg, log, trained=False)
-    _report(target, sha, len(blob), trained=False)
-    return log
-
-
-def _sidecar(target: Path) -> Path:
-    return target.with_suffix(".json")
-
-
-def _report(target: Path, sha: str, size: int, trained: bool) -> None:
-    MODELS.info("%s: %s", target, sha[:12], extra={"model": {"path": str(target), "sha256": sha, "bytes": size,
-                                                               "trained_here": trained}})

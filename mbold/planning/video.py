@@ -36,7 +36,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from mbold.core import settings
-from mbold.learning import train
+from mbold.learning import compute, train
 
 HORIZON = 13  # Table 3: the planning horizon, the frames the model predicts (CEMConfig's horizon reads it)
 
@@ -57,7 +57,7 @@ class VideoConfig:
     batch_size: int = 16  # training windows per update
     iterations: int = 110_000  # updates (the release: about 110k-200k)
     sampling_k: float = 2000.0  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
-    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.train.autocast)
+    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
     validate_every: int = 500  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
@@ -69,7 +69,7 @@ class VideoConfig:
                                          "log_every", "checkpoint_every", "validate_windows"),
                        at_least_0=("cdna_kernels", "validate_every"),
                        positive=("lr", "sampling_k"),
-                       choices={"precision": train.PRECISIONS, "actions_at": ACTIONS_AT})
+                       choices={"precision": compute.PRECISIONS, "actions_at": ACTIONS_AT})
         if self.validate_every % self.log_every:
             raise ValueError(f"VideoConfig.validate_every ({self.validate_every}) must be a multiple of "
                              f"log_every ({self.log_every})")
@@ -192,7 +192,7 @@ def to_uint8(frames: torch.Tensor) -> torch.Tensor:
 
 
 class VideoLearner:
-    """Trains a ``VideoModel`` with ``mbold.learning.train.fit`` and predicts with it.
+    """Trains a ``VideoModel`` with ``mbold.learning.train.loop`` and predicts with it.
 
     Training's forward pass runs under ``cfg.precision`` (bfloat16 autocast where the
     hardware has it), ``evaluate_prediction`` in float32. ``predict`` (the planner's
@@ -206,7 +206,7 @@ class VideoLearner:
         self.model = VideoModel(self.cfg).to(self.device)
         self.opt = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr, fused=True)
         self.updates = 0
-        self.inference_dtype = inference_dtype or train.fast_dtype(self.device)
+        self.inference_dtype = inference_dtype or compute.fast_dtype(self.device)
         self._inference_model = None  # the copy predict runs, made when first needed
 
     def inference_model(self) -> VideoModel:
@@ -231,7 +231,7 @@ class VideoLearner:
         actions = torch.as_tensor(batch["actions"], device=self.device)
         p = self.true_prob()
         self.model.train()
-        with train.autocast(self.cfg.precision, self.device):
+        with compute.autocast(self.cfg.precision, self.device):
             loss = self.loss(frames, actions, p)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -47,7 +47,7 @@ from torch import nn
 from mbold.core import context, settings
 from mbold.envs import make
 from mbold.evaluate import evaluate, summarise
-from mbold.learning import train
+from mbold.learning import compute, train
 
 ACTION = 4  # the tasks' action size
 FRAMES = 31  # frames per dataset trajectory (30 steps)
@@ -83,14 +83,14 @@ class DreamerConfig:
     imagine_starts: int = 0  # posterior states imagination starts from (0: every one of the batch, as Dreamer)
     log_every: int = 10  # updates per row of the training log
     checkpoint_every: int = 100  # updates per checkpoint
-    precision: str = "auto"  # the world model's forward pass (mbold.learning.train.autocast)
+    precision: str = "auto"  # the world model's forward pass (mbold.learning.compute.autocast)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("iterations", "batch_size", "deter", "stoch", "hidden", "units",
                                          "reward_layers", "value_layers", "actor_layers", "depth", "log_every",
                                          "checkpoint_every"), at_least_0=("imagine_starts", "free_nats"),
                        positive=("kl_scale", "model_lr", "actor_lr", "value_lr", "grad_clip", "action_init_std"),
-                       choices={"reward": REWARDS, "precision": train.PRECISIONS})
+                       choices={"reward": REWARDS, "precision": compute.PRECISIONS})
         if not 2 <= self.batch_length <= FRAMES:
             raise ValueError(f"DreamerConfig.batch_length must lie in [2, {FRAMES}], got {self.batch_length}")
         if self.horizon < 2:
@@ -243,7 +243,7 @@ def frozen(*modules: nn.Module):
 # --- the learner ------------------------------------------------------------------------
 class Dreamer:
     """World model, actor and value with their three optimisers, in the shape
-    ``mbold.learning.train.fit`` drives (``update``, ``checkpoint``, ``restore``)."""
+    ``mbold.learning.train.loop`` drives (``update``, ``checkpoint``, ``restore``)."""
 
     def __init__(self, cfg: DreamerConfig | None = None, device=None):
         self.cfg = cfg or DreamerConfig()
@@ -321,7 +321,7 @@ class Dreamer:
     def _update(self, batch: dict) -> dict:
         b = self.tensors(batch)
         self.net.train()
-        with train.autocast(self.cfg.precision, self.device):
+        with compute.autocast(self.cfg.precision, self.device):
             loss, info, post = self.model_loss(b)
         info["model/grad_norm"] = self._step("model", loss)
         actor_loss, (imag, rows, returns, weight), more = self.behaviour(post, b["goal"])

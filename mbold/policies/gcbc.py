@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold.learning import nets, train
+from mbold.learning import compute, nets, train
 from mbold.core import settings
 from mbold.data.goals import uniform_pairs
 
@@ -31,11 +31,11 @@ class GCBCConfig:
     iterations: int = 3_125_000  # B.3: 1,000 epochs
     log_every: int = 50  # updates per CSV row
     checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "float32"  # the loss's forward pass (mbold.learning.train.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
+    precision: str = "float32"  # the loss's forward pass (mbold.learning.compute.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
 
     def __post_init__(self):
         settings.check(self, at_least_1=("batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), choices={"precision": train.PRECISIONS})
+                       positive=("lr",), choices={"precision": compute.PRECISIONS})
 
 
 class GCBC(train.Learner):

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from mbold.core import context, settings
-from mbold.learning import train
+from mbold.learning import compute, train
 from mbold.learning.sb3 import SB3Learner
 from mbold.distances import vae
 from mbold.envs import make
@@ -200,8 +200,8 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     learner, log = train.train(lambda dev: SB3Learner(_sac(cfg, LatentGoalEnv(task, vae), seed, dev), cfg.env_steps,
                                                       chunk),
                                lambda rng: None, cfg, dataset, seed, "policies", "rig", "RIG",
-                               key={"vae": asdict(vae.cfg), "vae_precision": train.resolve(vae.cfg.precision,
-                                                                                          train.device())},
+                               key={"vae": asdict(vae.cfg), "vae_precision": compute.resolve(vae.cfg.precision,
+                                                                                          compute.device())},
                                evaluate=test, evaluate_every=cfg.eval_every // chunk, code=__name__,
                                schedule=(-(-cfg.env_steps // chunk), cfg.eval_every // chunk,
                                          cfg.checkpoint_every // chunk))

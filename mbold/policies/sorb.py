@@ -32,6 +32,8 @@ cloning (B.3) instead, and so does this module: a = pi_GCBC(s, target image).
 """
 from __future__ import annotations
 
+import io
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -196,7 +198,6 @@ def build_graph(q: DistributionalQ, dataset, cfg: SoRBConfig, run_key: dict) -> 
     """The graph of ``cfg.graph_size`` train frames drawn with ``cfg.graph_seed``; the
     pairwise distances are cached beside their key (the critic's ``run_key``).
     Returns the graph and {"seconds": time to compute the distances (0 if cached)}."""
-    import time
 
     rng = np.random.default_rng(np.random.SeedSequence([cfg.graph_seed, 11]))
     train = dataset.split("train")
@@ -220,7 +221,6 @@ def build_graph(q: DistributionalQ, dataset, cfg: SoRBConfig, run_key: dict) -> 
 
 
 def _npy_bytes(a: np.ndarray) -> bytes:
-    import io
 
     buf = io.BytesIO()
     np.save(buf, a)

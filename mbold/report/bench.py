@@ -1,8 +1,10 @@
 """Helpers shared by the scripts in ``benchmarks/``: timing and the JSON they write."""
 from __future__ import annotations
 
+import json
 import os
 import platform
+import subprocess
 import time
 
 from mbold.analysis import stats
@@ -49,8 +51,6 @@ def peak_gflops(dtype=None, repeats: int = 5, n: int = 2048) -> float:
 def launch(cmd: list[str], n: int = 1, what: str = "worker") -> list:
     """Run ``n`` copies of ``cmd`` at once (a benchmark's worker processes); each
     prints its result as JSON on its last line."""
-    import json
-    import subprocess
 
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
     out = [p.communicate()[0] for p in procs]

@@ -40,19 +40,19 @@ class NotCached(RuntimeError):
 
 @contextlib.contextmanager
 def _cached_only(command: str):
-    """Within: a model that ``mbold.learning.train.fit`` would have to train raises NotCached."""
-    fit = train.fit
+    """Within: a model that ``mbold.learning.train.loop`` would have to train raises NotCached."""
+    fit = train.loop
 
     def only_cached(learner, batches, iterations, run_dir, *args, **kwargs):
         if not (Path(run_dir) / "model.pt").exists():
             raise NotCached(f"no trained model in {run_dir}; make it with: {command}")
         return fit(learner, batches, iterations, run_dir, *args, **kwargs)
 
-    train.fit = only_cached
+    train.loop = only_cached
     try:
         yield
     finally:
-        train.fit = fit
+        train.loop = fit
 
 
 @dataclass

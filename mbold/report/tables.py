@@ -11,6 +11,7 @@ a record for a task is missing there (NaN), never 0.
 """
 from __future__ import annotations
 
+import re
 from collections import Counter
 
 import numpy as np
@@ -18,6 +19,7 @@ import pandas as pd
 
 from mbold.analysis import stats
 from mbold.analysis.compare import mbold_run
+from mbold.core.tasks import TASKS
 from mbold.study import budget, presets
 from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
@@ -83,7 +85,7 @@ def _interval(rows: pd.DataFrame) -> tuple[float, float]:
     return r["low"], r["high"]
 
 
-def success_table(df: pd.DataFrame, tasks=("reach", "push", "door")) -> pd.DataFrame:
+def success_table(df: pd.DataFrame, tasks=TASKS) -> pd.DataFrame:
     """Per method (rows) and task: the mean over seeds of the success rate, its 95%
     interval over every seed's goals (``low``, ``high``), the std over seeds (NaN for
     one seed), the number of seeds and of goals per seed (columns ``(task, stat)``)."""
@@ -113,7 +115,7 @@ def cell(mean: float, low: float, high: float, std: float, seeds, goals) -> str:
     return f"{mean:.2f}{spread} [{low:.2f}, {high:.2f}] ({int(seeds)} x {int(goals)})"
 
 
-def front_markdown(records: list[dict], tasks=("reach", "push", "door")) -> str:
+def front_markdown(records: list[dict], tasks=TASKS) -> str:
     """The README's result table: the main methods and references on each task's
     common goals (``markdown`` of their ``success_table``)."""
     df = on_common_goals(outcomes(records))
@@ -181,7 +183,7 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
     if not rows:
         return pd.DataFrame()
     df = pd.DataFrame(rows)
-    t = success_table(df, [c for c in ("reach", "push", "door") if c in set(df["task"])])
+    t = success_table(df, [c for c in TASKS if c in set(df["task"])])
     return t.reindex([x for x in LADDER if x in t.index])
 
 
@@ -239,8 +241,7 @@ def wall_times(records: list[dict], order=None) -> pd.DataFrame:
     if not rows:
         return pd.DataFrame()
     t = pd.DataFrame(rows).pivot_table(index="notebook", columns="task", values="minutes", aggfunc="sum")
-    cols = [c for c in ("reach", "push", "door") if c in t.columns] + [c for c in t.columns
-                                                                     if c not in ("reach", "push", "door")]
+    cols = [c for c in TASKS if c in t.columns] + [c for c in t.columns if c not in TASKS]
     t = t[cols]
     if order:
         t = t.loc[[n for n in order if n in t.index] + [n for n in t.index if n not in order]]
@@ -272,7 +273,6 @@ def run_times(log: dict, records: list[dict], order=None) -> pd.DataFrame:
     part on the record's own machine, the stopped parts on ``UNNAMED``). Only the runs
     of ``records`` count, each by its last finish; a run stopped and not finished
     since is a row of its own (``unfinished``). Notebooks in ``order`` when given."""
-    import re
 
     kept = {f"{r['notebook']}-{r['task']}-s{r['seed']}" if r.get("task") else r["notebook"]: r for r in records}
     parts, finished = {}, {}
@@ -284,7 +284,7 @@ def run_times(log: dict, records: list[dict], order=None) -> pd.DataFrame:
             rec = kept.get(stem, {})
             where = inv.get("machine") or (budget.machine_kind(rec["machine"]) if "machine" in rec else UNNAMED)
             finished[stem] = parts.pop(stem, []) + [(where, seconds, threads)]  # a later finish remade the record
-    rows = [{"notebook": re.sub(r"-(reach|push|door)-s\d+$", "", stem), "machine": where, "stem": stem,
+    rows = [{"notebook": re.sub(rf"-({'|'.join(TASKS)})-s\d+$", "", stem), "machine": where, "stem": stem,
              "hours": seconds / 3600, "core-hours": seconds * threads / 3600, "state": state}
             for state, runs in (("finished", {s: p for s, p in finished.items() if s in kept}), ("unfinished", parts))
             for stem, done in runs.items() for where, seconds, threads in done]
@@ -394,7 +394,7 @@ def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, 
     return xs, ys
 
 
-def versus(df: pd.DataFrame, a: str, others, tasks=("reach", "push", "door")) -> pd.DataFrame:
+def versus(df: pd.DataFrame, a: str, others, tasks=TASKS) -> pd.DataFrame:
     """``a`` against each method of ``others`` on each task: the ``claim`` "a beats
     it", paired on the goals and seeds both ran; one row per (task, method) both have."""
     rows = [{"task": task, "method": b, **c} for task in tasks for b in others if b != a

@@ -10,15 +10,22 @@ The estimates, and what they rest on:
   ``dataset.disk_needed``: the shards still to write
   and the joined arrays, at their peak, of ``dataset.episode_bytes`` each); the other
   artifacts (checkpoints, test goals, figures) are megabytes and are not counted;
-- memory: a collection's workers each hold a shard twice (its episodes and their
-  stacked arrays); every other run may build the k-NN table of negative goals over
-  its dataset (``goals.KnnIndex``: 16 int64 neighbours per train frame, built by
-  concatenation, and its float32 queries); the largest ``jobs`` of these run at once;
+- memory: the peak resident memory the run's earlier record measured
+  (``resources.peak_host_mb``), else what its parts hold: a collection's workers
+  each hold a shard twice (its episodes and their stacked arrays); every other run
+  may build the k-NN table of negative goals over its dataset (``goals.KnnIndex``: 16
+  int64 neighbours per train frame, built by concatenation, and its float32
+  queries); the largest ``jobs`` of these run at once;
 - time: a run's earlier record (this results folder's, else the checkout's; else of
   another seed of its notebook and task) scaled to the run's own sizes (``Scale``:
   the one cost model, which the tables' projection of the paper preset uses too),
   else, for a collection, its frames at the rate the task's last collection recorded
-  per worker; a run with neither is counted as unknown.
+  per worker; a run with neither is counted as unknown. A record of a run that was
+  stopped and resumed keeps its last part's wall time; its evaluation's seconds count
+  every goal, so a run's whole time is at least its learners' and its goals' together.
+  A run stopped part way (its finished goals kept in ``progress/``) is counted without
+  its learners (they were trained before its first goal) and less the seconds its
+  kept goals took.
 """
 from __future__ import annotations
 
@@ -32,6 +39,7 @@ from mbold.data import dataset
 from mbold.study import presets
 from mbold.study.manifest import NOTEBOOK
 from mbold.study.presets import StudyError
+from mbold.study.records import kept_goals, progress_dir
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
 KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
@@ -54,6 +62,7 @@ class Estimate:
     expected: dict = field(default_factory=dict)  # stem -> seconds, or None where not known
     datasets: dict = field(default_factory=dict)  # a3 stem -> (the file setting its size, episodes, bytes)
     measured: dict = field(default_factory=dict)  # stem -> (the CPU, the threads) of the record its time is from
+    collections: dict = field(default_factory=dict)  # stem -> (task, episodes, bytes, workers, seconds or None): what it collects first
 
     def per_notebook(self) -> list[str]:
         """Per notebook, the runs to do, their hours one after the other and their
@@ -73,6 +82,13 @@ class Estimate:
         return [f"  {nb}: {r['runs']} runs, {r['s'] / 3600:.1f} h, {r['core_s'] / 3600:.1f} core-hours"
                 + (f" ({r['unknown']} not known yet)" if r["unknown"] else "")
                 + (f", measured on {'; '.join(sorted(r['on']))}" if r["on"] else "") for nb, r in rows.items()]
+
+    def collecting(self) -> list[str]:
+        """Per dataset this machine's cache lacks: the run that collects it first, its size and time."""
+        return [f"  {stem} collects the {task} dataset first: {episodes:,} episodes, {cache.size(need)}, "
+                + (f"about {took / 60:.0f} min on {workers} worker{'s' * (workers != 1)}" if took is not None
+                   else "its time not known yet")
+                for stem, (task, episodes, need, workers, took) in self.collections.items()]
 
     def line(self) -> str:
         text = (f"estimate: {cache.size(self.disk)} to write to the cache, {cache.size(self.memory)} of memory at once, "
@@ -103,8 +119,12 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     missing = missing_datasets(todo)
     for run in todo:
         cfg = collect_config(run.params.get("study", {}), run.task)
-        seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured)
-        folder, held = missing.get(run.stem), [0]  # the run's memory: its collection's, then its k-NN table's
+        learners = {}
+        seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured, learners)
+        spent = kept_seconds(study.records.results / run.preset, run.stem)
+        if seconds is not None and spent:  # resumed after its learners, with some goals played
+            seconds = max(0.0, seconds - learners.get(run.stem, 0.0) - spent)
+        folder, held = missing.get(run.stem), [peak_bytes(study, run)]  # what it measured, its collection's, its k-NN table's
         if folder is not None and folder not in collected:  # the first run of the task collects it (plan order)
             collected.add(folder)
             episodes = cfg.episodes
@@ -114,11 +134,12 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
             est.disk += need
             est.datasets[run.stem] = (run.params_file.with_name("study.yaml"), episodes, need)
             held.append(workers * 2 * min(cfg.shard_size, episodes) * dataset.episode_bytes(run.task))
-            rate = _collect_rate(study, replace(run, notebook="a3_environments"))
+            rate, took = _collect_rate(study, replace(run, notebook="a3_environments")), None
             if rate:  # the collection's time, whatever an earlier run of another size took
                 took = episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers)
                 # a3's own time is its collection's; another run collects before its own work
                 seconds = took if run.notebook == "a3_environments" else (None if seconds is None else seconds + took)
+            est.collections[run.stem] = (run.task, episodes, need, workers, took)
         if cfg is not None and run.notebook != "a3_environments":
             held.append(int(TRAIN_SHARE * cfg.episodes * (dataset.EPISODE_STEPS + 1) * KNN_BYTES_PER_FRAME))
         memory.append(max(held))
@@ -131,13 +152,31 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     return est
 
 
-def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: dict | None = None) -> float | None:
+def kept_seconds(results: Path, stem: str) -> float:
+    """The seconds the goals a stopped run kept (its ``progress/``) took to play."""
+    return float(sum(e.get("episode_seconds") or 0.0 for entries in kept_goals(progress_dir(results, stem)).values()
+                     for e in entries))
+
+
+def peak_bytes(study, run) -> int:
+    """The peak resident memory of the run's earlier record (``records.earlier``), in bytes; 0 without one."""
+    for rec in study.records.earlier(run, any_seed=True):
+        if rec.get("notebook") == run.notebook and rec.get("preset", run.preset) == run.preset:
+            peak = ((rec.get("resources") or {}).get("peak_host_mb"))
+            if isinstance(peak, (int, float)):
+                return int(peak * 2**20)
+    return 0
+
+
+def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: dict | None = None,
+                     learners: dict | None = None) -> float | None:
     """The run's time from its first record found of this preset (``records.earlier``:
     its own, else another seed's), scaled to the run's sizes (``Scale``: the preset's
     goals may have changed since); a learner shared by the
     seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
     without what scaling reads gives its wall time as it was; None without a record.
-    ``measured`` gets the CPU and the threads of the record used, by the run's stem."""
+    ``measured`` gets the CPU and the threads of the record used, by the run's stem,
+    ``learners`` the seconds of the learners it trains."""
     for rec in study.records.earlier(run, any_seed=True):
         if (rec.get("notebook") != run.notebook or rec.get("preset", run.preset) != run.preset
                 or not isinstance(rec.get("wall_seconds"), (int, float))):
@@ -152,6 +191,8 @@ def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: d
             return float(rec["wall_seconds"])
         once = (run.notebook, run.task) not in shared_by_seeds
         shared_by_seeds.add((run.notebook, run.task))
+        if learners is not None:
+            learners[run.stem] = cost.trained + (cost.per_task if once else 0.0)
         return cost.per_run + (cost.per_task if once else 0.0)
     return None
 
@@ -222,6 +263,7 @@ class Cost:
     per_run: float
     per_task: float
     learners: list
+    trained: float = 0.0  # of ``per_run``, the learners' seconds
 
 
 class Scale:
@@ -246,7 +288,8 @@ class Scale:
     def cost(self, r: dict) -> Cost:
         learners, per_run, per_task = self.learners(r)
         trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
-        return Cost(per_run + self.rest(r, max(r["wall_seconds"] - trained, 0.0)), per_task, learners)
+        whole = max(r["wall_seconds"], trained + evaluation_seconds(r))  # a resumed run's record keeps its last part
+        return Cost(per_run + self.rest(r, max(whole - trained, 0.0)), per_task, learners, trained=per_run)
 
     def own(self, r: dict) -> dict:
         """The shared settings a record's run read (its ``params``), the others as its

@@ -11,12 +11,14 @@ kernel, ``mbold.core.context``) that stops at it raises ``Stopped``.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import os
 import shutil
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 from mbold.core import cache
@@ -30,11 +32,12 @@ class Stopped(StudyError):
 
 
 def execute(records: Records, run: Run, progress: bool = True, upstream: list[Run] = (),
-            deadline: float | None = None) -> dict:
+            deadline: float | None = None, force: bool = False) -> dict:
     """Run one notebook into ``records``' results folder; its record lands only if it
     finishes (the previous one stays until then). ``upstream``: the runs it depends
     on, whose fingerprints the record keeps; ``deadline`` (``time.time()`` seconds):
-    when the run stops starting goals and training (``Stopped``)."""
+    when the run stops starting goals and training (``Stopped``). ``force``: the run trains
+    again every kept model that no other run's record lists (``vouched``), rather than read it."""
     from mbold.study.machine import machine  # torch and MuJoCo load only for a run, not for `plan`
 
     nb_path, final_path = records.paths(run)
@@ -52,14 +55,16 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     here = machine()
     resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen})
     start = time.time()
-    record, bad = _until(deadline, run, records, lambda: _papermill(run.notebook, source_text, params, nb_path,
-                                                                    rec_path, records, progress))
+    remake = json.dumps(vouched(records.results / run.preset, run.stem)) if force else None
+    with environment(MBOLD_REMAKE=remake):
+        record, bad = _until(deadline, run, records, lambda: _papermill(run.notebook, source_text, params, nb_path,
+                                                                        rec_path, records, progress))
     if record is None:
         raise RuntimeError(f"{run.stem}: the notebook ran but wrote no record to {rec_path}")
     if bad:
         kept = rec_path.with_name(f".{final_path.stem}.nan.json")
         rec_path.replace(kept)
-        raise StudyError(f"{run.stem}: the record has NaN at {', '.join(bad[:5])}"
+        raise StudyError(f"{run.stem}: the record has NaN or an infinity at {', '.join(bad[:5])}"
                          + (f" and {len(bad) - 5} more places" if len(bad) > 5 else "")
                          + f"; not recorded (kept as {kept}, the executed notebook as "
                            f"{nb_path.with_suffix('.failed.ipynb')}), the previous record stays")
@@ -123,7 +128,6 @@ def _papermill(name: str, source_text: str, params: dict, nb_path: Path, rec_pat
 def played_on(folder: Path) -> dict:
     """How many kept goals of a run's evaluations (its progress ``folder``) each
     machine played, by the machine and compute path its rows name."""
-    from collections import Counter
 
     seen = Counter(played_by(e) for entries in kept_goals(folder).values() for e in entries)
     return dict(sorted(seen.items()))
@@ -132,7 +136,7 @@ def played_on(folder: Path) -> dict:
 def _until(deadline: float | None, run: Run, records: Records, papermill):
     """``papermill()`` with ``deadline`` given to its kernel (``_deadline``); a notebook
     stopped by it (``context.OutOfTime``) is ``Stopped``, saying what it kept, its
-    executed notebook not kept as failed."""
+    executed notebook kept beside its progress (``stopped.ipynb``), not as failed."""
     start = time.time()
     try:
         with _deadline(deadline):
@@ -140,7 +144,12 @@ def _until(deadline: float | None, run: Run, records: Records, papermill):
     except Exception as e:
         if getattr(e, "ename", None) != "OutOfTime":  # papermill's error names the notebook's exception
             raise
-        records.paths(run)[0].with_suffix(".failed.ipynb").unlink(missing_ok=True)
+        failed = records.paths(run)[0].with_suffix(".failed.ipynb")
+        if failed.exists():
+            folder = progress_dir(records.results / run.preset, run.stem)
+            inside(folder)
+            folder.mkdir(parents=True, exist_ok=True)
+            failed.replace(folder / "stopped.ipynb")
         kept = records.kept(run)
         raise Stopped(f"{run.stem}: stopped at the deadline after {(time.time() - start) / 60:.0f} min "
                       f"({e.evalue})" + (f"; kept {kept}" if kept else "")) from None
@@ -171,6 +180,16 @@ def _set(values: dict) -> None:
             os.environ[k] = v
 
 
+def vouched(results: Path, stem: str) -> list[str]:
+    """The SHA-256 of the models that the records in ``results`` other than ``stem``'s list."""
+    found = set()
+    for path in sorted((results / "records").glob("*.json")):
+        record = read_json(path)
+        if isinstance(record, dict) and path.stem != stem:
+            found |= {m.get("sha256") for m in record.get("models") or [] if isinstance(m, dict)}
+    return sorted(found - {None})
+
+
 def resumable(folder: Path, key: dict) -> None:
     """``folder`` (a run's progress) made ready for a run identified by ``key``: kept
     when it holds the progress of the same key, emptied otherwise."""
@@ -196,8 +215,8 @@ def inside(folder: Path) -> None:
 
 
 def not_finite(value, path: str = "") -> list[str]:
-    """Where a record (nested dicts and lists) holds NaN, as ``key.key[i]`` paths."""
-    if isinstance(value, float) and math.isnan(value):
+    """Where a record (nested dicts and lists) holds NaN or an infinity, as ``key.key[i]`` paths."""
+    if isinstance(value, float) and not math.isfinite(value):
         return [path or "(the record)"]
     if isinstance(value, dict):
         return [p for k, v in value.items() for p in not_finite(v, f"{path}.{k}" if path else str(k))]

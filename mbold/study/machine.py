@@ -53,21 +53,21 @@ def cpu_model() -> str:
 def machine() -> dict:
     """What computes a run here: the CPU and its core count, the threads torch uses,
     ATen's CPU capability, whether the CPU has native bfloat16, the precision that
-    ``precision="auto"`` resolves to (``mbold.learning.train.resolve``; it is also what the
+    ``precision="auto"`` resolves to (``mbold.learning.compute.resolve``; it is also what the
     planner imagines in), the device ``"auto"`` picks, the ``MBOLD_FLOAT32_AVX2``
     switch, and the versions of Python, torch, MuJoCo and NumPy."""
     import mujoco
     import numpy
     import torch
 
-    from mbold.learning import train  # torch loads only when a machine is asked for
+    from mbold.learning import compute  # torch loads only when a machine is asked for
 
-    dev = train.device("auto")
+    dev = compute.device("auto")
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
             "aten_capability": torch.backends.cpu.get_cpu_capability(),
-            "native_bfloat16": train.native_cpu_bfloat16(),
+            "native_bfloat16": compute.native_cpu_bfloat16(),
             "float32_avx2": mbold.FLOAT32_AVX2, "device": torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu",
-            "auto_precision": train.resolve("auto", dev), "python": platform.python_version(),
+            "auto_precision": compute.resolve("auto", dev), "python": platform.python_version(),
             "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
 
 

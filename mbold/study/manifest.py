@@ -27,31 +27,52 @@ MAIN, REFERENCE, ABLATION, DIAGNOSTIC = "main", "reference", "ablation", "diagno
 class Evaluation:
     """What a notebook measures and shows beside its method's settings (its
     ``evaluation`` mapping): each notebook reads the fields its declaration names
-    (``Notebook.evaluation``); the science's functions take the values, not this."""
+    (``Notebook.evaluation``); the science's functions take the values, not this.
+    A notebook that measures more declares its own subclass in its ``settings``
+    (``"evaluation": "module:Class"``)."""
 
     eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
     n_gifs: int = 3  # episode GIFs
-    workers: int = 0  # a3: collection processes (0: one per core)
-    video_eval_windows: int = 128  # a2: validation windows for the video model's PSNR and SSIM
-    replan_ablation: bool = True  # a2: also plan every 13 steps (A.2's ablation)
-    replan_goals: int | None = None  # a2: goals the replanning ablation plans on (None: the study's eval_goals)
-    ladder_goals: int = 20  # a2: goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
-    ranking_starts: int = 8  # a2: validation start states where the model's ranking of CEM's samples meets the simulator's
-    diagnostic_seeds: tuple | None = None  # a2: the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
-    curve_every: int = 50  # b2: updates between learning-curve evaluations (a multiple of the log's)
-    curve_goals: int = 20  # b2: test goals each learning-curve evaluation acts on
-    hand_reward: bool = True  # b2: on reaching, also B.2's end-effector distance reward
+    workers: int = 0  # collection processes where a run collects its dataset (0: one per core)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("eval_pairs", "video_eval_windows", "curve_every", "curve_goals",
-                                         "replan_goals"),
-                       at_least_0=("n_gifs", "workers", "ladder_goals", "ranking_starts"))
+        settings.check(self, at_least_1=("eval_pairs",), at_least_0=("n_gifs", "workers"))
+
+
+@dataclass
+class PlanningEvaluation(Evaluation):
+    """The a2 notebook's: the video model's metrics, the replanning ablation, the ladder."""
+
+    video_eval_windows: int = 128  # validation windows for the video model's PSNR and SSIM
+    replan_ablation: bool = True  # also plan every 13 steps (A.2's ablation)
+    replan_goals: int | None = None  # goals the replanning ablation plans on (None: the study's eval_goals)
+    ladder_goals: int = 20  # goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
+    ranking_starts: int = 8  # validation start states where the model's ranking of CEM's samples meets the simulator's
+    diagnostic_seeds: tuple | None = None  # the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
+
+    def __post_init__(self):
+        super().__post_init__()
+        settings.check(self, at_least_1=("video_eval_windows", "replan_goals"), at_least_0=("ladder_goals", "ranking_starts"))
         if any(type(s) is not int for s in self.diagnostic_seeds or ()):
-            raise ValueError(f"Evaluation.diagnostic_seeds must be a list of integer seeds, got {self.diagnostic_seeds!r}")
+            raise ValueError(f"{type(self).__name__}.diagnostic_seeds must be a list of integer seeds, "
+                             f"got {self.diagnostic_seeds!r}")
 
     def diagnoses(self, seed: int) -> bool:
-        """Whether the run of ``seed`` also runs a2's diagnostics (``diagnostic_seeds``)."""
+        """Whether the run of ``seed`` also runs the diagnostics (``diagnostic_seeds``)."""
         return self.diagnostic_seeds is None or seed in self.diagnostic_seeds
+
+
+@dataclass
+class CurveEvaluation(Evaluation):
+    """The b2 notebook's: Dreamer's learning curve on the test goals and B.2's hand reward."""
+
+    curve_every: int = 50  # updates between learning-curve evaluations (a multiple of the log's)
+    curve_goals: int = 20  # test goals each learning-curve evaluation acts on
+    hand_reward: bool = True  # on reaching, also B.2's end-effector distance reward
+
+    def __post_init__(self):
+        super().__post_init__()
+        settings.check(self, at_least_1=("curve_every", "curve_goals"))
 
 
 @dataclass(frozen=True)
@@ -61,7 +82,8 @@ class Notebook:
     - ``reads``: the notebooks whose records or artifacts it reads (a run waits for
       these alone, and is stale when one of them is);
     - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
-    - ``evaluation``: the fields of ``Evaluation`` it reads;
+    - ``evaluation``: the fields of its evaluation's config it reads (``Evaluation``, or the
+      subclass its ``settings`` name under ``"evaluation"``);
     - ``shared``: the settings of the preset's ``study.yaml`` it reads;
     - ``outcomes``: method (the tables' label) -> (where its outcome lies in the
       record, its group); a path is dot-separated keys of the record
@@ -91,7 +113,8 @@ class Notebook:
 
     def configs(self) -> dict:
         """Each of the notebook's own settings and the config dataclass it maps onto."""
-        return {**self.settings, **({"evaluation": "mbold.study.manifest:Evaluation"} if self.evaluation else {})}
+        default = {"evaluation": "mbold.study.manifest:Evaluation"} if self.evaluation else {}
+        return {**self.settings, **{k: v for k, v in default.items() if k not in self.settings}}
 
     def groups(self) -> list:
         """The mappings its parameters cell takes: ``study`` (the shared settings it reads)

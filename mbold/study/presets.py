@@ -266,11 +266,35 @@ class Presets:
         return out
 
 
+class _Strict(yaml.SafeLoader):
+    """YAML as a params file may say it: a key once per mapping, no anchors and aliases
+    (an alias repeats what a file of settings should say where it is meant, and nested
+    aliases expand a short file into gigabytes)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise yaml.MarkedYAMLError(None, None, "an alias (*name): params files take no anchors or aliases; "
+                                                   "write the value where it is meant", mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.MarkedYAMLError("in a mapping", node.start_mark,
+                                           f"the key {key!r} a second time (first at line {seen[key] + 1})",
+                                           key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
 def _yaml(path: Path) -> dict:
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
+        raw = yaml.load(path.read_text(), Loader=_Strict) or {}
     except yaml.YAMLError as e:
-        raise StudyError(f"{path}: not valid YAML: {e}") from e
+        raise StudyError(f"{path}: not valid YAML: {str(e)[:600]}") from e
     if not isinstance(raw, dict):
         raise StudyError(f"{path}: expected a mapping of keys to values")
     return raw

@@ -102,6 +102,28 @@ class Records:
 
 
 
+VERIFIED = "verified.json"  # in results/<preset>/: what `verify` found, by run (mbold.study.verify)
+
+
+def verified(results: Path) -> dict:
+    """The verify report of a preset's ``results`` folder (``VERIFIED``), by run; {} without one."""
+    found = read_json(Path(results) / VERIFIED)
+    return found.get("runs", {}) if isinstance(found, dict) else {}
+
+
+def unverified(results: Path, stems: list[str]) -> list[str]:
+    """Of the runs ``stems`` with a record in ``results``, those the verify report does not
+    vouch for: never verified, verified as a record other than today's, or found to differ."""
+    seen, out = verified(results), []
+    for name in stems:
+        rec = read_json(Path(results) / "records" / f"{name}.json")
+        if isinstance(rec, dict):
+            entry = seen.get(name) or {}
+            if entry.get("seal") != rec.get("seal") or not entry.get("ok"):
+                out.append(name)
+    return out
+
+
 def fingerprints(record: dict) -> set:
     """The fingerprints a record answers to: its own and, where it was requalified
     (``mbold.study.requalify``), those of the code it was first made with."""
@@ -192,8 +214,15 @@ def read_records(results_dir, notebook: str | None = None) -> list[dict]:
 
 def _checked(path: Path) -> dict:
     """The record at ``path``; an error naming it when it was changed after its run
-    wrote it (its seal no longer matches: ``mbold.study.provenance``)."""
-    record = json.loads(path.read_text())
+    wrote it (its seal no longer matches: ``mbold.study.provenance``), or when it is
+    not a record (not JSON, not a mapping)."""
+    try:
+        record = json.loads(path.read_text())
+    except ValueError as e:
+        raise ValueError(f"{path}: not a record ({e}); a file in records/ is a run's record: move it out, or "
+                         f"run again the run it was (python -m mbold plan names it)") from e
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a record (a {type(record).__name__}, not a mapping); move it out of records/")
     if provenance.sealed(record) is False:
         raise ValueError(f"{path}: the record was changed after its run wrote it (its seal does not match); "
                          f"run it again (python -m mbold plan names it)")

@@ -33,7 +33,10 @@ with the same results, goes on.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
+import logging
+import re
 import sys
 import tempfile
 import time
@@ -45,7 +48,7 @@ from mbold.study import budget, scheduler as dask_runs
 from mbold.study.scheduler import NoCluster
 from mbold.study.execution import Stopped, execute
 from mbold.study.presets import NOTEBOOK, NOTEBOOKS, Presets, Run, StudyError
-from mbold.study.records import Records, RunnerLog
+from mbold.study.records import VERIFIED, Records, RunnerLog, unverified
 
 ROOT = Path(__file__).resolve().parents[2]
 STATUS_EVERY = 600  # seconds between the parallel runner's lines on what is running
@@ -133,7 +136,7 @@ class Study:
         est = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
         reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
-        task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline)
+        task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline, force)
         log = InvocationLog(self.results / preset / "runner.json", jobs, local=scheduler is None)
         try:
             done = dask_runs.run_graph(todo, ups, task, jobs, est.expected, log, scheduler, STATUS_EVERY,
@@ -176,7 +179,6 @@ class Study:
     def locks(self, preset: str):
         """The results folder's and the cache's locks, held for a whole invocation; a
         second runner says which one it waits for, and waits."""
-        import contextlib
 
         from filelock import FileLock, Timeout
 
@@ -193,17 +195,18 @@ class Study:
         return stack
 
 
-def _execute(root: Path, results: Path, progress: bool, reads: dict, deadline: float | None, run: Run) -> dict:
-    """A Dask worker's task: one run, its output streamed when ``progress``; a run
-    stopped at the ``deadline`` returns ``{"stopped": why}``."""
+def _execute(root: Path, results: Path, progress: bool, reads: dict, deadline: float | None, force: bool,
+             run: Run) -> dict:
+    """A Dask worker's task: one run, its output streamed when ``progress`` (``force``: its
+    models made again, ``execution.execute``); a run stopped at the ``deadline`` returns
+    ``{"stopped": why}``."""
     if progress:
-        import logging
 
         logging.basicConfig(level=logging.INFO, format="%(message)s")
         for noisy in ("traitlets", "asyncio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.ERROR)
     try:
-        return execute(Records(results, root), run, progress, reads[run.stem], deadline)
+        return execute(Records(results, root), run, progress, reads[run.stem], deadline, force)
     except Stopped as e:
         return {"stopped": str(e)}
 
@@ -231,7 +234,6 @@ class InvocationLog(RunnerLog):
 
 def duration(text: str) -> float:
     """Seconds of a duration such as ``2h20m``, ``90m``, ``1h``, ``45s`` or ``3600``."""
-    import re
 
     m = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*", text)
     if not text.strip() or m is None or not any(m.groups()):
@@ -263,6 +265,15 @@ def plan(study: Study, preset: str) -> int:
     if todo:
         est = budget.estimate(study, todo, jobs=1)
         print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
+        if est.collections:
+            print(f"this machine's cache ({cache.root()}) lacks {len(est.collections)} dataset(s):",
+                  *est.collecting(), sep="\n")
+    recorded = [r.stem for r in runs if r.task is not None and not state[r.stem]]
+    never = unverified(study.results / preset, recorded)
+    if never:
+        print(f"{len(never)} of the {len(recorded)} records up to date are not vouched for by this checkout's "
+              f"verify report ({study.results / preset / VERIFIED}: never replayed, replayed as another record, or "
+              f"found to differ): python -m mbold verify --preset {preset}")
     return 0
 
 
@@ -316,7 +327,6 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    import logging
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for noisy in ("traitlets", "asyncio", "distributed", "tornado", "bokeh",

@@ -16,8 +16,11 @@ overrides the preset's settings it names::
 from __future__ import annotations
 
 import functools
+import json
 import logging
 import os
+import resource
+import sys
 import weakref
 from pathlib import Path
 
@@ -27,7 +30,7 @@ from mbold.data.dataset import collect
 from mbold.data.testgoals import load_or_make
 from mbold.distances import diagnostics
 from mbold.evaluate import summarise
-from mbold.learning import train
+from mbold.learning import store, train
 from mbold.planning import video
 from mbold.planning.cem import CEMConfig, run_on_goals
 from mbold.study import machine, presets, records
@@ -51,7 +54,7 @@ class Session:
         self.models_dir = f"{self.results_dir}/models" if record_path else None
         self._context = context.enter(device=self.device, models=self.models_dir, deadline=deadline(),
                                       machine=machine.label(machine.machine()) if record_path else None,
-                                      replay=replaying())
+                                      replay=replaying(), remake=remaking())
         self.eval_goals = study.get("eval_goals")
         self.figs = records.Figures(self.results_dir, self.stem)
         self.upstream: dict[str, dict] = {}  # the records read, by notebook
@@ -225,10 +228,10 @@ class LearnerCosts(Reports):
 
 class ModelsKept(Reports):
     """While open, each model kept in or read from the run's models folder
-    (``train.keep``, ``train.read_kept``), in ``models``."""
+    (``mbold.learning.store``), in ``models``."""
 
     def __init__(self):
-        super().__init__(train.MODELS, "model")
+        super().__init__(store.MODELS, "model")
         self.models = self.seen
 
 
@@ -253,17 +256,22 @@ def deadline() -> float | None:
 def replaying() -> dict | None:
     """The requalification's replay the runner asks for in ``MBOLD_REPLAY`` (JSON, the run
     context's ``replay``: ``mbold.study.requalify``), or None."""
-    import json
 
     value = os.environ.get("MBOLD_REPLAY")
     return json.loads(value) if value else None
 
 
+def remaking() -> tuple | None:
+    """The models a forced run reads as kept, as the runner says in ``MBOLD_REMAKE`` (JSON,
+    their SHA-256: the run context's ``remake``), or None."""
+
+    value = os.environ.get("MBOLD_REMAKE")
+    return tuple(json.loads(value)) if value else None
+
+
 def resources(learners: list[dict]) -> dict:
     """The ``learners``' costs, the process's peak resident memory (MB) and, with CUDA,
     its peak allocated device memory (MB)."""
-    import resource
-    import sys
 
     import torch
 

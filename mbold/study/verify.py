@@ -14,9 +14,21 @@ read (its seal broken, a model it lists missing or another) or whose replay fail
 named (``skip``); the command's exit status is 1 for any difference or skip. The datasets
 are collected where the cache has none. Each task's runs can be replayed by a process of
 its own, beside the others.
+
+What each run's replay found is kept in ``results/<preset>/verified.json`` (``records.VERIFIED``), by
+run: the seal of the record replayed, the commit and machine, when, how many goals, and
+each line said; ``plan`` names the records this report does not vouch for (never
+verified, or verified as another record). The seals are digests, not signatures: they
+catch a record or a kept goal changed by accident, not one recomputed by whoever changed
+it; the replay is what checks the numbers.
 """
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
+from mbold.core import cache
+from mbold.study import provenance
 from mbold.study import records as records_
 from mbold.study.machine import label, machine
 from mbold.study.presets import StudyError
@@ -53,7 +65,18 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=
         for r in mine:
             out(r.line() + stale)
         done += mine
+        _report(study, preset, run.stem, mine, goals)
     return done
+
+
+def _report(study, preset: str, stem: str, replayed: list[Replayed], goals: int) -> None:
+    results = study.results / preset
+    rec = records_.read_json(results / "records" / f"{stem}.json") or {}
+    runs = records_.verified(results)
+    runs[stem] = {"seal": rec.get("seal"), "ok": all(r.ok for r in replayed), "goals": goals,
+                  "at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(study.root),
+                  "machine": label(machine()), "lines": [r.line() for r in replayed]}
+    cache.atomic_write_json(results / records_.VERIFIED, {"runs": dict(sorted(runs.items()))})
 
 
 def _selection(study, preset: str, goals: int, notebooks, tasks, seeds) -> list:
