@@ -36,7 +36,6 @@ import numpy as np
 import pandas as pd
 
 from mbold.core import cache
-from mbold.analysis import compare
 from mbold.study.records import Figures, read_records, write_record
 from mbold.report import tables
 from mbold.study.manifest import NOTEBOOKS
@@ -106,8 +105,9 @@ def pct(v):
 
 main_methods = list(df.loc[df["group"] == tables.MAIN, "method"].unique())
 ahead = tables.versus(all_goals, "MBOLD", main_methods, task_names)
-save("main_paired", ahead, tables.frame_markdown(ahead, index=False) if len(ahead) else "no comparable records yet\n")
-display(ahead)
+save("main_paired", ahead, tables.frame_markdown(ahead[["task", "method", *tables.CLAIM]], index=False)
+     if len(ahead) else "no comparable records yet\n")
+display(ahead[["task", "method", *tables.CLAIM]])
 said = []
 for task in task_names:
     rates = ran(main, task, main_methods)
@@ -215,16 +215,19 @@ else:
 wall = tables.wall_times(records, order=NOTEBOOKS).round(1)
 runner_log = Path(results_dir) / "runner.json"
 logged = json.loads(runner_log.read_text()) if runner_log.exists() else {"invocations": []}
-study_time = tables.runner_time(logged) if logged["invocations"] else None
+study_time = tables.runner_time(logged, records) if logged["invocations"] else None
 cost = tables.run_times(logged, records, order=NOTEBOOKS)
 text = tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n"
 if len(cost):
     text += ("\nWhat the runs of these records cost, per kind of machine (from `runner.json`):\n\n"
              + tables.frame_markdown(cost, index=False, digits=2))
 if study_time:
-    spent = (f"The runner took {study_time['minutes']:.0f} min of wall time for {study_time['runs']} runs "
-             f"over {study_time['invocations']} invocation(s), "
-             f"{' or '.join(map(str, study_time['jobs']))} job(s) at a time.")
+    old = study_time["superseded"]
+    spent = (f"The records were made in {study_time['invocations']} invocation(s) of the runner, "
+             f"{study_time['minutes'] / 60:.1f} h of wall time, {' or '.join(map(str, study_time['jobs']))} job(s) "
+             f"at a time" + (f"; {old['invocations']} other invocation(s) ({old['minutes'] / 60:.1f} h) made "
+                             f"records since made again, or were interrupted before any run they ran finished"
+                             if old["invocations"] else "") + ".")
     said.append(spent)
     print(spent)
     text += "\n" + spent + "\n"
@@ -247,23 +250,23 @@ display(wall, cost)
 # interval lies within ±0.1.
 
 # %%
-statements = [("CQL raises door-sliding success (paper: 41% without, 58% with)", "MBOLD", "MBOLD without CQL",
-               "door", compare.CQL_EFFECT_DOOR, False)]
-for task in ("reach", "push", "door"):
-    statements += [(f"{task}: rewards (1, 10) and (0, 1) do the same", "MBOLD", "MBOLD, rewards (0, 1)", task, None, True),
-                   (f"{task}: replanning every 6 steps slightly better than every 13", "MBOLD",
-                    "MBOLD, replan every 13", task, None, False),
-                   (f"{task}: planning does far better than the Q-function policy", "MBOLD", "Q-function policy", task,
-                    None, False)]
-    if task in ("push", "door"):
-        statements.append((f"{task}: MBOLD beats Visual Foresight", "MBOLD", "Visual Foresight", task, None, False))
-claims = [c for c in (tables.claim(all_goals, *s) for s in statements) if c]
-paper = pd.DataFrame(claims, columns=["the paper says", "ours", "difference", "verdict", "why"])
+paper = tables.paper_claims(all_goals)  # the statements: mbold.report.tables.paper_statements
 if len(paper):
     holds = int((paper["verdict"] == "holds").sum())
     print(f"{holds} of the {len(paper)} statements that these records can test hold.")
-save("paper", paper, tables.frame_markdown(paper, index=False) if len(paper) else "no comparable records yet\n")
-paper
+save("paper", paper, tables.frame_markdown(paper[tables.CLAIM], index=False) if len(paper)
+     else "no comparable records yet\n")
+paper[tables.CLAIM]
+
+# %% [markdown]
+# The statements at a glance: MBOLD against each method of the main table (above),
+# then the appendix's own statements, each paired difference with its 95% interval
+# coloured by its verdict, the paper's own effect where it gives one.
+
+# %%
+judged = pd.concat([ahead, paper], ignore_index=True)
+if len(judged):
+    chart("statements", tables.statements_figure(judged, f"{preset} preset: the paper's statements judged"))
 
 # %% [markdown]
 # ## What the base preset would cost

@@ -85,20 +85,7 @@ def test_the_check_sees_a_changed_notebook_and_an_edited_record(tmp_path):
     assert stale["a9_old-reach-s0"] == "no run of preset 'cpu' writes a9_old-reach-s0.json"
 
 
-def test_the_readme_result_table_is_the_cpu_records():
-    """The README's result table is ``tables.front_markdown`` of the committed cpu
-    records, cell for cell (``make readme`` writes it)."""
-    from mbold.study.records import read_records
-    from mbold.report import tables
-
-    text = (ROOT / "README.md").read_text()
-    start = text.index("<!-- result-table:")
-    block = text[text.index("\n", start) + 1:text.index("<!-- end result-table -->")]
-    records = [r for r in read_records(ROOT / "results" / "cpu") if r.get("notebook") != "tables"]
-    assert block == tables.front_markdown(records), "the README's result table is not the records': `make readme`"
-
-
-def test_make_readme_writes_the_records_table_between_its_markers_and_nothing_else():
+def _readme():
     import sys
 
     sys.path.insert(0, str(ROOT / "docs"))
@@ -106,11 +93,47 @@ def test_make_readme_writes_the_records_table_between_its_markers_and_nothing_el
         import readme
     finally:
         sys.path.remove(str(ROOT / "docs"))
-    text = "# x\n<!-- result-table: a note -->\n| old |\n<!-- end result-table -->\nafter\n"
-    assert readme.replaced(text, "| new |\n") == "# x\n<!-- result-table: a note -->\n| new |\n<!-- end result-table -->\nafter\n"
-    with pytest.raises(ValueError, match="no result table"):
-        readme.replaced("# x\n", "| new |\n")
-    assert readme.main(["--check"]) == 0  # the committed README is the committed records'
+    return readme
+
+
+def test_the_readmes_table_and_verdicts_are_the_cpu_records():
+    """The README's result table and its verdicts are what ``tables.front_markdown`` and
+    ``tables.front_sentences`` give of the committed cpu records, character for
+    character (``make readme`` writes them)."""
+    readme = _readme()
+    text = (ROOT / "README.md").read_text()
+    assert readme.regenerated(text, "cpu") == text, "a generated block of the README is not the records': `make readme`"
+    assert readme.main(["--check"]) == 0
+
+
+def test_an_edited_record_changes_the_readmes_figures(tmp_path):
+    """A copy of the cpu records with MBOLD's first pushing goals of seed 0 made failures
+    (the record sealed again, as a run would have written it) gives another table and
+    other verdicts: the README's check fails on it."""
+    import json
+
+    readme = _readme()
+    shutil.copytree(ROOT / "results" / "cpu" / "records", tmp_path / "cpu" / "records")
+    path = tmp_path / "cpu" / "records" / "a2_mpc-push-s0.json"
+    rec = json.loads(path.read_text())
+    for row in rec["runs"]["mbold"]["per_goal"][:30]:
+        row["success"] = False
+    rec["runs"]["mbold"]["success_rate"] = sum(r["success"] for r in rec["runs"]["mbold"]["per_goal"]) / 100
+    rec["seal"] = provenance.seal({k: v for k, v in rec.items() if k != "seal"})
+    path.write_text(json.dumps(rec))
+    text = (ROOT / "README.md").read_text()
+    edited = readme.regenerated(text, "cpu", results=tmp_path)
+    assert edited != text
+    before, after = readme.blocks("cpu"), readme.blocks("cpu", results=tmp_path)
+    assert before["result-table"] != after["result-table"] and before["verdicts"] != after["verdicts"]
+
+
+def test_make_readme_writes_each_block_between_its_markers_and_nothing_else():
+    readme = _readme()
+    text = "# x\n<!-- verdicts: a note -->\nold\n<!-- end verdicts -->\nafter\n"
+    assert readme.replaced(text, "verdicts", "new\n") == "# x\n<!-- verdicts: a note -->\nnew\n<!-- end verdicts -->\nafter\n"
+    with pytest.raises(ValueError, match="no block between '<!-- result-table:'"):
+        readme.replaced("# x\n", "result-table", "| new |\n")
 
 
 def test_the_website_shows_every_benchmark_table_and_committed_table_it_names():

@@ -4,6 +4,7 @@ import ast
 import json
 import os
 import shutil
+import time
 
 import pytest
 
@@ -278,6 +279,7 @@ def test_the_smoke_run_logged_its_wall_time(smoke):
     assert first["seconds"] >= max(r["wall_seconds"] for r in rec.values())
 
 
+FACTOR = 3  # how far an estimate may be from what it estimates, either way (tests of bounded runs)
 LATE = ("# %%\nimport pathlib as _pl, time as _t\nfrom mbold.core import context as _c\n"
         "_mark, _ensure = _pl.Path({mark!r}), _c.ensure_time\n"
         "def _late(needed, what):\n"
@@ -318,13 +320,16 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
     first stops in a1's training (its checkpoint kept in the results), the second
     finishes a1 and stops a2 after two goals, the third finishes a2 from the results'
     models and goals. Their records are the unbroken smoke run's; nothing finished was
-    computed twice."""
+    computed twice. What the runner estimated before each invocation (from the records
+    committed in the checkout, and what the last invocation kept) is within ``FACTOR`` of
+    what was left then, in time and in bytes written to that machine's cache."""
     from mbold.study import scheduler
     from mbold.study.machine import label, machine
 
     study, records, out = smoke
     picked, results = (["a3_environments", "a1_distance", "a2_mpc"], ["reach"], [0]), tmp_path / "committed"
     shutil.copytree(out, results / "smoke")
+    shutil.copytree(out / "records", root / "results" / "smoke" / "records")  # as committed in the checkout
     for notebook in ("a1_distance", "a2_mpc"):
         (results / "smoke" / "records" / f"{notebook}-reach-s0.json").unlink()
         for m in records[notebook, "reach"]["models"]:
@@ -332,19 +337,27 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
                 gone.unlink(missing_ok=True)
     _stopping_at(root / "notebooks" / "a1_distance.py", "updates 5 to 6", tmp_path / "a1-stopped")
     _stopping_at(root / "notebooks" / "a2_mpc.py", "goal 2 of", tmp_path / "a2-stopped")
-    left, got = [], {}
+    left, got, said, took, wrote = [], {}, [], [], []
     for n in range(3):
         monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / f"cache-{n}"))
         fresh = tmp_path / f"machine-{n}"
         shutil.copytree(results, fresh)
         study = Study(root, results=fresh)
+        t0 = time.time()
         got.update({r["notebook"]: r for r in study.run("smoke", *picked, progress=False, jobs=2, seconds=3600)})
+        took.append(time.time() - t0)
+        said.append(study.estimate)
+        wrote.append(sum(f.stat().st_size for f in (tmp_path / f"cache-{n}").rglob("*") if f.is_file()))
         left.append([r.notebook for r in study.left])
         results = fresh
         if n == 0:
             assert list((fresh / "smoke" / "models" / "distances").glob("q-reach-*.checkpoint.pt"))
     assert left == [["a1_distance", "a2_mpc"], ["a2_mpc"], []]
     assert set(got) == {"a1_distance", "a2_mpc"}
+    for n, est in enumerate(said):  # the time estimated against the time left then, the bytes against those written
+        assert not est.unknown, est.unknown
+        assert 1 / FACTOR < est.seconds / sum(took[n:]) < FACTOR, (n, est.seconds, took)
+        assert 1 / FACTOR < est.disk / wrote[n] < FACTOR, (n, est.disk, wrote)
     for notebook, rec in got.items():
         assert _science(rec) == _science(records[notebook, "reach"]), notebook
     a2 = got["a2_mpc"]  # its goals, played over two invocations, each named by the machine that played it

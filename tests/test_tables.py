@@ -117,7 +117,21 @@ def test_runner_time_sums_every_invocation_interrupted_ones_included():
     log = {"invocations": [{"jobs": 2, "seconds": 3000.0, "runs": {"a": 10.0, "b": 20.0}},
                            {"jobs": 2, "seconds": 600.0, "runs": {}},  # interrupted before a run finished
                            {"jobs": 1, "seconds": 1200.0, "runs": {"c": 5.0}}]}
-    assert tables.runner_time(log) == {"minutes": 80.0, "invocations": 3, "jobs": [1, 2], "runs": 3}
+    assert tables.runner_time(log) == {"minutes": 80.0, "invocations": 3, "jobs": [1, 2], "runs": 3,
+                                       "superseded": {"minutes": 0.0, "invocations": 0}}
+
+
+def test_the_study_time_is_of_the_invocations_that_made_todays_records():
+    """Run a stopped in the first invocation and finished in the third; b finished in the
+    first and made again in the fourth: today's records are of invocations 1, 3 and 4; the
+    second (which finished only c, a run with no record now) is superseded."""
+    log = {"invocations": [{"jobs": 2, "seconds": 600.0, "runs": {"b": 10.0}, "stopped": {"a": 500.0}},
+                           {"jobs": 2, "seconds": 300.0, "runs": {"c": 5.0}},
+                           {"jobs": 2, "seconds": 1200.0, "runs": {"a": 900.0}},
+                           {"jobs": 1, "seconds": 60.0, "runs": {"b": 50.0}}]}
+    records = [{"notebook": "a"}, {"notebook": "b"}]
+    assert tables.runner_time(log, records) == {"minutes": 31.0, "invocations": 3, "jobs": [1, 2], "runs": 3,
+                                                "superseded": {"minutes": 5.0, "invocations": 1}}
 
 
 def test_mbold_and_its_replanning_ablation_are_read_by_their_keys_whatever_their_order():

@@ -42,7 +42,7 @@ def paired(a_rows: list[dict], b_rows: list[dict], paper_effect: float | None = 
 
 def difference(a: str, b: str, p: dict) -> str:
     """``p`` (``paired``) in words: ``MBOLD - RIG: +0.30 [+0.05, +0.55], sign-flip p = 0.03``."""
-    return f"{a} - {b}: {p['difference']:+.2f} [{p['low']:+.2f}, {p['high']:+.2f}], sign-flip p = {p['p']:.2g}"
+    return f"{a} - {b}: {p['difference']:+.2f} [{p['low']:+.2f}, {p['high']:+.2f}], sign-flip {stats.p_text(p['p'])}"
 
 
 def judged(statement: str, a: str, b: str, p: dict) -> str:

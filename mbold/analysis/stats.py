@@ -21,8 +21,12 @@ it: no second stage over seeds is added).
   difference is as likely to have either sign). That test, rather than Wilcoxon's
   signed rank (which drops the goals with no difference and ranks the rest, where
   the differences take a few values) or McNemar's (for one outcome per goal), has
-  the bootstrap's unit and statistic, and its p is exact on few discordant goals
-  (four goals only one method reaches, all one way: p = 0.125). Where every
+  the bootstrap's unit and statistic. Its p is exact (four goals only one method
+  reaches, all one way: p = 0.125): a per-goal difference is a mean over a few
+  seeds, a multiple of 1/60 for up to six seeds, so the distribution of the signed
+  sum over every one of the 2^n flips is counted on that grid (``sign_flip_p``);
+  differences off the grid are counted over every flip of up to 16 goals, else
+  from ``EXACT_FALLBACK`` random ones. Where every
   difference is the same (all ties, say), the bootstrap has no width; the interval
   is then the conservative one from the Wilson intervals of the two shares of goals
   that one method did better on: from a's lower bound minus b's upper bound to a's
@@ -50,6 +54,8 @@ CONFIDENCE = 0.95
 RESAMPLES = 10_000
 EQUIVALENCE_MARGIN = 0.1  # two success rates closer than this count as the same
 TEST = "sign-flip permutation test of the per-goal differences"
+GRID = 60  # the per-goal differences are multiples of 1/GRID (a mean over 1 to 6 seeds)
+EXACT_FALLBACK = 200_000  # random flips where a difference is off the grid
 
 
 def _mean(x, axis=-1):
@@ -105,15 +111,38 @@ def rate(outcomes: list) -> dict:
 
 def sign_flip_p(d: np.ndarray) -> float:
     """The two-sided p of the sign-flip permutation test that the per-goal differences
-    ``d`` are centred on zero (exact where the flips are fewer than ``RESAMPLES``)."""
-    from scipy.stats import permutation_test
-
+    ``d`` are centred on zero: the share of the 2^n sign flips whose sum is at least as
+    far from zero as the observed one, counted exactly on the grid of multiples of
+    1/``GRID`` (the distribution of the signed sum, one goal at a time), else over
+    every flip of up to 16 goals, else from ``EXACT_FALLBACK`` random flips."""
+    d = np.asarray(d, dtype=float)
     d = d[d != 0]  # a goal with no difference flips to itself
     if len(d) < 2:  # none, or one: either sign gives the same |mean|
         return 1.0
-    res = permutation_test((d,), _mean, vectorized=True, permutation_type="samples", n_resamples=RESAMPLES,
-                           alternative="two-sided", rng=np.random.default_rng(0))
-    return float(min(1.0, res.pvalue))
+    steps = np.rint(np.abs(d) * GRID).astype(np.int64)
+    if np.allclose(steps / GRID, np.abs(d), rtol=0, atol=1e-9):
+        chance = np.zeros(2 * int(steps.sum()) + 1)
+        chance[0] = 1.0  # of the signed sum so far, offset by the steps seen (index = sum + seen)
+        seen = 0
+        for s in steps:  # each goal adds +s or -s with chance 1/2
+            grown = np.zeros_like(chance)
+            grown[:2 * seen + 1] += 0.5 * chance[:2 * seen + 1]
+            grown[2 * s:2 * s + 2 * seen + 1] += 0.5 * chance[:2 * seen + 1]
+            chance, seen = grown, seen + int(s)
+        observed = abs(int(np.rint(d * GRID).sum()))
+        sums = np.abs(np.arange(len(chance)) - seen)
+        return float(min(1.0, chance[sums >= observed].sum()))
+    if len(d) <= 16:  # every flip
+        flips = 1.0 - 2.0 * ((np.arange(2 ** len(d))[:, None] >> np.arange(len(d))) & 1)
+        return float(np.mean(np.abs(flips @ d) >= abs(d.sum()) - 1e-12))
+    flips = np.random.default_rng(0).choice([-1.0, 1.0], size=(EXACT_FALLBACK, len(d)))
+    far = np.abs(flips @ d) >= abs(d.sum()) - 1e-12
+    return float((far.sum() + 1) / (EXACT_FALLBACK + 1))
+
+
+def p_text(p: float) -> str:
+    """A p as the tables print it: two significant figures, "p < 0.0001" below that."""
+    return "p < 0.0001" if p < 1e-4 else f"p = {p:.2g}"
 
 
 def paired(a: list, b: list) -> dict:
@@ -146,7 +175,7 @@ def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -
     decisive = p is None or p < 1 - CONFIDENCE  # the sign-flip test agrees that the two differ
     undecided = None if decisive else {
         "verdict": "inconclusive",
-        "why": f"the interval [{lo:+.2f}, {hi:+.2f}] excludes 0, but the sign-flip test gives p = {p:.2g}: too few "
+        "why": f"the interval [{lo:+.2f}, {hi:+.2f}] excludes 0, but the sign-flip test gives {p_text(p)}: too few "
                "goals on which the two differ"}
     if same:
         if lo > 0 or hi < 0:

@@ -17,9 +17,9 @@ from collections import Counter
 import numpy as np
 import pandas as pd
 
-from mbold.analysis import stats
+from mbold.analysis import compare, stats
 from mbold.analysis.compare import mbold_run
-from mbold.core.tasks import TASKS
+from mbold.core.tasks import SPECS, TASKS
 from mbold.study import budget, presets
 from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
@@ -164,6 +164,15 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
     ``success_table`` of its rungs (rows of ``LADDER``; (iv) from the b5 record's runs
     on the same goals). A rung without a record (or, for (v), a record from before
     it) is NaN, and a rung no task has is left out."""
+    df = ladder_rows(records)
+    if not len(df):
+        return pd.DataFrame()
+    t = success_table(df, [c for c in TASKS if c in set(df["task"])])
+    return t.reindex([x for x in LADDER if x in t.index])
+
+
+def ladder_rows(records: list[dict]) -> pd.DataFrame:
+    """The ladder's rungs as ``outcomes`` rows (method: the rung), on each a2 record's ladder goals."""
     b5 = {(r["task"], r["seed"]): r for r in records if r.get("notebook") == "b5_visual_foresight"}
     rows = []
     for r in records:
@@ -180,11 +189,7 @@ def ladder_table(records: list[dict]) -> pd.DataFrame:
             rate = float(np.mean(list(per_goal.values()))) if per_goal else d["success_rate"]
             rows.append({"method": name, "group": DIAGNOSTIC, "task": r["task"], "seed": r["seed"], "n_goals": n,
                          "success_rate": rate, "per_goal": per_goal})
-    if not rows:
-        return pd.DataFrame()
-    df = pd.DataFrame(rows)
-    t = success_table(df, [c for c in TASKS if c in set(df["task"])])
-    return t.reindex([x for x in LADDER if x in t.index])
+    return pd.DataFrame(rows)
 
 
 def interval_bars(table: pd.DataFrame, ax, title: str = "") -> None:
@@ -250,14 +255,33 @@ def wall_times(records: list[dict], order=None) -> pd.DataFrame:
     return t
 
 
-def runner_time(log: dict) -> dict:
-    """The study's own wall time from the runner's log (``runner.json``): minutes
-    summed over its invocations (a study resumed after an interruption took all of
-    them, the interrupted ones included), the runs they finished, their numbers of
-    parallel jobs."""
+def runner_time(log: dict, records: list[dict] | None = None) -> dict:
+    """The study's own wall time from the runner's log (``runner.json``), in one
+    definition: the invocations that made today's records, each whole (a run's parts
+    are the invocation that finished its record and those its bound stopped it in
+    since its previous finish; an invocation interrupted in them counts). Minutes,
+    invocations, their numbers of parallel jobs and the runs they finished; beside
+    them, the invocations whose work no record of ``records`` keeps any more
+    (``superseded``: remade since, or of runs that are gone). Without ``records``,
+    every invocation counts."""
     used = log.get("invocations", [])
+    if records is not None:
+        kept = {r["stem"] if "stem" in r else (f"{r['notebook']}-{r['task']}-s{r['seed']}" if r.get("task")
+                                                else r.get("notebook")) for r in records}
+        last, since = {}, {}  # each run's finishing invocation; the invocations of its parts since the one before
+        for i, inv in enumerate(used):
+            for stem in inv.get("stopped") or {}:
+                since.setdefault(stem, set()).add(i)
+            for stem in inv.get("runs", {}):
+                last[stem] = {i} | since.pop(stem, set())
+        making = set().union(*(last[s] for s in kept if s in last), *(since[s] for s in kept if s in since))
+        old = [inv for i, inv in enumerate(used) if i not in making]
+        used = [inv for i, inv in enumerate(used) if i in making]
+    else:
+        old = []
     return {"minutes": sum(i["seconds"] for i in used) / 60.0, "invocations": len(used),
-            "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used)}
+            "jobs": sorted({i["jobs"] for i in used}), "runs": sum(len(i["runs"]) for i in used),
+            "superseded": {"minutes": sum(i["seconds"] for i in old) / 60.0, "invocations": len(old)}}
 
 
 UNNAMED = "a machine the runner's log does not name"
@@ -394,12 +418,17 @@ def paired_outcomes(df: pd.DataFrame, a: str, b: str, task: str) -> tuple[list, 
     return xs, ys
 
 
+CLAIM = ["the paper says", "ours", "difference", "verdict", "why"]  # a claim's columns in words
+CLAIM_NUMBERS = ["task", "a", "b", "d", "low", "high", "p", "paper_effect", "same"]  # and in numbers (the figure's)
+
+
 def versus(df: pd.DataFrame, a: str, others, tasks=TASKS) -> pd.DataFrame:
     """``a`` against each method of ``others`` on each task: the ``claim`` "a beats
-    it", paired on the goals and seeds both ran; one row per (task, method) both have."""
-    rows = [{"task": task, "method": b, **c} for task in tasks for b in others if b != a
+    it", paired on the goals and seeds both ran; one row per (task, method) both have,
+    ``CLAIM``'s columns then ``CLAIM_NUMBERS``'s."""
+    rows = [{"method": b, **c} for task in tasks for b in others if b != a
             for c in [claim(df, f"{a} beats {b}", a, b, task)] if c]
-    return pd.DataFrame(rows, columns=["task", "method", "the paper says", "ours", "difference", "verdict", "why"])
+    return pd.DataFrame(rows, columns=["task", "method", *CLAIM, *CLAIM_NUMBERS[1:]])
 
 
 def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_effect: float | None = None,
@@ -415,5 +444,134 @@ def claim(df: pd.DataFrame, statement: str, a: str, b: str, task: str, paper_eff
     return {"the paper says": statement,
             "ours": f"{ra['rate']:.2f} [{ra['low']:.2f}, {ra['high']:.2f}] against {rb['rate']:.2f} "
                     f"[{rb['low']:.2f}, {rb['high']:.2f}] ({d['seeds']} x {d['goals']})",
-            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]; sign-flip p = {d['p']:.2g}",
-            "verdict": v["verdict"], "why": v["why"]}
+            "difference": f"{d['difference']:+.2f} [{d['low']:+.2f}, {d['high']:+.2f}]; sign-flip {stats.p_text(d['p'])}",
+            "verdict": v["verdict"], "why": v["why"],
+            "task": task, "a": a, "b": b, "d": d["difference"], "low": d["low"], "high": d["high"], "p": d["p"],
+            "paper_effect": paper_effect, "same": same}
+
+
+VERDICT_COLOURS = {"holds": "tab:green", "does not hold": "tab:red", "inconclusive": "tab:gray"}
+
+
+def statements_figure(claims: pd.DataFrame, title: str = ""):
+    """The paper's statements judged (rows of ``claim`` or ``versus``: ``CLAIM`` and
+    ``CLAIM_NUMBERS``), one line each: the paired difference a - b with its 95% interval,
+    coloured by its verdict, the paper's own effect (a cross) where it gives one, the
+    margin of "the same" shaded where the statement is one. Returns the figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    rows = claims.reset_index(drop=True)
+    fig, ax = plt.subplots(figsize=(9, 0.32 * len(rows) + 1.4))
+    for i, r in rows.iterrows():
+        y = len(rows) - 1 - i
+        colour = VERDICT_COLOURS.get(r["verdict"], "k")
+        if r.get("same"):
+            ax.fill_betweenx([y - 0.4, y + 0.4], -stats.EQUIVALENCE_MARGIN, stats.EQUIVALENCE_MARGIN,
+                             color="0.9", lw=0)
+        ax.plot([r["low"], r["high"]], [y, y], color=colour, lw=2.5)
+        ax.plot([r["d"]], [y], "o", color=colour, ms=5)
+        if r.get("paper_effect") is not None and not pd.isna(r["paper_effect"]):
+            ax.plot([r["paper_effect"]], [y], "x", color="k", ms=7, mew=2)
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_yticks(range(len(rows)), [f"{r['the paper says']} ({r['task']})" if r["task"] not in r["the paper says"]
+                                     else r["the paper says"] for _, r in rows.iterrows()][::-1], fontsize=7)
+    ax.set(xlabel="paired difference a - b in success rate (95% interval, goals resampled with their seeds)",
+           xlim=(-1, 1), ylim=(-0.7, len(rows) - 0.3), title=title)
+    handles = [Line2D([], [], color=c, lw=2.5, label=v) for v, c in VERDICT_COLOURS.items()] + [
+        Line2D([], [], color="k", marker="x", ls="", mew=2, label="the paper's own effect")]
+    ax.legend(handles=handles, fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def paper_statements(tasks=TASKS) -> list[tuple]:
+    """The appendix's statements about its ablations and Visual Foresight, as ``claim``'s
+    arguments after the outcomes: (statement, a, b, task, the paper's own effect, "the same")."""
+    out = [("CQL raises door-sliding success (paper: 41% without, 58% with)", "MBOLD", "MBOLD without CQL",
+            "door", compare.CQL_EFFECT_DOOR, False)]
+    for task in tasks:
+        out += [(f"{task}: rewards (1, 10) and (0, 1) do the same", "MBOLD", "MBOLD, rewards (0, 1)", task, None, True),
+                (f"{task}: replanning every 6 steps slightly better than every 13", "MBOLD",
+                 "MBOLD, replan every 13", task, None, False),
+                (f"{task}: planning does far better than the Q-function policy", "MBOLD", "Q-function policy", task,
+                 None, False)]
+        if task != "reach":
+            out.append((f"{task}: MBOLD beats Visual Foresight", "MBOLD", "Visual Foresight", task, None, False))
+    return out
+
+
+def paper_claims(all_goals: pd.DataFrame) -> pd.DataFrame:
+    """Each of ``paper_statements`` the outcomes ``all_goals`` can test, judged (``claim``)."""
+    rows = [c for c in (claim(all_goals, *s) for s in paper_statements()) if c]
+    return pd.DataFrame(rows, columns=[*CLAIM, *CLAIM_NUMBERS])
+
+
+def _pct(rate: float, low: float, high: float) -> str:
+    return f"{rate:.0%} [{low:.0%}, {high:.0%}]"
+
+
+def _diff(r) -> str:
+    return f"{r['d']:+.2f} [{r['low']:+.2f}, {r['high']:+.2f}], {stats.p_text(r['p'])}"
+
+
+def _names(names: list[str]) -> str:
+    """``names`` in a sentence: "a, b and c" ("a; b and c" where a name holds a comma)."""
+    sep = "; " if any("," in n for n in names) else ", "
+    return names[0] if len(names) == 1 else sep.join(names[:-1]) + " and " + names[-1]
+
+
+def front_sentences(records: list[dict]) -> list[str]:
+    """The study's answer in a few sentences, from the records alone (the README's and
+    the findings page's): MBOLD's success per task, what its paired comparisons with the
+    main table's methods and the paper's statements decide, and where the planning ladder
+    loses the goals."""
+    all_goals = outcomes(records)
+    if not len(all_goals) or "MBOLD" not in set(all_goals["method"]):
+        return ["No record of MBOLD yet."]
+    main = success_table(on_common_goals(all_goals)[lambda d: d["group"].isin([MAIN, REFERENCE])])
+    tasks = [t for t in TASKS if t in {t for t, _ in main.columns}]
+    m = main.loc["MBOLD"]
+    size = ", ".join(f"{int(m[(t, 'seeds')])} x {int(m[(t, 'goals')])}" for t in tasks)
+    out = ["MBOLD reaches " + _names([f"{_pct(m[(t, 'mean')], m[(t, 'low')], m[(t, 'high')])} of "
+                                      f"{SPECS[t].label}'s goals" for t in tasks])
+           + f" (seeds x goals: {size}; 95% intervals, goals resampled with their seeds)."]
+    others = [x for x in all_goals.loc[all_goals["group"] == MAIN, "method"].unique() if x != "MBOLD"]
+    ahead = versus(all_goals, "MBOLD", others, tasks)
+    for task in tasks:
+        mine = ahead[ahead["task"] == task]
+        parts = []
+        beats = sorted(mine.loc[mine["verdict"] == "holds", "method"])
+        if beats:
+            parts.append(f"beats {_names(beats)}")
+        for _, r in mine[mine["verdict"] == "does not hold"].iterrows():
+            parts.append(f"loses to {r['method']} ({_diff(r)})")
+        for _, r in mine[mine["verdict"] == "inconclusive"].iterrows():
+            parts.append(f"is not told apart from {r['method']} ({_diff(r)})")
+        if parts:
+            out.append(f"On {SPECS[task].label} MBOLD " + "; ".join(parts) + ".")
+    paper = paper_claims(all_goals)
+    if len(paper):
+        counts = paper["verdict"].value_counts()
+        n = {v: int(counts.get(v, 0)) for v in VERDICT_COLOURS}
+        text = (f"Of the paper's {len(paper)} statements these records test, {n['holds']} hold, "
+                f"{n['does not hold']} {'does' if n['does not hold'] == 1 else 'do'} not and {n['inconclusive']} "
+                f"{'is' if n['inconclusive'] == 1 else 'are'} inconclusive")
+        failed = paper[paper["verdict"] == "does not hold"]
+        if len(failed):
+            text += ": " + "; ".join(f"\"{r['the paper says']}\" does not ({_diff(r)})" for _, r in failed.iterrows())
+        out.append(text + ".")
+    rungs = ladder_rows(records)
+    if len(rungs):
+        losses = []
+        for task in [t for t in tasks if t in set(rungs["task"])]:
+            steps = [claim(rungs, "", LADDER[0], LADDER[1], task), claim(rungs, "", LADDER[1], LADDER[2], task)]
+            if all(steps):
+                losses.append(f"{SPECS[task].label} {steps[0]['d']:.2f} [{steps[0]['low']:.2f}, "
+                              f"{steps[0]['high']:.2f}] and {steps[1]['d']:.2f} [{steps[1]['low']:.2f}, "
+                              f"{steps[1]['high']:.2f}]")
+        if losses:
+            out.append("Where the goals are lost (the planning ladder, paired on its goals): of the goals the planner "
+                       "reaches on the true simulator with the true-state cost, the learned distance loses and then "
+                       "the video model loses, on " + _names(losses) + ".")
+    return out

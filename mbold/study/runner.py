@@ -133,7 +133,7 @@ class Study:
                   f"recorded", flush=True)
         print(f"preset {preset}: {len(runs)} runs, {len(runs) - len(todo)} up to date, {len(todo)} to run"
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
-        est = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
+        est = self.estimate = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
         reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
         task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline, force)
