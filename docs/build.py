@@ -38,6 +38,8 @@ def stage(preset: str, src: Path) -> None:
             text = text.replace(f"<!-- benchmark: {name} -->", benchmark(name, ROOT / "results" / "benchmarks" / f"{name}.json"))
         for path in re.findall(r"<!-- include: (results/\S+\.md) -->", text):  # a committed table, as it is
             text = text.replace(f"<!-- include: {path} -->", (ROOT / path).read_text())
+        if "<!-- verdicts -->" in text:  # the answer in sentences, from the records
+            text = text.replace("<!-- verdicts -->", "\n\n".join(verdicts(preset)))
         page.write_text(text)
         for path in re.findall(r"\]\((results/[^)]+)\)", text):  # the committed figures it shows, where it names them
             (src / path).parent.mkdir(parents=True, exist_ok=True)
@@ -71,7 +73,12 @@ def stage(preset: str, src: Path) -> None:
     (src / "findings.md").write_text(findings(results, preset))
 
 
-TASK_NAMES = {"reach": "reaching", "push": "pushing", "door": "door sliding"}
+def verdicts(preset: str) -> list[str]:
+    """``mbold.report.tables.front_sentences`` of the preset's committed records (the README's too)."""
+    from mbold.report import tables
+    from mbold.study.records import read_records
+
+    return tables.front_sentences([r for r in read_records(ROOT / "results" / preset) if r.get("notebook") != "tables"])
 
 
 def run_title(stem: str) -> str:
@@ -80,7 +87,9 @@ def run_title(stem: str) -> str:
     parts = stem.rsplit("-", 2)
     if len(parts) != 3 or not parts[2].startswith("s"):
         return stem
-    return f"{TASK_NAMES.get(parts[1], parts[1])}, seed {parts[2][1:]}"
+    from mbold.core.tasks import SPECS
+
+    return f"{SPECS[parts[1]].label if parts[1] in SPECS else parts[1]}, seed {parts[2][1:]}"
 
 
 LEARNERS = {"q_distance": "Q-distance (A.1)", "q_shooting": "Q-shooting (C.3)", "sorb": "SoRB's distributional Q (B.4)",

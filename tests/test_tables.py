@@ -206,6 +206,20 @@ def test_the_tables_refuse_a_record_edited_after_its_run_wrote_it(tmp_path):
         read_record(tmp_path, "a2_mpc", "reach", 0)
 
 
+@pytest.mark.parametrize("text, message", [("not json {", "not a record .*Expecting value"),
+                                           ("[1, 2]", r"not a record \(a list, not a mapping\)")])
+def test_a_stray_file_among_the_records_is_named(tmp_path, text, message):
+    from fakes import runner_writes
+    from mbold.study.records import read_records
+
+    (tmp_path / "records").mkdir()
+    runner_writes(tmp_path / "records" / "a2_mpc-reach-s0.json", notebook="a2_mpc", task="reach", seed=0,
+                  success_rate=0.5)
+    (tmp_path / "records" / "notes.json").write_text(text)
+    with pytest.raises(ValueError, match=rf"records/notes\.json: {message}"):
+        read_records(tmp_path)
+
+
 def test_the_projection_scales_each_learner_and_the_rest_to_the_base_preset():
     from mbold.study.session import ROOT
 

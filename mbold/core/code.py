@@ -41,12 +41,15 @@ def digest(*names: str) -> str:
 
 
 def digest_from(known: dict, *names: str) -> str | None:
-    """``digest(*names)`` as code whose module digests were ``known`` (a record's ``code``)
-    gave it, over today's closure of ``names``; None where ``known`` lacks one of its modules."""
+    """``digest(*names)`` as code whose module digests were ``known`` (a record's ``code``:
+    every module its notebook ran) gave it, over today's closure of ``names`` less the
+    modules ``known`` lacks: a module added since (a split, a new declaration) was not
+    imported then. None where ``known`` lacks one of ``names`` itself. Where the closure
+    lost a module since, the digest is not the one then, and what it names is not found."""
+    if any(name not in known for name in names):
+        return None
     h = hashlib.sha256()
-    for name in sorted(closure(*names)):
-        if name not in known:
-            return None
+    for name in sorted(m for m in closure(*names) if m in known):
         h.update(f"{name}={known[name]};".encode())
     return h.hexdigest()[:16]
 

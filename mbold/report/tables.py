@@ -533,8 +533,8 @@ def front_sentences(records: list[dict]) -> list[str]:
     tasks = [t for t in TASKS if t in {t for t, _ in main.columns}]
     m = main.loc["MBOLD"]
     size = ", ".join(f"{int(m[(t, 'seeds')])} x {int(m[(t, 'goals')])}" for t in tasks)
-    out = ["MBOLD reaches " + _names([f"{_pct(m[(t, 'mean')], m[(t, 'low')], m[(t, 'high')])} of "
-                                      f"{SPECS[t].label}'s goals" for t in tasks])
+    rates = [f"{_pct(m[(t, 'mean')], m[(t, 'low')], m[(t, 'high')])} of {SPECS[t].label}'s goals" for t in tasks]
+    out = ["MBOLD reaches " + (", ".join(rates[:-1]) + " and " + rates[-1] if len(rates) > 1 else rates[0])
            + f" (seeds x goals: {size}; 95% intervals, goals resampled with their seeds)."]
     others = [x for x in all_goals.loc[all_goals["group"] == MAIN, "method"].unique() if x != "MBOLD"]
     ahead = versus(all_goals, "MBOLD", others, tasks)

@@ -54,6 +54,9 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     progress_folder = progress_dir(records.results / run.preset, run.stem)
     here = machine()
     resumable(progress_folder, {"fingerprint": run.fingerprint(source_text), "upstream": seen})
+    kept = records.kept(run)
+    if kept:  # said first: what the run goes on from
+        print(f"{run.stem}: resumed, after the goals a stopped run kept ({kept})", flush=True)
     start = time.time()
     remake = json.dumps(vouched(records.results / run.preset, run.stem)) if force else None
     with environment(MBOLD_REMAKE=remake):
