@@ -215,7 +215,7 @@ else:
 wall = tables.wall_times(records, order=NOTEBOOKS).round(1)
 runner_log = Path(results_dir) / "runner.json"
 logged = json.loads(runner_log.read_text()) if runner_log.exists() else {"invocations": []}
-study_time = tables.runner_time(logged, records) if logged["invocations"] else None
+study_time = tables.runner_time(logged, [*records, {"notebook": "tables"}]) if logged["invocations"] else None
 cost = tables.run_times(logged, records, order=NOTEBOOKS)
 text = tables.frame_markdown(wall, digits=1) if len(wall) else "no records yet\n"
 if len(cost):
@@ -260,11 +260,14 @@ paper[tables.CLAIM]
 
 # %% [markdown]
 # The statements at a glance: MBOLD against each method of the main table (above),
-# then the appendix's own statements, each paired difference with its 95% interval
-# coloured by its verdict, the paper's own effect where it gives one.
+# then the appendix's own statements (those not among the first), each paired
+# difference with its 95% interval coloured by its verdict, the paper's own effect
+# where it gives one.
 
 # %%
-judged = pd.concat([ahead, paper], ignore_index=True)
+pairs = ["a", "b", "task"]
+judged = pd.concat([ahead, paper[~paper.set_index(pairs).index.isin(ahead.set_index(pairs).index)]],
+                   ignore_index=True)  # a statement of both lists once
 if len(judged):
     chart("statements", tables.statements_figure(judged, f"{preset} preset: the paper's statements judged"))
 
@@ -296,7 +299,7 @@ if base:
 # %%
 if record_path:
     write_record(record_path, records=len(records), tables=written, figures=figs.saved,
-                         claims=paper.to_dict(orient="records"), summary=said,
+                         claims=paper.astype(object).where(paper.notna(), None).to_dict(orient="records"), summary=said,
                          study_time=study_time)
 
 # %% tags=["study"]

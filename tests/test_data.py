@@ -229,3 +229,24 @@ def test_the_cache_key_follows_the_code_not_its_docstrings(tmp_path, monkeypatch
         cache.code_digest("codepkg.absent")
     monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
     assert cache.path("k", "n", {"a": 1}, code="codepkg.m") != cache.path("k", "n", {"a": 1})
+
+def test_a_digest_as_older_code_gave_it_leaves_out_the_modules_added_since(tmp_path, monkeypatch):
+    """``code.digest_from`` over a record's module digests gives the digest the code then
+    gave, after a module was split in two (the closure gained one the record does not know);
+    a module the record lacks itself gives None."""
+    from mbold.core import code
+
+    pkg = tmp_path / "splitpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(code, "PACKAGE", "splitpkg")
+    (pkg / "m.py").write_text("def f(x):\n    return x + 1\n\ndef g(x):\n    return 2 * x\n")
+    then = code.digest("splitpkg.m")
+    known = code.digests(code.closure("splitpkg.m"))  # what a record of then keeps
+    (pkg / "g.py").write_text("def g(x):\n    return 2 * x\n")
+    (pkg / "m.py").write_text("from splitpkg.g import g  # noqa: F401\n\ndef f(x):\n    return x + 1\n")
+    assert code.closure("splitpkg.m") == {"splitpkg", "splitpkg.m", "splitpkg.g"}
+    assert code.digest("splitpkg.m") != then
+    assert code.digest_from(known, "splitpkg.m") == then  # the record's digests, the new module left out
+    assert code.digest_from(known, "splitpkg.g") is None

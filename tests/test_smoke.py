@@ -166,12 +166,12 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     for name in ("main", "main_all_goals", "ablations", "ladder", "diagnostics", "paper", "wall_times"):
         assert (out / "tables" / f"{name}.md").exists() and (out / "tables" / f"{name}.csv").exists()
     assert "tables-learning-curves.png" in rec["figures"] and rec["summary"]
-    assert {"main.png", "ladder.png", "main_paired.md"} <= set(rec["tables"])  # the charts beside their tables
+    assert {"main.png", "ladder.png", "statements.png", "main_paired.md"} <= set(rec["tables"])  # charts beside tables
     assert all((out / "tables" / name).stat().st_size > 0 for name in rec["tables"])
     rung = next(line for line in (out / "tables" / "ladder.md").read_text().splitlines() if line.startswith("| (i) "))
     assert rung.count("] (1 x 1) |") == 3  # every task's rung with its interval, one seed x one ladder goal
     wall = (out / "tables" / "wall_times.md").read_text()
-    assert "| a2_mpc |" in wall and "| total |" in wall and "The runner took" in wall
+    assert "| a2_mpc |" in wall and "| total |" in wall and "The records were made in 1 invocation(s)" in wall
     assert rec["study_time"]["jobs"] == [2] and rec["study_time"]["runs"] >= rec["records"]
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 [0.51, 1.00] (1 x 4) |" in main

@@ -427,8 +427,14 @@ def test_an_upstream_run_again_after_a_run_began_makes_it_stale(root):
 
 def test_cli_plan_says_why(root, capsys, monkeypatch):
     out = root / "results"
+    monkeypatch.setenv("MBOLD_CACHE", str(root / "empty-cache"))
     assert main(["plan", "--preset", "smoke", "--results", str(out)]) == 0
-    assert "todo  a3_environments-reach-s0  (no record)" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "todo  a3_environments-reach-s0  (no record)" in said
+    # the datasets a machine with this (empty) cache, and any fresh one, collects first, each once
+    assert "lacks 3 dataset(s):\n  a3_environments-reach-s0 collects the reach dataset first: " in said
+    assert said.count("a machine with an empty cache would collect") == 1
+    assert len(re.findall(r"^  a3_environments-(reach|push|door)-s0: the \w+ dataset, \d+ episodes, ", said, re.M)) == 3
     # what a stopped run kept to resume from
     kept = out / "smoke" / "progress" / "a2_mpc-push-s1"
     kept.mkdir(parents=True)

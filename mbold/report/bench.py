@@ -158,7 +158,23 @@ def planning_audit_table(record: dict, source: str = "results/benchmarks/plannin
     return "\n".join(lines) + "\n"
 
 
-TABLES = {"plan": plan_table, "video_candidates": video_candidates_table, "planning_audit": planning_audit_table}
+def calibration_table(record: dict, source: str) -> str:
+    """``python -m mbold.analysis.calibration``'s findings: per number of seeds, how often
+    the rule decides a difference that is not there and how often the interval covers one
+    that is."""
+    s = record["settings"]
+    lines = [f"Measured on {record['machine']['cpu']} in {record['seconds']:.0f} s, `{source}` "
+             f"({s['trials']:,} simulated studies per row, {s['goals']} goals, a true difference of "
+             f"{record['true_difference']:.3f}):", "",
+             "| seeds | a difference decided where there is none | the true difference covered | mean interval width |",
+             "|---|---|---|---|"]
+    lines += [f"| {r['seeds']} | {r['false_decisions']:.1%} | {r['coverage']:.1%} | {r['mean_width']:.3f} |"
+              for r in record["rows"]]
+    return "\n".join(lines) + "\n"
+
+
+TABLES = {"plan": plan_table, "video_candidates": video_candidates_table, "planning_audit": planning_audit_table,
+          "calibration": calibration_table}
 """Benchmark name (``results/benchmarks/<name>.json``) -> its table, as the website
 shows it (``docs/build.py``)."""
 

@@ -39,7 +39,7 @@ from mbold.data import dataset
 from mbold.study import presets
 from mbold.study.manifest import NOTEBOOK
 from mbold.study.presets import StudyError
-from mbold.study.records import kept_goals, progress_dir
+from mbold.study.records import kept_goals, progress_dir, read_json
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
 KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
@@ -148,8 +148,51 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
             est.unknown.append(run.stem)
         else:
             est.seconds += seconds / max(1, min(jobs, len(todo)))
+    est.seconds = max(est.seconds, _longest_chain(todo, est.expected))  # the jobs wait for what they read
     est.memory = sum(sorted(memory, reverse=True)[:max(1, jobs)])
     return est
+
+
+def _longest_chain(todo: list, expected: dict) -> float:
+    """The seconds of the longest chain of runs of ``todo`` that read each other
+    (``Presets.upstream``): however many jobs, the invocation takes at least that."""
+    done: dict = {}
+    for run in todo:  # plan order: a run after the runs it reads
+        before = [done.get(u.stem, 0.0) for u in presets.Presets.upstream(run, todo)]
+        done[run.stem] = (expected.get(run.stem) or 0.0) + max(before, default=0.0)
+    return max(done.values(), default=0.0)
+
+
+def fresh_collections(study, todo: list, jobs: int) -> list[str]:
+    """What a machine with an empty cache would collect for the runs ``todo``: each
+    dataset once, at the first run that reads it (plan order), its episodes, its bytes
+    at their peak and its time at the task's recorded rate per worker with the workers
+    such a run has (``cores // jobs``, this machine's cores; a3's own ``workers``)."""
+    cores, seen, out = os.cpu_count() or 1, set(), []
+    for run in todo:
+        cfg = collect_config(run.params.get("study", {}), run.task)
+        if cfg is None or dataset.dataset_folder(cfg) in seen:
+            continue
+        seen.add(dataset.dataset_folder(cfg))
+        workers = (run.params.get("evaluation", {}).get("workers") if run.notebook == "a3_environments"
+                   else None) or max(1, cores // jobs)
+        rate = _collect_rate(study, replace(run, notebook="a3_environments"))
+        took = (f"about {cfg.episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers) / 60:.0f} min on {workers} "
+                f"worker{'s' * (workers != 1)}" if rate else "its time not known yet")
+        out.append(f"  {run.stem}: the {run.task} dataset, {cfg.episodes:,} episodes, "
+                   f"{cache.size(dataset.disk_needed(cfg))}, {took}")
+    return out
+
+
+def kept_learners(results: Path, rec: dict) -> set[str]:
+    """The learners of a record whose models ``results`` keeps as the record lists them
+    (the sidecar beside each names its learner): a run reads those rather than train them."""
+    out = set()
+    for m in rec.get("models") or []:
+        side = read_json((Path(results) / m.get("path", "")).with_suffix(".json")) if m.get("path") else None
+        if isinstance(side, dict) and side.get("sha256") == m.get("sha256") and side.get("learner"):
+            out.add(side["learner"])
+    return out
 
 
 def kept_seconds(results: Path, stem: str) -> float:
@@ -186,7 +229,7 @@ def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: d
             measured[run.stem] = (where.get("cpu", "an unknown CPU"), int(where.get("torch_threads") or 1))
         try:
             scale = scales.setdefault(run.preset, Scale(study.root, run.preset))
-            cost = scale.cost(rec)
+            cost = scale.cost(rec, kept=kept_learners(study.records.results / run.preset, rec))
         except (KeyError, TypeError, ValueError, StudyError):  # an older record, or one of a preset now gone
             return float(rec["wall_seconds"])
         once = (run.notebook, run.task) not in shared_by_seeds
@@ -285,8 +328,10 @@ class Scale:
         self.study = self.presets.study(target)
         self._own: dict = {}
 
-    def cost(self, r: dict) -> Cost:
-        learners, per_run, per_task = self.learners(r)
+    def cost(self, r: dict, kept=()) -> Cost:
+        """``r``'s run at the target's sizes; the learners named in ``kept`` (their models in
+        the results) are read, not trained, and cost nothing."""
+        learners, per_run, per_task = self.learners(r, kept)
         trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
         whole = max(r["wall_seconds"], trained + evaluation_seconds(r))  # a resumed run's record keeps its last part
         return Cost(per_run + self.rest(r, max(whole - trained, 0.0)), per_task, learners, trained=per_run)
@@ -327,11 +372,11 @@ class Scale:
                     return dict(self.params(name, group))
         return {}
 
-    def learners(self, r: dict) -> tuple[list, float, float]:
-        """Each learner the run ``r`` trained at the target's count: (their rows, the
-        seconds of those trained per run, of those trained once per task)."""
+    def learners(self, r: dict, kept=()) -> tuple[list, float, float]:
+        """Each learner the run ``r`` trained, but those in ``kept``, at the target's count:
+        (their rows, the seconds of those trained per run, of those trained once per task)."""
         rows, per_run, per_task = [], 0.0, 0.0
-        for m in (m for m in r["resources"]["learners"] if m["trained_here"]):
+        for m in (m for m in r["resources"]["learners"] if m["trained_here"] and m["learner"] not in kept):
             full = getattr(self.config(r["notebook"], m["config"], r["task"]), m["count"])
             seconds = m["seconds_per_update"] * full
             rows.append({"notebook": r["notebook"], "learner": m["learner"], "parameters": m["parameters"],

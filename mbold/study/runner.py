@@ -268,6 +268,9 @@ def plan(study: Study, preset: str) -> int:
         if est.collections:
             print(f"this machine's cache ({cache.root()}) lacks {len(est.collections)} dataset(s):",
                   *est.collecting(), sep="\n")
+        fresh = budget.fresh_collections(study, todo, jobs=1)
+        if fresh:
+            print("a machine with an empty cache would collect, before the runs that read them:", *fresh, sep="\n")
     recorded = [r.stem for r in runs if r.task is not None and not state[r.stem]]
     never = unverified(study.results / preset, recorded)
     if never:
