@@ -406,6 +406,13 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays if not r.note), lines
     [dreamer] = [s for s in lines if s.startswith("ok    b2_dreamer-reach-s0 learner Dreamer")]
     assert "its first 2 log rows as recorded; its goals not replayed, its model not kept" in dreamer
+    # its report vouches for every record it replayed, and for no other
+    from mbold.study.records import unverified, verified
+
+    stems = sorted(p.stem for p in (results / "smoke" / "records").glob("*.json") if p.stem != "tables")
+    replayed = {r.run for r in replays}
+    assert set(verified(results / "smoke")) == replayed
+    assert set(unverified(results / "smoke", stems)) == set(stems) - replayed
     path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
     rec = json.loads(path.read_text())
     rec["runs"]["mbold"]["per_goal"][1]["distance"] += 0.01
@@ -418,6 +425,7 @@ def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_r
     [diff] = [s for s in said if s.startswith("DIFF")]
     assert diff.startswith("DIFF  a2_mpc-reach-s0 runs.mbold: 1/2 goals exactly as recorded on this path")
     assert f"; goal 1: distance {rec['runs']['mbold']['per_goal'][1]['distance']!r} recorded, " in diff
+    assert "a2_mpc-reach-s0" in unverified(results / "smoke", stems)  # another record now, and it differs
     gcbc = next(m for m in smoke[1]["b3_gcbc", "reach"]["models"])
     (results / "smoke" / gcbc["path"]).unlink()
     assert main(["verify", "--preset", "smoke", "--goals", "1", "--notebook", "b3_gcbc", "--tasks", "reach",

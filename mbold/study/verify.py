@@ -27,6 +27,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from filelock import FileLock
+
 from mbold.core import cache
 from mbold.study import provenance
 from mbold.study import records as records_
@@ -70,11 +72,18 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=
 
 
 def _report(study, preset: str, stem: str, replayed: list[Replayed], goals: int) -> None:
+    """The run's replay written into the preset's report, under a lock: a process per task
+    may verify beside the others."""
     results = study.results / preset
     rec = records_.read_json(results / "records" / f"{stem}.json") or {}
+    with FileLock(str(results / f".{records_.VERIFIED}.lock")):
+        _entry(results, stem, rec, replayed, goals, study.root)
+
+
+def _entry(results: Path, stem: str, rec: dict, replayed: list[Replayed], goals: int, root: Path) -> None:
     runs = records_.verified(results)
     runs[stem] = {"seal": rec.get("seal"), "ok": all(r.ok for r in replayed), "goals": goals,
-                  "at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(study.root),
+                  "at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(root),
                   "machine": label(machine()), "lines": [r.line() for r in replayed]}
     cache.atomic_write_json(results / records_.VERIFIED, {"runs": dict(sorted(runs.items()))})
 
