@@ -21,6 +21,7 @@ from mbold.analysis import compare, stats
 from mbold.analysis.compare import mbold_run
 from mbold.core.tasks import SPECS, TASKS
 from mbold.study import budget, presets
+from mbold.study import records as records_
 from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
@@ -266,8 +267,7 @@ def runner_time(log: dict, records: list[dict] | None = None) -> dict:
     every invocation counts."""
     used = log.get("invocations", [])
     if records is not None:
-        kept = {r["stem"] if "stem" in r else (f"{r['notebook']}-{r['task']}-s{r['seed']}" if r.get("task")
-                                                else r.get("notebook")) for r in records}
+        kept = {records_.of(r) for r in records}
         last, since = {}, {}  # each run's finishing invocation; the invocations of its parts since the one before
         for i, inv in enumerate(used):
             for stem in inv.get("stopped") or {}:

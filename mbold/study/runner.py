@@ -66,6 +66,7 @@ class Study:
         self.parameters = Presets(self.root)
         self.records = Records(self.results, self.root)
         self.left: list[Run] = []  # the runs of the selection a bounded invocation left to do
+        self.estimate: budget.Estimate | None = None  # what the last invocation estimated before it ran
 
     # --- presets (mbold.study.presets) and records (mbold.study.records) -------------------------
     def presets(self) -> list[str]:

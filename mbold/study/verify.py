@@ -34,7 +34,7 @@ from mbold.study import provenance
 from mbold.study import records as records_
 from mbold.study.machine import label, machine
 from mbold.study.presets import StudyError
-from mbold.study.replay import Replayed, evaluations, learner_difference, played_again, threads
+from mbold.study.replay import Replayed, evaluations, learner_difference, path_of, played_again, threads
 
 
 def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=None, seeds=None) -> list[Replayed]:
@@ -55,14 +55,18 @@ def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=
             mine = [Replayed(run.stem, "", note=why, failed=True)]
         else:
             mine = [] if ended else evaluations(run, rec, played, goals, here)
+            made_on = path_of(label(rec["machine"])) if rec.get("machine") else ""
             for e in (e for e in entries if "played" in e):
                 name, said = learner_difference(e, rec)
-                mine.append(Replayed(run.stem, name, note=said or f"its first {len(e['played'])} log rows as "
-                                     "recorded" + ("; its goals not replayed, its model not kept" if ended else ""),
-                                     failed=bool(said)))
+                other = bool(said) and made_on != path_of(here)  # trained in another arithmetic: not the same bits
+                mine.append(Replayed(run.stem, name, note=(
+                    f"its first {len(e['played'])} log rows trained here, the record's on another path ({made_on}): "
+                    f"not compared to the bit ({said})" if other else said or
+                    f"its first {len(e['played'])} log rows as recorded")
+                    + ("; its goals not replayed, its model not kept" if ended else ""), failed=bool(said) and not other))
             if not mine:  # a1: no evaluation, its model read
-                mine = [Replayed(run.stem, "", note=f"no evaluation to replay; its notebook ran again to its end on "
-                                                    f"the models its record lists")]
+                mine = [Replayed(run.stem, "", note="no evaluation to replay; its notebook ran again to its end on "
+                                                    "the models its record lists")]
         stale = f"  (the record is not up to date: {state[run.stem]})" if state.get(run.stem) else ""
         for r in mine:
             out(r.line() + stale)
