@@ -75,10 +75,10 @@ def stage(preset: str, src: Path) -> None:
 
 def verdicts(preset: str) -> list[str]:
     """``mbold.report.tables.front_sentences`` of the preset's committed records (the README's too)."""
+    import readme  # docs/readme.py, beside this script
     from mbold.report import tables
-    from mbold.study.records import read_records
 
-    return tables.front_sentences([r for r in read_records(ROOT / "results" / preset) if r.get("notebook") != "tables"])
+    return tables.front_sentences(readme.records(preset))
 
 
 def run_title(stem: str) -> str:
