@@ -8,6 +8,7 @@ Table 4's quantity and threshold.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -124,14 +125,16 @@ class Kept:
                                      f"remove it to evaluate from the first goal")
                 self.entries.append(entry)
 
+    @functools.cached_property
     def _bind(self) -> str:
+        """The file's name and the run's key, read once."""
         if self.path is None:
             return ""
         key = self.path.parent / "key.json"
         return self.path.name + (key.read_text() if key.exists() else "")
 
     def _check(self, entry: dict) -> str:
-        return cache.digest({"bind": self._bind(), "what": self.what,
+        return cache.digest({"bind": self._bind, "what": self.what,
                              "entry": {k: v for k, v in entry.items() if k != "check"}})
 
     def _wrong(self, i: int, entry) -> str | None:

@@ -5,6 +5,7 @@ import json
 import os
 import shutil
 import time
+from pathlib import Path
 
 import pytest
 
@@ -517,6 +518,13 @@ def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
             == {k: v for k, v in was.items() if k not in ("code", "fingerprint", "upstream", "seal")}
     a1 = json.loads((results / "smoke" / "records" / "a1_distance-reach-s0.json").read_text())
     assert [i for i in a1["requalified"][0]["replayed"]["items"] if i.startswith("learner models/distances/q-reach")]
+    # the models are named anew, not copied: the record lists the same files, an alias names each
+    assert a1["models"] == json.loads((smoke[2] / "records" / "a1_distance-reach-s0.json").read_text())["models"]
+    assert sorted(p.name for p in (results / "smoke" / "models").rglob("*.safetensors")) == \
+        sorted(p.name for p in (smoke[2] / "models").rglob("*.safetensors"))
+    named = a1["requalified"][0]["named"]
+    assert named and all(json.loads((results / "smoke" / today).with_suffix(".alias").read_text())["model"]
+                         == str(Path(kept).relative_to("models")) for kept, today in named.items())
     planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
     assert "done  a1_distance-reach-s0" in planned and "done  a3_environments-reach-s0" in planned, planned
     assert "requalify a2_mpc-reach-s0  (code changed: mbold.evaluate" in planned  # not selected, still to replay

@@ -225,3 +225,40 @@ def test_a_forced_run_trains_again_a_kept_model_no_other_record_lists(tmp_path, 
     assert calls == 0
     again, calls = trained("machine-4", remake=(honest,))  # no record lists the forged file: trained again
     assert calls == 20 and torch.equal(again.net.weight, first.net.weight) and cache.checksum(path) == honest
+
+
+def test_a_model_named_anew_by_an_alias_is_read_through_it_and_its_bytes_are_kept_once(tmp_path, monkeypatch):
+    """Where today's code names a kept model otherwise (a requalification found it trains the
+    same model), ``<today's name>.alias`` names the file: the run reads it through the alias and
+    trains nothing; an alias that names no model of the folder is refused, naming it."""
+    import numpy as np
+    import pytest
+
+    from fakes import FakeDataset
+    from mbold.core import cache, context
+    from mbold.learning import store
+
+    def batches(rng):
+        return {"x": rng.normal(size=(16, 1)).astype(np.float32)}
+
+    def trained(cache_dir):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / cache_dir))
+        made = []
+        with context.using(models=str(tmp_path / "results" / "models")):
+            learner, _ = train.train(lambda dev: made.append(_Line(dev)) or made[-1], batches, _LineConfig(),
+                                     FakeDataset(), 0, "toys", "line", "line")
+        return learner, made[-1].calls
+
+    first, _ = trained("machine-1")
+    folder = tmp_path / "results" / "models" / "toys"
+    [path] = folder.glob("line-reach-*.safetensors")
+    kept = folder / "line-reach-0123456789ab.safetensors"  # the name older code gave it
+    path.rename(kept)
+    store.sidecar(path).rename(store.sidecar(kept))
+    store.alias(path, kept, cache.checksum(kept))
+    read, calls = trained("machine-2")
+    assert calls == 0 and torch.equal(read.net.weight, first.net.weight)
+    assert sorted(p.name for p in folder.glob("*.safetensors")) == [kept.name]  # nothing copied
+    path.with_suffix(".alias").write_text('{"model": "../elsewhere.safetensors"}')
+    with pytest.raises(cache.CorruptArtifact, match=r"\.alias: names '\.\./elsewhere"):
+        trained("machine-3")

@@ -1,8 +1,9 @@
 """A method's settings are one config dataclass, and the dataclass checks them.
 
-Each config (``CEMConfig``, ``QConfig``, ...) calls ``check`` from ``__post_init__``:
-every field against its declared type, the counts and rates against their ranges,
-the enumerated ones against the allowed values below. ``build`` makes a config from a
+Each config (``CEMConfig``, ``QConfig``, ...) declares a field's range with its
+default (``count``, ``natural``, ``positive``, ``unit``, ``one_of``: dataclass field
+metadata) and calls ``check`` from ``__post_init__``: every field against its declared
+type and its range, the enumerated ones against the allowed values below. ``build`` makes a config from a
 parameter file's mapping: it names an unknown key, turns YAML lists into tuples and
 resolves a value given per task (``{reach: 3.0, push: 3.0, door: 10.0}``) to the
 run's task. Every error is one line naming the config and the field.
@@ -12,7 +13,7 @@ from __future__ import annotations
 import re
 import types
 import typing
-from dataclasses import fields
+from dataclasses import field, fields
 
 from mbold.core.tasks import TASKS
 
@@ -27,26 +28,46 @@ CEM_ELITE_WEIGHTS = ("exp", "uniform")  # how CEM's elites make the new mean
 DEVICE = re.compile(r"auto|cpu|cuda(:\d+)?")  # "auto": CUDA when available
 
 
-def check(obj, *, at_least_1=(), at_least_0=(), positive=(), unit=(), choices=None) -> None:
-    """Raise ValueError naming ``obj``'s first field of the wrong type or out of range:
-    ``at_least_1``/``at_least_0`` counts, ``positive`` reals, ``unit`` in (0, 1],
-    ``choices`` {field: allowed values}; a None value skips the range checks."""
+def count(default, at_least: int = 1):
+    """A field holding an integer of at least ``at_least`` (a count), ``default`` by default."""
+    return field(default=default, metadata={"range": (f"at least {at_least}", lambda v: v >= at_least)})
+
+
+def natural(default):
+    """A field holding a number of at least 0."""
+    return count(default, at_least=0)
+
+
+def positive(default):
+    """A field holding a number above 0."""
+    return field(default=default, metadata={"range": ("positive", lambda v: v > 0)})
+
+
+def unit(default):
+    """A field holding a number in (0, 1]."""
+    return field(default=default, metadata={"range": ("in (0, 1]", lambda v: 0 < v <= 1)})
+
+
+def one_of(choices, default):
+    """A field holding one of ``choices``."""
+    return field(default=default, metadata={"choices": tuple(choices)})
+
+
+def check(obj) -> None:
+    """Raise ValueError naming ``obj``'s first field of the wrong type, then its first out
+    of the range its field declares (``count``, ``one_of``, ...); a None value has no range."""
     name = type(obj).__name__
     hints = typing.get_type_hints(type(obj))
     for f in fields(obj):
         value = getattr(obj, f.name)
         if not _is(value, hints[f.name]):
             raise ValueError(f"{name}.{f.name} must be {_describe(hints[f.name])}, got {value!r}")
-    rules = [(at_least_1, lambda v: v >= 1, "at least 1"), (at_least_0, lambda v: v >= 0, "at least 0"),
-             (positive, lambda v: v > 0, "positive"), (unit, lambda v: 0 < v <= 1, "in (0, 1]")]
-    for names, ok, need in rules:
-        for field in names:
-            value = getattr(obj, field)
-            if value is not None and not ok(value):
-                raise ValueError(f"{name}.{field} must be {need}, got {value!r}")
-    for field, allowed in (choices or {}).items():
-        if getattr(obj, field) not in allowed:
-            raise ValueError(f"{name}.{field} must be one of {list(allowed)}, got {getattr(obj, field)!r}")
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if "range" in f.metadata and value is not None and not f.metadata["range"][1](value):
+            raise ValueError(f"{name}.{f.name} must be {f.metadata['range'][0]}, got {value!r}")
+        if "choices" in f.metadata and value not in f.metadata["choices"]:
+            raise ValueError(f"{name}.{f.name} must be one of {list(f.metadata['choices'])}, got {value!r}")
 
 
 def build(cls, values: dict | None = None, task: str | None = None):

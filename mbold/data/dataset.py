@@ -48,16 +48,15 @@ log = logging.getLogger(__name__)
 class CollectConfig:
     """Random-policy data collection (A.3)."""
 
-    task: str = "reach"  # reach, push or door
-    episodes: int = 10_000  # A.3: 1e4 episodes per task
-    seed: int = 0  # dataset seed; episode i uses SeedSequence([seed, i])
-    beta: float = 0.5  # A.3: filtering coefficient of the correlated noise
-    shard_size: int = 100  # episodes per atomically written shard
+    task: str = settings.one_of(SPECS, "reach")  # reach, push or door
+    episodes: int = settings.count(10_000)  # A.3: 1e4 episodes per task
+    seed: int = settings.natural(0)  # dataset seed; episode i uses SeedSequence([seed, i])
+    beta: float = settings.unit(0.5)  # A.3: filtering coefficient of the correlated noise
+    shard_size: int = settings.count(100)  # episodes per atomically written shard
     split: tuple = (0.9, 0.05, 0.05)  # Table 2: train/val/test fractions, by trajectory
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("episodes", "shard_size"), at_least_0=("seed",), unit=("beta",),
-                       choices={"task": tuple(SPECS)})
+        settings.check(self)
 
     def noise_std(self) -> np.ndarray:
         return np.asarray(SPECS[self.task].noise_std)

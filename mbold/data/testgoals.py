@@ -40,16 +40,15 @@ MEASURES = ("ee_pos", "arm_qpos", "obj_pos", "state")
 class GoalConfig:
     """How a task's test goals are drawn (A.3)."""
 
-    task: str = "reach"  # reach, push or door
-    n_goals: int = 100  # A.3: 100 test goals per task
-    seed: int = 2021  # fixes the goals; independent of the dataset seeds
-    max_tries: int = 200_000  # random episodes tried before giving up
-    push_min_move: float = 0.15  # push: the moved box's displacement (m); reference notes 0.075
-    push_hand_clearance: float = 0.125  # push: the hand's final xy distance from the moved box (m, release)
+    task: str = settings.one_of(SPECS, "reach")  # reach, push or door
+    n_goals: int = settings.count(100)  # A.3: 100 test goals per task
+    seed: int = settings.natural(2021)  # fixes the goals; independent of the dataset seeds
+    max_tries: int = settings.count(200_000)  # random episodes tried before giving up
+    push_min_move: float = settings.positive(0.15)  # push: the moved box's displacement (m); reference notes 0.075
+    push_hand_clearance: float = settings.positive(0.125)  # push: the hand's final xy distance from the moved box (m, release)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("n_goals", "max_tries"), at_least_0=("seed",),
-                       positive=("push_min_move", "push_hand_clearance"), choices={"task": tuple(SPECS)})
+        settings.check(self)
 
     def key(self) -> dict:
         return {**asdict(self), "spec": SPECS[self.task].scene(), "env_version": ENV_VERSION}

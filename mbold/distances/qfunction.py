@@ -65,41 +65,38 @@ from mbold.distances import diagnostics
 from mbold.learning import compute, nets, train
 
 @dataclass
-class QConfig:
+class QConfig(train.Schedule):
     """Hyperparameters of the Q-distance (Table 2 unless noted)."""
 
-    gamma: float = 0.8  # discount
-    lr: float = 3e-4  # Adam, critics and actor
-    polyak: float = 0.995  # target <- polyak * target + (1 - polyak) * online
-    policy_noise: float = 0.1  # std of the target policy's smoothing noise
-    noise_clip: float = 0.2  # its clip
-    policy_delay: int = 1  # critic updates per actor and target update (A.1: not given)
+    gamma: float = settings.unit(0.8)  # discount
+    lr: float = settings.positive(3e-4)  # Adam, critics and actor
+    polyak: float = settings.unit(0.995)  # target <- polyak * target + (1 - polyak) * online
+    policy_noise: float = settings.natural(0.1)  # std of the target policy's smoothing noise
+    noise_clip: float = settings.natural(0.2)  # its clip
+    policy_delay: int = settings.count(1)  # critic updates per actor and target update (A.1: not given)
     r_step: float = 1.0  # reward on a step that does not reach the goal (ablation: 0)
     r_goal: float = 10.0  # reward on the step that reaches it (ablation: 1)
     cql: bool = True  # Lagrangian CQL on (ablation: off)
-    cql_actions: int = 10  # uniform random actions per state in the CQL term
-    cql_tau: float = 0.0  # slack; 0 takes the task's value from Table 2 (TaskSpec.cql_tau)
-    cql_gap: str = "release"  # "release": logsumexp - log N, mean over critics; "density": CQL(H)'s, per critic
-    alpha_lr: float = 1e-3  # Adam on log alpha
+    cql_actions: int = settings.count(10)  # uniform random actions per state in the CQL term
+    cql_tau: float = settings.natural(0.0)  # slack; 0 takes the task's value from Table 2 (TaskSpec.cql_tau)
+    cql_gap: str = settings.one_of(settings.CQL_GAPS, "release")  # "release": logsumexp - log N, mean over critics; "density": CQL(H)'s, per critic
+    alpha_lr: float = settings.natural(1e-3)  # Adam on log alpha
     log_alpha_init: float = 0.0  # alpha starts at 1
     clip_target: bool = False  # clip Bellman targets to [Q_far, r_goal], the values a return can take (TD3: off)
     # training (Table 2)
-    iterations: int = 93_750  # updates (Table 2: 300 epochs)
-    batch_size: int = 64  # half future goals, half negative goals
-    p: float = 0.3  # geometric parameter of future-goal relabeling
+    iterations: int = settings.count(93_750)  # updates (Table 2: 300 epochs)
+    batch_size: int = settings.count(64)  # half future goals, half negative goals
+    p: float = settings.unit(0.3)  # geometric parameter of future-goal relabeling
     future_goals: bool = True  # draw future goals
     negative_goals: bool | None = None  # draw k-NN negative goals; None: per task as the release (TaskSpec.knn_negatives)
     negatives_share_transitions: bool = True  # negatives reuse the future half's transitions (release)
-    knn_frames: int = 200_000  # dataset frames in the k-NN index
+    knn_frames: int = settings.count(200_000)  # dataset frames in the k-NN index
     # networks where A.1 is silent or differs from the release (mbold.learning.nets)
-    action_join: str = "fc1"  # the action enters after the critic's first linear layer (release) or "features"
-    encoder: str = "appendix"  # "appendix" (A.1, stride 2 throughout) or the release's variant
-    image_range: str = "symmetric"  # images in [-1, 1] (release) or "unit" [0, 1]
-    precision: str = "auto"  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
-    log_every: int = 50  # updates per CSV row
-    checkpoint_every: int = 1000  # updates per checkpoint
-    diagnostics_every: int = 0  # updates between A.1's diagnostics on validation pairs, logged (0: never)
-    diagnostics_pairs: int = 500  # validation pairs per logged diagnostic
+    action_join: str = settings.one_of(settings.ACTION_JOINS, "fc1")  # the action enters after the critic's first linear layer (release) or "features"
+    encoder: str = settings.one_of(settings.ENCODERS, "appendix")  # "appendix" (A.1, stride 2 throughout) or the release's variant
+    image_range: str = settings.one_of(settings.IMAGE_RANGES, "symmetric")  # images in [-1, 1] (release) or "unit" [0, 1]
+    diagnostics_every: int = settings.natural(0)  # updates between A.1's diagnostics on validation pairs, logged (0: never)
+    diagnostics_pairs: int = settings.count(500)  # validation pairs per logged diagnostic
 
     def tau(self, task: str) -> float:
         return self.cql_tau or SPECS[task].cql_tau
@@ -108,13 +105,7 @@ class QConfig:
         return SPECS[task].knn_negatives if self.negative_goals is None else self.negative_goals
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("iterations", "batch_size", "log_every", "checkpoint_every", "knn_frames",
-                                         "cql_actions", "policy_delay", "diagnostics_pairs"),
-                       at_least_0=("diagnostics_every", "cql_tau", "noise_clip", "policy_noise", "alpha_lr"),
-                       positive=("lr",), unit=("gamma", "polyak", "p"),
-                       choices={"cql_gap": settings.CQL_GAPS, "action_join": settings.ACTION_JOINS,
-                                "encoder": settings.ENCODERS, "image_range": settings.IMAGE_RANGES,
-                                "precision": settings.PRECISIONS})
+        settings.check(self)
 
 
 ABLATIONS = {"no_cql": {"cql": False}, "rewards_0_1": {"r_step": 0.0, "r_goal": 1.0}}  # A.1's, as QConfig changes

@@ -19,26 +19,22 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.learning import compute, nets, train
+from mbold.learning import nets, train
 from mbold.core import settings
 from mbold.data.goals import uniform_pairs
 
 
 @dataclass
-class TemporalConfig:
+class TemporalConfig(train.Schedule):
     """C.2's regression of the temporal distance."""
 
-    maxdist: int = 10  # C.2: labels are min(t_g - t_i, maxdist)
-    lr: float = 3e-4  # Adam, as the Q-distance (Table 2)
-    batch_size: int = 32  # C.2
-    iterations: int = 3_125_000  # C.2: 1,000 epochs
-    log_every: int = 50  # updates per CSV row
-    checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.learning.compute.autocast)
+    maxdist: int = settings.count(10)  # C.2: labels are min(t_g - t_i, maxdist)
+    lr: float = settings.positive(3e-4)  # Adam, as the Q-distance (Table 2)
+    batch_size: int = settings.count(32)  # C.2
+    iterations: int = settings.count(3_125_000)  # C.2: 1,000 epochs
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("maxdist", "batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), choices={"precision": compute.PRECISIONS})
+        settings.check(self)
 
 
 def label(steps, maxdist: int = 10) -> np.ndarray:

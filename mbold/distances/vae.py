@@ -24,26 +24,22 @@ import numpy as np
 import torch
 from torch import nn
 
-from mbold.learning import compute, nets, train
+from mbold.learning import nets, train
 from mbold.core import settings
 
 
 @dataclass
-class VAEConfig:
+class VAEConfig(train.Schedule):
     """The beta-VAE of C.1 (RIG, B.1: latent 8, kl_weight 1e-3)."""
 
-    latent: int = 256  # C.1
-    kl_weight: float = 1e-5  # C.1: beta
-    lr: float = 3e-4  # Adam, as the Q-distance (Table 2)
-    batch_size: int = 32  # C.1
-    iterations: int = 3_125_000  # C.1: 1,000 epochs
-    log_every: int = 50  # updates per CSV row
-    checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "auto"  # the loss's forward pass (mbold.learning.compute.autocast)
+    latent: int = settings.count(256)  # C.1
+    kl_weight: float = settings.natural(1e-5)  # C.1: beta
+    lr: float = settings.positive(3e-4)  # Adam, as the Q-distance (Table 2)
+    batch_size: int = settings.count(32)  # C.1
+    iterations: int = settings.count(3_125_000)  # C.1: 1,000 epochs
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("latent", "batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), at_least_0=("kl_weight",), choices={"precision": compute.PRECISIONS})
+        settings.check(self)
 
 
 def decoder_convs() -> nn.Sequential:

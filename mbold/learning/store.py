@@ -7,6 +7,12 @@ model is kept there too (``write``), under ``<kind>/<name>-<task>-<key>.safetens
 config, so that any machine reads the same model and what it cost without training
 it (``read``). Safetensors holds tensors and nothing that runs. Each model kept or
 read is reported on ``MODELS`` (``mbold.study.session`` lists them in the record).
+
+A model's name holds a digest of the code that trained it. Where a requalification
+(``mbold.study.requalify``) finds that today's code, which names it otherwise, trains
+the same model, it is not copied: a small ``<today's name>.alias`` beside it names the
+file that holds it (``alias``), and ``found`` follows it, so that the same bytes are
+kept once however often the code around them moves.
 """
 from __future__ import annotations
 
@@ -30,6 +36,31 @@ def path(run_dir: Path) -> Path | None:
     return Path(where) / run_dir.parent.name / f"{run_dir.name}.safetensors" if where else None
 
 
+def found(kept: Path | None) -> Path | None:
+    """The file that holds the model today's code names ``kept``: ``kept`` itself, or the
+    file its alias names; None when there is neither."""
+    if kept is None or kept.exists():
+        return kept
+    link = kept.with_suffix(".alias")
+    if not link.exists():
+        return None
+    named = json.loads(link.read_text()).get("model")
+    target = kept.parents[1] / named if isinstance(named, str) and "/" in named and ".." not in named else None
+    if target is None or not target.is_file():
+        raise cache.CorruptArtifact(f"{link}: names {named!r}, which is no model of {kept.parents[1]}; run again "
+                                    f"the run whose record lists it (its `models`) with --force")
+    return target
+
+
+def alias(today: Path, kept: Path, sha: str) -> None:
+    """``today`` (a name today's code gives the model) made to name the model kept at
+    ``kept`` (same models folder), whose SHA-256 is ``sha``: a file ``<today>.alias``."""
+    if today == kept:
+        return
+    cache.atomic_write_json(today.with_suffix(".alias"), {"model": str(kept.relative_to(kept.parents[1])),
+                                                          "sha256": sha})
+
+
 def write(learner, target: Path, log: pd.DataFrame, cfg, desc: str, trained: bool = True) -> None:
     """The learner's ``weights()`` (what planning and evaluation read: no optimiser
     states) written to ``target`` in safetensors, a format that holds tensors and
@@ -42,6 +73,7 @@ def write(learner, target: Path, log: pd.DataFrame, cfg, desc: str, trained: boo
     tensors = {k: v.detach().cpu().contiguous() for k, v in learner.weights().items()}
     blob = save(tensors, metadata={"learner": desc})
     cache.atomic_write_bytes(target, blob)
+    target.with_suffix(".alias").unlink(missing_ok=True)  # the name holds a model of its own now
     sha = hashlib.sha256(blob).hexdigest()
     cache.atomic_write_json(sidecar(target), {"sha256": sha, "bytes": len(blob), "learner": desc,
                                                "config": type(cfg).__name__, "trained_on": context.current().machine,

@@ -27,7 +27,7 @@ import logging
 import math
 import tempfile
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -35,11 +35,20 @@ import numpy as np
 import pandas as pd
 import torch
 
-from mbold.core import cache, context
+from mbold.core import cache, context, settings
 from mbold.learning import store
 from mbold.learning.compute import autocast, device, resolve
 
 log = logging.getLogger(__name__)
+
+
+@dataclass
+class Schedule:
+    """How a learner is trained, whatever it learns: the base of every learner's config."""
+
+    log_every: int = settings.count(50)  # updates per CSV row
+    checkpoint_every: int = settings.count(1000)  # updates per checkpoint
+    precision: str = settings.one_of(settings.PRECISIONS, "auto")  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
 
 
 def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
@@ -359,8 +368,9 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     if context.current().replay is not None:
         return _replay(make, learner, batches, cfg, dataset, seed, (kind, name, module, key), desc, kept,
                        (iterations, log_every), evaluate, evaluate_every)
-    if kept is not None and kept.exists() and not store.remade(kept):  # trained before, here or elsewhere: the results' model is the one
-        return learner.eval(), _measured(learner, desc, cfg, store.read(learner, kept, desc, cfg), trained=False)
+    held = store.found(kept)
+    if held is not None and not store.remade(held):  # trained before, here or elsewhere: the results' model is the one
+        return learner.eval(), _measured(learner, desc, cfg, store.read(learner, held, desc, cfg), trained=False)
     run_dir = folder(kind, name, cfg, dataset, seed, module, key)
     cached = (run_dir / "model.pt").exists()
     carried = kept.with_suffix(".checkpoint.pt") if kept is not None else None
@@ -396,7 +406,7 @@ def _replay(make, learner, batches, cfg, dataset, seed: int, named: tuple, desc:
 
     replay = context.current().replay
     then = _kept_then(named, cfg, dataset, seed, replay["code"]) if kept is not None else None
-    found = kept if kept is None or kept.exists() else then
+    found = (store.found(kept) or then) if kept is not None else None
     if kept is not None and found is None:
         raise FileNotFoundError(f"{desc}: no kept model at {kept}, nor where the record's code kept it; "
                                 f"the record lists its models (`models`)")
@@ -441,8 +451,7 @@ def _kept_then(named: tuple, cfg, dataset, seed: int, code_then: dict) -> Path |
         return None
     then = {**cache_key(cfg, dataset, seed, device(), portable=True), **(key or {}), "code": learner_code}
     then["dataset"] = {**then["dataset"], "code": data_code}
-    path = store.path(cache.folder(kind, f"{name}-{dataset.task}", then))
-    return path if path is not None and path.exists() else None
+    return store.found(store.path(cache.folder(kind, f"{name}-{dataset.task}", then)))
 
 
 def _take_later(carried: Path, local: Path, map_location, finished: bool) -> None:

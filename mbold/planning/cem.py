@@ -53,24 +53,22 @@ from mbold.planning.video import HORIZON
 class CEMConfig:
     """Table 3 of the appendix."""
 
-    samples: int = 200  # action sequences per CEM iteration
-    iterations: int = 3  # CEM iterations per replanning step
-    elites: int = 10  # sequences the Gaussian is refitted to (5% of 200)
-    horizon: int = HORIZON  # planned (and imagined) steps
-    execute: int = 6  # actions executed before replanning
-    beta: float = 0.5  # filtered-noise coefficient (A.3)
+    samples: int = settings.count(200)  # action sequences per CEM iteration
+    iterations: int = settings.count(3)  # CEM iterations per replanning step
+    elites: int = settings.count(10)  # sequences the Gaussian is refitted to (5% of 200)
+    horizon: int = settings.count(HORIZON)  # planned (and imagined) steps
+    execute: int = settings.count(6)  # actions executed before replanning
+    beta: float = settings.unit(0.5)  # filtered-noise coefficient (A.3)
     # where A.2 is silent (the release's choice in brackets)
-    episode_steps: int = 30  # the episode's length: no plan imagines past its last step (release: the same)
+    episode_steps: int = settings.count(30)  # the episode's length: no plan imagines past its last step (release: the same)
     clip_to_episode: bool = True  # False: always imagine ``horizon`` steps, even past the episode's end
-    executed: str = "best"  # what is executed: the "best" sample of the last iteration (release) or the "mean"
+    executed: str = settings.one_of(settings.CEM_EXECUTED, "best")  # what is executed: the "best" sample of the last iteration (release) or the "mean"
     refit_std: bool = False  # refit the std to the elites (release: no, every iteration samples with the initial std)
-    elite_weights: str = "exp"  # the new mean: elites weighted by "exp" of minus the cost (release) or "uniform"
+    elite_weights: str = settings.one_of(settings.CEM_ELITE_WEIGHTS, "exp")  # the new mean: elites weighted by "exp" of minus the cost (release) or "uniform"
     zero_first_action: bool = True  # a zero action at t = 0, then plans from two real frames (release)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("samples", "iterations", "elites", "horizon", "execute", "episode_steps"),
-                       unit=("beta",), choices={"executed": settings.CEM_EXECUTED,
-                                                "elite_weights": settings.CEM_ELITE_WEIGHTS})
+        settings.check(self)
         if self.elites > self.samples:
             raise ValueError(f"CEMConfig.elites ({self.elites}) exceeds samples ({self.samples})")
 

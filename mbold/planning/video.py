@@ -45,31 +45,24 @@ ACTIONS_AT = ("bottleneck", "every_layer")  # VideoConfig.actions_at
 
 
 @dataclass
-class VideoConfig:
+class VideoConfig(train.Schedule):
     """The video model and its training (reference notes, A.2)."""
 
-    width: int = 32  # channels of the first layer; deeper layers have 2x and 4x
-    cdna_kernels: int = 4  # CDNA-transformed copies of the previous frame
-    kernel_size: int = 5  # CDNA kernel size
-    context: int = 2  # context frames
-    horizon: int = HORIZON  # predicted frames: Table 3's planning horizon
-    lr: float = 1e-3  # Adam
-    batch_size: int = 16  # training windows per update
-    iterations: int = 110_000  # updates (the release: about 110k-200k)
-    sampling_k: float = 2000.0  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
-    precision: str = "auto"  # training's forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
-    log_every: int = 50  # updates per CSV row
-    checkpoint_every: int = 1000  # updates per checkpoint
-    validate_every: int = 500  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
-    validate_windows: int = 32  # validation windows that curve predicts, the same ones each time
-    actions_at: str = "bottleneck"  # where the action enters: the 8 x 8 ConvLSTM only, or "every_layer" after the first
+    width: int = settings.count(32)  # channels of the first layer; deeper layers have 2x and 4x
+    cdna_kernels: int = settings.natural(4)  # CDNA-transformed copies of the previous frame
+    kernel_size: int = settings.count(5)  # CDNA kernel size
+    context: int = settings.count(2)  # context frames
+    horizon: int = settings.count(HORIZON)  # predicted frames: Table 3's planning horizon
+    lr: float = settings.positive(1e-3)  # Adam
+    batch_size: int = settings.count(16)  # training windows per update
+    iterations: int = settings.count(110_000)  # updates (the release: about 110k-200k)
+    sampling_k: float = settings.positive(2000.0)  # scheduled sampling: P(true frame) = k / (k + exp(i / k))
+    validate_every: int = settings.natural(500)  # updates between rows of the closed-loop validation curve (0: none; a multiple of log_every)
+    validate_windows: int = settings.count(32)  # validation windows that curve predicts, the same ones each time
+    actions_at: str = settings.one_of(ACTIONS_AT, "bottleneck")  # where the action enters: the 8 x 8 ConvLSTM only, or "every_layer" after the first
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("width", "kernel_size", "context", "horizon", "batch_size", "iterations",
-                                         "log_every", "checkpoint_every", "validate_windows"),
-                       at_least_0=("cdna_kernels", "validate_every"),
-                       positive=("lr", "sampling_k"),
-                       choices={"precision": compute.PRECISIONS, "actions_at": ACTIONS_AT})
+        settings.check(self)
         if self.validate_every % self.log_every:
             raise ValueError(f"VideoConfig.validate_every ({self.validate_every}) must be a multiple of "
                              f"log_every ({self.log_every})")

@@ -55,48 +55,41 @@ REWARDS = ("pixel_mse", "ee_distance")
 
 
 @dataclass
-class DreamerConfig:
+class DreamerConfig(train.Schedule):
     """B.2's goal-conditioned Dreamer; the rest Dreamer's defaults (danijar/dreamer)."""
 
-    reward: str = "pixel_mse"  # B.2: "pixel_mse" (default) or "ee_distance" (reaching only)
-    iterations: int = 2000  # B.2: each one update of the model, the actor and the value on one batch
-    batch_size: int = 50  # Dreamer
+    reward: str = settings.one_of(REWARDS, "pixel_mse")  # B.2: "pixel_mse" (default) or "ee_distance" (reaching only)
+    iterations: int = settings.count(2000)  # B.2: each one update of the model, the actor and the value on one batch
+    batch_size: int = settings.count(50)  # Dreamer
     batch_length: int = 30  # steps per training sequence (Dreamer: 50; the dataset's trajectories have 30)
-    deter: int = 200  # Dreamer: GRU state
-    stoch: int = 30  # Dreamer: stochastic state
-    hidden: int = 200  # Dreamer: the RSSM's hidden layers
-    units: int = 400  # Dreamer: width of the reward, value and actor MLPs
-    reward_layers: int = 2  # Dreamer
-    value_layers: int = 10  # B.2 (Dreamer: 3)
-    actor_layers: int = 10  # B.2 (Dreamer: 4)
-    depth: int = 32  # Dreamer: filters of the first conv layer (32, 64, 128, 256; B.2's goal encoders too)
-    free_nats: float = 3.0  # Dreamer
-    kl_scale: float = 1.0  # Dreamer
-    model_lr: float = 6e-4  # Dreamer
-    actor_lr: float = 8e-5  # Dreamer
-    value_lr: float = 8e-5  # Dreamer
-    grad_clip: float = 100.0  # Dreamer: gradient norm clip of each optimiser
-    horizon: int = 15  # Dreamer: imagination steps
-    gamma: float = 0.95  # B.2 (Dreamer: 0.99)
-    lam: float = 0.95  # Dreamer: lambda of the return
-    action_init_std: float = 5.0  # Dreamer: the actor's initial std before tanh
-    imagine_starts: int = 0  # posterior states imagination starts from (0: every one of the batch, as Dreamer)
-    log_every: int = 10  # updates per row of the training log
-    checkpoint_every: int = 100  # updates per checkpoint
-    precision: str = "auto"  # the world model's forward pass (mbold.learning.compute.autocast)
+    deter: int = settings.count(200)  # Dreamer: GRU state
+    stoch: int = settings.count(30)  # Dreamer: stochastic state
+    hidden: int = settings.count(200)  # Dreamer: the RSSM's hidden layers
+    units: int = settings.count(400)  # Dreamer: width of the reward, value and actor MLPs
+    reward_layers: int = settings.count(2)  # Dreamer
+    value_layers: int = settings.count(10)  # B.2 (Dreamer: 3)
+    actor_layers: int = settings.count(10)  # B.2 (Dreamer: 4)
+    depth: int = settings.count(32)  # Dreamer: filters of the first conv layer (32, 64, 128, 256; B.2's goal encoders too)
+    free_nats: float = settings.natural(3.0)  # Dreamer
+    kl_scale: float = settings.positive(1.0)  # Dreamer
+    model_lr: float = settings.positive(6e-4)  # Dreamer
+    actor_lr: float = settings.positive(8e-5)  # Dreamer
+    value_lr: float = settings.positive(8e-5)  # Dreamer
+    grad_clip: float = settings.positive(100.0)  # Dreamer: gradient norm clip of each optimiser
+    horizon: int = settings.count(15, at_least=2)  # Dreamer: imagination steps
+    gamma: float = settings.unit(0.95)  # B.2 (Dreamer: 0.99)
+    lam: float = 0.95  # Dreamer: lambda of the return, in [0, 1]
+    action_init_std: float = settings.positive(5.0)  # Dreamer: the actor's initial std before tanh
+    imagine_starts: int = settings.natural(0)  # posterior states imagination starts from (0: every one of the batch, as Dreamer)
+    log_every: int = settings.count(10)  # updates per row of the training log
+    checkpoint_every: int = settings.count(100)  # updates per checkpoint
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("iterations", "batch_size", "deter", "stoch", "hidden", "units",
-                                         "reward_layers", "value_layers", "actor_layers", "depth", "log_every",
-                                         "checkpoint_every"), at_least_0=("imagine_starts", "free_nats"),
-                       positive=("kl_scale", "model_lr", "actor_lr", "value_lr", "grad_clip", "action_init_std"),
-                       choices={"reward": REWARDS, "precision": compute.PRECISIONS})
+        settings.check(self)
         if not 2 <= self.batch_length <= FRAMES:
             raise ValueError(f"DreamerConfig.batch_length must lie in [2, {FRAMES}], got {self.batch_length}")
-        if self.horizon < 2:
-            raise ValueError(f"DreamerConfig.horizon must be at least 2, got {self.horizon}")
-        if not 0.0 < self.gamma <= 1.0 or not 0.0 <= self.lam <= 1.0:
-            raise ValueError(f"DreamerConfig: gamma ({self.gamma}) must lie in (0, 1] and lam ({self.lam}) in [0, 1]")
+        if not 0.0 <= self.lam <= 1.0:
+            raise ValueError(f"DreamerConfig.lam must lie in [0, 1], got {self.lam}")
 
 
 # --- the two pieces of mathematics ----------------------------------------------------

@@ -17,25 +17,22 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold.learning import compute, nets, train
+from mbold.learning import nets, train
 from mbold.core import settings
 from mbold.data.goals import uniform_pairs
 
 
 @dataclass
-class GCBCConfig:
+class GCBCConfig(train.Schedule):
     """B.3's training of the behaviour-cloning policy."""
 
-    lr: float = 3e-4  # Adam, as the Q-distance (Table 2)
-    batch_size: int = 32  # B.3
-    iterations: int = 3_125_000  # B.3: 1,000 epochs
-    log_every: int = 50  # updates per CSV row
-    checkpoint_every: int = 1000  # updates per checkpoint
-    precision: str = "float32"  # the loss's forward pass (mbold.learning.compute.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
+    lr: float = settings.positive(3e-4)  # Adam, as the Q-distance (Table 2)
+    batch_size: int = settings.count(32)  # B.3
+    iterations: int = settings.count(3_125_000)  # B.3: 1,000 epochs
+    precision: str = settings.one_of(settings.PRECISIONS, "float32")  # the loss's forward pass (mbold.learning.compute.autocast): bfloat16 is not faster here (benchmarks/train_step.py)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("batch_size", "iterations", "log_every", "checkpoint_every"),
-                       positive=("lr",), choices={"precision": compute.PRECISIONS})
+        settings.check(self)
 
 
 class GCBC(train.Learner):

@@ -26,11 +26,7 @@ from mbold.distances.qfunction import QConfig, QDistance, to_tensors
 class QShootingConfig(QConfig):
     """A.1's Q-learning (Table 2) with random shooting in place of the actor (C.3)."""
 
-    shooting_actions: int = 100  # C.3: uniform actions in the target's and the policy's maximum
-
-    def __post_init__(self):
-        super().__post_init__()
-        settings.check(self, at_least_1=("shooting_actions",))
+    shooting_actions: int = settings.count(100)  # C.3: uniform actions in the target's and the policy's maximum
 
 
 def best_of_random(score, n_states: int, n_actions: int, action_dim: int, generator=None,

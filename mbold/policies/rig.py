@@ -40,32 +40,28 @@ class RIGConfig:
     """B.1's latent MDP and its SAC (Stable-Baselines3). The VAE is ``VAEConfig(latent=8,
     kl_weight=1e-3)``, trained by ``mbold.distances.vae.fit`` and passed in."""
 
-    env_steps: int = 600_000  # B.1: 600 epochs of RLKit's 1,000 exploration steps
-    layers: int = 6  # B.1: hidden layers of every MLP (RLKit: 2)
-    width: int = 256  # hidden units (RLKit and SB3: 256)
-    gamma: float = 0.95  # B.1 (RLKit and SB3: 0.99)
-    relabeled: int = 1  # relabeled copies per real transition, goal = the episode's final latent (HER's n_sampled_goal)
-    learning_starts: int = 1000  # random-action steps before the first update (RLKit's min_num_steps_before_training; SB3: 100)
-    train_freq: int = 1  # env steps per round of updates (SB3: 1; RLKit: 1,000, with as many updates)
-    gradient_steps: int = 1  # updates per round (one per env step, as RLKit's ratio)
-    batch_size: int = 256  # RLKit and SB3
-    lr: float = 3e-4  # policy, critics and entropy temperature (RLKit and SB3)
-    tau: float = 0.005  # Polyak rate of the target critics (RLKit and SB3)
-    buffer_size: int = 1_000_000  # RLKit and SB3
-    eval_every: int = 20_010  # env steps between learning-curve points (a multiple of 30)
-    eval_goals: int = 20  # test goals each learning-curve point acts on
-    checkpoint_every: int = 10_020  # env steps between checkpoints (a multiple of 30: an episode's end)
+    env_steps: int = settings.count(600_000)  # B.1: 600 epochs of RLKit's 1,000 exploration steps
+    layers: int = settings.count(6)  # B.1: hidden layers of every MLP (RLKit: 2)
+    width: int = settings.count(256)  # hidden units (RLKit and SB3: 256)
+    gamma: float = settings.unit(0.95)  # B.1 (RLKit and SB3: 0.99)
+    relabeled: int = settings.count(1)  # relabeled copies per real transition, goal = the episode's final latent (HER's n_sampled_goal)
+    learning_starts: int = settings.natural(1000)  # random-action steps before the first update (RLKit's min_num_steps_before_training; SB3: 100)
+    train_freq: int = settings.count(1)  # env steps per round of updates (SB3: 1; RLKit: 1,000, with as many updates)
+    gradient_steps: int = settings.count(1)  # updates per round (one per env step, as RLKit's ratio)
+    batch_size: int = settings.count(256)  # RLKit and SB3
+    lr: float = settings.positive(3e-4)  # policy, critics and entropy temperature (RLKit and SB3)
+    tau: float = settings.unit(0.005)  # Polyak rate of the target critics (RLKit and SB3)
+    buffer_size: int = settings.count(1_000_000)  # RLKit and SB3
+    eval_every: int = settings.count(20_010)  # env steps between learning-curve points (a multiple of 30)
+    eval_goals: int = settings.count(20)  # test goals each learning-curve point acts on
+    checkpoint_every: int = settings.count(10_020)  # env steps between checkpoints (a multiple of 30: an episode's end)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("env_steps", "layers", "width", "relabeled", "train_freq", "gradient_steps",
-                                         "batch_size", "buffer_size", "eval_every", "eval_goals", "checkpoint_every"),
-                       at_least_0=("learning_starts",), positive=("lr",))
+        settings.check(self)
         for name in ("eval_every", "checkpoint_every"):
             if getattr(self, name) % EPISODE:
                 raise ValueError(f"RIGConfig.{name} ({getattr(self, name)}) must be a multiple of the "
                                  f"{EPISODE}-step episode, so that points and checkpoints fall between episodes")
-        if not 0.0 < self.gamma <= 1.0 or not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"RIGConfig: gamma ({self.gamma}) and tau ({self.tau}) must lie in (0, 1]")
 
 
 EPISODE = 30  # steps per episode (A.3)

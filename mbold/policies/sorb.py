@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mbold.core import cache
+from mbold.core import cache, settings
 from mbold.distances.qfunction import QConfig, QDistance
 
 
@@ -47,17 +47,11 @@ from mbold.distances.qfunction import QConfig, QDistance
 class SoRBConfig(QConfig):
     """A.1's training scheme (``QConfig``) with a distributional critic (B.4)."""
 
-    bins: int = 10  # B.4: distance bins
+    bins: int = settings.count(10, at_least=2)  # B.4: distance bins
     cql: bool = False  # SoRB's critic has no conservative term
-    graph_size: int = 2000  # B.4: dataset frames in the search graph
-    maxdist: float = 4.0  # B.4: longest edge (steps), after manual tuning
-    graph_seed: int = 0  # which dataset frames the graph holds
-
-    def __post_init__(self):
-        super().__post_init__()  # settings.check reads every field, these too
-        if self.bins < 2 or self.graph_size < 2 or self.maxdist <= 0:
-            raise ValueError(f"SoRBConfig: bins ({self.bins}) and graph_size ({self.graph_size}) must be at "
-                             f"least 2 and maxdist ({self.maxdist}) positive")
+    graph_size: int = settings.count(2000, at_least=2)  # B.4: dataset frames in the search graph
+    maxdist: float = settings.positive(4.0)  # B.4: longest edge (steps), after manual tuning
+    graph_seed: int = settings.natural(0)  # which dataset frames the graph holds
 
 
 class DistributionalQ(QDistance):

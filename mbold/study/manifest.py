@@ -31,28 +31,27 @@ class Evaluation:
     A notebook that measures more declares its own subclass in its ``settings``
     (``"evaluation": "module:Class"``)."""
 
-    eval_pairs: int = 2000  # validation pairs for A.1's Spearman and AUC diagnostics
-    n_gifs: int = 3  # episode GIFs
-    workers: int = 0  # collection processes where a run collects its dataset (0: one per core)
+    eval_pairs: int = settings.count(2000)  # validation pairs for A.1's Spearman and AUC diagnostics
+    n_gifs: int = settings.natural(3)  # episode GIFs
+    workers: int = settings.natural(0)  # collection processes where a run collects its dataset (0: one per core)
 
     def __post_init__(self):
-        settings.check(self, at_least_1=("eval_pairs",), at_least_0=("n_gifs", "workers"))
+        settings.check(self)
 
 
 @dataclass
 class PlanningEvaluation(Evaluation):
     """The a2 notebook's: the video model's metrics, the replanning ablation, the ladder."""
 
-    video_eval_windows: int = 128  # validation windows for the video model's PSNR and SSIM
+    video_eval_windows: int = settings.count(128)  # validation windows for the video model's PSNR and SSIM
     replan_ablation: bool = True  # also plan every 13 steps (A.2's ablation)
-    replan_goals: int | None = None  # goals the replanning ablation plans on (None: the study's eval_goals)
-    ladder_goals: int = 20  # goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
-    ranking_starts: int = 8  # validation start states where the model's ranking of CEM's samples meets the simulator's
+    replan_goals: int | None = settings.count(None)  # goals the replanning ablation plans on (None: the study's eval_goals)
+    ladder_goals: int = settings.natural(20)  # goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
+    ranking_starts: int = settings.natural(8)  # validation start states where the model's ranking of CEM's samples meets the simulator's
     diagnostic_seeds: tuple | None = None  # the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
 
     def __post_init__(self):
-        super().__post_init__()
-        settings.check(self, at_least_1=("video_eval_windows", "replan_goals"), at_least_0=("ladder_goals", "ranking_starts"))
+        settings.check(self)
         if any(type(s) is not int for s in self.diagnostic_seeds or ()):
             raise ValueError(f"{type(self).__name__}.diagnostic_seeds must be a list of integer seeds, "
                              f"got {self.diagnostic_seeds!r}")
@@ -66,13 +65,9 @@ class PlanningEvaluation(Evaluation):
 class CurveEvaluation(Evaluation):
     """The b2 notebook's: Dreamer's learning curve on the test goals and B.2's hand reward."""
 
-    curve_every: int = 50  # updates between learning-curve evaluations (a multiple of the log's)
-    curve_goals: int = 20  # test goals each learning-curve evaluation acts on
+    curve_every: int = settings.count(50)  # updates between learning-curve evaluations (a multiple of the log's)
+    curve_goals: int = settings.count(20)  # test goals each learning-curve evaluation acts on
     hand_reward: bool = True  # on reaching, also B.2's end-effector distance reward
-
-    def __post_init__(self):
-        super().__post_init__()
-        settings.check(self, at_least_1=("curve_every", "curve_goals"))
 
 
 @dataclass(frozen=True)

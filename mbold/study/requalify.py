@@ -24,8 +24,9 @@ fingerprint, so that a run whose goals were played on two compute paths is
 requalified over two machines (``MBOLD_FLOAT32_AVX2=1`` makes a CPU with native
 bfloat16 compute the float32/AVX2 path). Once every item of a run is replayed and
 equal, its record is sealed again with today's code digests, fingerprint and
-upstream fingerprints, its models under the names today's code gives them (the same
-files, copied; a name no record lists any more is removed) and a ``requalified``
+upstream fingerprints, its models named as today's code names them (an alias beside
+each file, ``mbold.learning.store.alias``: the bytes are not copied; an alias no record
+names any more is removed) and a ``requalified``
 entry: from which commit and fingerprint, by which commit, on which paths, what was
 replayed. A difference leaves the run to do and names it (the goal or update, the
 value recorded, the value now); ``plan`` says so. A run that ends before its goals
@@ -38,6 +39,7 @@ import time
 from pathlib import Path
 
 from mbold.core import cache
+from mbold.learning import store
 from mbold.study import provenance
 from mbold.study.machine import label, machine
 from mbold.study.presets import Run, StudyError
@@ -190,29 +192,26 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
 
 
 def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items) -> None:
-    """The record of ``run`` sealed again with today's code, its models under today's names."""
+    """The record of ``run`` sealed again with today's code, its models named as today's code names them."""
     base = study.results / run.preset
-    models = [{**m, "path": ledger.renamed.get(m["sha256"], m["path"])} for m in rec.get("models") or []]
-    for was, m in zip(rec.get("models") or [], models):
-        for a, b in ((base / was["path"], base / m["path"]), ((base / was["path"]).with_suffix(".json"),
-                                                               (base / m["path"]).with_suffix(".json"))):
-            if not b.exists():
-                cache.atomic_write_bytes(b, a.read_bytes())
-    for m in models:  # the files the record will list are the models it lists now
+    models = rec.get("models") or []
+    for m in models:  # the files the record lists are the models it lists
         if not (base / m["path"]).exists() or cache.checksum(base / m["path"]) != m["sha256"]:
             raise StudyError(f"{run.stem}: {base / m['path']} is not the model its record lists (SHA-256 "
                              f"{m['sha256'][:12]}); not sealed again")
+    named = {m["path"]: ledger.renamed[m["sha256"]] for m in models
+             if ledger.renamed.get(m["sha256"], m["path"]) != m["path"]}
+    for kept, today in named.items():
+        store.alias(base / today, base / kept, next(m["sha256"] for m in models if m["path"] == kept))
     ups, code = study.upstream(run, every), run.code()
     entry = {"at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(study.root),
              "from_commit": rec.get("commit"), "fingerprint_was": rec.get("fingerprint"),
              "code_changed": provenance.changed(code, rec.get("code")),
              "paths": sorted({v["path"] for v in ledger.items.values()}),
-             "renamed": {was["path"]: m["path"] for was, m in zip(rec.get("models") or [], models)
-                         if was["path"] != m["path"]},
+             "named": named,
              "replayed": {"goals_each": goals, "rows_each": rows, "items": sorted(items)}}
     new = {**rec, "code": code, "fingerprint": run.fingerprint(),
            "upstream": {u.stem: (study.records.record(u) or {}).get("fingerprint") for u in ups},
-           "models": models,
            "requalified": [*(rec.get("requalified") or []), entry]}
     new.pop("seal", None)
     new["seal"] = provenance.seal(new)
@@ -221,11 +220,17 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
 
 
 def _prune(base: Path) -> None:
-    """Each model a requalification renamed that no record of ``base`` lists any more, removed."""
-    listed, renamed = set(), set()
+    """Each alias of ``base``'s models that no record's last requalification names, removed; and
+    each model an older requalification copied to a new name that no record lists any more."""
+    listed, named, renamed = set(), set(), set()
     for rec in (read_json(p) or {} for p in (base / "records").glob("*.json")):
         listed |= {m["path"] for m in rec.get("models") or []}
+        last = (rec.get("requalified") or [{}])[-1]
+        named |= {str(Path(today).with_suffix(".alias")) for today in (last.get("named") or {}).values()}
         renamed |= {old for q in rec.get("requalified") or [] for old in q.get("renamed") or {}}
+    for link in (base / "models").glob("*/*.alias"):
+        if str(link.relative_to(base)) not in named:
+            link.unlink(missing_ok=True)
     for old in renamed - listed:
         for f in (base / old, (base / old).with_suffix(".json")):
             f.unlink(missing_ok=True)
