@@ -24,7 +24,7 @@ class FakeDataset:
     """Trajectories whose arm joint positions and images encode (trajectory, time)."""
 
     task = "reach"
-    meta = {"key": {"fake": True}}
+    key = {"fake": True}
 
     def __init__(self, n=12, steps=30, seed=0):
         rng = np.random.default_rng(seed)

@@ -105,7 +105,7 @@ def test_sac_is_trained_by_the_study_loop_resumed_from_its_checkpoint_and_then_l
     env = make("reach")
     goals = make_goals(GoalConfig(task="reach", n_goals=1), env)
     env.close()
-    dataset = SimpleNamespace(task="reach", meta={"key": {"stand-in": 1}})
+    dataset = SimpleNamespace(task="reach", key={"stand-in": 1})
     cfg = rig.RIGConfig(env_steps=120, learning_starts=60, layers=2, width=32, batch_size=16, eval_every=60,
                         eval_goals=1, checkpoint_every=60)
     learn = sb3.SB3Learner.update

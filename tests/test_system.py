@@ -51,7 +51,7 @@ class Config:
 
 
 class Data:
-    meta = {"key": "d"}
+    key = "d"
 
 
 def test_a_cache_key_holds_the_precision_the_model_computes_in(monkeypatch):
@@ -262,3 +262,40 @@ def test_a_model_named_anew_by_an_alias_is_read_through_it_and_its_bytes_are_kep
     path.with_suffix(".alias").write_text('{"model": "../elsewhere.safetensors"}')
     with pytest.raises(cache.CorruptArtifact, match=r"\.alias: names '\.\./elsewhere"):
         trained("machine-3")
+
+
+@dataclass
+class _KeptAlong(train.Schedule):
+    iterations: int = 20
+    log_every: int = 5
+    checkpoint_every: int = 10
+
+
+def test_a_model_kept_along_training_is_the_model_of_that_many_updates(tmp_path, monkeypatch):
+    """``keep_at: [10]`` in a run of 20 updates keeps, after update 10, the very file a run of
+    10 updates keeps (``cfg.at(10)``), under the same name, and leaves the final model's name as
+    it is without it; a ``keep_at`` that is no logged update before the last is refused first."""
+    import numpy as np
+    import pytest
+
+    from fakes import FakeDataset
+    from mbold.core import context
+
+    def batches(rng):
+        return {"x": rng.normal(size=(16, 1)).astype(np.float32)}
+
+    def trained(name, cfg):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / name / "cache"))
+        made = []
+        with context.using(models=str(tmp_path / name / "models")):
+            train.train(lambda dev: made.append(_Line(dev)) or made[-1], batches, cfg, FakeDataset(), 0, "toys",
+                        "line", "line")
+        return {p.name: p.read_bytes() for p in (tmp_path / name / "models" / "toys").glob("*.safetensors")}
+
+    along = trained("along", _KeptAlong(keep_at=(10,)))
+    final = trained("final", _KeptAlong())
+    short = trained("short", _KeptAlong(iterations=10))
+    assert len(along) == 2 and set(along) == set(final) | set(short)
+    assert along == {**final, **short}  # byte for byte
+    with pytest.raises(ValueError, match=r"_KeptAlong.keep_at: 7 is not an update before the last \(20\)"):
+        trained("wrong", _KeptAlong(keep_at=(7,)))

@@ -120,7 +120,7 @@ def test_windows_are_consecutive_frames_with_their_actions():
 
 class KeyedDataset(TinyDataset):
     task = "reach"
-    meta = {"key": {"tiny": 1}}
+    key = {"tiny": 1}
 
 
 def test_fit_logs_a_closed_loop_validation_curve_and_continues_a_shorter_run_as_a_longer_one(tmp_path):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 import types
 import typing
-from dataclasses import field, fields
+from dataclasses import asdict, field, fields
 
 from mbold.core.tasks import TASKS
 
@@ -51,6 +51,18 @@ def unit(default):
 def one_of(choices, default):
     """A field holding one of ``choices``."""
     return field(default=default, metadata={"choices": tuple(choices)})
+
+
+def unkeyed(default):
+    """A field that says how a result is made or kept, not what it is: left out of the cache
+    keys of what is made with the config (``keyed``)."""
+    return field(default=default, metadata={"unkeyed": True})
+
+
+def keyed(cfg) -> dict:
+    """``asdict(cfg)`` without its ``unkeyed`` fields: what a cache key of its results holds."""
+    values = asdict(cfg)
+    return {f.name: values[f.name] for f in fields(cfg) if not f.metadata.get("unkeyed")}
 
 
 def check(obj) -> None:

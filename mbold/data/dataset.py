@@ -183,6 +183,12 @@ class Dataset:
                 raise cache.CorruptArtifact(f"{path}: holds values that are not finite")
         self.task = self.meta["config"]["task"]
 
+    @property
+    def key(self) -> dict:
+        """What its content depends on, the code that collected it included: what the cache
+        keys of the models trained on it hold."""
+        return self.meta["key"]
+
     def __len__(self) -> int:
         return len(self.actions)
 
@@ -190,6 +196,33 @@ class Dataset:
         if name not in self.meta["splits"]:
             raise KeyError(f"unknown split {name!r}; expected train, val or test")
         return np.asarray(self.meta["splits"][name])
+
+
+class Pending:
+    """The dataset of ``cfg``, collected (``collect``, with ``workers``) when its data are
+    first read: its ``task`` and ``key`` are known before, so that a run that reads only
+    models trained on it (kept in the results) collects nothing."""
+
+    def __init__(self, cfg: CollectConfig, workers: int | None = None):
+        self.cfg, self.workers, self.task = cfg, workers, cfg.task
+        self._collected: Dataset | None = None
+
+    @property
+    def key(self) -> dict:
+        return {**self.cfg.key(), "code": cache.code_digest(__name__)}
+
+    def collected(self) -> Dataset:
+        if self._collected is None:
+            self._collected = collect(self.cfg, workers=self.workers)
+        return self._collected
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self.collected(), name)
+
+    def __len__(self) -> int:
+        return len(self.collected())
 
 
 def split_indices(n: int, fractions, seed: int) -> dict:

@@ -51,6 +51,7 @@ that the actor maximises the same function the targets use.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -369,14 +370,16 @@ def fit(task: str, dataset, cfg: QConfig | None = None, seed: int = 0, kind: typ
     cfg = cfg or kind.config()
     if dataset.task != task:
         raise ValueError(f"qfunction.fit: the dataset is of task {dataset.task!r}, not {task!r}")
-    sampler = GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals, negatives=cfg.negatives(task),
-                          knn_frames=cfg.knn_frames, seed=seed, shared=cfg.negatives_share_transitions)
+    # built at the first batch: a distance kept in the results is read with no data collected
+    sampler = functools.cache(lambda: GoalSampler(dataset, "train", p=cfg.p, future=cfg.future_goals,
+                                                  negatives=cfg.negatives(task), knn_frames=cfg.knn_frames, seed=seed,
+                                                  shared=cfg.negatives_share_transitions))
 
     def evaluate(learner) -> dict:
         cost = lambda obs, goal: learner.cost(obs, goal).cpu().numpy()  # noqa: E731
         d = diagnostics.summary(cost, dataset, "val", n=cfg.diagnostics_pairs, p=cfg.p, seed=seed)
         return {"diag/spearman": d["spearman"], "diag/auc": d["auc_future_vs_negative"]}
 
-    return train.train(lambda dev: kind(task, cfg, dev), lambda rng: sampler.batch(rng, cfg.batch_size), cfg,
+    return train.train(lambda dev: kind(task, cfg, dev), lambda rng: sampler().batch(rng, cfg.batch_size), cfg,
                        dataset, seed, "distances", kind.cache_name, kind.label,
                        evaluate=evaluate if cfg.diagnostics_every else None, evaluate_every=cfg.diagnostics_every)

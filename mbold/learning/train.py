@@ -27,7 +27,7 @@ import logging
 import math
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -49,6 +49,11 @@ class Schedule:
     log_every: int = settings.count(50)  # updates per CSV row
     checkpoint_every: int = settings.count(1000)  # updates per checkpoint
     precision: str = settings.one_of(settings.PRECISIONS, "auto")  # the losses' forward pass: "float32", "bfloat16" (autocast) or "auto" (mbold.learning.compute.autocast)
+    keep_at: tuple = settings.unkeyed(())  # updates after which the learner is kept as the model of that many updates (``at``)
+
+    def at(self, updates: int):
+        """This config trained for ``updates`` updates: the model ``keep_at`` keeps along a longer run."""
+        return replace(self, iterations=updates, keep_at=())
 
 
 def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
@@ -59,7 +64,7 @@ def cache_key(cfg, dataset, seed: int, device, portable: bool = False) -> dict:
     other way. ``portable``: the key of the model kept in the results, with the
     precision as configured: whichever machine trained it, it is the run's model."""
 
-    key = {"config": asdict(cfg), "dataset": dataset.meta["key"], "seed": seed}
+    key = {"config": settings.keyed(cfg), "dataset": dataset.key, "seed": seed}
     if hasattr(cfg, "precision"):
         key["precision"] = cfg.precision if portable else resolve(cfg.precision, device)
     return key
@@ -151,22 +156,22 @@ def continue_from(finished, run_dir) -> bool:
 def loop(learner, batches: Callable[[np.random.Generator], dict], iterations: int, run_dir,
         seed: int = 0, log_every: int = 50, checkpoint_every: int = 1000,
         desc: str = "train", evaluate: Callable[[], dict] | None = None,
-        evaluate_every: int = 0, config=None) -> pd.DataFrame:
+        evaluate_every: int = 0, config=None, keep: Callable[[int, pd.DataFrame], None] | None = None,
+        keep_at: tuple = ()) -> pd.DataFrame:
     """Train ``learner`` for ``iterations`` updates in ``run_dir``; returns the log.
 
     A finished run (``model.pt`` present) is loaded instead of trained again. Either
     way ``measure`` notes its cost under ``config`` (default: ``learner.cfg``), counted
     in the learner's ``count`` field of it (default ``iterations``) and its log's
-    ``column`` (default ``update``). The progress bar is the run's
-    (``mbold.core.context``)."""
+    ``column`` (default ``update``). ``keep(k, log)`` is called after each update
+    ``k`` of ``keep_at`` (a logged one) that a run passes through. The progress bar is
+    the run's (``mbold.core.context``)."""
     config = config if config is not None else getattr(learner, "cfg", None)
     _check_counts(iterations, log_every, checkpoint_every, evaluate_every)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt_path, log_path = run_dir / "model.pt", run_dir / "checkpoint.pt", run_dir / "log.csv"
-    done = _load(final, learner.device)
-    if done is not None and log_path.exists():
-        learner.restore(done["learner"])
+    if _finished(learner, final, log_path):
         return _measured(learner, desc, config, pd.read_csv(log_path), trained=False)
 
     rng = np.random.default_rng(seed)
@@ -189,8 +194,7 @@ def loop(learner, batches: Callable[[np.random.Generator], dict], iterations: in
     for it in range(start, iterations):
         info = learner.update(batches(rng))
         stop_unless_finite(info, f"{desc}: ", f"at update {it + 1}", ckpt_path, bar)
-        for k, v in info.items():
-            sums[k] = sums.get(k, 0.0) + v
+        sums.update({k: sums.get(k, 0.0) + v for k, v in info.items()})
         bar.update(1)
         done = it + 1
         if done % log_every == 0 or done == iterations:
@@ -201,12 +205,22 @@ def loop(learner, batches: Callable[[np.random.Generator], dict], iterations: in
             if done < iterations:
                 _in_time(took, f"{desc}: updates {done + 1} to {min(done + log_every, iterations)}",
                          lambda: (bar.close(), save(ckpt_path, done)))
+        if done in keep_at:  # before the last update (_keep_at)
+            keep(done, pd.DataFrame(rows))
         if done % checkpoint_every == 0 and done < iterations:
             save(ckpt_path, done)
     bar.close()
     save(final, iterations)
     ckpt_path.unlink(missing_ok=True)
     return _measured(learner, desc, config, pd.DataFrame(rows), trained=True)
+
+
+def _finished(learner, final: Path, log_path: Path) -> bool:
+    """Whether ``final`` holds the finished run beside its log: then ``learner`` is restored from it."""
+    done = _load(final, learner.device)
+    if done is not None and log_path.exists():
+        learner.restore(done["learner"])
+    return done is not None and log_path.exists()
 
 
 def _save_state(target: Path, learner, iteration: int, rows: list, rng: np.random.Generator, log_path: Path) -> None:
@@ -376,10 +390,12 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     carried = kept.with_suffix(".checkpoint.pt") if kept is not None else None
     if carried is not None:
         _take_later(carried, run_dir / "checkpoint.pt", learner.device, finished=cached)
+    keep_at = _keep_at(cfg, iterations, log_every, evaluate_every if evaluate else 0)
     try:
         log = loop(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
                   checkpoint_every=checkpoint_every, desc=desc, config=cfg,
-                  evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every)
+                  evaluate=(lambda: evaluate(learner)) if evaluate else None, evaluate_every=evaluate_every,
+                  keep=_snapshot(learner, cfg, dataset, seed, (kind, name, module, key), desc), keep_at=keep_at)
     except context.OutOfTime:
         if carried is not None and (run_dir / "checkpoint.pt").exists():  # goes on from there, on any machine
             cache.atomic_write_bytes(carried, (run_dir / "checkpoint.pt").read_bytes())
@@ -388,6 +404,33 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
         store.write(learner, kept, log, cfg, desc, trained=not cached)
         carried.unlink(missing_ok=True)
     return learner.eval(), log
+
+
+def _keep_at(cfg, iterations: int, log_every: int, evaluate_every: int) -> tuple:
+    """``cfg.keep_at``, checked before anything trains: each a logged update before the last
+    (and an evaluated one, where the log evaluates), so that the model kept there is the
+    model ``cfg.at(k)`` trains, log and all."""
+    keep_at = tuple(getattr(cfg, "keep_at", ()) or ())
+    for k in keep_at:
+        if type(k) is not int or not 0 < k < iterations or k % log_every or (evaluate_every and k % evaluate_every):
+            raise ValueError(f"{type(cfg).__name__}.keep_at: {k!r} is not an update before the last "
+                             f"({iterations}) that is a multiple of log_every ({log_every})"
+                             + (f" and of the evaluations' {evaluate_every}" if evaluate_every else ""))
+    return keep_at
+
+
+def _snapshot(learner, cfg, dataset, seed: int, named: tuple, desc: str) -> Callable[[int, pd.DataFrame], None]:
+    """What ``loop`` calls after an update ``k`` of ``cfg.keep_at``: the learner kept in the
+    results as the model of ``cfg.at(k)``, the same file a run of ``k`` updates keeps."""
+    kind, name, module, key = named
+
+    def keep(updates: int, log: pd.DataFrame) -> None:
+        target = store.path(folder(kind, name, cfg.at(updates), dataset, seed, module, key, make=False,
+                                   portable=True))
+        if target is not None and store.found(target) is None:
+            store.write(learner, target, log, cfg.at(updates), desc)
+
+    return keep
 
 
 class ReplayEnd(Exception):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -196,7 +196,7 @@ def fit(task: str, vae, dataset, goals: dict, cfg: RIGConfig | None = None, seed
     learner, log = train.train(lambda dev: SB3Learner(_sac(cfg, LatentGoalEnv(task, vae), seed, dev), cfg.env_steps,
                                                       chunk),
                                lambda rng: None, cfg, dataset, seed, "policies", "rig", "RIG",
-                               key={"vae": asdict(vae.cfg), "vae_precision": compute.resolve(vae.cfg.precision,
+                               key={"vae": settings.keyed(vae.cfg), "vae_precision": compute.resolve(vae.cfg.precision,
                                                                                           compute.device())},
                                evaluate=test, evaluate_every=cfg.eval_every // chunk, code=__name__,
                                schedule=(-(-cfg.env_steps // chunk), cfg.eval_every // chunk,

@@ -89,6 +89,8 @@ class Notebook:
     - ``device``: whether it computes on a device (a GPU where the cluster has them);
     - ``study_wide``: whether it runs once per preset, after every other run, rather
       than per (task, seed);
+    - ``everywhere``: whether every preset runs it (its parameter file in each), or only
+      a preset that names it in its ``study.yaml``'s ``notebooks``;
     - ``record``: its record's keys and their types (``mbold.study.schema``);
     - ``said``: ``(task, record, upstream) -> sentences`` that judge a run from its record
       and those it read (``mbold.analysis.findings``), or None."""
@@ -103,6 +105,7 @@ class Notebook:
     video: str | None = None
     device: bool = True
     study_wide: bool = False
+    everywhere: bool = True
     record: dict = field(default_factory=dict)
     said: object = None
 

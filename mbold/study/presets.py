@@ -17,6 +17,9 @@ one) laid over it: a key's mapping of settings is merged field by field, any oth
 value replaced. ``paper-dry`` is the paper preset with its long counts cut. ``Presets(root).plan(preset)``
 loads and checks every file of the preset once (the dataclasses check the values)
 and returns its runs in execution order; ``upstream`` says which runs a run reads.
+A preset runs every notebook declared ``everywhere`` (``mbold.study.manifest``), or
+the ones its own ``study.yaml`` names under ``notebooks``: a derived preset that
+runs part of the study, beside its base's records.
 """
 from __future__ import annotations
 
@@ -37,6 +40,7 @@ TASKS = settings.TASKS
 STUDY_FILE = "study.yaml"
 STUDY_KEYS = (*SHARED, "eval_goals", "device")  # study.yaml's settings besides the runs' tasks and seeds
 BASE_KEY = "base"  # study.yaml: the preset this one derives from
+NOTEBOOKS_KEY = "notebooks"  # study.yaml: the notebooks the preset runs (default: every one declared everywhere)
 DEFAULT_SEEDS = [0]
 RUNNER_KEYS = ("tasks", "seeds")
 # Parameters the runner sets itself for every run.
@@ -145,13 +149,25 @@ class Presets:
         path, base = self._folder(preset) / filename, self.base(preset)
         if base is None and not path.exists():
             raise StudyError(f"preset {preset!r} has no file {filename}: {path}")
-        raw = {k: v for k, v in _yaml(path).items() if k != BASE_KEY} if path.exists() else {}
+        raw = {k: v for k, v in _yaml(path).items() if k not in (BASE_KEY, NOTEBOOKS_KEY)} if path.exists() else {}
         if base is None:
             return path, raw
         base_path, under = self._read(base, filename)
         merged = {**under, **{k: {**under[k], **v} if isinstance(v, dict) and isinstance(under.get(k), dict) else v
                               for k, v in raw.items()}}
         return (path if path.exists() else base_path), merged
+
+    def notebooks(self, preset: str) -> tuple:
+        """The notebooks ``preset`` runs, in execution order: those its own ``study.yaml``
+        names under ``notebooks``, else every notebook declared ``everywhere``."""
+        path = self._folder(preset) / STUDY_FILE
+        named = _yaml(path).get(NOTEBOOKS_KEY) if path.exists() else None
+        if named is None:
+            return tuple(n for n in NOTEBOOKS if NOTEBOOK[n].everywhere)
+        if not isinstance(named, list) or not named or any(n not in NOTEBOOKS for n in named):
+            raise StudyError(f"{path}: key {NOTEBOOKS_KEY!r} must be a non-empty list of notebooks of "
+                             f"{list(NOTEBOOKS)}, got {named!r}")
+        return tuple(n for n in NOTEBOOKS if n in named)
 
     def study(self, preset: str) -> tuple[Path, dict, list, list]:
         """``study.yaml`` of ``preset``, checked: (path, shared settings, tasks, seeds)."""
@@ -214,14 +230,15 @@ class Presets:
     def load(self, preset: str) -> dict:
         """Every parameter file of ``preset``, checked: notebook -> (path, params, tasks, seeds)."""
         study = self.study(preset)
-        return {name: self.load_params(preset, name, study) for name in NOTEBOOKS}
+        return {name: self.load_params(preset, name, study) for name in self.notebooks(preset)}
 
     def plan(self, preset: str, notebooks=None, tasks=None, seeds=None) -> list[Run]:
         """Every run of the selection, checked, in execution order."""
-        names = list(notebooks or NOTEBOOKS)
+        runs_here = self.notebooks(preset)
+        names = list(notebooks or runs_here)
         for n in names:
-            if n not in NOTEBOOKS:
-                raise StudyError(f"unknown notebook {n!r}: expected one of {list(NOTEBOOKS)}")
+            if n not in runs_here:
+                raise StudyError(f"unknown notebook {n!r}: preset {preset!r} runs {list(runs_here)}")
         for t in tasks or []:
             if t not in TASKS:
                 raise StudyError(f"unknown task {t!r}: expected one of {list(TASKS)}")

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from mbold.analysis import compare
 from mbold.core import cache, context, settings
-from mbold.data.dataset import collect
+from mbold.data.dataset import Pending
 from mbold.data.testgoals import load_or_make
 from mbold.distances import diagnostics
 from mbold.evaluate import summarise
@@ -80,7 +80,7 @@ class Session:
     @functools.cached_property
     def dataset(self):
         workers = self.evaluation.workers if "workers" in self.declared.evaluation else 0
-        return collect(self.config("dataset"), workers=workers or None)
+        return Pending(self.config("dataset"), workers=workers or None)
 
     @functools.cached_property
     def goals(self):
