@@ -408,3 +408,28 @@ def test_the_neighbour_table_matches_a_direct_search():
         d = np.linalg.norm(ds.arm_qpos[index.traj, index.time][None] - ds.arm_qpos[traj][:, None], axis=-1)
         nearest = np.argmin(d, axis=1)  # (frames,): the nearest indexed frame, its own trajectory included
         assert np.array_equal(index.table[index.row[traj], t, 0], nearest)
+
+
+def test_a_distance_kept_in_the_results_is_read_on_a_fresh_machine_with_no_dataset_collected(tmp_path, monkeypatch):
+    """The Q-distance is named by its dataset's key (``dataset.Pending``: known before the data)
+    and builds its goal sampler at its first batch: a machine with an empty cache whose results
+    keep the model reads it and collects nothing; the machine that trained it collected."""
+    from mbold.core import context
+    from mbold.data.dataset import CollectConfig, Pending
+
+    cfg = QConfig(iterations=2, batch_size=4, log_every=1, checkpoint_every=2, knn_frames=60)
+    data = CollectConfig(task="reach", episodes=3, shard_size=3)
+
+    def fitted(machine):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / machine))
+        pending = Pending(data, workers=1)
+        with context.using(models=str(tmp_path / "results" / "models"), progress=False):
+            q, log = qfunction.fit("reach", pending, cfg)
+        return pending, q, log
+
+    first, q1, log1 = fitted("machine-1")
+    second, q2, log2 = fitted("machine-2")
+    assert first._collected is not None and second._collected is None
+    assert not (tmp_path / "machine-2" / "datasets").exists()
+    kept, read = q1.weights(), q2.weights()
+    assert log2.equals(log1) and kept.keys() == read.keys() and all(torch.equal(kept[k], read[k]) for k in kept)

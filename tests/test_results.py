@@ -178,3 +178,23 @@ def test_the_committed_models_stay_under_their_bound(preset):
         for m in r.get("models", ()):
             path = ROOT / "results" / preset / m["path"]
             assert path.is_file() and path.stat().st_size == m["bytes"], (r.get("notebook"), m["path"])
+
+
+def test_the_requalification_cost_on_the_reliability_page_is_the_records(tmp_path):
+    """The reliability page's table of what requalification cost is made from the records'
+    ``requalified`` entries when the site is built: an edited entry (in a copy) changes it."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    import build
+
+    assert "<!-- requalify-cost -->" in (ROOT / "docs" / "reliability.md").read_text()
+    shutil.copytree(ROOT / "results" / "cpu" / "records", tmp_path / "cpu" / "records")
+    before = build.requalify_cost(tmp_path / "cpu")
+    assert "| a1_distance | 9 |" in before and "|---|" in before, before
+    path = tmp_path / "cpu" / "records" / "a1_distance-push-s0.json"
+    rec = json.loads(path.read_text())
+    rec["requalified"][-1]["seconds"] = 99999.0
+    path.write_text(json.dumps(rec))
+    after = build.requalify_cost(tmp_path / "cpu")
+    assert after != before and "99999" in after

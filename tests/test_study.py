@@ -685,7 +685,9 @@ def test_an_invocation_on_a_local_cluster_names_the_machine_and_compute_path_its
     InvocationLog(tmp_path / "runner.json", jobs=2, local=False)  # a scheduler's workers may be anywhere
     first, second = json.loads((tmp_path / "runner.json").read_text())["invocations"]
     assert first["machine"] == f"{here['cpu']} ({here['device']}, {here['aten_capability']}, {here['auto_precision']})"
-    assert "machine" not in second
+    threads = max(1, (os.cpu_count() or 1) // 2)  # each of the two jobs' share of the cores
+    assert first["label"] == machine.label({**here, "torch_threads": threads})  # as a kept goal's row names it
+    assert "machine" not in second and "label" not in second
 
 
 def test_an_unreadable_runner_log_is_moved_aside_with_a_warning(tmp_path, capsys):

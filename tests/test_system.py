@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 from dataclasses import dataclass
 
 import torch
@@ -280,16 +281,20 @@ def test_a_model_kept_along_training_is_the_model_of_that_many_updates(tmp_path,
 
     from fakes import FakeDataset
     from mbold.core import context
+    from mbold.study.session import ModelsKept
 
     def batches(rng):
         return {"x": rng.normal(size=(16, 1)).astype(np.float32)}
 
-    def trained(name, cfg):
-        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / name / "cache"))
+    listed = {}
+
+    def trained(name, cfg, cache_dir=None):
+        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / (cache_dir or name) / "cache"))
         made = []
-        with context.using(models=str(tmp_path / name / "models")):
+        with context.using(models=str(tmp_path / name / "models")), ModelsKept() as kept:
             train.train(lambda dev: made.append(_Line(dev)) or made[-1], batches, cfg, FakeDataset(), 0, "toys",
                         "line", "line")
+        listed[name] = sorted({Path(m["path"]).name for m in kept.models})
         return {p.name: p.read_bytes() for p in (tmp_path / name / "models" / "toys").glob("*.safetensors")}
 
     along = trained("along", _KeptAlong(keep_at=(10,)))
@@ -297,5 +302,9 @@ def test_a_model_kept_along_training_is_the_model_of_that_many_updates(tmp_path,
     short = trained("short", _KeptAlong(iterations=10))
     assert len(along) == 2 and set(along) == set(final) | set(short)
     assert along == {**final, **short}  # byte for byte
+    assert listed["along"] == sorted(along)  # the run's record lists the model kept along the way
+    (tmp_path / "along" / "models" / "toys" / next(iter(final))).unlink()  # the final model not kept: trained again
+    trained("along", _KeptAlong(keep_at=(10,)), cache_dir="along-again")
+    assert listed["along"] == sorted(along)  # the model kept at 10 is there from before, and listed
     with pytest.raises(ValueError, match=r"_KeptAlong.keep_at: 7 is not an update before the last \(20\)"):
         trained("wrong", _KeptAlong(keep_at=(7,)))

@@ -105,6 +105,15 @@ def read(learner, target: Path, desc: str, cfg) -> pd.DataFrame:
     return pd.DataFrame(dict(zip(meta["log"]["columns"], meta["log"]["values"])))
 
 
+def listed(target: Path) -> None:
+    """The model kept at ``target`` (or its alias's) reported on ``MODELS`` as read, where it
+    is there: a model kept along a training that an earlier invocation went through."""
+    held = found(target)
+    if held is not None:
+        meta = json.loads(sidecar(held).read_text())
+        _report(held, meta["sha256"], meta["bytes"], trained=False)
+
+
 def remade(kept: Path) -> bool:
     """Whether the run (``run --force``: the run context's ``remake``) trains the model kept at
     ``kept`` again: no other run's record lists it as it is kept."""

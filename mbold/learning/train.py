@@ -201,12 +201,12 @@ def loop(learner, batches: Callable[[np.random.Generator], dict], iterations: in
             due = evaluate is not None and evaluate_every and (done % evaluate_every == 0 or done == iterations)
             t0 = _log_row(rows, sums, done, (done - 1) % log_every + 1, t0, evaluate if due else None)
             sums = {}
+            if done in keep_at:  # a logged update before the last (_keep_at), kept before the deadline may stop here
+                keep(done, pd.DataFrame(rows))
             stamp, took = time.perf_counter(), time.perf_counter() - stamp  # the last rows' updates, evaluation included
             if done < iterations:
                 _in_time(took, f"{desc}: updates {done + 1} to {min(done + log_every, iterations)}",
                          lambda: (bar.close(), save(ckpt_path, done)))
-        if done in keep_at:  # before the last update (_keep_at)
-            keep(done, pd.DataFrame(rows))
         if done % checkpoint_every == 0 and done < iterations:
             save(ckpt_path, done)
     bar.close()
@@ -390,7 +390,7 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     carried = kept.with_suffix(".checkpoint.pt") if kept is not None else None
     if carried is not None:
         _take_later(carried, run_dir / "checkpoint.pt", learner.device, finished=cached)
-    keep_at = _keep_at(cfg, iterations, log_every, evaluate_every if evaluate else 0)
+    keep_at = _keep_at(cfg, iterations, log_every, evaluate_every if evaluate else 0) if kept is not None else ()
     try:
         log = loop(learner, batches, iterations, run_dir, seed=seed, log_every=log_every,
                   checkpoint_every=checkpoint_every, desc=desc, config=cfg,
@@ -403,6 +403,9 @@ def train(make: Callable[[torch.device], object], batches: Callable[[np.random.G
     if kept is not None:
         store.write(learner, kept, log, cfg, desc, trained=not cached)
         carried.unlink(missing_ok=True)
+        for k in keep_at:  # the models kept along the way, by this invocation or an earlier one
+            store.listed(store.path(folder(kind, name, cfg.at(k), dataset, seed, module, key, make=False,
+                                           portable=True)))
     return learner.eval(), log
 
 

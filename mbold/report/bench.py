@@ -173,8 +173,28 @@ def calibration_table(record: dict, source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def planner_options_table(record: dict, source: str = "results/benchmarks/planner_options.json") -> str:
+    """``benchmarks/planner_options.py``'s record as a Markdown table: per planner (the true
+    simulator with the true-state cost, or MBOLD's models), CEM variant and task, the share
+    of the first test goals reached."""
+    m, n = record["machine"], record["goals"]
+    tasks = [t for t in ("reach", "push", "door") if any(r["task"] == t for r in record["rows"])]
+    lines = [f"Measured on {m['cpu']}, the first {n} test goals of each task, one planner seed, `{source}`:", "",
+             f"| planner | CEM | {' | '.join(tasks)} |", "|---|---|" + "---|" * len(tasks)]
+    names = {None: "true simulator, true-state cost", "mbold": "MBOLD's video model and Q-distance"}
+    for planner, label in names.items():
+        mine = [r for r in record["rows"] if r.get("planner") == planner]
+        for config in dict.fromkeys(r["config"] for r in mine):
+            got = {r["task"]: r["success_rate"] for r in mine if r["config"] == config}
+            cells = [f"{got[t]:.2f}" if t in got else "—" for t in tasks]
+            lines.append(f"| {label} | {config} | {' | '.join(cells)} |")
+    told = "; ".join(f"`{name}`: " + ", ".join(f"{k} {v}" for k, v in cfg.items())
+                     for name, cfg in record["configs"].items())
+    return "\n".join(lines) + f"\n\nEach variant's `CEMConfig` fields, over Table 3's: {told}.\n"
+
+
 TABLES = {"plan": plan_table, "video_candidates": video_candidates_table, "planning_audit": planning_audit_table,
-          "calibration": calibration_table}
+          "calibration": calibration_table, "planner_options": planner_options_table}
 """Benchmark name (``results/benchmarks/<name>.json``) -> its table, as the website
 shows it (``docs/build.py``)."""
 

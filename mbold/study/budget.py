@@ -201,13 +201,22 @@ def kept_seconds(results: Path, stem: str) -> float:
                      for e in entries))
 
 
+def measured_records(study, run):
+    """The records ``run``'s costs are told from (``records.earlier``: its own, else another
+    seed's), of its own preset, then of the preset it derives from (``base``: a derived preset's
+    run before it has a record of its own, told at its own sizes by ``Scale``)."""
+    base = study.parameters.base(run.preset)
+    found = [rec for rec in study.records.earlier(run, any_seed=True) if rec.get("notebook") == run.notebook]
+    for preset in (run.preset, base):
+        yield from (rec for rec in found if preset is not None and rec.get("preset", run.preset) == preset)
+
+
 def peak_bytes(study, run) -> int:
-    """The peak resident memory of the run's earlier record (``records.earlier``), in bytes; 0 without one."""
-    for rec in study.records.earlier(run, any_seed=True):
-        if rec.get("notebook") == run.notebook and rec.get("preset", run.preset) == run.preset:
-            peak = ((rec.get("resources") or {}).get("peak_host_mb"))
-            if isinstance(peak, (int, float)):
-                return int(peak * 2**20)
+    """The peak resident memory of the run's earlier record (``measured_records``), in bytes; 0 without one."""
+    for rec in measured_records(study, run):
+        peak = (rec.get("resources") or {}).get("peak_host_mb")
+        if isinstance(peak, (int, float)):
+            return int(peak * 2**20)
     return 0
 
 
@@ -220,10 +229,9 @@ def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: d
     without what scaling reads gives its wall time as it was; None without a record.
     ``measured`` gets the CPU and the threads of the record used, by the run's stem,
     ``learners`` the seconds of the learners it trains."""
-    for rec in study.records.earlier(run, any_seed=True):
-        if (rec.get("notebook") != run.notebook or rec.get("preset", run.preset) != run.preset
-                or not isinstance(rec.get("wall_seconds"), (int, float))):
-            continue  # another preset's remainder (loading, diagnostics) does not scale
+    for rec in measured_records(study, run):
+        if not isinstance(rec.get("wall_seconds"), (int, float)):
+            continue
         if measured is not None:
             where = rec.get("machine") or {}
             measured[run.stem] = (where.get("cpu", "an unknown CPU"), int(where.get("torch_threads") or 1))

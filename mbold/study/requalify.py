@@ -28,7 +28,7 @@ upstream fingerprints, its models named as today's code names them (an alias bes
 each file, ``mbold.learning.store.alias``: the bytes are not copied; an alias no record
 names any more is removed) and a ``requalified``
 entry: from which commit and fingerprint, by which commit, on which paths, what was
-replayed. A difference leaves the run to do and names it (the goal or update, the
+replayed, and the seconds and machine of the replay that sealed it. A difference leaves the run to do and names it (the goal or update, the
 value recorded, the value now); ``plan`` says so. A run that ends before its goals
 because it trains a learner that is not kept (``train.ReplayEnd``) is requalified on
 its learners alone. The tables are not requalified: they are cheap to make again.
@@ -186,13 +186,16 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
         out(f"part  {run.stem}: {len(required) - len(left)} of {len(required)} items equal here; the others wait "
             f"for {'; '.join(paths)} ({took:.0f} s)")
         return f"needs {'; '.join(paths)}"
-    _seal(study, run, rec, every, ledger, goals, rows, required)
+    _seal(study, run, rec, every, ledger, goals, rows, required,
+          {"seconds": round(took, 1), "machine": label({**machine(), "torch_threads": threads(rec)})})
     out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s)")
     return "requalified"
 
 
-def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items) -> None:
-    """The record of ``run`` sealed again with today's code, its models named as today's code names them."""
+def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items,
+          cost: dict) -> None:
+    """The record of ``run`` sealed again with today's code, its models named as today's code names them;
+    ``cost``: the replay's seconds and the machine it ran on, kept in the ``requalified`` entry."""
     base = study.results / run.preset
     models = rec.get("models") or []
     for m in models:  # the files the record lists are the models it lists
@@ -209,7 +212,7 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
              "code_changed": provenance.changed(code, rec.get("code")),
              "paths": sorted({v["path"] for v in ledger.items.values()}),
              "named": named,
-             "replayed": {"goals_each": goals, "rows_each": rows, "items": sorted(items)}}
+             "replayed": {"goals_each": goals, "rows_each": rows, "items": sorted(items)}, **cost}
     new = {**rec, "code": code, "fingerprint": run.fingerprint(),
            "upstream": {u.stem: (study.records.record(u) or {}).get("fingerprint") for u in ups},
            "requalified": [*(rec.get("requalified") or []), entry]}

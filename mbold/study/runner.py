@@ -36,6 +36,7 @@ import argparse
 import contextlib
 import functools
 import logging
+import os
 import re
 import sys
 import tempfile
@@ -218,14 +219,17 @@ class InvocationLog(RunnerLog):
     is its record's wall time and these), and, where it runs them on a local
     cluster, the machine and compute path they ran on (``machine``: the CPU, the
     device, ATen's kernels and what ``"auto"`` precision means there), so that the
-    study's time can be told per kind of machine."""
+    study's time can be told per kind of machine, and ``label``: the same with each
+    run's threads (its cores over the jobs), as its kept goals' rows name it."""
 
     def __init__(self, path: Path, jobs: int, local: bool = True):
         super().__init__(path, jobs)
         if local:
             from mbold.study import machine
 
-            self.entry["machine"] = budget.machine_kind(machine.machine())
+            here = machine.machine()
+            self.entry["machine"] = budget.machine_kind(here)
+            self.entry["label"] = machine.label({**here, "torch_threads": max(1, (os.cpu_count() or 1) // jobs)})
             self.beat()
 
     def stopped(self, stem: str, seconds: float) -> None:
