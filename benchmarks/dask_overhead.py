@@ -12,12 +12,12 @@ two runs. Each case runs in its own process (Dask reads its settings once).
 
     python benchmarks/dask_overhead.py   ->   results/benchmarks/dask_overhead.json
 """
-import argparse
 import json
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+import cli  # benchmarks/cli.py, beside this script
 
 CASES = ("dask_defaults", "runner")
 QUIET = ("distributed.worker.profile.enabled", "distributed.admin.tick.interval")
@@ -43,13 +43,8 @@ def worker(case: str, seconds: float) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=30.0)
-    ap.add_argument("--worker", choices=CASES, help=argparse.SUPPRESS)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results/benchmarks/dask_overhead.json"))
-    args = ap.parse_args()
-    if args.worker:
-        print(worker(args.worker, args.seconds))
+    args = cli.arguments(__doc__, "dask_overhead", CASES, worker, "--seconds", float, 30.0)
+    if args is None:
         return
     from mbold.report import bench
 

@@ -11,14 +11,14 @@ Each case runs in its own process, since OpenMP reads the policy when it loads.
 
     python benchmarks/threads.py   ->   results/benchmarks/threads.json
 """
-import argparse
 import json
 import multiprocessing as mp
 import os
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+import cli  # benchmarks/cli.py, beside this script
 
 CASES = ("default", "passive", "one_thread")
 
@@ -63,13 +63,8 @@ def timed(case: str, updates: int) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--updates", type=int, default=8)
-    ap.add_argument("--worker", choices=CASES, help=argparse.SUPPRESS)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results/benchmarks/threads.json"))
-    args = ap.parse_args()
-    if args.worker:
-        print(worker(args.worker, args.updates))
+    args = cli.arguments(__doc__, "threads", CASES, worker, "--updates", int, 8)
+    if args is None:
         return
     from mbold.report import bench
 

@@ -40,6 +40,10 @@ def stage(preset: str, src: Path) -> None:
             text = text.replace(f"<!-- include: {path} -->", (ROOT / path).read_text())
         if "<!-- verdicts -->" in text:  # the answer in sentences, from the records
             text = text.replace("<!-- verdicts -->", "\n\n".join(verdicts(preset)))
+        if "<!-- requalify-cost -->" in text:  # what the last requalification of each record cost
+            text = text.replace("<!-- requalify-cost -->", requalify_cost(results))
+        if "<!-- video-l1 -->" in text:  # the video model's last training and validation L1, from the a2 records
+            text = text.replace("<!-- video-l1 -->", video_l1(results))
         page.write_text(text)
         for path in re.findall(r"\]\((results/[^)]+)\)", text):  # the committed figures it shows, where it names them
             (src / path).parent.mkdir(parents=True, exist_ok=True)
@@ -79,6 +83,59 @@ def verdicts(preset: str) -> list[str]:
     from mbold.report import tables
 
     return tables.front_sentences(readme.records(preset))
+
+
+def requalify_cost(results: Path) -> str:
+    """The seconds of the replay that last requalified each record of ``results``, per
+    notebook (the ``requalified`` entries' ``seconds`` and ``machine``), and what a run of
+    each notebook replayed: a table, and a line naming what it was measured on."""
+    from statistics import mean
+
+    rows: dict = {}
+    ran = 0.0  # the wall time of those records' own runs
+    for path in sorted((results / "records").glob("*.json")):
+        rec = json.loads(path.read_text())
+        last = (rec.get("requalified") or [{}])[-1]
+        if isinstance(last.get("seconds"), (int, float)):
+            rows.setdefault(rec["notebook"], []).append(last)
+            ran += float(rec.get("wall_seconds") or 0.0)
+    if not rows:
+        return "No record of this preset keeps what its requalification cost."
+    lines = ["| notebook | runs | seconds per run (mean, range) | what its first run replays |", "|---|---|---|---|"]
+    for notebook, entries in rows.items():
+        seconds = [e["seconds"] for e in entries]
+        items = entries[0]["replayed"]["items"]
+        goals, learners = sum(" goal " in i for i in items), sum(i.startswith("learner ") for i in items)
+        what = ", ".join(x for x in (f"{goals} goal rows" if goals else "",
+                                     f"{learners} learner{'s' * (learners != 1)}, "
+                                     f"{entries[0]['replayed']['rows_each']} log rows each" if learners else "") if x)
+        spread = f" ({min(seconds):.0f} to {max(seconds):.0f})" if len(seconds) > 1 else ""
+        lines.append(f"| {notebook} | {len(entries)} | {mean(seconds):.0f}{spread} | {what or 'its first rows'} |")
+    machines = sorted({e["machine"].rsplit(",", 1)[0] + ")" for es in rows.values() for e in es})
+    total = sum(e["seconds"] for es in rows.values() for e in es)
+    return ("\n".join(lines) + f"\n\n{sum(map(len, rows.values()))} records, {total:,.0f} s of the replays that "
+            f"sealed them, on {'; '.join(machines)} (the `requalified` entries of `results/{results.name}/records/`), "
+            f"against {ran / 60:,.0f} min of their runs' own wall time (their `wall_seconds`: "
+            f"{total / max(ran, 1.0):.0%} of it).")
+
+
+def video_l1(results: Path) -> str:
+    """Each task's video model at the end of its training, from the a2 record that trained it
+    (seed 0's): its L1 on the training windows (``video.learning_curve``, scheduled sampling
+    by then all but wholly its own frames) against its closed-loop validation L1
+    (``validation_curve``), as a clause of a sentence."""
+    from mbold.core.tasks import SPECS
+
+    said = []
+    for task in SPECS:
+        path = results / "records" / f"a2_mpc-{task}-s0.json"
+        if not path.exists():
+            continue
+        video = json.loads(path.read_text())["video"]
+        train, val = video["learning_curve"]["value"][-1], (video.get("validation_curve") or {}).get("value")
+        if val:
+            said.append(f"{train:.4f} against {val[-1]:.4f} on {SPECS[task].label.lower()}")
+    return ", ".join(said) or "no a2 record of this preset keeps both curves"
 
 
 def run_title(stem: str) -> str:

@@ -47,45 +47,37 @@ def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
     assert not np.array_equal(other.actions, one.actions)
 
 
-# The sha256 of each field of two episodes of seed 0 (mbold.core.cache.checksum of its .npy), the
-# rendered images included. Measured on AMD EPYC (AVX2); the cpu preset's reaching dataset
-# collected there agrees with the committed Intel AMX run in every statistic of its states
-# and test goals and in every frame of its GIFs and figures (docs/machines.md).
+# The sha256 of each field (mbold.core.cache.checksum of its .npy, its first 16 digits), the
+# rendered images included:
+# - "two": two episodes of seed 0. Measured on AMD EPYC (AVX2); the cpu preset's reaching
+#   dataset collected there agrees with the committed Intel AMX run in every statistic of its
+#   states and test goals and in every frame of its GIFs and figures (docs/machines.md).
+# - "cpu": the cpu preset's first shard (episodes 0-99 of seed 0: a shard's episodes are seeded
+#   by their index alone, so it is the first shard of the preset's 3000), the dataset a machine
+#   without the cache collects again for a run that goes on there. Measured on AMD EPYC with
+#   AVX-512 and AVX512_BF16 (about 50 s for the three on 2 cores).
 SAME_ON_EVERY_CPU = {
-    "reach": {"images": "fd5029f6058e7d7b", "actions": "b4ce66d0df37c90e", "state": "c5a9870395aa1043"},
-    "push": {"images": "c05613c05c028b3a", "actions": "b4ce66d0df37c90e", "state": "68c9c544af01e7be"},
-    "door": {"images": "d14de7cfc2909fad", "actions": "308d38bc15e4c316", "state": "a565a01fa631b127"},
+    ("two", "reach"): {"images": "fd5029f6058e7d7b", "actions": "b4ce66d0df37c90e", "state": "c5a9870395aa1043"},
+    ("two", "push"): {"images": "c05613c05c028b3a", "actions": "b4ce66d0df37c90e", "state": "68c9c544af01e7be"},
+    ("two", "door"): {"images": "d14de7cfc2909fad", "actions": "308d38bc15e4c316", "state": "a565a01fa631b127"},
+    ("cpu", "reach"): {"images": "4844039a87ad1e2e", "actions": "ba2e6a1b37b1b1b9", "state": "49b5e9ff460dacfc"},
+    ("cpu", "push"): {"images": "71a1a124af45be36", "actions": "ba2e6a1b37b1b1b9", "state": "9d9a7faa8252a80d"},
+    ("cpu", "door"): {"images": "a777c61308e27f94", "actions": "622d256f674319aa", "state": "9a1cf573dcf52694"},
 }
 
 
-@pytest.mark.parametrize("task", ["reach", "push", "door"])
-def test_a_dataset_is_the_same_bytes_on_every_cpu(tmp_path, task):
-    ds = collect(CollectConfig(task=task, episodes=2, seed=0, shard_size=2), tmp_path / task, workers=1)
-    got = {k: ds.meta["checksums"][k][:16] for k in SAME_ON_EVERY_CPU[task]}
-    assert got == SAME_ON_EVERY_CPU[task]
-
-
-# The cpu preset's first shard of each task (episodes 0-99 of seed 0: a shard's episodes are
-# seeded by their index alone, so it is the first shard of the preset's 3000): the dataset a
-# machine without the cache collects again for a run that goes on there. Measured on AMD EPYC
-# with AVX-512 and AVX512_BF16 (about 50 s for the three on 2 cores).
-CPU_PRESET_FIRST_SHARD = {
-    "reach": {"images": "4844039a87ad1e2e", "actions": "ba2e6a1b37b1b1b9", "state": "49b5e9ff460dacfc"},
-    "push": {"images": "71a1a124af45be36", "actions": "ba2e6a1b37b1b1b9", "state": "9d9a7faa8252a80d"},
-    "door": {"images": "a777c61308e27f94", "actions": "622d256f674319aa", "state": "9a1cf573dcf52694"},
-}
-
-
-@pytest.mark.parametrize("task", ["reach", "push", "door"])
-def test_the_cpu_presets_first_shard_is_the_same_bytes_on_every_cpu(tmp_path, task):
+@pytest.mark.parametrize("which, task", list(SAME_ON_EVERY_CPU))
+def test_a_dataset_is_the_same_bytes_on_every_cpu(tmp_path, which, task):
     from mbold.study.presets import Presets
     from mbold.study.runner import ROOT
 
-    shared = Presets(ROOT).load_params("cpu", "a3_environments")[1]["study"]["dataset"]
-    cfg = CollectConfig(**{**shared, "task": task})
-    first = CollectConfig(**{**shared, "task": task, "episodes": cfg.shard_size})
-    ds = collect(first, tmp_path / task, workers=2)
-    assert {k: ds.meta["checksums"][k][:16] for k in CPU_PRESET_FIRST_SHARD[task]} == CPU_PRESET_FIRST_SHARD[task]
+    if which == "two":
+        cfg, workers = CollectConfig(task=task, episodes=2, seed=0, shard_size=2), 1
+    else:
+        shared = {**Presets(ROOT).load_params("cpu", "a3_environments")[1]["study"]["dataset"], "task": task}
+        cfg, workers = CollectConfig(**{**shared, "episodes": CollectConfig(**shared).shard_size}), 2
+    ds = collect(cfg, tmp_path / task, workers=workers)
+    assert {k: ds.meta["checksums"][k][:16] for k in SAME_ON_EVERY_CPU[which, task]} == SAME_ON_EVERY_CPU[which, task]
 
 
 def test_interrupted_collection_resumes(tmp_path):

@@ -501,7 +501,8 @@ def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
     results = tmp_path / "results"
     shutil.copytree(smoke[2], results / "smoke")
     rename = ("episode_outcome", "outcome_of_episode")
-    env = _checkout_copy(tmp_path, {"mbold/evaluate.py": rename, "mbold/report/explore.py": rename})
+    env = _checkout_copy(tmp_path, {"mbold/evaluate.py": rename, "mbold/report/explore.py": rename,
+                                    "mbold/learning/train.py": ("_finished", "_done_before")})  # in the learners' code
     planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
     assert "requalify a1_distance-reach-s0  (code changed: mbold.evaluate" in planned, planned
     code, said = _requalify(env, results, "--notebook", "a3_environments", "a1_distance", "--tasks", "reach",
@@ -511,7 +512,7 @@ def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
         assert f"ok    {stem}: " in said, said
         rec = json.loads((results / "smoke" / "records" / f"{stem}.json").read_text())
         [entry] = rec["requalified"]
-        assert entry["code_changed"] == ["mbold.evaluate"] and entry["fingerprint_was"] == smoke[1].every[stem][
+        assert entry["code_changed"] == ["mbold.evaluate", "mbold.learning.train"] and entry["fingerprint_was"] == smoke[1].every[stem][
             "fingerprint"]
         was = json.loads((smoke[2] / "records" / f"{stem}.json").read_text())
         assert {k: v for k, v in rec.items() if k not in ("code", "fingerprint", "upstream", "requalified", "seal")} \

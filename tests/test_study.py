@@ -43,7 +43,7 @@ def test_every_preset_has_a_file_for_every_notebook():
 
 
 def test_unknown_preset(root):
-    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'paper-dry', 'smoke'\]"):
+    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'paper-distance', 'paper-dry', 'smoke'\]"):
         Study(root).plan("fast")
 
 
@@ -74,6 +74,28 @@ def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
     _, dry_b5, _, _ = p.load_params("paper-dry", "b5_visual_foresight")
     _, paper_b5, _, _ = p.load_params("paper", "b5_visual_foresight")
     assert dry_b5["evaluation"] == {**paper_b5["evaluation"], "eval_pairs": 100, "n_gifs": 1}
+
+
+def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_sizes(root):
+    """paper-distance (``base: cpu``, ``notebooks: [a1_distance]``): its runs are a1's alone, for
+    its tasks and seeds, at the appendix's data and updates with the cpu preset's other settings;
+    a notebook it does not name is refused by name, as is a ``notebooks`` key naming none."""
+    from mbold.study.presets import Presets
+
+    p = Presets(ROOT)
+    runs = p.plan("paper-distance")
+    assert [r.stem for r in runs] == [f"a1_distance-{t}-s{s}" for t in ("push", "door") for s in (0, 1, 2)]
+    cpu = p.load_params("cpu", "a1_distance")[1]["method"]
+    assert runs[0].params["method"] == {**cpu, "iterations": 93750, "keep_at": [8000, 25000, 50000]}
+    assert runs[0].params["study"]["dataset"] == {"episodes": 10000}
+    assert "notebooks" not in runs[0].params["study"]  # the runner's key, no run's parameter
+    assert p.notebooks("cpu") == p.notebooks("smoke") and "a2_mpc" in p.notebooks("cpu")
+    with pytest.raises(StudyError, match="unknown notebook 'a2_mpc': preset 'paper-distance' runs"):
+        p.plan("paper-distance", ["a2_mpc"])
+    path = root / "params" / "paper-distance" / "study.yaml"
+    path.write_text(path.read_text().replace("notebooks: [a1_distance]", "notebooks: [a1_distanse]"))
+    with pytest.raises(StudyError, match=r"paper-distance/study.yaml: key 'notebooks' must be a non-empty list"):
+        Study(root).plan("paper-distance")
 
 
 @pytest.mark.parametrize("base, message", [("nosuch", "'nosuch' is not another preset"),

@@ -308,3 +308,16 @@ def test_a_model_kept_along_training_is_the_model_of_that_many_updates(tmp_path,
     assert listed["along"] == sorted(along)  # the model kept at 10 is there from before, and listed
     with pytest.raises(ValueError, match=r"_KeptAlong.keep_at: 7 is not an update before the last \(20\)"):
         trained("wrong", _KeptAlong(keep_at=(7,)))
+
+
+def test_a_config_made_again_from_its_record_takes_its_lists_as_the_tuples_they_were():
+    """A record keeps a config as JSON (``asdict``: tuples become lists); the config made again
+    from it (``QConfig(**record["config"])``, as a2 reads a1's) is the config that was recorded."""
+    import json
+    from dataclasses import asdict
+
+    from mbold.distances.qfunction import QConfig
+
+    cfg = QConfig(keep_at=(8000, 25000))
+    again = QConfig(**json.loads(json.dumps(asdict(cfg))))
+    assert again == cfg and again.keep_at == (8000, 25000)

@@ -67,11 +67,16 @@ def keyed(cfg) -> dict:
 
 def check(obj) -> None:
     """Raise ValueError naming ``obj``'s first field of the wrong type, then its first out
-    of the range its field declares (``count``, ``one_of``, ...); a None value has no range."""
+    of the range its field declares (``count``, ``one_of``, ...); a None value has no range.
+    A list where the field holds a tuple is taken as that tuple (a config made again from
+    a record, ``QConfig(**record["config"])``, gets its tuples back as JSON lists)."""
     name = type(obj).__name__
     hints = typing.get_type_hints(type(obj))
     for f in fields(obj):
         value = getattr(obj, f.name)
+        if isinstance(value, list) and _is((), hints[f.name]):  # a tuple as a record's JSON gives it back
+            value = tuple(value)
+            object.__setattr__(obj, f.name, value)
         if not _is(value, hints[f.name]):
             raise ValueError(f"{name}.{f.name} must be {_describe(hints[f.name])}, got {value!r}")
     for f in fields(obj):
