@@ -44,6 +44,7 @@ def stage(preset: str, src: Path) -> None:
             text = text.replace("<!-- requalify-cost -->", requalify_cost(results))
         if "<!-- video-l1 -->" in text:  # the video model's last training and validation L1, from the a2 records
             text = text.replace("<!-- video-l1 -->", video_l1(results))
+        text = values(text, f"docs/{page.name}")  # the figures its prose names from the artifacts
         page.write_text(text)
         for path in re.findall(r"\]\((results/[^)]+)\)", text):  # the committed figures it shows, where it names them
             (src / path).parent.mkdir(parents=True, exist_ok=True)
@@ -75,6 +76,62 @@ def stage(preset: str, src: Path) -> None:
             gifs += [f"## {folder.name}", "", f"![{folder.name}, {first[0].stem}](gifs/{folder.name}.gif)", ""]
     (src / "gifs.md").write_text("\n".join(gifs))
     (src / "findings.md").write_text(findings(results, preset))
+
+
+VALUE = re.compile(r"\{\{\s*(\S+?\.json)\s+([^|}]+?)\s*(?:\|\s*([^}]*?)\s*)?\}\}")
+"""A figure a page's prose names from a committed artifact: ``{{ FILE KEYS | SPEC }}``,
+FILE a JSON file under ``results/``, KEYS the keys down to the value (dots between them;
+an integer indexes a list; in brackets, ``[field=value,...]`` picks the one element of a
+list whose fields say so, ``[text]`` the one key of a mapping that starts with the text)
+and SPEC Python's format specification (``.2f``, ``.0%``, ``,``)."""
+
+
+def values(text: str, where: str, results: Path = ROOT / "results") -> str:
+    """``text`` with each of its ``VALUE`` references replaced by the value it names,
+    formatted; one that names no file, key or value the format takes stops the build,
+    naming the page (``where``) and the reference."""
+    read: dict = {}
+
+    def one(m: re.Match) -> str:
+        file, keys, spec = m.group(1), m.group(2), m.group(3) or ""
+        def wrong(why: str):
+            raise SystemExit(f"docs/build.py: {where}: {m.group(0)}: {why}")
+        if file not in read:
+            try:
+                read[file] = json.loads((results / file).read_text())
+            except (OSError, ValueError) as e:
+                wrong(f"cannot read results/{file} ({e})")
+        value = read[file]
+        for key in re.findall(r"\[[^\]]*\]|[^.\[]+", keys):
+            value = _step(value, key, wrong)
+        try:
+            return format(value, spec)
+        except (TypeError, ValueError) as e:
+            wrong(f"{value!r} does not take the format {spec!r} ({e})")
+
+    return VALUE.sub(one, text)
+
+
+def _step(value, key: str, wrong):
+    """One key of a ``VALUE`` reference's KEYS into ``value``."""
+    if key.startswith("[") and isinstance(value, dict):
+        found = [k for k in value if str(k).startswith(key[1:-1])]
+        if len(found) != 1:
+            wrong(f"{key} names {len(found)} keys of the mapping, not one")
+        return value[found[0]]
+    if key.startswith("["):
+        if not isinstance(value, list) or "=" not in key:
+            wrong(f"{key} picks from a list by its fields (or from a mapping by a key's start), "
+                  f"not from {type(value).__name__}")
+        want = dict(part.split("=", 1) for part in key[1:-1].split(","))
+        found = [v for v in value if isinstance(v, dict) and all(str(v.get(k)) == w for k, w in want.items())]
+        if len(found) != 1:
+            wrong(f"{key} picks {len(found)} elements of the list, not one")
+        return found[0]
+    try:
+        return value[int(key)] if isinstance(value, list) else value[key]
+    except (KeyError, IndexError, ValueError, TypeError):
+        wrong(f"no {key!r} there (its keys: {sorted(value)[:12] if isinstance(value, dict) else type(value).__name__})")
 
 
 def verdicts(preset: str) -> list[str]:

@@ -198,3 +198,30 @@ def test_the_requalification_cost_on_the_reliability_page_is_the_records(tmp_pat
     path.write_text(json.dumps(rec))
     after = build.requalify_cost(tmp_path / "cpu")
     assert after != before and "99999" in after
+
+
+def test_every_figure_a_page_names_from_an_artifact_is_there_and_an_edited_one_changes_the_page(tmp_path):
+    """The pages' prose names its measured figures as ``{{ FILE KEYS | SPEC }}``
+    (``docs/build.py``'s ``values``), made from the committed JSON when the site is built:
+    every one on the pages is found, one naming a missing key stops the build naming the
+    page, and an edited artifact (in a copy of the results) changes what the page says."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    import build
+
+    pages = {p.name: p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}
+    named = {p: build.VALUE.findall(t) for p, t in pages.items()}
+    assert sum(map(len, named.values())) >= 20, named
+    for page, text in pages.items():
+        made = build.values(text, page)
+        assert "{{" not in made and "}}" not in made, page
+    with pytest.raises(SystemExit, match=r"running\.md: \{\{ benchmarks/video_update\.json rows\.cdna5"):
+        build.values("{{ benchmarks/video_update.json rows.cdna5.update_ratio | .1f }}", "running.md")
+    shutil.copytree(ROOT / "results" / "benchmarks", tmp_path / "benchmarks")
+    path = tmp_path / "benchmarks" / "video_update.json"
+    d = json.loads(path.read_text())
+    d["rows"]["cdna4"]["update_ratio"] = 9.87
+    path.write_text(json.dumps(d))
+    before, after = build.values(pages["methods.md"], "methods.md"), build.values(pages["methods.md"], "methods.md", tmp_path)
+    assert "cost 9.9\n  times an update" in after and "9.9" not in before
