@@ -10,7 +10,7 @@ import yaml
 
 from fakes import run_record, runner_writes
 from mbold.core import code
-from mbold.study import provenance
+from mbold.study import provenance, runner
 from mbold.study.scheduler import _executing, client, fill, priorities, to_start
 from mbold.study.manifest import NOTEBOOKS, READS, STUDY_WIDE
 from mbold.study.presets import StudyError
@@ -584,6 +584,47 @@ def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to
                               "wall_seconds": 100.0, "seconds": 60.0, "seconds_per_plan": 1.0,
                               "resources": {"learners": []}}))
     assert expected(study, cpu_b5) is None
+
+
+def test_a_run_stopped_in_its_training_is_estimated_and_planned_from_its_checkpoints_updates(root, capsys):
+    """A run whose bound stopped its learner at update 6,000 (its stopped notebook says so,
+    its checkpoint in the results) costs the updates left at the rate its seed 0's record
+    measured, and ``plan`` says what it resumes from; stopped between goals, it keeps its
+    whole training."""
+    from mbold.study import budget
+    from mbold.study.records import progress_dir
+
+    study = Study(root)
+    [run] = study.plan("cpu", ["a1_distance"], tasks=["reach"], seeds=[1])
+    learner = {"learner": "Q-distance reach s0", "config": "QConfig", "count": "iterations", "updates": 6,
+               "seconds": 0.06, "seconds_per_update": 0.01, "parameters": 1, "trained_here": True}
+    record = root / "results" / "cpu" / "records" / "a1_distance-reach-s0.json"  # another seed's, as a fresh run's
+    record.parent.mkdir(parents=True)
+    record.write_text(json.dumps({"notebook": "a1_distance", "task": "reach", "preset": "cpu", "wall_seconds": 10.06,
+                                  "resources": {"learners": [learner]}}))
+    iterations = budget.Scale(root, "cpu").config("a1_distance", "QConfig", "reach").iterations
+    whole = budget.estimate(study, [run], 1).expected[run.stem]
+    assert whole == pytest.approx(0.01 * iterations + 10.0)
+    stopped = progress_dir(root / "results" / "cpu", run.stem) / "stopped.ipynb"
+    stopped.parent.mkdir(parents=True)
+
+    def stop_at(evalue):
+        error = {"output_type": "error", "ename": "OutOfTime", "evalue": evalue, "traceback": []}
+        stopped.write_text(json.dumps({"cells": [{"cell_type": "code", "outputs": [{"output_type": "stream"}]},
+                                                 {"cell_type": "code", "outputs": [error]}]}))
+        return budget.estimate(study, [run], 1)
+
+    est = stop_at("Q-distance reach s1: updates 6001 to 6050 would take about 3 s and 1 s are left before the run's "
+                  "deadline; stopped, what was finished is kept")
+    assert est.expected[run.stem] == pytest.approx(0.01 * (iterations - 6000) + 10.0)
+    assert est.resumes == {run.stem: ("Q-distance reach s1", 6000, iterations)}
+    assert stop_at("Q-distance reach s1: update 6001 would take about 0 s and 0 s are left before the run's "
+                   "deadline").resumes[run.stem][1] == 6000  # the deadline had passed as the training resumed
+    runner.plan(study, "cpu")
+    [line] = [s for s in capsys.readouterr().out.splitlines() if run.stem in s]
+    assert f"Q-distance reach s1 resumes from its checkpoint in the results, 6,000 of {iterations:,} updates" in line
+    est = stop_at("goal 2 of cem on reach would take about 9 s and 1 s are left before the run's deadline")
+    assert est.expected[run.stem] == pytest.approx(whole) and not est.resumes
 
 
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):

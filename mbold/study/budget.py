@@ -25,11 +25,13 @@ The estimates, and what they rest on:
   every goal, so a run's whole time is at least its learners' and its goals' together.
   A run stopped part way (its finished goals kept in ``progress/``) is counted without
   its learners (they were trained before its first goal) and less the seconds its
-  kept goals took.
+  kept goals took; one stopped in a learner's training (its checkpoint kept in the
+  results, ``stopped_training``) less that learner's updates done, at their rate.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -63,6 +65,7 @@ class Estimate:
     datasets: dict = field(default_factory=dict)  # a3 stem -> (the file setting its size, episodes, bytes)
     measured: dict = field(default_factory=dict)  # stem -> (the CPU, the threads) of the record its time is from
     collections: dict = field(default_factory=dict)  # stem -> (task, episodes, bytes, workers, seconds or None): what it collects first
+    resumes: dict = field(default_factory=dict)  # stem -> (learner, updates done, updates in all): training it goes on with
 
     def per_notebook(self) -> list[str]:
         """Per notebook, the runs to do, their hours one after the other and their
@@ -119,11 +122,20 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     missing = missing_datasets(todo)
     for run in todo:
         cfg = collect_config(run.params.get("study", {}), run.task)
-        learners = {}
-        seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured, learners)
-        spent = kept_seconds(study.records.results / run.preset, run.stem)
+        costs: dict = {}
+        seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured, costs)
+        results = study.records.results / run.preset
+        spent = kept_seconds(results, run.stem)
         if seconds is not None and spent:  # resumed after its learners, with some goals played
-            seconds = max(0.0, seconds - learners.get(run.stem, 0.0) - spent)
+            seconds = max(0.0, seconds - (costs[run.stem].trained if run.stem in costs else 0.0) - spent)
+        stop = stopped_training(results, run.stem)
+        row = next((r for r in costs[run.stem].learners if _unseeded(r["learner"]) == _unseeded(stop[0])), None) \
+            if stop and run.stem in costs else None
+        if seconds is not None and row is not None:  # goes on from its checkpoint: the updates done cost nothing
+            full = row[f"{run.preset} updates"]
+            done = min(stop[1], full)
+            seconds = max(0.0, seconds - row["s per update"] * done)
+            est.resumes[run.stem] = (stop[0], done, full)
         folder, held = missing.get(run.stem), [peak_bytes(study, run)]  # what it measured, its collection's, its k-NN table's
         if folder is not None and folder not in collected:  # the first run of the task collects it (plan order)
             collected.add(folder)
@@ -201,6 +213,28 @@ def kept_seconds(results: Path, stem: str) -> float:
                      for e in entries))
 
 
+TRAINING_STOPPED = re.compile(r"(?P<learner>.+?): updates? (?P<next>\d+)\b")  # train.loop's OutOfTime
+
+
+def stopped_training(results: Path, stem: str) -> tuple[str, int] | None:
+    """The learner a run stopped at its deadline was training and the updates its
+    checkpoint in the results holds, read from the run's stopped notebook
+    (``progress/<stem>/stopped.ipynb``): ``mbold.learning.train``'s ``OutOfTime`` names
+    the learner and the first update that did not start, after checkpointing the one
+    before. None where the run stopped elsewhere (between goals) or kept no notebook."""
+    nb = read_json(progress_dir(results, stem) / "stopped.ipynb")
+    said = [o.get("evalue") or "" for c in (nb or {}).get("cells", []) if isinstance(c, dict)
+            for o in c.get("outputs", []) if isinstance(o, dict) and o.get("ename") == "OutOfTime"]
+    m = TRAINING_STOPPED.match(said[-1]) if said else None
+    return (m["learner"], int(m["next"]) - 1) if m else None
+
+
+def _unseeded(learner: str) -> str:
+    """A learner's name without its seed (``Q-distance push s1``: ``Q-distance push``): a
+    run's cost may be told from another seed's record."""
+    return re.sub(r" s\d+$", "", learner)
+
+
 def measured_records(study, run):
     """The records ``run``'s costs are told from (``records.earlier``: its own, else another
     seed's), of its own preset, then of the preset it derives from (``base``: a derived preset's
@@ -221,14 +255,14 @@ def peak_bytes(study, run) -> int:
 
 
 def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: dict | None = None,
-                     learners: dict | None = None) -> float | None:
+                     costs: dict | None = None) -> float | None:
     """The run's time from its first record found of this preset (``records.earlier``:
     its own, else another seed's), scaled to the run's sizes (``Scale``: the preset's
     goals may have changed since); a learner shared by the
     seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
     without what scaling reads gives its wall time as it was; None without a record.
     ``measured`` gets the CPU and the threads of the record used, by the run's stem,
-    ``learners`` the seconds of the learners it trains."""
+    ``costs`` its ``Cost`` (``trained``: the seconds of the learners it trains, shared ones included)."""
     for rec in measured_records(study, run):
         if not isinstance(rec.get("wall_seconds"), (int, float)):
             continue
@@ -242,8 +276,8 @@ def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: d
             return float(rec["wall_seconds"])
         once = (run.notebook, run.task) not in shared_by_seeds
         shared_by_seeds.add((run.notebook, run.task))
-        if learners is not None:
-            learners[run.stem] = cost.trained + (cost.per_task if once else 0.0)
+        if costs is not None:
+            costs[run.stem] = replace(cost, trained=cost.trained + (cost.per_task if once else 0.0))
         return cost.per_run + (cost.per_task if once else 0.0)
     return None
 

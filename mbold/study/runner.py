@@ -158,9 +158,10 @@ class Study:
         if not left:
             print(f"preset {preset}: every run of the selection is done", flush=True)
             return []
-        kept = [f"  {r.stem}: {k}" for r in left if (k := self.records.kept(r))]
-        print(f"preset {preset}: stopped at the time bound with {len(left)} runs to do; "
-              f"{budget.estimate(self, left, jobs).line()}", *kept,
+        est = budget.estimate(self, left, jobs)
+        kept = [f"  {r.stem}: {k}" for r in left
+                if (k := "; ".join(filter(None, (self.records.kept(r), resumes(est, r.stem)))))]
+        print(f"preset {preset}: stopped at the time bound with {len(left)} runs to do; {est.line()}", *kept,
               "run the same command again, here or on any machine with these results, to go on", sep="\n", flush=True)
         return left
 
@@ -255,20 +256,24 @@ def plan(study: Study, preset: str) -> int:
     runs = study.plan(preset)
     state = study.status(runs)
     waiting = {r.stem for r in requalify.candidates(study, runs, state)}
+    lines = []
     for run in runs:
-        why, kept = state[run.stem], study.records.kept(run)
+        why = state[run.stem]
         refused = requalify.refusal(study.results, run) if run.stem in waiting else ""
         if refused:
             waiting.discard(run.stem)
             why += f"; its requalification found {refused}"
+        lines.append((run, why))
+    todo = [r for r in runs if state[r.stem] and r.stem not in waiting]
+    est = budget.estimate(study, todo, jobs=1) if todo else budget.Estimate()
+    for run, why in lines:
+        kept = "; ".join(filter(None, (study.records.kept(run), resumes(est, run.stem))))
         label = "done " if not why else "requalify" if run.stem in waiting else "todo "
         print(f"{label} {run.stem}" + (f"  ({why}{'; ' + kept if kept else ''})" if why else ""))
     if waiting:
         print(f"{len(waiting)} runs changed in code alone: python -m mbold requalify --preset {preset} replays them "
               f"instead of running them again")
-    todo = [r for r in runs if state[r.stem] and r.stem not in waiting]
     if todo:
-        est = budget.estimate(study, todo, jobs=1)
         print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
         if est.collections:
             print(f"this machine's cache ({cache.root()}) lacks {len(est.collections)} dataset(s):",
@@ -283,6 +288,14 @@ def plan(study: Study, preset: str) -> int:
               f"verify report ({study.results / preset / VERIFIED}: never replayed, replayed as another record, or "
               f"found to differ): python -m mbold verify --preset {preset}")
     return 0
+
+
+def resumes(est: budget.Estimate, stem: str) -> str:
+    """The training a stopped run goes on with (``Estimate.resumes``), in words; "" where none."""
+    if stem not in est.resumes:
+        return ""
+    learner, done, full = est.resumes[stem]
+    return f"{learner} resumes from its checkpoint in the results, {done:,} of {full:,} updates done"
 
 
 def parser() -> argparse.ArgumentParser:
