@@ -627,6 +627,32 @@ def test_a_run_stopped_in_its_training_is_estimated_and_planned_from_its_checkpo
     assert est.expected[run.stem] == pytest.approx(whole) and not est.resumes
 
 
+def test_a_model_another_seeds_record_kept_is_trained_again_by_this_seed_unless_the_seeds_share_it(root):
+    """A run told from another seed's record (a fresh seed's) trains its own distance: the model
+    that record kept is that seed's; its own record's kept model is read, as is a video model,
+    which the seeds of a task share."""
+    from mbold.study import budget
+
+    study = Study(root)
+    runs = {r.seed: r for r in study.plan("cpu", ["a1_distance"], tasks=["reach"])}
+    folder = root / "results" / "cpu"
+    (folder / "models" / "distances").mkdir(parents=True)
+    (folder / "models" / "distances" / "q-reach-x.json").write_text(json.dumps(
+        {"sha256": "ab", "learner": "Q-distance reach s0", "config": "QConfig"}))
+    learner = {"learner": "Q-distance reach s0", "config": "QConfig", "count": "iterations", "updates": 6,
+               "seconds": 0.06, "seconds_per_update": 0.01, "parameters": 1, "trained_here": True}
+    (folder / "records").mkdir()
+    (folder / "records" / "a1_distance-reach-s0.json").write_text(json.dumps(
+        {"notebook": "a1_distance", "task": "reach", "seed": 0, "preset": "cpu", "wall_seconds": 10.06,
+         "resources": {"learners": [learner]}, "models": [{"path": "models/distances/q-reach-x.safetensors",
+                                                          "sha256": "ab"}]}))
+    iterations = budget.Scale(root, "cpu").config("a1_distance", "QConfig", "reach").iterations
+    assert budget.expected_seconds(study, runs[1], {}, set()) == pytest.approx(0.01 * iterations + 10.0)
+    assert budget.expected_seconds(study, runs[0], {}, set()) == pytest.approx(10.0)
+    assert budget.kept_learners(folder, json.loads((folder / "records" / "a1_distance-reach-s0.json").read_text()),
+                                shared_only=True) == set()
+
+
 def test_the_longest_path_of_work_left_has_the_highest_priority(root):
     study = Study(root)
     runs = study.plan("smoke", ["a3_environments", "a1_distance"], tasks=["reach", "push"], seeds=[0])

@@ -196,13 +196,16 @@ def fresh_collections(study, todo: list, jobs: int) -> list[str]:
     return out
 
 
-def kept_learners(results: Path, rec: dict) -> set[str]:
+def kept_learners(results: Path, rec: dict, shared_only: bool = False) -> set[str]:
     """The learners of a record whose models ``results`` keeps as the record lists them
-    (the sidecar beside each names its learner): a run reads those rather than train them."""
+    (the sidecar beside each names its learner): a run reads those rather than train them.
+    ``shared_only``: those alone that the seeds of a task share (``PER_TASK``), for a run told
+    from another seed's record, which trains its own of the others."""
     out = set()
     for m in rec.get("models") or []:
         side = read_json((Path(results) / m.get("path", "")).with_suffix(".json")) if m.get("path") else None
-        if isinstance(side, dict) and side.get("sha256") == m.get("sha256") and side.get("learner"):
+        if isinstance(side, dict) and side.get("sha256") == m.get("sha256") and side.get("learner") \
+                and (not shared_only or side.get("config") in PER_TASK):
             out.add(side["learner"])
     return out
 
@@ -271,7 +274,8 @@ def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: d
             measured[run.stem] = (where.get("cpu", "an unknown CPU"), int(where.get("torch_threads") or 1))
         try:
             scale = scales.setdefault(run.preset, Scale(study.root, run.preset))
-            cost = scale.cost(rec, kept=kept_learners(study.records.results / run.preset, rec))
+            other_seed = (rec.get("notebook"), rec.get("task"), rec.get("seed")) != (run.notebook, run.task, run.seed)
+            cost = scale.cost(rec, kept=kept_learners(study.records.results / run.preset, rec, shared_only=other_seed))
         except (KeyError, TypeError, ValueError, StudyError):  # an older record, or one of a preset now gone
             return float(rec["wall_seconds"])
         once = (run.notebook, run.task) not in shared_by_seeds
