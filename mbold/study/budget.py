@@ -93,6 +93,13 @@ class Estimate:
                    else "its time not known yet")
                 for stem, (task, episodes, need, workers, took) in self.collections.items()]
 
+    def resuming(self, stem: str) -> str:
+        """The training the stopped run ``stem`` goes on with (``resumes``), in words; "" where none."""
+        if stem not in self.resumes:
+            return ""
+        learner, done, full = self.resumes[stem]
+        return f"{learner} resumes from its checkpoint in the results, {done:,} of {full:,} updates done"
+
     def line(self) -> str:
         text = (f"estimate: {cache.size(self.disk)} to write to the cache, {cache.size(self.memory)} of memory at once, "
                 f"{self.seconds / 3600:.1f} h")

@@ -160,7 +160,7 @@ class Study:
             return []
         est = budget.estimate(self, left, jobs)
         kept = [f"  {r.stem}: {k}" for r in left
-                if (k := "; ".join(filter(None, (self.records.kept(r), resumes(est, r.stem)))))]
+                if (k := "; ".join(filter(None, (self.records.kept(r), est.resuming(r.stem)))))]
         print(f"preset {preset}: stopped at the time bound with {len(left)} runs to do; {est.line()}", *kept,
               "run the same command again, here or on any machine with these results, to go on", sep="\n", flush=True)
         return left
@@ -267,7 +267,7 @@ def plan(study: Study, preset: str) -> int:
     todo = [r for r in runs if state[r.stem] and r.stem not in waiting]
     est = budget.estimate(study, todo, jobs=1) if todo else budget.Estimate()
     for run, why in lines:
-        kept = "; ".join(filter(None, (study.records.kept(run), resumes(est, run.stem))))
+        kept = "; ".join(filter(None, (study.records.kept(run), est.resuming(run.stem))))
         label = "done " if not why else "requalify" if run.stem in waiting else "todo "
         print(f"{label} {run.stem}" + (f"  ({why}{'; ' + kept if kept else ''})" if why else ""))
     if waiting:
@@ -288,14 +288,6 @@ def plan(study: Study, preset: str) -> int:
               f"verify report ({study.results / preset / VERIFIED}: never replayed, replayed as another record, or "
               f"found to differ): python -m mbold verify --preset {preset}")
     return 0
-
-
-def resumes(est: budget.Estimate, stem: str) -> str:
-    """The training a stopped run goes on with (``Estimate.resumes``), in words; "" where none."""
-    if stem not in est.resumes:
-        return ""
-    learner, done, full = est.resumes[stem]
-    return f"{learner} resumes from its checkpoint in the results, {done:,} of {full:,} updates done"
 
 
 def parser() -> argparse.ArgumentParser:
