@@ -9,6 +9,17 @@ os.environ["MBOLD_CACHE"] = tempfile.mkdtemp(prefix="mbold-test-cache-")
 import mbold  # noqa: E402,F401  (selects the EGL backend before mujoco is imported)
 
 
+ORDER = {"test_smoke.py": 0, "test_smoke_bounded.py": 2, "test_smoke_replays.py": 2}  # any other file: 1
+
+
+def pytest_collection_modifyitems(config, items):
+    """The file that makes the smoke study first, the others in the order collected,
+    the files that replay it last: with ``--dist loadfile --no-loadscope-reorder``
+    (``make test``) one worker makes the study from the start while the other takes the
+    rest, and the replays are shared by whichever is free once it is made."""
+    items.sort(key=lambda item: ORDER.get(item.path.name, 1))
+
+
 @pytest.fixture(autouse=True)
 def quiet_cpu():
     """Every test computes on the CPU and draws no progress bars (``mbold.core.context``)."""
@@ -28,6 +39,21 @@ def root(tmp_path):
     for d in ("notebooks", "params"):
         shutil.copytree(ROOT / d, tmp_path / d)
     return tmp_path
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """The session's smoke study (``tests/smoke_study.py``), for a test file that reads
+    it: its ``Study``, its records of seed 0 by (notebook, task) (``SmokeRecords``; the
+    seed-1 runs' are in ``records/``) and its results folder. While the file's tests
+    run, ``MBOLD_CACHE`` is the cache the study filled. A test that runs a smoke run
+    again does so on a copy of the results."""
+    import smoke_study
+
+    made = smoke_study.made(tmp_path_factory)
+    with pytest.MonkeyPatch.context() as env:
+        env.setenv("MBOLD_CACHE", str(made.cache))
+        yield made.study, smoke_study.SmokeRecords(made.records), made.results
 
 
 @pytest.fixture(scope="session")

@@ -1,36 +1,14 @@
 """The whole smoke preset run once through the runner, as `make smoke` runs it, and
-what its records, notebooks and a run stopped part way show."""
+what its records, notebooks and a run stopped part way show (what its records give
+when replayed, requalified or run again bounded: ``test_smoke_replays.py``)."""
 import ast
 import json
 import os
 import shutil
-import time
-from pathlib import Path
 
 import pytest
 
 from mbold.study.runner import ROOT, Study
-
-
-@pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
-    """The whole smoke preset, run once through the runner, two runs at a time as
-    `make smoke` does: its records of seed 0 by (notebook, task); the seed-1 runs'
-    in ``records/``."""
-    out = tmp_path_factory.mktemp("smoke")
-    study = Study(results=out / "results")
-    records = study.run("smoke", progress=False, jobs=2)
-    return study, SmokeRecords(records), out / "results" / "smoke"
-
-
-class SmokeRecords(dict):
-    """The smoke run's records of seed 0 by (notebook, task); ``every`` holds all of
-    them by their run's stem, as the run returned them (later tests may run some again)."""
-
-    def __init__(self, records: list[dict]):
-        super().__init__({(r["notebook"], r["task"]): r for r in records if r.get("seed") in (0, None)})
-        self.every = {r["notebook"] if r["task"] is None else f"{r['notebook']}-{r['task']}-s{r['seed']}": r
-                      for r in records}
 
 
 def test_a3_notebook_under_smoke_preset(smoke):
@@ -124,9 +102,14 @@ def test_a2_and_b5_notebooks_under_smoke_preset(smoke):
         assert (out / "records" / f"b5_visual_foresight-{task}-s1.json").exists()
 
 
+BASELINES = ("b1_rig", "b2_dreamer", "b3_gcbc", "b4_sorb", "c1_vae_distance", "c2_temporal_distance", "c3_q_policy")
+
+
 def test_baseline_and_ablation_notebooks_under_smoke_preset(smoke):
     study, records, out = smoke
-    for task in ("reach", "push", "door"):
+    # the smoke preset runs these on reaching alone (params/smoke): none of them takes a path of its own per task
+    assert {(nb, task) for nb, task in records if nb in BASELINES} == {(nb, "reach") for nb in BASELINES}
+    for task in ("reach",):
         gcbc = records["b3_gcbc", task]
         assert len(gcbc["per_goal"]) == gcbc["n_goals"] == 4 and gcbc["config"]["iterations"] == 6
         sorb = records["b4_sorb", task]
@@ -177,7 +160,8 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     main = (out / "tables" / "main.md").read_text()
     assert "| MBOLD |" in main and "| scripted (true state) | 1.00 [0.51, 1.00] (1 x 4) |" in main
     assert main.split("| MBOLD |")[1].split("\n")[0].count("(2 x 4)") == 3  # two seeds' goals in every cell
-    assert main.split("| RIG |")[1].split("\n")[0].count("(1 x 4)") == 3  # RIG: one seed
+    rig = main.split("| RIG |")[1].split("\n")[0]
+    assert rig.count("(1 x 4)") == 1 and rig.endswith(" | — | — |")  # RIG: one seed, on reaching alone (params/smoke)
     claims = {c["the paper says"]: c for c in rec["claims"]}
     vf = claims["push: MBOLD beats Visual Foresight"]
     assert "(2 x 4)" in vf["ours"] and vf["verdict"] in ("holds", "does not hold", "inconclusive")
@@ -222,13 +206,15 @@ def test_the_explorer_names_what_is_missing_and_trains_nothing(smoke, tmp_path, 
     assert not any((tmp_path / "empty-cache").rglob("model.pt")) and not any((tmp_path / "empty-cache").rglob("*.csv"))
 
 
-def test_up_to_date_runs_are_skipped(smoke, capsys):
-    study, records, out = smoke
+def test_up_to_date_runs_are_skipped(smoke, capsys, tmp_path):
+    out = smoke[2]
+    shutil.copytree(out, tmp_path / "results" / "smoke")  # the session's study is read by other files' tests
+    study = Study(results=tmp_path / "results")
     assert study.run("smoke", ["a3_environments"], progress=False) == []
     capsys.readouterr()
     assert study.run("smoke", progress=False) == []  # the tables too: nothing changed
     [said] = capsys.readouterr().out.splitlines()  # one line, naming how to check the results and remake them
-    assert said.startswith("preset smoke: all 45 runs are up to date") and "mbold verify --preset smoke" in said
+    assert said.startswith("preset smoke: all 31 runs are up to date") and "mbold verify --preset smoke" in said
     assert len(study.run("smoke", ["a1_distance"], tasks=["reach"], seeds=[0], force=True, progress=False)) == 1
 
 
@@ -280,161 +266,6 @@ def test_the_smoke_run_logged_its_wall_time(smoke):
     assert first["seconds"] >= max(r["wall_seconds"] for r in rec.values())
 
 
-FACTOR = 3  # how far an estimate may be from what it estimates, either way (tests of bounded runs)
-LATE = ("# %%\nimport pathlib as _pl, time as _t\nfrom mbold.core import context as _c\n"
-        "_mark, _ensure = _pl.Path({mark!r}), _c.ensure_time\n"
-        "def _late(needed, what):\n"
-        "    if {trigger!r} in what and not _mark.exists():  # the time is spent here, on the first machine only\n"
-        "        _mark.write_text(what)\n        _c.enter(deadline=_t.time() - 1)\n"
-        "    _ensure(needed, what)\n"
-        "_c.ensure_time = _late\n\n")
-
-
-def _stopping_at(notebook, trigger: str, mark) -> None:
-    """``notebook`` (a file) made to find its deadline passed at the first check whose
-    words hold ``trigger``, once: as if the time of a bounded invocation were spent there."""
-    text = notebook.read_text()
-    cut = text.index("# %%", text.index('# %% tags=["parameters"]') + 5)
-    notebook.write_text(text[:cut] + LATE.format(mark=str(mark), trigger=trigger) + text[cut:])
-
-
-def _science(rec: dict) -> dict:
-    """What a run computed: its record less the times and where and when it ran."""
-    rec = json.loads(json.dumps(rec))
-    for k in ("wall_seconds", "started", "finished", "seal", "machine", "commit", "code", "fingerprint", "inputs",
-              "upstream", "resources", "goals_by_machine", "params_file"):
-        rec.pop(k, None)
-    drop = ("seconds", "machine", "fps", "ms_per", "trained_here")  # times, and which machine trained a model
-
-    def clean(v):
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items() if not any(d in k for d in drop)}
-        return [clean(x) for x in v] if isinstance(v, list) else v
-    return clean(rec)
-
-
-def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one_unbroken_run(smoke, root, tmp_path,
-                                                                                               monkeypatch):
-    """a1 and a2 of reach (seed 0), gone from a copy of the smoke results with the
-    models they kept, made again as three bounded invocations, each on a "machine" of
-    its own (an empty cache, a fresh copy of the results the last one left): the
-    first stops in a1's training (its checkpoint kept in the results), the second
-    finishes a1 and stops a2 after two goals, the third finishes a2 from the results'
-    models and goals. Their records are the unbroken smoke run's; nothing finished was
-    computed twice. What the runner estimated before each invocation (from the records
-    committed in the checkout, and what the last invocation kept) is within ``FACTOR`` of
-    what was left then, in time and in bytes written to that machine's cache."""
-    from mbold.study import scheduler
-    from mbold.study.machine import label, machine
-
-    study, records, out = smoke
-    picked, results = (["a3_environments", "a1_distance", "a2_mpc"], ["reach"], [0]), tmp_path / "committed"
-    shutil.copytree(out, results / "smoke")
-    shutil.copytree(out / "records", root / "results" / "smoke" / "records")  # as committed in the checkout
-    for notebook in ("a1_distance", "a2_mpc"):
-        (results / "smoke" / "records" / f"{notebook}-reach-s0.json").unlink()
-        for m in records[notebook, "reach"]["models"]:
-            for gone in (results / "smoke" / m["path"], (results / "smoke" / m["path"]).with_suffix(".json")):
-                gone.unlink(missing_ok=True)
-    _stopping_at(root / "notebooks" / "a1_distance.py", "updates 5 to 6", tmp_path / "a1-stopped")
-    _stopping_at(root / "notebooks" / "a2_mpc.py", "goal 2 of", tmp_path / "a2-stopped")
-    left, got, said, took, wrote = [], {}, [], [], []
-    for n in range(3):
-        monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / f"cache-{n}"))
-        fresh = tmp_path / f"machine-{n}"
-        shutil.copytree(results, fresh)
-        study = Study(root, results=fresh)
-        t0 = time.time()
-        got.update({r["notebook"]: r for r in study.run("smoke", *picked, progress=False, jobs=2, seconds=3600)})
-        took.append(time.time() - t0)
-        said.append(study.estimate)
-        wrote.append(sum(f.stat().st_size for f in (tmp_path / f"cache-{n}").rglob("*") if f.is_file()))
-        left.append([r.notebook for r in study.left])
-        results = fresh
-        if n == 0:
-            assert list((fresh / "smoke" / "models" / "distances").glob("q-reach-*.checkpoint.pt"))
-    assert left == [["a1_distance", "a2_mpc"], ["a2_mpc"], []]
-    assert set(got) == {"a1_distance", "a2_mpc"}
-    for n, est in enumerate(said):  # the time estimated against the time left then, the bytes against those written
-        assert not est.unknown, est.unknown
-        assert 1 / FACTOR < est.seconds / sum(took[n:]) < FACTOR, (n, est.seconds, took)
-        assert 1 / FACTOR < est.disk / wrote[n] < FACTOR, (n, est.disk, wrote)
-    for notebook, rec in got.items():
-        assert _science(rec) == _science(records[notebook, "reach"]), notebook
-    a2 = got["a2_mpc"]  # its goals, played over two invocations, each named by the machine that played it
-    [(played_on, n)] = a2["goals_by_machine"].items()
-    threads = int(scheduler._threads(2))  # what each of two workers computes with
-    assert played_on == label({**machine(), "torch_threads": threads})
-    assert n >= sum(len(r["per_goal"]) for r in a2["runs"].values())
-    # the Q-distance trained once over two machines, the video model once: each kept, read by what came later
-    assert [m["trained_here"] for m in got["a1_distance"]["models"]] == [True]
-    assert {m["path"].split("/")[1]: m["trained_here"] for m in a2["models"]} == {"distances": False, "video": False}
-    assert not list((results / "smoke" / "models").rglob("*.checkpoint.pt"))
-    assert not (results / "smoke" / "progress" / "a2_mpc-reach-s0").exists()
-    # each invocation's log names the run its bound stopped and how long it had run
-    logged = json.loads((results / "smoke" / "runner.json").read_text())["invocations"][-3:]
-    assert [sorted(i.get("stopped", {})) for i in logged] == [["a1_distance-reach-s0"], ["a2_mpc-reach-s0"], []]
-    assert all(s > 0 for i in logged for s in i.get("stopped", {}).values())
-    # and the machine and compute path its runs ran on (a local cluster: this machine)
-    here = machine()
-    assert {i["machine"] for i in logged} == {f"{here['cpu']} (cpu, {here['aten_capability']}, {here['auto_precision']})"}
-
-
-def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,
-                                                                                                     capsys):
-    """A copy of the smoke results (as a clone of committed ones): every run's first goals,
-    played again by its notebook from the models in the results, give their rows exactly
-    (the same machine and compute path), Dreamer's first log rows its learning curve. An
-    outcome edited in a record, sealed again as though its run had written it, is
-    reported and fails the command; so does a record whose model is gone."""
-    from mbold.study import provenance
-    from mbold.study.runner import main
-    from mbold.study.verify import verify
-
-    results = tmp_path / "results"
-    shutil.copytree(smoke[2], results / "smoke")
-    for other in (results / "smoke" / "records").glob("*-[pd][uo][so][hr]-s*.json"):  # reaching's alone, seed 0
-        other.unlink()
-    for other in (results / "smoke" / "records").glob("*-s1.json"):
-        other.unlink()
-    lines = []
-    replays = verify(Study(results=results), "smoke", goals=1, out=lines.append)
-    assert {r.run.split("-")[0] for r in replays} == {nb for nb, task in smoke[1] if task == "reach"}
-    assert all(r.ok for r in replays) and not [s for s in lines if s.startswith(("skip", "DIFF"))], lines
-    assert {(r.run, r.evaluation) for r in replays} >= {("a2_mpc-reach-s0", "runs.replan_13"),
-                                                        ("c3_q_policy-reach-s0", "runs.mbold_actor"),
-                                                        ("b4_sorb-reach-s0", "record")}
-    assert all(r.exact() == (1, 1) and r.agree() == (0, 0) for r in replays if not r.note), lines
-    [dreamer] = [s for s in lines if s.startswith("ok    b2_dreamer-reach-s0 learner Dreamer")]
-    assert "its first 2 log rows as recorded; its goals not replayed, its model not kept" in dreamer
-    # its report vouches for every record it replayed, and for no other
-    from mbold.study.records import unverified, verified
-
-    stems = sorted(p.stem for p in (results / "smoke" / "records").glob("*.json") if p.stem != "tables")
-    replayed = {r.run for r in replays}
-    assert set(verified(results / "smoke")) == replayed
-    assert set(unverified(results / "smoke", stems)) == set(stems) - replayed
-    path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
-    rec = json.loads(path.read_text())
-    rec["runs"]["mbold"]["per_goal"][1]["distance"] += 0.01
-    rec["seal"] = provenance.seal(rec)
-    path.write_text(json.dumps(rec))
-    capsys.readouterr()
-    assert main(["verify", "--preset", "smoke", "--goals", "2", "--notebook", "a2_mpc", "--tasks", "reach",
-                 "--results", str(results)]) == 1
-    said = capsys.readouterr().out.splitlines()
-    [diff] = [s for s in said if s.startswith("DIFF")]
-    assert diff.startswith("DIFF  a2_mpc-reach-s0 runs.mbold: 1/2 goals exactly as recorded on this path")
-    assert f"; goal 1: distance {rec['runs']['mbold']['per_goal'][1]['distance']!r} recorded, " in diff
-    assert "a2_mpc-reach-s0" in unverified(results / "smoke", stems)  # another record now, and it differs
-    gcbc = next(m for m in smoke[1]["b3_gcbc", "reach"]["models"])
-    (results / "smoke" / gcbc["path"]).unlink()
-    assert main(["verify", "--preset", "smoke", "--goals", "1", "--notebook", "b3_gcbc", "--tasks", "reach",
-                 "--results", str(results)]) == 1
-    [skip] = [s for s in capsys.readouterr().out.splitlines() if s.startswith("skip")]
-    assert skip.startswith("skip  b3_gcbc-reach-s0: CorruptArtifact: ") and "is missing" in skip
-
-
 def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_them(smoke):
     import sys
 
@@ -462,133 +293,3 @@ def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_t
         assert f"- **{r['notebook']}, {r['task']}, seed {r['seed']}**: " + " ".join(said) in page.splitlines()
         verdicts += sum(s.count('": ') for s in said)
     assert verdicts >= len(judged)  # every judged run's own verdicts, a2's on seed 0 only
-
-
-def _checkout_copy(tmp_path, edits: dict) -> dict:
-    """A copy of the checkout's code, notebooks and parameters with ``edits`` (path ->
-    (old text, new text)) made, and the environment that runs it instead of the checkout."""
-    copy = tmp_path / "checkout"
-    for d in ("mbold", "notebooks", "params"):
-        shutil.copytree(ROOT / d, copy / d, ignore=shutil.ignore_patterns("__pycache__"))
-    for path, (old, new) in edits.items():
-        text = (copy / path).read_text()
-        assert old in text, (path, old)
-        (copy / path).write_text(text.replace(old, new))
-    return {**os.environ, "PYTHONPATH": str(copy)}
-
-
-def _mbold(env: dict, *args) -> tuple[int, str]:
-    """``python -m mbold ARGS`` run from the copy of ``env`` (``_checkout_copy``)."""
-    import subprocess
-    import sys
-
-    done = subprocess.run([sys.executable, "-m", "mbold", *args], env=env, cwd=env["PYTHONPATH"],
-                          capture_output=True, text=True, timeout=900)
-    return done.returncode, done.stdout + done.stderr
-
-
-def _requalify(env: dict, results, *selection) -> tuple[int, str]:
-    return _mbold(env, "requalify", "--preset", "smoke", "--goals", "2", "--rows", "2", "--results", str(results),
-                  *selection)
-
-
-def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
-    """A renamed library function (mbold.evaluate's episode_outcome, and where it is
-    called): the smoke records of a3 and a1 for reaching are "requalify" in plan; their
-    goals and the Q-distance's first log rows, replayed with the renamed code, are the
-    records', which are sealed again with today's digests and say so; the runs that read
-    them stay up to date."""
-    results = tmp_path / "results"
-    shutil.copytree(smoke[2], results / "smoke")
-    rename = ("episode_outcome", "outcome_of_episode")
-    env = _checkout_copy(tmp_path, {"mbold/evaluate.py": rename, "mbold/report/explore.py": rename,
-                                    "mbold/learning/train.py": ("_finished", "_done_before")})  # in the learners' code
-    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
-    assert "requalify a1_distance-reach-s0  (code changed: mbold.evaluate" in planned, planned
-    code, said = _requalify(env, results, "--notebook", "a3_environments", "a1_distance", "--tasks", "reach",
-                            "--seeds", "0")
-    assert code == 0, said
-    for stem in ("a3_environments-reach-s0", "a1_distance-reach-s0"):
-        assert f"ok    {stem}: " in said, said
-        rec = json.loads((results / "smoke" / "records" / f"{stem}.json").read_text())
-        [entry] = rec["requalified"]
-        assert entry["code_changed"] == ["mbold.evaluate", "mbold.learning.train"] and entry["fingerprint_was"] == smoke[1].every[stem][
-            "fingerprint"]
-        was = json.loads((smoke[2] / "records" / f"{stem}.json").read_text())
-        assert {k: v for k, v in rec.items() if k not in ("code", "fingerprint", "upstream", "requalified", "seal")} \
-            == {k: v for k, v in was.items() if k not in ("code", "fingerprint", "upstream", "seal")}
-    a1 = json.loads((results / "smoke" / "records" / "a1_distance-reach-s0.json").read_text())
-    assert [i for i in a1["requalified"][0]["replayed"]["items"] if i.startswith("learner models/distances/q-reach")]
-    # the models are named anew, not copied: the record lists the same files, an alias names each
-    assert a1["models"] == json.loads((smoke[2] / "records" / "a1_distance-reach-s0.json").read_text())["models"]
-    assert sorted(p.name for p in (results / "smoke" / "models").rglob("*.safetensors")) == \
-        sorted(p.name for p in (smoke[2] / "models").rglob("*.safetensors"))
-    named = a1["requalified"][0]["named"]
-    assert named and all(json.loads((results / "smoke" / today).with_suffix(".alias").read_text())["model"]
-                         == str(Path(kept).relative_to("models")) for kept, today in named.items())
-    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
-    assert "done  a1_distance-reach-s0" in planned and "done  a3_environments-reach-s0" in planned, planned
-    assert "requalify a2_mpc-reach-s0  (code changed: mbold.evaluate" in planned  # not selected, still to replay
-    assert not (results / "smoke" / "requalify").exists() or not list((results / "smoke" / "requalify").iterdir())
-
-
-def test_a_changed_number_has_the_record_refused_naming_the_first_difference(smoke, tmp_path):
-    """Reaching's success threshold changed in the code (5 cm to 0.1 mm): the a3 record's
-    first goal, replayed, is no longer a success; the record stays to do and the
-    command fails, naming the goal and the value recorded and now; plan says the same."""
-    results = tmp_path / "results"
-    shutil.copytree(smoke[2], results / "smoke")
-    env = _checkout_copy(tmp_path, {"mbold/core/tasks.py": ('(0.6, 0.6, 0.3, 0.3), 0.05, "arm end effector",',
-                                                           '(0.6, 0.6, 0.3, 0.3), 0.0001, "arm end effector",')})
-    before = (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text()
-    code, said = _requalify(env, results, "--notebook", "a3_environments", "--tasks", "reach", "--seeds", "0")
-    assert code == 1, said
-    assert "DIFF  a3_environments-reach-s0: controllers.scripted goal 0: success True recorded, False here" in said, said
-    assert (results / "smoke" / "records" / "a3_environments-reach-s0.json").read_text() == before
-    planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
-    line = next(s for s in planned.splitlines() if "a3_environments-reach-s0" in s)
-    assert line.startswith("todo  a3_environments-reach-s0") and "its requalification found controllers." in line
-
-
-TOY = '''# %% [markdown]
-# # A toy notebook: the smallest a study can run
-
-# %% tags=["parameters"]
-task = "reach"
-seed = 0
-preset = "smoke"
-results_dir = ""
-record_path = ""
-
-# %%
-print(task, seed)
-
-# %% tags=["study"]
-from mbold.study.manifest import Notebook
-
-STUDY = Notebook(evaluation=(), shared=(), record={"said": str})
-'''
-
-
-def test_a_new_notebook_is_its_file_and_its_parameters_and_stales_no_other_run(smoke, tmp_path):
-    """A toy notebook added to a copy of the checkout (its file, with its declaration,
-    and the smoke preset's parameter file): plan lists its runs to do after a3's, and
-    every other run of the smoke results as it was without the toy."""
-    results = tmp_path / "results"
-    shutil.copytree(smoke[2], results / "smoke")
-    before = _mbold(_checkout_copy(tmp_path / "before", {}), "plan", "--preset", "smoke", "--results",
-                    str(results))[1]
-    env = _checkout_copy(tmp_path, {})
-    (tmp_path / "checkout" / "notebooks" / "z_toy.py").write_text(TOY)
-    (tmp_path / "checkout" / "params" / "smoke" / "z_toy.yaml").write_text("tasks: [reach]\n")
-    code, planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))
-    assert code == 0, planned
-    def runs(text):  # each run of a task but the toy's, as plan lists it
-        return [s for s in text.splitlines() if s.startswith(("done", "todo", "requalify")) and "-s" in s.split()[1]
-                and not s.split()[1].startswith("z_toy")]
-    lines = planned.splitlines()
-    assert [s for s in lines if s.startswith("todo  z_toy")] == ["todo  z_toy-reach-s0  (no record)",
-                                                                  "todo  z_toy-reach-s1  (no record)"]
-    assert runs(planned) == runs(before) and len(runs(planned)) == len(runs(before)) > 40, planned
-    order = [s.split()[1] for s in lines if s.startswith(("done", "todo"))]
-    assert order.index("z_toy-reach-s0") > order.index("a3_environments-reach-s0")

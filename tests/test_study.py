@@ -1,6 +1,6 @@
 """The runner: bad parameters fail at once with the file and key, what is stale and
 why, the order and scheduling of runs, and what a fault leaves (the smoke preset's
-run through it is tests/test_smoke.py)."""
+run through it is tests/test_smoke.py and the two files beside it)."""
 import json
 import os
 import re
