@@ -398,7 +398,7 @@ def test_each_notebook_declares_the_records_it_reads():
 
 def test_a_run_waits_only_for_what_it_reads(root):
     study = Study(root)
-    runs = study.plan("smoke", tasks=["push"])
+    runs = study.plan("smoke", tasks=["reach"])
     rig = next(r for r in runs if r.notebook == "b1_rig")
     assert {u.notebook for u in study.upstream(rig, runs)} == {"a3_environments", "a2_mpc"}
     sorb = next(r for r in runs if r.notebook == "b4_sorb")
