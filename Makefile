@@ -28,7 +28,7 @@ smoke:
 
 # the unit tests, the smoke study and nbval on the stored smoke notebooks (tests/notebooks,
 # their learned numbers masked by tests/nbval_sanitize.cfg): two test processes, one thread each,
-# the files handed out in the order tests/conftest.py gives,
+# the smoke study's file first and its replays last (tests/conftest.py),
 # the 25 slowest tests named at the end
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 PYTEST := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=25

@@ -9,25 +9,15 @@ os.environ["MBOLD_CACHE"] = tempfile.mkdtemp(prefix="mbold-test-cache-")
 import mbold  # noqa: E402,F401  (selects the EGL backend before mujoco is imported)
 
 
-# The order xdist hands the files out in (``make test``: ``--dist loadfile
-# --no-loadscope-reorder``): the file that makes the smoke study first, on one worker
-# from the start; the longest of the others meanwhile on the other (each over a minute
-# in ``make test``'s durations); then the files that read the study, made by then, the
-# longest first; then the rest, short files, in the order collected, so that a session
-# ends on short files.
-ORDER = ("test_smoke.py", "test_cluster.py", "test_study.py", "test_data.py", "notebooks",
-         "test_smoke_verify.py", "test_smoke_bounded.py", "test_smoke_replays.py")
-
-
-def _rank(item) -> int:
-    for name in (item.path.name, item.path.parent.name):
-        if name in ORDER:
-            return ORDER.index(name)
-    return len(ORDER)
+ORDER = {"test_smoke.py": 0, "test_smoke_bounded.py": 2, "test_smoke_replays.py": 2}  # any other file: 1
 
 
 def pytest_collection_modifyitems(config, items):
-    items.sort(key=_rank)
+    """The file that makes the smoke study first, the others in the order collected,
+    the files that replay it last: with ``--dist loadfile --no-loadscope-reorder``
+    (``make test``) one worker makes the study from the start while the other takes the
+    rest, and the replays go to whichever is free once it is made."""
+    items.sort(key=lambda item: ORDER.get(item.path.name, 1))
 
 
 @pytest.fixture(autouse=True)
