@@ -1,6 +1,6 @@
 """The whole smoke preset, run once per test session through the runner, two runs at a
 time as `make smoke` runs it, for the test files that read it (``test_smoke.py``,
-``test_smoke_replays.py``).
+``test_smoke_bounded.py``, ``test_smoke_replays.py``).
 
 Under pytest-xdist the first worker to ask runs it while holding a file lock in the
 session's folder, above every worker's own; a worker that asks meanwhile waits for it
@@ -13,6 +13,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import pytest
 from filelock import FileLock
 
 from mbold.core import cache
@@ -48,14 +49,8 @@ def made(tmp_path_factory) -> Made:
     listed = folder / "records.json"
     with FileLock(str(folder / ".lock")):
         if not listed.exists():
-            was = os.environ.get("MBOLD_CACHE")
-            os.environ["MBOLD_CACHE"] = str(folder / "cache")
-            try:
+            with pytest.MonkeyPatch.context() as env:
+                env.setenv("MBOLD_CACHE", str(folder / "cache"))
                 records = Study(results=folder / "results").run("smoke", progress=False, jobs=2)
-            finally:
-                if was is None:
-                    os.environ.pop("MBOLD_CACHE")
-                else:
-                    os.environ["MBOLD_CACHE"] = was
             cache.atomic_write_text(listed, json.dumps(records))
     return Made(folder / "results" / "smoke", folder / "cache", json.loads(listed.read_text()))
