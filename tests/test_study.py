@@ -12,7 +12,7 @@ from fakes import run_record, runner_writes
 from mbold.core import code
 from mbold.study import provenance, runner
 from mbold.study.scheduler import _executing, client, fill, priorities, to_start
-from mbold.study.manifest import NOTEBOOKS, READS, STUDY_WIDE
+from mbold.study.manifest import NOTEBOOK, NOTEBOOKS, READS, STUDY_WIDE
 from mbold.study.presets import StudyError
 from mbold.study.records import RunnerLog
 from mbold.study.runner import ROOT, Study, main
@@ -34,16 +34,17 @@ def write(root, preset, name, text):
     return path
 
 
-def test_every_preset_has_a_file_for_every_notebook():
+def test_every_preset_plans_every_notebook_it_runs():
     study = Study()
     assert {"smoke", "cpu", "paper", "paper-dry"} <= set(study.presets())
-    for preset in ("smoke", "cpu", "paper", "paper-dry"):
-        for name in NOTEBOOKS:
+    for preset in study.presets():
+        for name in study.parameters.notebooks(preset):
             assert study.plan(preset, [name]), (preset, name)
+    assert {n for n in NOTEBOOKS if n not in study.parameters.notebooks("cpu")} == {"a1_scale"}
 
 
 def test_unknown_preset(root):
-    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'paper-distance', 'paper-dry', 'smoke'\]"):
+    with pytest.raises(StudyError, match=r"unknown preset 'fast'.*expected one of \['cpu', 'paper', 'paper-distance', 'paper-dry', 'smoke', 'smoke-scale'\]"):
         Study(root).plan("fast")
 
 
@@ -77,14 +78,15 @@ def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
 
 
 def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_sizes(root):
-    """paper-distance (``base: cpu``, ``notebooks: [a1_distance]``): its runs are a1's alone, for
+    """paper-distance (``base: cpu``, ``notebooks: [a1_distance, a1_scale]``): its runs are a1's and a1_scale's, for
     its tasks and seeds, at the appendix's data and updates with the cpu preset's other settings;
     a notebook it does not name is refused by name, as is a ``notebooks`` key naming none."""
     from mbold.study.presets import Presets
 
     p = Presets(ROOT)
     runs = p.plan("paper-distance")
-    assert [r.stem for r in runs] == [f"a1_distance-{t}-s{s}" for t in ("push", "door") for s in (0, 1, 2)]
+    assert [r.stem for r in runs] == [f"{nb}-{t}-s{s}" for nb in ("a1_distance", "a1_scale") for t in ("push", "door")
+                                      for s in (0, 1, 2)]
     cpu = p.load_params("cpu", "a1_distance")[1]["method"]
     assert runs[0].params["method"] == {**cpu, "iterations": 93750, "keep_at": [8000, 25000, 50000]}
     assert runs[0].params["study"]["dataset"] == {"episodes": 10000}
@@ -93,7 +95,7 @@ def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_siz
     with pytest.raises(StudyError, match="unknown notebook 'a2_mpc': preset 'paper-distance' runs"):
         p.plan("paper-distance", ["a2_mpc"])
     path = root / "params" / "paper-distance" / "study.yaml"
-    path.write_text(path.read_text().replace("notebooks: [a1_distance]", "notebooks: [a1_distanse]"))
+    path.write_text(path.read_text().replace("notebooks: [a1_distance, a1_scale]", "notebooks: [a1_distanse]"))
     with pytest.raises(StudyError, match=r"paper-distance/study.yaml: key 'notebooks' must be a non-empty list"):
         Study(root).plan("paper-distance")
 
@@ -170,10 +172,35 @@ def test_runner_keys_are_checked(root, text, key):
         Study(root).plan("smoke")
 
 
-def test_missing_parameter_file(root):
-    (root / "params" / "cpu" / "a3_environments.yaml").unlink()
-    with pytest.raises(StudyError, match="preset 'cpu' has no file a3_environments.yaml"):
+def test_a_notebook_with_no_parameter_file_in_a_preset_runs_at_its_configs_defaults(root):
+    """A notebook needs no file in every preset: where a preset (and its base) has none, its runs
+    take the configs' defaults (the appendix's values, the release's where it is silent), so that a
+    new baseline's files are its notebook and those of the presets that cut it; a preset without
+    its study.yaml is refused by name."""
+
+    (root / "params" / "paper" / "b3_gcbc.yaml").unlink()
+    runs = Study(root).plan("paper", ["b3_gcbc"])
+    assert runs and all(r.params[g] == {} for r in runs for g in NOTEBOOK["b3_gcbc"].configs())
+    assert {r.seed for r in runs} == set(Study(root).parameters.study("paper")[3])  # the study's seeds
+    (root / "params" / "cpu" / "study.yaml").unlink()
+    with pytest.raises(StudyError, match="preset 'cpu' has no file study.yaml"):
         Study(root).plan("cpu")
+
+
+def test_a_notebook_that_reads_a_base_presets_records_runs_only_in_a_derived_preset(root):
+    """a1_scale reads the base preset's a1 and a2 records: a preset with no base that names it is
+    refused by name; in paper-distance its run reads cpu's runs of its task and seed."""
+    study = Study(root)
+    [run] = study.plan("paper-distance", ["a1_scale"], tasks=["door"], seeds=[2])
+    assert [(u.preset, u.stem) for u in study.parameters.base_upstream(run)] == [
+        ("cpu", "a1_distance-door-s2"), ("cpu", "a2_mpc-door-s2")]
+    assert [u.stem for u in study.upstream(run, study.plan("paper-distance"))] == ["a1_distance-door-s2"]
+    path = root / "params" / "smoke" / "study.yaml"
+    path.write_text(path.read_text() + "notebooks: [a3_environments, a1_distance, a1_scale]\n")
+    with pytest.raises(StudyError, match=r"smoke/study.yaml: notebook 'a1_scale' reads the records of the preset "
+                                         r"this one derives from \(\['a1_distance', 'a2_mpc'\]\), and preset "
+                                         r"'smoke' derives from none"):
+        Study(root).plan("smoke")
 
 
 def test_cli_reports_errors_without_traceback(capsys):
@@ -385,14 +412,17 @@ def test_each_notebook_declares_the_records_it_reads():
     assert set(READS) == set(NOTEBOOKS) - set(STUDY_WIDE)
     for name, reads in READS.items():
         text = (Study().root / "notebooks" / f"{name}.py").read_text()
-        found = set(re.findall(r'nb\.read\("(\w+)"', text))
+        calls = re.findall(r'nb\.read\("(\w+)"([^)]*)\)', text)
+        found = {n for n, rest in calls if "base=True" not in rest}
+        assert set(NOTEBOOK[name].base_reads) == {n for n, rest in calls if "base=True" in rest}, name
         if "nb.beside_references(" in text:  # the a3 references and MBOLD's a2 run
             found |= {"a3_environments", "a2_mpc"}
         if re.search(r"nb\.(plan|beside_mbold)\(|nb\.mbold\b", text):  # MBOLD's video model and planner
             found.add("a2_mpc")
         if "nb.diagnostics(" in text:  # beside the Q-distance's diagnostics
             found.add("a1_distance")
-        assert set(reads) == (found | {"a3_environments"}) - {name}, name
+        every = set() if NOTEBOOK[name].base_reads else {"a3_environments"}  # the dataset: its own, or its base's
+        assert set(reads) == (found | every) - {name}, name
         assert all(NOTEBOOKS.index(r) < NOTEBOOKS.index(name) for r in reads), name
 
 

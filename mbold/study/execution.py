@@ -23,7 +23,7 @@ from pathlib import Path
 
 from mbold.core import cache
 from mbold.study import provenance, schema
-from mbold.study.presets import Run, StudyError
+from mbold.study.presets import Run, StudyError, ref
 from mbold.study.records import Records, kept_goals, played_by, progress_dir, read_json
 
 
@@ -48,7 +48,7 @@ def execute(records: Records, run: Run, progress: bool = True, upstream: list[Ru
     if run.task is not None:
         params.update(task=run.task, seed=run.seed)
     rec_path.unlink(missing_ok=True)
-    seen = {u.stem: (records.record(u) or {}).get("fingerprint") for u in upstream}
+    seen = {ref(u, run.preset): (records.record(u) or {}).get("fingerprint") for u in upstream}
     source_text = run.source.read_text()  # the record's fingerprint is of what ran
     code, commit = run.code(source_text), provenance.commit(records.root)
     progress_folder = progress_dir(records.results / run.preset, run.stem)

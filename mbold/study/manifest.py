@@ -76,6 +76,10 @@ class Notebook:
 
     - ``reads``: the notebooks whose records or artifacts it reads (a run waits for
       these alone, and is stale when one of them is);
+    - ``base_reads``: the notebooks whose records it reads from the preset its own
+      derives from (``base`` in its ``study.yaml``; ``Session.read(..., base=True)``), of
+      the same task and seed (or every seed, where that notebook runs not this one): it
+      runs only in a derived preset, and is stale when one of them is;
     - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
     - ``evaluation``: the fields of its evaluation's config it reads (``Evaluation``, or the
       subclass its ``settings`` name under ``"evaluation"``);
@@ -96,6 +100,7 @@ class Notebook:
       and those it read (``mbold.analysis.findings``), or None."""
 
     reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
+    base_reads: tuple = ()
     settings: dict = field(default_factory=dict)
     evaluation: tuple = ("n_gifs",)
     shared: tuple = ("dataset", "goals", "device")
@@ -156,7 +161,7 @@ def _declaration(path: str, text: str) -> Notebook:
     study = namespace.get("STUDY")
     if not isinstance(study, Notebook):
         raise ValueError(f"{path}: its cell tagged 'study' sets no STUDY = Notebook(...)")
-    unknown = [r for r in study.reads if not (Path(path).parent / f"{r}.py").exists()]
+    unknown = [r for r in (*study.reads, *study.base_reads) if not (Path(path).parent / f"{r}.py").exists()]
     if unknown:
         raise ValueError(f"{path}: it reads {unknown[0]!r}, which is no notebook of {Path(path).parent}")
     return study

@@ -19,7 +19,9 @@ loads and checks every file of the preset once (the dataclasses check the values
 and returns its runs in execution order; ``upstream`` says which runs a run reads.
 A preset runs every notebook declared ``everywhere`` (``mbold.study.manifest``), or
 the ones its own ``study.yaml`` names under ``notebooks``: a derived preset that
-runs part of the study, beside its base's records.
+runs part of the study, beside its base's records, which its notebooks may read
+(``Notebook.base_reads``: ``base_upstream``). A notebook with no file in a preset (nor in
+its base) runs at its configs' defaults: the appendix's values, or the release's.
 """
 from __future__ import annotations
 
@@ -113,6 +115,7 @@ class Presets:
 
     def __init__(self, root: Path):
         self.root = Path(root)
+        self._plans: dict = {}  # preset -> its whole plan, for base_upstream
 
     def presets(self) -> list[str]:
         return sorted(p.name for p in (self.root / "params").iterdir() if p.is_dir())
@@ -146,8 +149,11 @@ class Presets:
         return self.root / "params" / preset
 
     def _read(self, preset: str, filename: str) -> tuple[Path, dict]:
+        """A file of ``preset`` over its base's (where it derives from one): (the path that
+        names it, its keys). A notebook's file that neither has is no settings: its
+        configs' defaults."""
         path, base = self._folder(preset) / filename, self.base(preset)
-        if base is None and not path.exists():
+        if base is None and not path.exists() and filename == STUDY_FILE:
             raise StudyError(f"preset {preset!r} has no file {filename}: {path}")
         raw = {k: v for k, v in _yaml(path).items() if k not in (BASE_KEY, NOTEBOOKS_KEY)} if path.exists() else {}
         if base is None:
@@ -248,6 +254,10 @@ class Presets:
             path, params, file_tasks, file_seeds = files[name]
             source = self.root / "notebooks" / f"{name}.py"
             _python(source)
+            if NOTEBOOK[name].base_reads and self.base(preset) is None:
+                raise StudyError(f"{self._folder(preset) / STUDY_FILE}: notebook {name!r} reads the records of the "
+                                 f"preset this one derives from ({list(NOTEBOOK[name].base_reads)}), and preset "
+                                 f"{preset!r} derives from none (key {BASE_KEY!r})")
             if name in STUDY_WIDE:  # with a task or seed selection, only when named
                 if notebooks or not (tasks or seeds is not None):
                     runs.append(Run(name, None, None, dict(params), source, path, preset))
@@ -281,6 +291,32 @@ class Presets:
             mine = [r for r in same if r.seed == run.seed]
             out += mine or same
         return out
+
+
+    def base_upstream(self, run: Run) -> list[Run]:
+        """The runs of the base preset whose records ``run`` reads (``Notebook.base_reads``):
+        of each such notebook, the base's run of the same task and seed, or of the same task
+        and every seed where it does not run this seed; [] for a preset with no base."""
+        base, reads = self.base(run.preset), NOTEBOOK[run.notebook].base_reads
+        if base is None or not reads or run.task is None:
+            return []
+        out = []
+        for name in reads:
+            same = [r for r in self.whole_plan(base) if r.notebook == name and r.task == run.task]
+            out += [r for r in same if r.seed == run.seed] or same
+        return out
+
+    def whole_plan(self, preset: str) -> list[Run]:
+        """Every run of ``preset`` (``plan``), made once per ``Presets``."""
+        if preset not in self._plans:
+            self._plans[preset] = self.plan(preset)
+        return self._plans[preset]
+
+
+def ref(run: Run, preset: str) -> str:
+    """How a record of a run of ``preset`` names ``run`` among those it read (``upstream``):
+    its stem, or ``<its preset>/<its stem>`` for a run of the base preset."""
+    return run.stem if run.preset == preset else f"{run.preset}/{run.stem}"
 
 
 class _Strict(yaml.SafeLoader):

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from mbold.core import cache
 from mbold.study import provenance, schema
-from mbold.study.presets import Presets, Run, stem
+from mbold.study.presets import Presets, Run, ref, stem
 
 
 class Records:
@@ -45,8 +45,10 @@ class Records:
 
     def status(self, runs: list[Run]) -> dict[str, str]:
         """For every run of ``runs`` (a whole preset's plan, so that dependencies are
-        known): "" when up to date, else why it is not."""
+        known): "" when up to date, else why it is not. A run that reads the base preset's
+        records (``Presets.base_upstream``) answers to that preset's status too."""
         out: dict[str, str] = {}
+        presets, bases = Presets(self.root), {}
         for run in runs:  # in execution order: a run's dependencies come first
             rec = self.record(run)
             if rec is None or not self.paths(run)[0].exists():
@@ -62,14 +64,19 @@ class Records:
                 out[run.stem] = ("parameters or notebook changed" if rec.get("inputs") != run.inputs() else
                                  f"code changed: {', '.join(modules)}" if modules else "code changed")
             else:
-                ups, seen = Presets.upstream(run, runs), rec.get("upstream") or {}
-                stale = [u.stem for u in ups if out.get(u.stem)]
-                changed = [u.stem for u in ups if not out.get(u.stem)
-                           and seen.get(u.stem) not in fingerprints(self.record(u) or {})]
+                seen = rec.get("upstream") or {}
+                ups = [(u.stem, u, out.get(u.stem, "")) for u in Presets.upstream(run, runs)]
+                for u in presets.base_upstream(run):  # named by their preset too, their status that preset's
+                    if u.preset not in bases:
+                        bases[u.preset] = self.status(presets.whole_plan(u.preset))
+                    ups.append((ref(u, run.preset), u, bases[u.preset][u.stem]))
+                stale = [name for name, _, why in ups if why]
+                changed = [name for name, u, why in ups if not why
+                           and seen.get(name) not in fingerprints(self.record(u) or {})]
                 # the same fingerprint, run again after this run began: its content may differ
                 # (its own upstream changed), and this run read the earlier one
                 began = rec.get("started") or rec.get("finished") or ""
-                again = [u.stem for u in ups if not out.get(u.stem) and u.stem not in changed
+                again = [name for name, u, why in ups if not why and name not in changed
                          and (self.record(u) or {}).get("finished", "") > began]
                 out[run.stem] = (f"depends on {', '.join(stale)}, not up to date" if stale else
                                  f"{', '.join(changed)} changed since it ran" if changed else

@@ -42,7 +42,7 @@ from mbold.core import cache
 from mbold.learning import store
 from mbold.study import provenance
 from mbold.study.machine import label, machine
-from mbold.study.presets import Run, StudyError
+from mbold.study.presets import Run, StudyError, ref
 from mbold.study.records import read_json
 from mbold.study.replay import difference, evaluations, learner_difference, path_of, played_again, rounding, threads
 
@@ -206,7 +206,7 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
              if ledger.renamed.get(m["sha256"], m["path"]) != m["path"]}
     for kept, today in named.items():
         store.alias(base / today, base / kept, next(m["sha256"] for m in models if m["path"] == kept))
-    ups, code = study.upstream(run, every), run.code()
+    ups, code = [*study.upstream(run, every), *study.parameters.base_upstream(run)], run.code()
     entry = {"at": time.strftime("%Y-%m-%dT%H:%M:%S"), "commit": provenance.commit(study.root),
              "from_commit": rec.get("commit"), "fingerprint_was": rec.get("fingerprint"),
              "code_changed": provenance.changed(code, rec.get("code")),
@@ -214,7 +214,7 @@ def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: i
              "named": named,
              "replayed": {"goals_each": goals, "rows_each": rows, "items": sorted(items)}, **cost}
     new = {**rec, "code": code, "fingerprint": run.fingerprint(),
-           "upstream": {u.stem: (study.records.record(u) or {}).get("fingerprint") for u in ups},
+           "upstream": {ref(u, run.preset): (study.records.record(u) or {}).get("fingerprint") for u in ups},
            "requalified": [*(rec.get("requalified") or []), entry]}
     new.pop("seal", None)
     new["seal"] = provenance.seal(new)

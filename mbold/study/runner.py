@@ -137,7 +137,8 @@ class Study:
               + (f", {jobs} at a time" if jobs > 1 and len(todo) > 1 else ""), flush=True)
         est = self.estimate = budget.check(self, todo, jobs, confirmed=yes or deadline is not None)
         ups = {r.stem: self.upstream(r, todo) for r in todo}  # what each run waits for
-        reads = {r.stem: self.upstream(r, full) for r in todo}  # whose fingerprints its record keeps
+        # whose fingerprints its record keeps: its preset's runs it reads, and its base preset's
+        reads = {r.stem: [*self.upstream(r, full), *self.parameters.base_upstream(r)] for r in todo}
         task = functools.partial(_execute, self.root, self.results, progress and jobs == 1, reads, deadline, force)
         log = InvocationLog(self.results / preset / "runner.json", jobs, local=scheduler is None)
         try:

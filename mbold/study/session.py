@@ -15,6 +15,7 @@ overrides the preset's settings it names::
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import logging
@@ -52,6 +53,8 @@ class Session:
         self.device = study.get("device", "auto")  # what the science computes on, while the session is open
         # a run of the runner keeps its trained models in the results, where any machine reads them
         self.models_dir = f"{self.results_dir}/models" if record_path else None
+        base = presets.Presets(ROOT).base(preset)  # a derived preset's runs read its base's records (base_reads)
+        self.base_results_dir = str(Path(self.results_dir).parent / base) if base else None
         self._context = context.enter(device=self.device, models=self.models_dir, deadline=deadline(),
                                       machine=machine.label(machine.machine()) if record_path else None,
                                       replay=replaying(), remake=remaking())
@@ -106,14 +109,49 @@ class Session:
                 other.unlink()
         return target
 
-    def read(self, notebook: str, seed: int | None = None) -> dict:
-        """The record of another notebook's run of this task and seed (or ``seed``),
-        once every model it lists is in the results as it was kept (``records.check_models``)."""
-        record = records.read_record(self.results_dir, notebook, self.task, self.seed if seed is None else seed)
+    def read(self, notebook: str, seed: int | None = None, base: bool = False) -> dict:
+        """The record of another notebook's run of this task and seed (or ``seed``; of the
+        base preset's run with ``base``, one of the notebook's ``base_reads``), once every
+        model it lists is in the results as it was kept (``records.check_models``)."""
+        if base and notebook not in self.declared.base_reads:
+            raise ValueError(f"notebook {self.name!r} reads no record of {notebook!r} from a base preset: its "
+                             f"declaration's base_reads are {list(self.declared.base_reads)}")
+        if base and self.base_results_dir is None:
+            raise ValueError(f"preset {self.preset!r} derives from no other (key 'base' of its study.yaml): "
+                             f"{self.name!r} reads its base preset's {notebook!r}")
+        folder = self.base_results_dir if base else self.results_dir
+        record = records.read_record(folder, notebook, self.task, self.seed if seed is None else seed)
         if self.models_dir:
-            records.check_models(self.results_dir, record)
-        self.upstream[notebook] = record
+            records.check_models(folder, record)
+        self.upstream[f"base/{notebook}" if base else notebook] = record
         return record
+
+    @contextlib.contextmanager
+    def base_models(self):
+        """Within: the models a record of the base preset lists (``read(..., base=True)``,
+        which checks that they are there) read from the base preset's results, as its runs
+        kept them; a model trained within is an error naming it, as that preset's runs alone
+        make its models (and ``--force`` of this run makes none of them again)."""
+        if self.base_results_dir is None:
+            raise ValueError(f"preset {self.preset!r} derives from no other (key 'base' of its study.yaml)")
+        before = len(self.kept.models)
+        models = f"{self.base_results_dir}/models" if self.models_dir else None
+        with context.using(models=models, remake=None):
+            yield
+        made = [m["path"] for m in self.kept.models[before:] if m.get("trained_here")]
+        if made:
+            raise RuntimeError(f"{made[0]}: trained in the base preset's models, which hold only what its own runs "
+                               f"kept; run the base preset's run that keeps it first (python -m mbold plan --preset "
+                               f"{Path(self.base_results_dir).name})")
+
+    def dataset_of(self, record: dict) -> Pending:
+        """The dataset the run of ``record`` read (its ``params``' study settings), collected
+        only when its data are first read: a model kept in the results is found by its key alone."""
+        shared = (record.get("params") or {}).get("study") or {}
+        if "dataset" not in shared:
+            raise ValueError(f"the record of {records.of(record)} names no dataset (params.study.dataset)")
+        return Pending(settings.build(presets.config_class(SHARED["dataset"]), {**shared["dataset"], "task": self.task},
+                                      self.task))
 
     def said(self, record: dict) -> str:
         """The sentences that judge this run, from its ``record`` and the records it read
@@ -236,11 +274,9 @@ class ModelsKept(Reports):
 
 
 def _relative(path: str, results_dir: str) -> str:
-    """A kept model's path within the results folder of the preset."""
-    try:
-        return str(Path(path).resolve().relative_to(Path(results_dir).resolve()))
-    except ValueError:
-        return path
+    """A kept model's path from the results folder of the preset (``../<base>/models/...``
+    for a model of the base preset's)."""
+    return os.path.relpath(Path(path).resolve(), Path(results_dir).resolve())
 
 
 def deadline() -> float | None:
