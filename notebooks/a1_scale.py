@@ -105,14 +105,17 @@ else:
 # %% [markdown]
 # ## Rung (ii) along the training
 # Each distance the a1 run kept on its way (`keep_at`), with the true simulator, on the seeds of
-# `diagnostic_seeds` (the a1 record's `diagnostics_curve` has their validation diagnostics).
+# `diagnostic_seeds`, beside its validation Spearman from the a1 run's log.
 
 # %%
+curve = (a1.get("diagnostics_curve") or {}).get("spearman") or {"update": [], "value": []}
+spearman_at = dict(zip(curve["update"], curve["value"]))  # the a1 log's validation Spearman, by update
 along = {}
 if ev.diagnoses(seed):
     for k in cfg.keep_at or ():
         kept, _ = qfunction.fit(task, nb.dataset, cfg.at(k), seed=seed)
-        along[str(k)] = plan(sim.imagine, kept.cost, f"simulator_learned_distance_at_{k}", sim.observe)
+        along[str(k)] = {**plan(sim.imagine, kept.cost, f"simulator_learned_distance_at_{k}", sim.observe),
+                         "spearman": spearman_at.get(k)}
 
 # %%
 rungs = ("simulator_true_cost", "simulator_learned_distance", "video_learned_distance")
@@ -138,8 +141,10 @@ figs.save(fig, "rungs")
 # %%
 record = nb.close(n_goals=ours["simulator_learned_distance"]["n_goals"], planner=asdict(cem_cfg), rungs=ours,
                   base_rungs=base, base_planned_here=planned_here, along_training=along,
-                  distances={"ours": {"iterations": a1["iterations"], "episodes": a1["dataset"]["episodes"]},
-                             "base": {"iterations": base_a1["iterations"], "episodes": base_a1["dataset"]["episodes"]}},
+                  distances={name: {"iterations": r["iterations"], "episodes": r["dataset"]["episodes"],
+                                    "spearman": r["diagnostics"]["spearman"],
+                                    "auc_future_vs_negative": r["diagnostics"]["auc_future_vs_negative"]}
+                             for name, r in (("ours", a1), ("base", base_a1))},
                   distance_record=f"a1_distance-{task}-s{seed}")
 env.close()
 print(nb.said(record))

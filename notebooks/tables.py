@@ -156,6 +156,25 @@ if len(ladder):
 ladder
 
 # %% [markdown]
+# ## The distance at another scale
+# In a preset that trains the distance at another scale than its base (`paper-distance`: the
+# appendix's 10,000 episodes and 93,750 updates, its base cpu 3,000 and 8,000), the a1_scale
+# notebook plans with it in the ladder's rungs (ii) and (iii) on the base preset's goals, with
+# its planner and video model. Per task over its seeds: each rung with the base preset's
+# distance and with this preset's, this minus base paired on the same goals and seeds, and for
+# rung (ii) the share of the base distance's loss to rung (i) that this scale recovers (with
+# its interval, goals resampled); then rung (ii) with the distances kept along the training.
+
+# %%
+scale = tables.scale_table(records)
+along = tables.scale_along_training(records)
+if len(scale):
+    save("scale", scale, tables.frame_markdown(scale.set_index(["task", "rung"])))
+    save("scale_along_training", along, tables.frame_markdown(along, index=False) if len(along) else "none\n")
+    chart("scale", tables.scale_figure(scale, along))
+scale
+
+# %% [markdown]
 # ## Diagnostics
 # For each learned cost, A.1's diagnostics on validation trajectories: Spearman
 # correlation with the true number of steps and the AUC of future against k-NN

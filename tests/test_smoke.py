@@ -387,6 +387,7 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sm
     trained again, nothing added there). Seed 0 takes the base rungs from the smoke a2 ladder and
     plans rung (ii) with the kept distance too; seed 1, which the smoke ladder skips, plans the
     base rungs itself. Its runs are then up to date, and one answers to the base record it read."""
+    from mbold.report import tables
     from mbold.study import provenance
 
     study, records, out = smoke
@@ -395,7 +396,7 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sm
     base_models = sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*"))
     scale = Study(results=results)
     got = {f"{r['notebook']}-s{r['seed']}": r for r in scale.run("smoke-scale", progress=False, jobs=2)}
-    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1"}
+    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "tables-sNone"}
     assert got["a1_distance-s0"]["iterations"] == 12 and got["a1_distance-s0"]["dataset"]["episodes"] == 40
     a2 = json.loads((results / "smoke" / "records" / "a2_mpc-reach-s0.json").read_text())
     [video] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
@@ -413,6 +414,15 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sm
     assert got["a1_scale-s1"]["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]
     assert set(got["a1_scale-s0"]["along_training"]) == {"6"} and got["a1_scale-s1"]["along_training"] == {}
     assert sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*")) == base_models
+    # the tables: each rung at both scales over both seeds, rung (ii) along the training on seed 0
+    import pandas as pd
+
+    table = pd.read_csv(results / "smoke-scale" / "tables" / "scale.csv")
+    assert list(table["rung"]) == list(tables.SCALE_RUNGS.values()) and set(table["seeds"]) == {2}
+    assert table["this - base"].isna().tolist() == [True, False, False]  # rung (i) is the base's alone
+    along = pd.read_csv(results / "smoke-scale" / "tables" / "scale_along_training.csv")
+    assert list(along["update"]) == [6, 12, 6] and list(along["episodes"]) == [40] * 3  # kept, finished, base's
+    assert (results / "smoke-scale" / "tables" / "scale.png").exists()
     assert not any(scale.status(scale.plan("smoke-scale")).values())
     # the base preset's a2 of seed 0 no longer current: the a1_scale run that read it is not either
     path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"

@@ -119,3 +119,15 @@ def test_the_interval_of_a_known_difference_covers_it_in_about_95_percent_of_stu
 
     covered, width = calibration.coverage(np.random.default_rng(7), TRIALS, 3, GOALS, EASY, SHIFT, P_EASY, P_HARD)
     assert covered >= 0.91 and width < 0.4  # 95% nominal; 0.91 leaves 2.5 standard errors at 200 studies
+
+
+def test_the_share_of_a_loss_a_gain_recovers_resamples_the_goals_together():
+    """Of 40 goals, a loss on 20 (one seed) of which a gain recovers 10: a share of a half, its
+    interval about it; a loss of zero has no share, and no resample of it is counted."""
+    loss = [[1.0] * 20 + [0.0] * 20]
+    gain = [[1.0] * 10 + [0.0] * 30]
+    got = stats.share(gain, loss)
+    assert got["share"] == 0.5 and 0.25 < got["low"] < 0.5 < got["high"] < 0.75 and got["undefined"] == 0
+    assert stats.share(gain, [[0.0] * 40])["share"] is None
+    with pytest.raises(ValueError, match="not on the same goals"):
+        stats.share(gain, [[1.0] * 39])

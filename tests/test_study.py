@@ -78,15 +78,16 @@ def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
 
 
 def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_sizes(root):
-    """paper-distance (``base: cpu``, ``notebooks: [a1_distance, a1_scale]``): its runs are a1's and a1_scale's, for
-    its tasks and seeds, at the appendix's data and updates with the cpu preset's other settings;
+    """paper-distance (``base: cpu``, ``notebooks: [a1_distance, a1_scale, tables]``): its runs are
+    a1's, a1_scale's and the tables', for its tasks and seeds, at the appendix's data and updates
+    with the cpu preset's other settings;
     a notebook it does not name is refused by name, as is a ``notebooks`` key naming none."""
     from mbold.study.presets import Presets
 
     p = Presets(ROOT)
     runs = p.plan("paper-distance")
     assert [r.stem for r in runs] == [f"{nb}-{t}-s{s}" for nb in ("a1_distance", "a1_scale") for t in ("push", "door")
-                                      for s in (0, 1, 2)]
+                                      for s in (0, 1, 2)] + ["tables"]
     cpu = p.load_params("cpu", "a1_distance")[1]["method"]
     assert runs[0].params["method"] == {**cpu, "iterations": 93750, "keep_at": [8000, 25000, 50000]}
     assert runs[0].params["study"]["dataset"] == {"episodes": 10000}
@@ -95,7 +96,7 @@ def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_siz
     with pytest.raises(StudyError, match="unknown notebook 'a2_mpc': preset 'paper-distance' runs"):
         p.plan("paper-distance", ["a2_mpc"])
     path = root / "params" / "paper-distance" / "study.yaml"
-    path.write_text(path.read_text().replace("notebooks: [a1_distance, a1_scale]", "notebooks: [a1_distanse]"))
+    path.write_text(path.read_text().replace("notebooks: [a1_distance, a1_scale, tables]", "notebooks: [a1_distanse]"))
     with pytest.raises(StudyError, match=r"paper-distance/study.yaml: key 'notebooks' must be a non-empty list"):
         Study(root).plan("paper-distance")
 

@@ -166,6 +166,26 @@ def paired(a: list, b: list) -> dict:
             "goals": min(len(x) for x in diffs), "p": sign_flip_p(d), "test": TEST}
 
 
+def share(gain: list, loss: list) -> dict:
+    """``gain``, ``loss``: per seed, per-goal differences on the same goals (a - b and c - b,
+    say). The ratio of their means (what share of ``loss`` ``gain`` makes up) and its 95%
+    percentile interval, goals resampled as clusters (each goal's mean over seeds, both
+    resampled together); a resample whose loss is zero has no ratio and is left out, and
+    ``undefined`` says how many were. None for the ratio where the mean loss is zero."""
+    g, l = per_goal(gain), per_goal(loss)
+    if len(g) != len(l):
+        raise ValueError("stats.share: the gain and the loss are not on the same goals")
+    if l.mean() == 0:
+        return {"share": None, "low": None, "high": None, "goals": len(g), "undefined": RESAMPLES}
+    picks = np.random.default_rng(0).integers(0, len(g), size=(RESAMPLES, len(g)))
+    num, den = g[picks].mean(axis=1), l[picks].mean(axis=1)
+    ratios = num[den != 0] / den[den != 0]
+    tail = 100 * (1 - CONFIDENCE) / 2
+    low, high = np.percentile(ratios, [tail, 100 - tail])
+    return {"share": float(g.mean() / l.mean()), "low": float(low), "high": float(high), "goals": len(g),
+            "undefined": int((den == 0).sum())}
+
+
 def verdict(diff: dict, paper_effect: float | None = None, same: bool = False) -> dict:
     """The verdict on "a beats b" (or, with ``same``, "a and b are the same") from a
     ``paired`` difference; ``paper_effect`` is the paper's own a - b where it gives one."""

@@ -193,6 +193,121 @@ def ladder_rows(records: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+SCALE_RUNGS = {"simulator_true_cost": "(i) true simulator, true-state cost",
+               "simulator_learned_distance": "(ii) true simulator, learned distance",
+               "video_learned_distance": "(iii) video model, learned distance (MBOLD)"}
+
+
+def _scale_outcomes(recs: list[dict], rung: str, which: str) -> list[list[int]]:
+    """Per seed (the records'), the successes of rung ``rung`` with the base preset's distance
+    (``which`` "base_rungs") or the run's own ("rungs"), on the goals both planned for that seed."""
+    out = []
+    for r in recs:
+        n = min(len(r["base_rungs"][k]["per_goal"]) for k in r["base_rungs"])
+        n = min([n, *(len(v["per_goal"]) for v in r["rungs"].values())])
+        out.append(compare.successes(r[which][rung]["per_goal"][:n]) if rung in r[which] else [])
+    return out
+
+
+def scale_table(records: list[dict]) -> pd.DataFrame:
+    """Per task and rung of the a2 ladder, over the seeds of the a1_scale records (a preset
+    that trains the distance at another scale than its base): the success rate with the base
+    preset's distance and with this preset's (each with its 95% interval, ``stats.rate``), and
+    this minus base paired on the same goals and seeds (``stats.paired``: goals as clusters);
+    for rung (ii), the share of the base distance's loss to rung (i) that this preset's
+    recovers ((ii) this - (ii) base) / ((i) - (ii) base), ``stats.share``. Each a1_scale
+    record plans on the goals its seed's rungs all have."""
+    rows = []
+    for task in TASKS:
+        recs = sorted((r for r in records if r.get("notebook") == "a1_scale" and r.get("task") == task),
+                      key=lambda r: r["seed"])
+        if not recs:
+            continue
+        d = recs[0]["distances"]
+        for rung, label in SCALE_RUNGS.items():
+            base, ours = _scale_outcomes(recs, rung, "base_rungs"), _scale_outcomes(recs, rung, "rungs")
+            row = {"task": task, "rung": label, "seeds": len(recs), "goals": min(len(b) for b in base),
+                   "scales": f"{d['base']['iterations']:,} updates on {d['base']['episodes']:,} episodes, "
+                             f"{d['ours']['iterations']:,} on {d['ours']['episodes']:,}"}
+            for name, o in (("base", base), ("this", ours)):
+                if any(o):
+                    rate = stats.rate(o)
+                    row.update({f"{name} rate": rate["rate"], f"{name} low": rate["low"], f"{name} high": rate["high"]})
+            if any(ours):
+                diff = stats.paired(ours, base)
+                row.update({"this - base": diff["difference"], "low": diff["low"], "high": diff["high"],
+                            "p": diff["p"]})
+            if rung == "simulator_learned_distance":
+                ceiling = _scale_outcomes(recs, "simulator_true_cost", "base_rungs")
+                gain = [np.subtract(a, b) for a, b in zip(ours, base)]
+                loss = [np.subtract(c, b) for c, b in zip(ceiling, base)]
+                got = stats.share(gain, loss)
+                row.update({"share recovered": got["share"], "share low": got["low"], "share high": got["high"]})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def scale_along_training(records: list[dict]) -> pd.DataFrame:
+    """Rung (ii) with each distance an a1 run kept along its training (the a1_scale records'
+    ``along_training``), then with the finished one, beside the base preset's distance on the
+    same seed: per task, seed and update, the success rate and its Wilson interval on the goals
+    planned, and the a1 log's validation Spearman there."""
+    rows = []
+    for r in (r for r in records if r.get("notebook") == "a1_scale" and r.get("along_training")):
+        d = r["distances"]
+        points = [(int(k), v["per_goal"], v.get("spearman")) for k, v in r["along_training"].items()]
+        points += [(d["ours"]["iterations"], r["rungs"]["simulator_learned_distance"]["per_goal"],
+                    d["ours"]["spearman"])]
+        base = r["base_rungs"]["simulator_learned_distance"]["per_goal"]
+        for update, rows_, spearman in sorted(points):
+            rate = stats.rate([compare.successes(rows_)])
+            rows.append({"task": r["task"], "seed": r["seed"], "update": update, "episodes": d["ours"]["episodes"],
+                         "rate": rate["rate"], "low": rate["low"], "high": rate["high"], "goals": len(rows_),
+                         "spearman": spearman})
+        rate = stats.rate([compare.successes(base)])
+        rows.append({"task": r["task"], "seed": r["seed"], "update": d["base"]["iterations"],
+                     "episodes": d["base"]["episodes"], "rate": rate["rate"], "low": rate["low"],
+                     "high": rate["high"], "goals": len(base), "spearman": d["base"]["spearman"]})
+    return pd.DataFrame(rows)
+
+
+def scale_figure(table: pd.DataFrame, along: pd.DataFrame):
+    """``scale_table`` as bars (per task, each rung with the base preset's distance and with
+    this preset's, 95% intervals), beside ``scale_along_training``'s rung (ii) against the
+    update (this preset's data: a line; the base preset's: a square). Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    tasks = list(dict.fromkeys(table["task"]))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
+    for i, name in enumerate(("base", "this")):
+        for j, task in enumerate(tasks):
+            t = table[table["task"] == task].reset_index(drop=True)
+            if f"{name} rate" not in t:
+                continue
+            x = j * 4 + np.arange(len(t)) + (i - 0.5) * 0.4
+            mean = t[f"{name} rate"].to_numpy(dtype=float)
+            err = np.nan_to_num(np.vstack([mean - t[f"{name} low"], t[f"{name} high"] - mean]).astype(float))
+            axes[0].bar(x, np.nan_to_num(mean), 0.4, yerr=err, capsize=2, color=f"C{i}",
+                        label=("the base preset's distance" if name == "base" else "this preset's") if j == 0 else None)
+    axes[0].set_xticks([j * 4 + k for j in range(len(tasks)) for k in range(3)],
+                       [f"{task} ({r})" for task in tasks for r in ("i", "ii", "iii")], fontsize=7)
+    axes[0].set(ylabel="success rate (95% interval)", ylim=(0, 1), title="the ladder's rungs at two scales")
+    axes[0].legend(fontsize=7)
+    for (task, seed), g in along.groupby(["task", "seed"]) if len(along) else ():
+        mine = g[g["episodes"] == g["episodes"].max()]
+        line = axes[1].errorbar(mine["update"], mine["rate"], yerr=[mine["rate"] - mine["low"],
+                                                                    mine["high"] - mine["rate"]],
+                                marker="o", capsize=2, label=f"{task}, seed {seed}")
+        other = g[g["episodes"] != g["episodes"].max()]
+        axes[1].plot(other["update"], other["rate"], "s", color=line[0].get_color())
+    axes[1].set(xscale="log", xlabel="updates (squares: the base preset's distance)", ylim=(0, 1),
+                ylabel="rung (ii) success rate", title="rung (ii) along the training")
+    if len(along):
+        axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def interval_bars(table: pd.DataFrame, ax, title: str = "") -> None:
     """A ``success_table`` as grouped bars on ``ax``: one group per task, one bar per
     row, each with its 95% interval."""
