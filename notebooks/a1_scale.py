@@ -183,7 +183,7 @@ def said(task: str, r: dict, up: dict) -> list[str]:
 STUDY = Notebook(
     reads=("a1_distance",), base_reads=("a1_distance", "a2_mpc"),
     settings={"evaluation": "mbold.study.manifest:PlanningEvaluation"}, evaluation=("diagnostic_seeds",),
-    shared=PLANS, everywhere=False,
+    shared=PLANS, reads_data=False, everywhere=False,
     outcomes={"MBOLD, this preset's distance": ("rungs.video_learned_distance", DIAGNOSTIC),
               "MBOLD, this preset's distance, true simulator as model": ("rungs.simulator_learned_distance",
                                                                          DIAGNOSTIC)},

@@ -196,6 +196,11 @@ def test_a_notebook_that_reads_a_base_presets_records_runs_only_in_a_derived_pre
     assert [(u.preset, u.stem) for u in study.parameters.base_upstream(run)] == [
         ("cpu", "a1_distance-door-s2"), ("cpu", "a2_mpc-door-s2")]
     assert [u.stem for u in study.upstream(run, study.plan("paper-distance"))] == ["a1_distance-door-s2"]
+    # it reads the kept models alone: a machine without the 10,000 episodes collects none for it
+    from mbold.study import budget
+
+    assert budget.missing_datasets([run]) == {} and budget.fresh_collections(study, [run], 1) == []
+    assert budget.missing_datasets(study.plan("paper-distance", ["a1_distance"], tasks=["door"], seeds=[2]))
     path = root / "params" / "smoke" / "study.yaml"
     path.write_text(path.read_text() + "notebooks: [a3_environments, a1_distance, a1_scale]\n")
     with pytest.raises(StudyError, match=r"smoke/study.yaml: notebook 'a1_scale' reads the records of the preset "

@@ -108,9 +108,15 @@ def collect_config(shared: dict, task: str | None) -> "dataset.CollectConfig | N
         else None
 
 
+def read_data(run) -> "dataset.CollectConfig | None":
+    """The dataset whose data ``run`` reads (``collect_config``), or None where it reads none: a
+    study-wide run, or one whose notebook reads only its dataset's key (``Notebook.reads_data``)."""
+    return collect_config(run.params.get("study", {}), run.task) if NOTEBOOK[run.notebook].reads_data else None
+
+
 def missing_datasets(todo: list) -> dict:
     """The dataset folder of each run of ``todo`` (by stem) whose dataset is not collected yet."""
-    configs = {r.stem: collect_config(r.params.get("study", {}), r.task) for r in todo}
+    configs = {r.stem: read_data(r) for r in todo}
     folders = {stem: dataset.dataset_folder(cfg) for stem, cfg in configs.items() if cfg is not None}
     return {stem: f for stem, f in folders.items() if not (f / "meta.json").exists()}
 
@@ -121,7 +127,7 @@ def estimate(study, todo: list, jobs: int) -> Estimate:
     cores, collected = os.cpu_count() or 1, set()
     missing = missing_datasets(todo)
     for run in todo:
-        cfg = collect_config(run.params.get("study", {}), run.task)
+        cfg = read_data(run)
         costs: dict = {}
         seconds = expected_seconds(study, run, scales, shared_by_seeds, est.measured, costs)
         results = study.records.results / run.preset
@@ -182,7 +188,7 @@ def fresh_collections(study, todo: list, jobs: int) -> list[str]:
     such a run has (``cores // jobs``, this machine's cores; a3's own ``workers``)."""
     cores, seen, out = os.cpu_count() or 1, set(), []
     for run in todo:
-        cfg = collect_config(run.params.get("study", {}), run.task)
+        cfg = read_data(run)
         if cfg is None or dataset.dataset_folder(cfg) in seen:
             continue
         seen.add(dataset.dataset_folder(cfg))

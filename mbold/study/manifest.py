@@ -84,6 +84,9 @@ class Notebook:
     - ``evaluation``: the fields of its evaluation's config it reads (``Evaluation``, or the
       subclass its ``settings`` name under ``"evaluation"``);
     - ``shared``: the settings of the preset's ``study.yaml`` it reads;
+    - ``reads_data``: whether it reads its dataset's data (False: only its key, to find the
+      models kept from it in the results), so that a machine without the dataset collects it
+      first;
     - ``outcomes``: method (the tables' label) -> (where its outcome lies in the
       record, its group); a path is dot-separated keys of the record
       (``mbold.study.schema``), ``""`` the record itself;
@@ -104,6 +107,7 @@ class Notebook:
     settings: dict = field(default_factory=dict)
     evaluation: tuple = ("n_gifs",)
     shared: tuple = ("dataset", "goals", "device")
+    reads_data: bool = True
     outcomes: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)

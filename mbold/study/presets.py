@@ -292,7 +292,6 @@ class Presets:
             out += mine or same
         return out
 
-
     def base_upstream(self, run: Run) -> list[Run]:
         """The runs of the base preset whose records ``run`` reads (``Notebook.base_reads``):
         of each such notebook, the base's run of the same task and seed, or of the same task
