@@ -41,14 +41,15 @@ evaluation: dict | None = None  # the seeds that also plan with the distances ke
 from dataclasses import asdict
 
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from mbold.distances import qfunction
+from mbold.distances import diagnostics, qfunction
 from mbold.envs import make
 from mbold.evaluate import summarise
 from mbold.planning import video
-from mbold.planning.cem import CEMConfig, SimulatorModel, TrueCost, run_on_goals
+from mbold.planning.cem import CEMConfig, SimulatorModel, TrueCost, ceiling_path, run_on_goals
 from mbold.study.session import Session
 
 nb = Session("a1_scale", task, seed, preset, results_dir, record_path, study=study, evaluation=evaluation)
@@ -58,7 +59,8 @@ base_a1, base_a2 = nb.read("a1_distance", base=True), nb.read("a2_mpc", base=Tru
 cfg = qfunction.QConfig(**a1["config"])
 distance, _ = qfunction.fit(task, nb.dataset, cfg, seed=seed)  # the model a1 kept: read, not trained
 cem_cfg = CEMConfig(**base_a2["planner"])
-with nb.base_models():  # the base preset's video model, read as its a2 planned with it
+with nb.base_models():  # the base preset's distance and video model, read as its a1 and a2 kept them
+    base_distance, _ = qfunction.fit(task, nb.dataset_of(base_a1), qfunction.QConfig(**base_a1["config"]), seed=seed)
     vid = video.from_record(nb.dataset_of(base_a2), base_a2)
 env = make(task)
 sim = SimulatorModel(task)
@@ -84,7 +86,7 @@ ours = {"simulator_learned_distance": plan(sim.imagine, distance.cost, "simulato
 # %% [markdown]
 # ## The same rungs with the base preset's distance
 # From its a2 record where it ran the ladder for this seed (its MBOLD run is rung (iii) on every
-# seed); else planned here, with the base preset's distance read from its results.
+# seed); else planned here, with the base preset's distance as its a1 kept it.
 
 # %%
 ladder = base_a2.get("ladder") or {}
@@ -93,9 +95,6 @@ if "simulator_learned_distance" in ladder and "simulator_true_cost" in ladder:
     base.update({k: ladder[k] for k in ("simulator_learned_distance", "simulator_true_cost")})
     planned_here = []
 else:
-    with nb.base_models():
-        base_distance, _ = qfunction.fit(task, nb.dataset_of(base_a1), qfunction.QConfig(**base_a1["config"]),
-                                         seed=seed)
     true_sim = SimulatorModel(task, render=False)
     base["simulator_true_cost"] = plan(true_sim.imagine, TrueCost(task), "simulator_true_cost", true_sim.observe)
     base["simulator_learned_distance"] = plan(sim.imagine, base_distance.cost, "base_simulator_learned_distance",
@@ -116,6 +115,45 @@ if ev.diagnoses(seed):
         kept, _ = qfunction.fit(task, nb.dataset, cfg.at(k), seed=seed)
         along[str(k)] = {**plan(sim.imagine, kept.cost, f"simulator_learned_distance_at_{k}", sim.observe),
                          "spearman": spearman_at.get(k)}
+
+# %% [markdown]
+# ## What the distance says along the ceiling's path
+# On the first `path_goals` goals that the planner's ceiling reaches and this preset's distance
+# misses with the true simulator as the model, the ceiling's episode again (the same samples:
+# the planner draws them from its seed and the goal's index) and, at each of its real frames,
+# the steps to the goal each distance predicts: a distance that planning can follow falls
+# along a path that ends at the goal (its rank correlation with the steps left to the end of
+# the episode near 1) and says "near" at the path's end.
+
+# %%
+reached = {r["goal"] for r in base["simulator_true_cost"]["per_goal"] if r["success"]}
+missed = [r["goal"] for r in ours["simulator_learned_distance"]["per_goal"] if not r["success"] and r["goal"] in reached]
+paths = []
+for i in missed[:ev.path_goals]:
+    path = ceiling_path(task, goals, i, cem_cfg, seed=seed, env=env)
+    entry = {"goal": i, "ceiling_success": path["success"]}
+    for name, d in (("ours", distance), ("base", base_distance)):
+        g = d.cfg
+        said = qfunction.steps(d.q_value(path["frames"], path["goal_image"]).cpu().numpy(), g.gamma, g.r_step, g.r_goal)
+        entry[name] = {"steps": [float(min(x, 1e3)) for x in said],
+                       "spearman_with_steps_left": diagnostics.rank_correlation(
+                           np.arange(len(said))[::-1], np.minimum(said, 1e3))}
+    paths.append(entry)
+if paths:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2), sharey=True)
+    for ax, name in zip(axes, ("ours", "base")):
+        for e in paths:
+            ax.plot(np.minimum(e[name]["steps"], 40), alpha=0.6)
+        ax.set(xlabel="step of the ceiling's episode", title=f"{'this preset' if name == 'ours' else 'base preset'}'s "
+                                                           f"distance along the ceiling's path")
+    axes[0].set_ylabel("predicted steps to the goal (capped at 40)")
+    fig.tight_layout()
+    figs.save(fig, "along-ceiling-path")
+    display(pd.DataFrame({e["goal"]: {"ceiling reached it again": e["ceiling_success"],
+                                      **{f"{n}: Spearman with steps left": e[n]["spearman_with_steps_left"]
+                                         for n in ("ours", "base")},
+                                      **{f"{n}: steps predicted at the end": e[n]["steps"][-1] for n in ("ours", "base")}}
+                          for e in paths}).T)
 
 # %%
 rungs = ("simulator_true_cost", "simulator_learned_distance", "video_learned_distance")
@@ -140,7 +178,7 @@ figs.save(fig, "rungs")
 
 # %%
 record = nb.close(n_goals=ours["simulator_learned_distance"]["n_goals"], planner=asdict(cem_cfg), rungs=ours,
-                  base_rungs=base, base_planned_here=planned_here, along_training=along,
+                  base_rungs=base, base_planned_here=planned_here, along_training=along, along_ceiling_path=paths,
                   distances={name: {"iterations": r["iterations"], "episodes": r["dataset"]["episodes"],
                                     "spearman": r["diagnostics"]["spearman"],
                                     "auc_future_vs_negative": r["diagnostics"]["auc_future_vs_negative"]}
@@ -153,6 +191,8 @@ print(nb.said(record))
 # What the study knows of this notebook (mbold.study.manifest.Notebook): what it reads, its
 # settings, what its record holds and where its outcomes lie. The runner reads this cell
 # without running the notebook, and no run's fingerprint holds it.
+import numpy as np
+
 from mbold.analysis import compare
 from mbold.study.manifest import DIAGNOSTIC, PLANS, Notebook
 
@@ -177,16 +217,23 @@ def said(task: str, r: dict, up: dict) -> list[str]:
                    f"{gained['difference'] / ceiling['difference']:.0%} on this seed.")
     for k, v in r["along_training"].items():
         out.append(f"At update {int(k):,}, rung (ii) reaches {compare.rate(v['per_goal'])}.")
+    paths = r["along_ceiling_path"]
+    if paths:
+        rho = [e["ours"]["spearman_with_steps_left"] for e in paths if e["ours"]["spearman_with_steps_left"] is not None]
+        out.append(f"Along the ceiling's path on {len(paths)} goals it reaches and this preset's distance misses, "
+                   f"that distance's predicted steps follow the steps left with a median rank correlation of "
+                   f"{float(np.median(rho)) if rho else float('nan'):.2f}, and at the path's end it says "
+                   f"{float(np.median([e['ours']['steps'][-1] for e in paths])):.1f} steps (median).")
     return out
 
 
 STUDY = Notebook(
     reads=("a1_distance",), base_reads=("a1_distance", "a2_mpc"),
-    settings={"evaluation": "mbold.study.manifest:PlanningEvaluation"}, evaluation=("diagnostic_seeds",),
+    settings={"evaluation": "mbold.study.manifest:PlanningEvaluation"}, evaluation=("diagnostic_seeds", "path_goals"),
     shared=PLANS, reads_data=False, everywhere=False,
     outcomes={"MBOLD, this preset's distance": ("rungs.video_learned_distance", DIAGNOSTIC),
               "MBOLD, this preset's distance, true simulator as model": ("rungs.simulator_learned_distance",
                                                                          DIAGNOSTIC)},
     record={"n_goals": int, "planner": dict, "rungs": dict, "base_rungs": dict, "base_planned_here": list,
-            "along_training": dict, "distances": dict, "distance_record": str},
+            "along_training": dict, "along_ceiling_path": list, "distances": dict, "distance_record": str},
     said=said)

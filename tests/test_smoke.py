@@ -409,6 +409,9 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sm
         assert rec["base_rungs"]["video_learned_distance"] == a2["runs"]["mbold"] if seed == 0 else True
         assert set(rec["upstream"]) == {f"a1_distance-reach-s{seed}", f"smoke/a1_distance-reach-s{seed}",
                                         f"smoke/a2_mpc-reach-s{seed}"}
+        for e in rec["along_ceiling_path"]:  # goals the ceiling reaches and this distance misses
+            assert e["goal"] in {g["goal"] for g in rec["base_rungs"]["simulator_true_cost"]["per_goal"] if g["success"]}
+            assert e["ceiling_success"] and {len(e[d]["steps"]) for d in ("ours", "base")} == {31}
     assert got["a1_scale-s0"]["base_planned_here"] == []
     assert got["a1_scale-s0"]["base_rungs"]["simulator_true_cost"] == a2["ladder"]["simulator_true_cost"]
     assert got["a1_scale-s1"]["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]

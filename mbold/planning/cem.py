@@ -44,8 +44,9 @@ import torch
 
 from mbold.core import settings
 from mbold.data.dataset import filtered_noise
+from mbold.data.testgoals import goal
 from mbold.envs import SPECS, goal_distance, make
-from mbold.evaluate import evaluate, summarise
+from mbold.evaluate import episode_outcome, evaluate, summarise
 from mbold.planning.video import HORIZON
 
 
@@ -333,6 +334,24 @@ def pixel_cost(frames, goal) -> np.ndarray:
     f = np.asarray(frames, dtype=np.float32) / 255.0
     g = np.asarray(goal, dtype=np.float32) / 255.0
     return np.sqrt(((f - g) ** 2).reshape(len(f), -1).sum(1))
+
+
+def ceiling_path(task: str, goals: dict, index: int, cfg: CEMConfig, seed: int = 0, env=None) -> dict:
+    """The planner's ceiling (the true simulator and the true-state cost, ``SimulatorModel``
+    without rendering and ``TrueCost``) on test goal ``index`` again, as ``run_on_goals`` plays
+    it (its samples drawn from ``seed`` and the goal's index): the episode's real frames
+    (``cfg.episode_steps`` + 1), the goal image and the outcome."""
+    env = env or make(task)
+    sim = SimulatorModel(task, render=False)
+    planner = CEMPlanner(task, sim.imagine, TrueCost(task), cfg, seed=seed, name="ceiling", observe=sim.observe)
+    g = {**goal(goals, index), "index": index}
+    obs, info = env.reset(options={"state": g["start_state"]})
+    planner.reset(env, g)
+    frames = [obs]
+    for _ in range(cfg.episode_steps):
+        obs, _, _, _, info = env.step(planner.act(obs, info))
+        frames.append(obs)
+    return {"frames": np.stack(frames), "goal_image": g["goal_image"], **episode_outcome(task, info, g)}
 
 
 def run_on_goals(task: str, imagine, cost, goals: dict, cfg: CEMConfig, seed: int = 0, name: str = "cem",

@@ -49,6 +49,7 @@ class PlanningEvaluation(Evaluation):
     ladder_goals: int = settings.natural(20)  # goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
     ranking_starts: int = settings.natural(8)  # validation start states where the model's ranking of CEM's samples meets the simulator's
     diagnostic_seeds: tuple | None = None  # the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
+    path_goals: int = settings.natural(10)  # a1_scale: goals the ceiling reaches and the distance misses, read along the ceiling's path
 
     def __post_init__(self):
         settings.check(self)
