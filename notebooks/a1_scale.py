@@ -165,7 +165,6 @@ table = pd.DataFrame({**{f"{labels[k]}, base distance": summarise(base[k]["per_g
                       **{f"(ii) at update {k}": summarise(v["per_goal"]) for k, v in along.items()}}).T
 display(table[["success_rate", "n_goals", "mean_final_distance"]])
 fig, ax = plt.subplots(figsize=(7, 3.2))
-names = [*labels.values()]
 ax.bar([i - 0.2 for i in range(3)], [summarise(base[k]["per_goal"])["success_rate"] for k in rungs], 0.4,
        label=f"base preset's distance ({base_a1['iterations']:,} updates, {base_a1['dataset']['episodes']:,} episodes)")
 ax.bar([i + 0.2 for i in range(1, 3)], [summarise(ours[k]["per_goal"])["success_rate"] for k in rungs[1:]], 0.4,
