@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from mbold.study.presets import StudyError
 from mbold.study.runner import ROOT, Study
 
 
@@ -435,6 +436,9 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sm
     state = scale.status(scale.plan("smoke-scale"))
     assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
     assert state["a1_scale-reach-s1"] == "" and state["a1_distance-reach-s0"] == ""
+    with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
+                                         r"\(parameters or notebook changed\)"):
+        scale.run("smoke-scale", ["a1_scale"], seeds=[0], progress=False)  # refused before anything runs
 
 
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,

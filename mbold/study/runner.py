@@ -128,6 +128,7 @@ class Study:
                   f"models in the results with `python -m mbold verify --preset {preset}`, or make them again from "
                   f"nothing with `python -m mbold run --preset {preset} --results <another folder>`", flush=True)
             return []
+        self.check_base(todo)
         changed = [r for r in todo if state[r.stem].startswith("code changed")]
         if changed and not force:
             print(f"preset {preset}: {len(changed)} of the runs to do changed in code alone; `python -m mbold "
@@ -150,6 +151,20 @@ class Study:
         if deadline is not None:
             self.left = self.report_left(preset, runs, jobs)
         return done
+
+    def check_base(self, todo: list) -> None:
+        """A ``StudyError`` naming the first run of ``todo`` that reads a base preset's run
+        (``Presets.base_upstream``) that is not up to date, and why: that preset's runs are
+        made by its own invocations, never by this one's."""
+        states: dict = {}
+        for run in todo:
+            for u in self.parameters.base_upstream(run):
+                if u.preset not in states:
+                    states[u.preset] = self.status(self.parameters.whole_plan(u.preset))
+                if states[u.preset][u.stem]:
+                    raise StudyError(f"{run.stem} reads {u.preset}/{u.stem}, which is not up to date "
+                                     f"({states[u.preset][u.stem]}): `python -m mbold plan --preset {u.preset}` says "
+                                     f"what to do first")
 
     def report_left(self, preset: str, runs: list, jobs: int) -> list[Run]:
         """What a bounded invocation leaves of ``runs``, said: the runs to do, what each
