@@ -189,6 +189,67 @@ def test_tables_notebook_gathers_the_smoke_records(smoke):
     assert any(c["the paper says"].startswith("CQL raises") for c in rec["claims"])
 
 
+def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(smoke, tmp_path):
+    """smoke-scale (``base: smoke``, params/smoke-scale/): its a1 trains reaching's distance for
+    twice the smoke updates, kept at the smoke count; a1_scale plans with it on the smoke test
+    goals with the smoke preset's planner and its video model, read from the smoke results (not
+    trained again, nothing added there). Seed 0 takes the base rungs from the smoke a2 ladder and
+    plans rung (ii) with the kept distance too; seed 1, which the smoke ladder skips, plans the
+    base rungs itself. Its runs are then up to date, and one answers to the base record it read.
+    (It reads the smoke records as the fixture made them: before the tests that run some again.)"""
+    from mbold.report import tables
+    from mbold.study import provenance
+
+    study, records, out = smoke
+    results = tmp_path / "results"
+    shutil.copytree(out, results / "smoke")
+    base_models = sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*"))
+    scale = Study(results=results)
+    got = {f"{r['notebook']}-s{r['seed']}": r for r in scale.run("smoke-scale", progress=False, jobs=2)}
+    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "tables-sNone"}
+    assert got["a1_distance-s0"]["iterations"] == 12 and got["a1_distance-s0"]["dataset"]["episodes"] == 40
+    a2 = json.loads((results / "smoke" / "records" / "a2_mpc-reach-s0.json").read_text())
+    [video] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
+    for seed in (0, 1):
+        rec = got[f"a1_scale-s{seed}"]
+        assert {m["path"]: m["sha256"] for m in rec["models"]}[f"../smoke/{video['path']}"] == video["sha256"]
+        assert not any(m["trained_here"] for m in rec["models"])  # every model read: a1's, smoke's
+        n = len(rec["rungs"]["video_learned_distance"]["per_goal"])
+        assert n == rec["n_goals"] == 4 == len(rec["rungs"]["simulator_learned_distance"]["per_goal"])
+        assert rec["base_rungs"]["video_learned_distance"] == a2["runs"]["mbold"] if seed == 0 else True
+        assert set(rec["upstream"]) == {f"a1_distance-reach-s{seed}", f"smoke/a1_distance-reach-s{seed}",
+                                        f"smoke/a2_mpc-reach-s{seed}"}
+        for e in rec["along_ceiling_path"]:  # goals the ceiling reaches and this distance misses
+            assert e["goal"] in {g["goal"] for g in rec["base_rungs"]["simulator_true_cost"]["per_goal"] if g["success"]}
+            assert e["ceiling_success"] and {len(e[d]["steps"]) for d in ("ours", "base")} == {31}
+    assert got["a1_scale-s0"]["base_planned_here"] == []
+    assert got["a1_scale-s0"]["base_rungs"]["simulator_true_cost"] == a2["ladder"]["simulator_true_cost"]
+    assert got["a1_scale-s1"]["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]
+    assert set(got["a1_scale-s0"]["along_training"]) == {"6"} and got["a1_scale-s1"]["along_training"] == {}
+    assert sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*")) == base_models
+    # the tables: each rung at both scales over both seeds, rung (ii) along the training on seed 0
+    import pandas as pd
+
+    table = pd.read_csv(results / "smoke-scale" / "tables" / "scale.csv")
+    assert list(table["rung"]) == list(tables.SCALE_RUNGS.values()) and set(table["seeds"]) == {2}
+    assert table["this - base"].isna().tolist() == [True, False, False]  # rung (i) is the base's alone
+    along = pd.read_csv(results / "smoke-scale" / "tables" / "scale_along_training.csv")
+    assert list(along["update"]) == [6, 12, 6] and list(along["episodes"]) == [40] * 3  # kept, finished, base's
+    assert (results / "smoke-scale" / "tables" / "scale.png").exists()
+    assert not any(scale.status(scale.plan("smoke-scale")).values())
+    # the base preset's a2 of seed 0 no longer current: the a1_scale run that read it is not either
+    path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
+    a2["inputs"], a2["fingerprint"] = "0" * 16, "0" * 16
+    a2.pop("seal")
+    path.write_text(json.dumps({**a2, "seal": provenance.seal(a2)}))
+    state = scale.status(scale.plan("smoke-scale"))
+    assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
+    assert state["a1_scale-reach-s1"] == "" and state["a1_distance-reach-s0"] == ""
+    with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
+                                         r"\(parameters or notebook changed\)"):
+        scale.run("smoke-scale", ["a1_scale"], seeds=[0], progress=False)  # refused before anything runs
+
+
 def test_the_explore_notebook_replays_a_smoke_episode(smoke, tmp_path):
     """notebooks/explore.py (run by hand, in no preset) on the smoke run's reaching goal 1:
     it draws the episode from the cached models and trains nothing."""
@@ -381,66 +442,6 @@ def test_three_bounded_invocations_on_three_machines_end_with_the_records_of_one
     assert {i["machine"] for i in logged} == {f"{here['cpu']} (cpu, {here['aten_capability']}, {here['auto_precision']})"}
 
 
-def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(smoke, tmp_path):
-    """smoke-scale (``base: smoke``, params/smoke-scale/): its a1 trains reaching's distance for
-    twice the smoke updates, kept at the smoke count; a1_scale plans with it on the smoke test
-    goals with the smoke preset's planner and its video model, read from the smoke results (not
-    trained again, nothing added there). Seed 0 takes the base rungs from the smoke a2 ladder and
-    plans rung (ii) with the kept distance too; seed 1, which the smoke ladder skips, plans the
-    base rungs itself. Its runs are then up to date, and one answers to the base record it read."""
-    from mbold.report import tables
-    from mbold.study import provenance
-
-    study, records, out = smoke
-    results = tmp_path / "results"
-    shutil.copytree(out, results / "smoke")
-    base_models = sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*"))
-    scale = Study(results=results)
-    got = {f"{r['notebook']}-s{r['seed']}": r for r in scale.run("smoke-scale", progress=False, jobs=2)}
-    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "tables-sNone"}
-    assert got["a1_distance-s0"]["iterations"] == 12 and got["a1_distance-s0"]["dataset"]["episodes"] == 40
-    a2 = json.loads((results / "smoke" / "records" / "a2_mpc-reach-s0.json").read_text())
-    [video] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
-    for seed in (0, 1):
-        rec = got[f"a1_scale-s{seed}"]
-        assert {m["path"]: m["sha256"] for m in rec["models"]}[f"../smoke/{video['path']}"] == video["sha256"]
-        assert not any(m["trained_here"] for m in rec["models"])  # every model read: a1's, smoke's
-        n = len(rec["rungs"]["video_learned_distance"]["per_goal"])
-        assert n == rec["n_goals"] == 4 == len(rec["rungs"]["simulator_learned_distance"]["per_goal"])
-        assert rec["base_rungs"]["video_learned_distance"] == a2["runs"]["mbold"] if seed == 0 else True
-        assert set(rec["upstream"]) == {f"a1_distance-reach-s{seed}", f"smoke/a1_distance-reach-s{seed}",
-                                        f"smoke/a2_mpc-reach-s{seed}"}
-        for e in rec["along_ceiling_path"]:  # goals the ceiling reaches and this distance misses
-            assert e["goal"] in {g["goal"] for g in rec["base_rungs"]["simulator_true_cost"]["per_goal"] if g["success"]}
-            assert e["ceiling_success"] and {len(e[d]["steps"]) for d in ("ours", "base")} == {31}
-    assert got["a1_scale-s0"]["base_planned_here"] == []
-    assert got["a1_scale-s0"]["base_rungs"]["simulator_true_cost"] == a2["ladder"]["simulator_true_cost"]
-    assert got["a1_scale-s1"]["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]
-    assert set(got["a1_scale-s0"]["along_training"]) == {"6"} and got["a1_scale-s1"]["along_training"] == {}
-    assert sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*")) == base_models
-    # the tables: each rung at both scales over both seeds, rung (ii) along the training on seed 0
-    import pandas as pd
-
-    table = pd.read_csv(results / "smoke-scale" / "tables" / "scale.csv")
-    assert list(table["rung"]) == list(tables.SCALE_RUNGS.values()) and set(table["seeds"]) == {2}
-    assert table["this - base"].isna().tolist() == [True, False, False]  # rung (i) is the base's alone
-    along = pd.read_csv(results / "smoke-scale" / "tables" / "scale_along_training.csv")
-    assert list(along["update"]) == [6, 12, 6] and list(along["episodes"]) == [40] * 3  # kept, finished, base's
-    assert (results / "smoke-scale" / "tables" / "scale.png").exists()
-    assert not any(scale.status(scale.plan("smoke-scale")).values())
-    # the base preset's a2 of seed 0 no longer current: the a1_scale run that read it is not either
-    path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
-    a2["inputs"], a2["fingerprint"] = "0" * 16, "0" * 16
-    a2.pop("seal")
-    path.write_text(json.dumps({**a2, "seal": provenance.seal(a2)}))
-    state = scale.status(scale.plan("smoke-scale"))
-    assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
-    assert state["a1_scale-reach-s1"] == "" and state["a1_distance-reach-s0"] == ""
-    with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
-                                         r"\(parameters or notebook changed\)"):
-        scale.run("smoke-scale", ["a1_scale"], seeds=[0], progress=False)  # refused before anything runs
-
-
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,
                                                                                                      capsys):
     """A copy of the smoke results (as a clone of committed ones): every run's first goals,
@@ -563,6 +564,7 @@ def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
     shutil.copytree(smoke[2], results / "smoke")
     rename = ("episode_outcome", "outcome_of_episode")
     env = _checkout_copy(tmp_path, {"mbold/evaluate.py": rename, "mbold/report/explore.py": rename,
+                                    "mbold/planning/cem.py": rename,
                                     "mbold/learning/train.py": ("_finished", "_done_before")})  # in the learners' code
     planned = _mbold(env, "plan", "--preset", "smoke", "--results", str(results))[1]
     assert "requalify a1_distance-reach-s0  (code changed: mbold.evaluate" in planned, planned
@@ -573,8 +575,8 @@ def test_a_refactor_leaves_the_records_requalified_by_replay(smoke, tmp_path):
         assert f"ok    {stem}: " in said, said
         rec = json.loads((results / "smoke" / "records" / f"{stem}.json").read_text())
         [entry] = rec["requalified"]
-        assert entry["code_changed"] == ["mbold.evaluate", "mbold.learning.train"] and entry["fingerprint_was"] == smoke[1].every[stem][
-            "fingerprint"]
+        assert entry["code_changed"] == ["mbold.evaluate", "mbold.learning.train", "mbold.planning.cem"]
+        assert entry["fingerprint_was"] == smoke[1].every[stem]["fingerprint"]
         was = json.loads((smoke[2] / "records" / f"{stem}.json").read_text())
         assert {k: v for k, v in rec.items() if k not in ("code", "fingerprint", "upstream", "requalified", "seal")} \
             == {k: v for k, v in was.items() if k not in ("code", "fingerprint", "upstream", "seal")}
