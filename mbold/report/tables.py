@@ -89,7 +89,10 @@ def _interval(rows: pd.DataFrame) -> tuple[float, float]:
 def success_table(df: pd.DataFrame, tasks=TASKS) -> pd.DataFrame:
     """Per method (rows) and task: the mean over seeds of the success rate, its 95%
     interval over every seed's goals (``low``, ``high``), the std over seeds (NaN for
-    one seed), the number of seeds and of goals per seed (columns ``(task, stat)``)."""
+    one seed), the number of seeds and of goals per seed (columns ``(task, stat)``); no rows
+    where ``df`` has none (a preset that runs none of the methods)."""
+    if not len(df):
+        return pd.DataFrame(columns=pd.MultiIndex.from_tuples([(t, s) for t in tasks for s in STATS]))
     g = df.groupby(["method", "task"])
     if "per_goal" not in df:
         df = df.assign(per_goal=None)
@@ -284,7 +287,8 @@ def scale_figure(table: pd.DataFrame, along: pd.DataFrame):
             t = table[table["task"] == task].reset_index(drop=True)
             if f"{name} rate" not in t:
                 continue
-            x = j * 4 + np.arange(len(t)) + (i - 0.5) * 0.4
+            t = t[t[f"{name} rate"].notna()]  # rung (i) is the base's alone
+            x = j * 4 + t.index.to_numpy() + (i - 0.5) * 0.4
             mean = t[f"{name} rate"].to_numpy(dtype=float)
             err = np.nan_to_num(np.vstack([mean - t[f"{name} low"], t[f"{name} high"] - mean]).astype(float))
             axes[0].bar(x, np.nan_to_num(mean), 0.4, yerr=err, capsize=2, color=f"C{i}",
