@@ -343,3 +343,12 @@ def test_the_scale_table_pairs_each_rung_on_the_same_goals_and_seeds_and_says_th
     assert list(zip(along["update"], along["episodes"], along["spearman"])) == [(5, 50, 0.55), (100, 50, 0.6),
                                                                                 (10, 20, 0.5)]
     assert list(along["rate"]) == [0.5, 0.75, 0.5]
+
+
+def test_a_success_table_of_no_rows_is_empty_with_a_column_per_task():
+    """A preset that runs none of the main methods (paper-distance) gets empty main tables."""
+    import pandas as pd
+
+    t = tables.success_table(pd.DataFrame(columns=["method", "task", "seed", "success_rate", "n_goals", "group"]))
+    assert t.empty and list(dict.fromkeys(c for c, _ in t.columns)) == ["reach", "push", "door"]
+    assert tables.markdown(t) == "| method | reach | push | door |\n|---|---|---|---|\n"
