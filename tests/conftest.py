@@ -9,7 +9,7 @@ os.environ["MBOLD_CACHE"] = tempfile.mkdtemp(prefix="mbold-test-cache-")
 import mbold  # noqa: E402,F401  (selects the EGL backend before mujoco is imported)
 
 
-ORDER = {"test_smoke.py": 0, "test_smoke_bounded.py": 2, "test_smoke_replays.py": 2}  # any other file: 1
+ORDER = {"test_smoke.py": 0, "test_smoke_bounded.py": 2, "test_smoke_scale.py": 2, "test_smoke_replays.py": 2}  # any other file: 1
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,6 +1,6 @@
 """The whole smoke preset, run once per test session through the runner, two runs at a
 time as `make smoke` runs it, for the test files that read it (``test_smoke.py``,
-``test_smoke_bounded.py``, ``test_smoke_replays.py``).
+``test_smoke_bounded.py``, ``test_smoke_scale.py``, ``test_smoke_replays.py``).
 
 Under pytest-xdist the first worker to ask runs it while holding a file lock in the
 session's folder, above every worker's own; a worker that asks meanwhile waits for it

@@ -1,6 +1,7 @@
 """The whole smoke preset run once through the runner, as `make smoke` runs it, and
 what its records, notebooks and a run stopped part way show (what its records give
-when replayed, requalified or run again bounded: ``test_smoke_replays.py``)."""
+when replayed, requalified or run again bounded, and read by a derived preset:
+``test_smoke_replays.py``, ``test_smoke_bounded.py``, ``test_smoke_scale.py``)."""
 import ast
 import json
 import os

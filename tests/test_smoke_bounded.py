@@ -1,7 +1,7 @@
 """Reaching's a3, a1 and a2 of the session's smoke study (``tests/smoke_study.py``)
 made again over three bounded invocations, each on a machine of its own, from a copy
 of its results. This file comes last in a test session (``tests/conftest.py``), with
-``test_smoke_replays.py``, by when the other worker is likely to have made the study."""
+``test_smoke_scale.py`` and ``test_smoke_replays.py``, by when the other worker is likely to have made the study."""
 import json
 import shutil
 import time

@@ -1,76 +1,13 @@
 """What the session's smoke study (``tests/smoke_study.py``) gives when it is replayed,
-requalified, planned with a changed checkout or read by a preset derived from it, each
-test on a copy of its results. This file comes last in a test session
-(``tests/conftest.py``), by when the other worker is likely to have made the study."""
+requalified or planned with a changed checkout, each test on a copy of its results.
+This file comes last in a test session (``tests/conftest.py``), by when the other
+worker is likely to have made the study."""
 import json
 import os
 import shutil
 from pathlib import Path
 
-import pytest
-
-from mbold.study.presets import StudyError
 from mbold.study.runner import ROOT, Study
-
-
-def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(smoke, tmp_path):
-    """smoke-scale (``base: smoke``, params/smoke-scale/): its a1 trains reaching's distance for
-    twice the smoke updates, kept at the smoke count; a1_scale plans with it on the smoke test
-    goals with the smoke preset's planner and its video model, read from the smoke results (not
-    trained again, nothing added there). Seed 0 takes the base rungs from the smoke a2 ladder and
-    plans rung (ii) with the kept distance too; seed 1, which the smoke ladder skips, plans the
-    base rungs itself. Its runs are then up to date, and one answers to the base record it read."""
-    from mbold.report import tables
-    from mbold.study import provenance
-
-    study, records, out = smoke
-    results = tmp_path / "results"
-    shutil.copytree(out, results / "smoke")
-    base_models = sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*"))
-    scale = Study(results=results)
-    got = {f"{r['notebook']}-s{r['seed']}": r for r in scale.run("smoke-scale", progress=False, jobs=2)}
-    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "tables-sNone"}
-    assert got["a1_distance-s0"]["iterations"] == 12 and got["a1_distance-s0"]["dataset"]["episodes"] == 40
-    a2 = json.loads((results / "smoke" / "records" / "a2_mpc-reach-s0.json").read_text())
-    [video] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
-    for seed in (0, 1):
-        rec = got[f"a1_scale-s{seed}"]
-        assert {m["path"]: m["sha256"] for m in rec["models"]}[f"../smoke/{video['path']}"] == video["sha256"]
-        assert not any(m["trained_here"] for m in rec["models"])  # every model read: a1's, smoke's
-        n = len(rec["rungs"]["video_learned_distance"]["per_goal"])
-        assert n == rec["n_goals"] == 4 == len(rec["rungs"]["simulator_learned_distance"]["per_goal"])
-        assert rec["base_rungs"]["video_learned_distance"] == a2["runs"]["mbold"] if seed == 0 else True
-        assert set(rec["upstream"]) == {f"a1_distance-reach-s{seed}", f"smoke/a1_distance-reach-s{seed}",
-                                        f"smoke/a2_mpc-reach-s{seed}"}
-        for e in rec["along_ceiling_path"]:  # goals the ceiling reaches and this distance misses
-            assert e["goal"] in {g["goal"] for g in rec["base_rungs"]["simulator_true_cost"]["per_goal"] if g["success"]}
-            assert e["ceiling_success"] and {len(e[d]["steps"]) for d in ("ours", "base")} == {31}
-    assert got["a1_scale-s0"]["base_planned_here"] == []
-    assert got["a1_scale-s0"]["base_rungs"]["simulator_true_cost"] == a2["ladder"]["simulator_true_cost"]
-    assert got["a1_scale-s1"]["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]
-    assert set(got["a1_scale-s0"]["along_training"]) == {"6"} and got["a1_scale-s1"]["along_training"] == {}
-    assert sorted(str(p.relative_to(results)) for p in (results / "smoke" / "models").rglob("*")) == base_models
-    # the tables: each rung at both scales over both seeds, rung (ii) along the training on seed 0
-    import pandas as pd
-
-    table = pd.read_csv(results / "smoke-scale" / "tables" / "scale.csv")
-    assert list(table["rung"]) == list(tables.SCALE_RUNGS.values()) and set(table["seeds"]) == {2}
-    assert table["this - base"].isna().tolist() == [True, False, False]  # rung (i) is the base's alone
-    along = pd.read_csv(results / "smoke-scale" / "tables" / "scale_along_training.csv")
-    assert list(along["update"]) == [6, 12, 6] and list(along["episodes"]) == [40] * 3  # kept, finished, base's
-    assert (results / "smoke-scale" / "tables" / "scale.png").exists()
-    assert not any(scale.status(scale.plan("smoke-scale")).values())
-    # the base preset's a2 of seed 0 no longer current: the a1_scale run that read it is not either
-    path = results / "smoke" / "records" / "a2_mpc-reach-s0.json"
-    a2["inputs"], a2["fingerprint"] = "0" * 16, "0" * 16
-    a2.pop("seal")
-    path.write_text(json.dumps({**a2, "seal": provenance.seal(a2)}))
-    state = scale.status(scale.plan("smoke-scale"))
-    assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
-    assert state["a1_scale-reach-s1"] == "" and state["a1_distance-reach-s0"] == ""
-    with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
-                                         r"\(parameters or notebook changed\)"):
-        scale.run("smoke-scale", ["a1_scale"], seeds=[0], progress=False)  # refused before anything runs
 
 
 def test_verify_replays_the_recorded_goals_exactly_on_their_path_and_reports_a_record_that_disagrees(smoke, tmp_path,
