@@ -60,6 +60,7 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sc
         n = len(rec["rungs"]["video_learned_distance"]["per_goal"])
         assert n == rec["n_goals"] == 4 == len(rec["rungs"]["simulator_learned_distance"]["per_goal"])
         assert rec["base_rungs"]["video_learned_distance"] == scaled.a2(seed)["runs"]["mbold"]  # MBOLD, every seed
+        assert all(g["machine"] for k in rec["rungs"] for g in rec["rungs"][k]["per_goal"])  # each row its path
         assert set(rec["upstream"]) == {f"a1_distance-reach-s{seed}", f"smoke/a1_distance-reach-s{seed}",
                                         f"smoke/a2_mpc-reach-s{seed}"}
         reached = {g["goal"] for g in rec["base_rungs"]["simulator_true_cost"]["per_goal"] if g["success"]}

@@ -307,17 +307,18 @@ def test_a_runs_time_is_every_part_of_it_since_its_previous_finish_on_the_machin
     assert tables.run_times({"invocations": []}, records).empty
 
 
-def _rows(successes):
-    return [{"goal": i, "success": bool(s), "distance": 0.0} for i, s in enumerate(successes)]
+def _rows(successes, path="cpu, AVX512, bfloat16, 1 thread"):
+    return [{"goal": i, "success": bool(s), "distance": 0.0, "machine": f"AMD EPYC ({path})"}
+            for i, s in enumerate(successes)]
 
 
-def scale_rec(seed, ceiling, base_ii, ours_ii, base_iii, ours_iii, along=None):
+def scale_rec(seed, ceiling, base_ii, ours_ii, base_iii, ours_iii, along=None, base_iii_path=None):
     return rec("a1_scale", "push", seed,
                rungs={"simulator_learned_distance": {"per_goal": _rows(ours_ii)},
                       "video_learned_distance": {"per_goal": _rows(ours_iii)}},
                base_rungs={"simulator_true_cost": {"per_goal": _rows(ceiling)},
                            "simulator_learned_distance": {"per_goal": _rows(base_ii)},
-                           "video_learned_distance": {"per_goal": _rows(base_iii)}},
+                           "video_learned_distance": {"per_goal": _rows(base_iii, *filter(None, [base_iii_path]))}},
                along_training=along or {},
                distances={"ours": {"iterations": 100, "episodes": 50, "spearman": 0.6},
                           "base": {"iterations": 10, "episodes": 20, "spearman": 0.5}})
@@ -326,11 +327,13 @@ def scale_rec(seed, ceiling, base_ii, ours_ii, base_iii, ours_iii, along=None):
 def test_the_scale_table_pairs_each_rung_on_the_same_goals_and_seeds_and_says_the_share_recovered():
     """Two seeds of 8 goals: the base distance loses 4 goals a seed to the ceiling with the true
     simulator, this preset's recovers 2 of them (half), and one more with the video model; each
-    rung on the goals all of a seed's rungs have (seed 1's base video rung ran 6)."""
+    rung on the goals all of a seed's rungs have (seed 1's base video rung ran 6, on another
+    compute path than this preset's)."""
     ceiling, base_ii, ours_ii = [1] * 8, [1, 1, 1, 1, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1, 0, 0]
     records = [scale_rec(0, ceiling, base_ii, ours_ii, [1, 0, 0, 0, 0, 0, 0, 0], [1, 1, 0, 0, 0, 0, 0, 0],
                          along={"5": {"per_goal": _rows(base_ii), "spearman": 0.55}}),
-               scale_rec(1, ceiling, base_ii, ours_ii, [1, 0, 0, 0, 0, 0], [1, 1, 0, 0, 0, 0, 0, 0])]
+               scale_rec(1, ceiling, base_ii, ours_ii, [1, 0, 0, 0, 0, 0], [1, 1, 0, 0, 0, 0, 0, 0],
+                         base_iii_path="cpu, AVX2, float32, 1 thread")]
     t = tables.scale_table(records).set_index("rung")
     assert list(t.index) == list(tables.SCALE_RUNGS.values()) and set(t["seeds"]) == {2}
     ii, iii = t.loc[tables.SCALE_RUNGS["simulator_learned_distance"]], t.loc[tables.SCALE_RUNGS["video_learned_distance"]]
@@ -339,6 +342,7 @@ def test_the_scale_table_pairs_each_rung_on_the_same_goals_and_seeds_and_says_th
     assert ii["share recovered"] == pytest.approx(0.5) and ii["share low"] <= 0.5 <= ii["share high"] <= 1
     assert (iii["base rate"], iii["this - base"], iii["goals"]) == (pytest.approx(1 / 8), pytest.approx(1 / 8), 6)
     assert np.isnan(t.loc[tables.SCALE_RUNGS["simulator_true_cost"], "this - base"])
+    assert (ii["goals on two paths"], iii["goals on two paths"]) == (0, 6)
     along = tables.scale_along_training(records)
     assert list(zip(along["update"], along["episodes"], along["spearman"])) == [(5, 50, 0.55), (100, 50, 0.6),
                                                                                 (10, 20, 0.5)]

@@ -22,6 +22,7 @@ from mbold.analysis.compare import mbold_run
 from mbold.core.tasks import SPECS, TASKS
 from mbold.study import budget, presets
 from mbold.study import records as records_
+from mbold.study.machine import path_of
 from mbold.study.manifest import ABLATION, CURVE_MODELS, DIAGNOSTIC, MAIN, NOTEBOOK, REFERENCE, at  # noqa: F401
 
 
@@ -212,13 +213,23 @@ def _scale_outcomes(recs: list[dict], rung: str, which: str) -> list[list[int]]:
     return out
 
 
+def _two_paths(recs: list[dict], rung: str) -> int:
+    """How many of the goals rung ``rung`` planned with both distances (over the records'
+    seeds) were played on two compute paths, the base preset's row on one and the run's on
+    another (``machine.path_of`` of each row's machine): their difference holds the paths'."""
+    return sum(path_of(a.get("machine", "")) != path_of(b.get("machine", ""))
+               for r in recs if rung in r["rungs"] and rung in r["base_rungs"]
+               for a, b in zip(r["rungs"][rung]["per_goal"], r["base_rungs"][rung]["per_goal"]))
+
+
 def scale_table(records: list[dict]) -> pd.DataFrame:
     """Per task and rung of the a2 ladder, over the seeds of the a1_scale records (a preset
     that trains the distance at another scale than its base): the success rate with the base
     preset's distance and with this preset's (each with its 95% interval, ``stats.rate``), and
     this minus base paired on the same goals and seeds (``stats.paired``: goals as clusters);
     for rung (ii), the share of the base distance's loss to rung (i) that this preset's
-    recovers ((ii) this - (ii) base) / ((i) - (ii) base), ``stats.share``. Each a1_scale
+    recovers ((ii) this - (ii) base) / ((i) - (ii) base), ``stats.share``; and how many of
+    the paired goals the two distances played on different compute paths. Each a1_scale
     record plans on the goals its seed's rungs all have."""
     rows = []
     for task in TASKS:
@@ -239,7 +250,7 @@ def scale_table(records: list[dict]) -> pd.DataFrame:
             if any(ours):
                 diff = stats.paired(ours, base)
                 row.update({"this - base": diff["difference"], "low": diff["low"], "high": diff["high"],
-                            "p": diff["p"]})
+                            "p": diff["p"], "goals on two paths": _two_paths(recs, rung)})
             if rung == "simulator_learned_distance":
                 ceiling = _scale_outcomes(recs, "simulator_true_cost", "base_rungs")
                 gain = [np.subtract(a, b) for a, b in zip(ours, base)]

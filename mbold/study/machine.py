@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes.util
 import os
 import platform
+import re
 import sys
 
 import mbold  # selects the EGL backend; knows the MBOLD_FLOAT32_AVX2 switch
@@ -76,6 +77,12 @@ def label(m: dict) -> str:
     them: ``AMD EPYC 9R14 (cpu, AVX512, bfloat16, 1 thread)``."""
     n = m["torch_threads"]
     return f"{m['cpu']} ({m['device']}, {m['aten_capability']}, {m['auto_precision']}, {n} thread{'s' * (n != 1)})"
+
+
+def path_of(label: str) -> str:
+    """The compute path a ``label`` names: what its parentheses hold."""
+    m = re.search(r"\((.*)\)\s*$", label or "")
+    return m.group(1) if m else ""
 
 
 def main() -> int:

@@ -20,13 +20,13 @@ an agreement rate of its success.
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mbold.study.execution import _papermill, environment
+from mbold.study.machine import path_of
 from mbold.study.manifest import NOTEBOOK, at
 from mbold.study.presets import Run
 from mbold.study.records import Records
@@ -134,12 +134,6 @@ def difference(recorded: dict, played: dict) -> str:
     a, b = _outcome(recorded), _outcome(played)
     return ", ".join(f"{k} {a.get(k)!r} recorded, {b.get(k)!r} here" for k in sorted(a.keys() | b.keys())
                      if a.get(k) != b.get(k))
-
-
-def path_of(label: str) -> str:
-    """The compute path of a machine's label: what its parentheses hold."""
-    m = re.search(r"\((.*)\)\s*$", label or "")
-    return m.group(1) if m else ""
 
 
 def _paths(rows: list, replay: Replayed) -> str:

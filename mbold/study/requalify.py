@@ -41,10 +41,10 @@ from pathlib import Path
 from mbold.core import cache
 from mbold.learning import store
 from mbold.study import provenance
-from mbold.study.machine import label, machine
+from mbold.study.machine import label, machine, path_of
 from mbold.study.presets import Run, StudyError, ref
 from mbold.study.records import read_json
-from mbold.study.replay import difference, evaluations, learner_difference, path_of, played_again, rounding, threads
+from mbold.study.replay import difference, evaluations, learner_difference, played_again, rounding, threads
 
 GOALS, ROWS = 2, 2  # what a requalification replays by default: the reliability page says why
 CODE_CHANGED = "code changed"

@@ -275,8 +275,10 @@ class ModelsKept(Reports):
 
 def _relative(path: str, results_dir: str) -> str:
     """A kept model's path from the results folder of the preset (``../<base>/models/...``
-    for a model of the base preset's)."""
-    return os.path.relpath(Path(path).resolve(), Path(results_dir).resolve())
+    for a model of the base preset's); a model outside the results (a run by hand keeps
+    its models in the cache) as it is."""
+    where, here = Path(path).resolve(), Path(results_dir).resolve()
+    return os.path.relpath(where, here) if where.is_relative_to(here.parent) else path
 
 
 def deadline() -> float | None:

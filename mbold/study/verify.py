@@ -32,9 +32,9 @@ from filelock import FileLock
 from mbold.core import cache
 from mbold.study import provenance
 from mbold.study import records as records_
-from mbold.study.machine import label, machine
+from mbold.study.machine import label, machine, path_of
 from mbold.study.presets import StudyError
-from mbold.study.replay import Replayed, evaluations, learner_difference, path_of, played_again, threads
+from mbold.study.replay import Replayed, evaluations, learner_difference, played_again, threads
 
 
 def verify(study, preset: str, goals: int = 3, notebooks=None, out=print, tasks=None, seeds=None) -> list[Replayed]:
