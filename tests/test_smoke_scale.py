@@ -89,8 +89,9 @@ def test_the_derived_presets_tables_give_each_rung_at_both_scales(scaled):
 
 
 def test_a_base_record_no_longer_current_stales_the_run_that_read_it(scaled, tmp_path):
-    """The smoke a2 of seed 0 with other inputs (on a copy): the a1_scale run that read it is
-    not up to date, the others are, and running it is refused before anything runs."""
+    """The smoke a2 of seed 0 with other inputs (on a copy): the a1_scale runs that read it,
+    or read the smoke a2 of seed 1 (which reads the video model seed 0 trains), are not up to
+    date, its a1 runs are, and running one is refused before anything runs."""
     results = tmp_path / "results"
     shutil.copytree(scaled.results, results)
     a2 = scaled.a2()
@@ -100,7 +101,8 @@ def test_a_base_record_no_longer_current_stales_the_run_that_read_it(scaled, tmp
     study = Study(results=results)
     state = study.status(study.plan("smoke-scale"))
     assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
-    assert state["a1_scale-reach-s1"] == "" and state["a1_distance-reach-s0"] == ""
+    assert state["a1_scale-reach-s1"] == "depends on smoke/a2_mpc-reach-s1, not up to date"
+    assert state["a1_distance-reach-s0"] == state["a1_distance-reach-s1"] == ""
     with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
                                          r"\(parameters or notebook changed\)"):
         study.run("smoke-scale", ["a1_scale"], seeds=[0], progress=False)
