@@ -1,6 +1,7 @@
 """The whole smoke preset run once through the runner, as `make smoke` runs it, and
 what its records, notebooks and a run stopped part way show (what its records give
-when replayed, requalified or run again bounded: ``test_smoke_replays.py``)."""
+when replayed, requalified or run again bounded, and read by a derived preset:
+``test_smoke_replays.py``, ``test_smoke_bounded.py``, ``test_smoke_scale.py``)."""
 import ast
 import json
 import os
@@ -280,7 +281,7 @@ def test_the_findings_page_renders_each_runs_sentences_as_its_notebook_printed_t
     page = build.findings(out, "smoke")
     assert "not rendered" not in page
     sealed = {p.stem: json.loads(p.read_text()) for p in (out / "records").glob("*.json")}
-    sayers = {name for name, nb in NOTEBOOK.items() if nb.said}
+    sayers = {name for name in study.parameters.notebooks("smoke") if NOTEBOOK[name].said}
     judged = {stem: r for stem, r in sealed.items() if r.get("notebook") in sayers}
     assert {r["notebook"] for r in judged.values()} == sayers
     verdicts = 0

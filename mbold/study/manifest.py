@@ -49,6 +49,7 @@ class PlanningEvaluation(Evaluation):
     ladder_goals: int = settings.natural(20)  # goals also planned with the true simulator (the ladder's rungs (i), (ii), (v))
     ranking_starts: int = settings.natural(8)  # validation start states where the model's ranking of CEM's samples meets the simulator's
     diagnostic_seeds: tuple | None = None  # the seeds that also run the ranking, the replanning ablation and the ladder (None: every seed)
+    path_goals: int = settings.natural(10)  # a1_scale: goals the ceiling reaches and the distance misses, read along the ceiling's path
 
     def __post_init__(self):
         settings.check(self)
@@ -76,10 +77,17 @@ class Notebook:
 
     - ``reads``: the notebooks whose records or artifacts it reads (a run waits for
       these alone, and is stale when one of them is);
+    - ``base_reads``: the notebooks whose records it reads from the preset its own
+      derives from (``base`` in its ``study.yaml``; ``Session.read(..., base=True)``), of
+      the same task and seed (or every seed, where that notebook runs not this one): it
+      runs only in a derived preset, and is stale when one of them is;
     - ``settings``: its own settings, each a config dataclass (``"module:Class"``);
     - ``evaluation``: the fields of its evaluation's config it reads (``Evaluation``, or the
       subclass its ``settings`` name under ``"evaluation"``);
     - ``shared``: the settings of the preset's ``study.yaml`` it reads;
+    - ``reads_data``: whether it reads its dataset's data (False: only its key, to find the
+      models kept from it in the results), so that a machine without the dataset collects it
+      first;
     - ``outcomes``: method (the tables' label) -> (where its outcome lies in the
       record, its group); a path is dot-separated keys of the record
       (``mbold.study.schema``), ``""`` the record itself;
@@ -96,9 +104,11 @@ class Notebook:
       and those it read (``mbold.analysis.findings``), or None."""
 
     reads: tuple = ("a3_environments",)  # every notebook reads a3's dataset and test goals
+    base_reads: tuple = ()
     settings: dict = field(default_factory=dict)
     evaluation: tuple = ("n_gifs",)
     shared: tuple = ("dataset", "goals", "device")
+    reads_data: bool = True
     outcomes: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
@@ -156,7 +166,7 @@ def _declaration(path: str, text: str) -> Notebook:
     study = namespace.get("STUDY")
     if not isinstance(study, Notebook):
         raise ValueError(f"{path}: its cell tagged 'study' sets no STUDY = Notebook(...)")
-    unknown = [r for r in study.reads if not (Path(path).parent / f"{r}.py").exists()]
+    unknown = [r for r in (*study.reads, *study.base_reads) if not (Path(path).parent / f"{r}.py").exists()]
     if unknown:
         raise ValueError(f"{path}: it reads {unknown[0]!r}, which is no notebook of {Path(path).parent}")
     return study
