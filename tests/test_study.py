@@ -567,6 +567,12 @@ def test_the_time_left_counts_each_run_at_its_wall_time_once_it_ended(root):
         "about 15 min left (2 of the 3 runs to go are of notebooks not timed yet, counted at the mean run)"
     took[runs[2].stem] = 120.0  # a1 reach ended after 2 min: a1 push is counted at a1's mean
     assert time_left(runs, {runs[0].stem, runs[2].stem}, took, 2) == "about 6 min left"
+    # a run in flight counts what it has left, none below zero: a3 push began 4 min ago (6 left),
+    # a1 push 3 min ago (past its 2), over two workers
+    started = {runs[1].stem: 1000.0 - 240, runs[3].stem: 1000.0 - 180}
+    assert time_left(runs, {runs[0].stem, runs[2].stem}, took, 2, started, now=1000.0) == "about 3 min left"
+    started = {runs[1].stem: 1000.0 - 60, runs[3].stem: 1000.0 - 60}  # (9 + 1) minutes over two workers
+    assert time_left(runs, {runs[0].stem, runs[2].stem}, took, 2, started, now=1000.0) == "about 5 min left"
 
 
 def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to_the_checkouts_record(root, tmp_path):

@@ -196,13 +196,17 @@ def priorities(todo: list, expected: dict, ups: dict) -> dict:
     return out
 
 
-def time_left(todo: list, done: set, took: dict, jobs: int) -> str:
+def time_left(todo: list, done: set, took: dict, jobs: int, started: dict | None = None,
+              now: float | None = None) -> str:
     """The time the runs of ``todo`` not ``done`` should take over ``jobs`` workers,
     in words: each run's seconds in ``took`` (expected, or its wall time once it
-    ended), else its notebook's mean of them, else every run's (``fill``),
-    naming how many runs are of notebooks that no run has timed yet."""
+    ended), else its notebook's mean of them, else every run's (``fill``), less what a
+    run in flight has run since it began (``started``: its ``time.time()`` then; none
+    below zero), naming how many runs are of notebooks that no run has timed yet."""
     pending, seconds = [r for r in todo if r.stem not in done], fill(took, todo)
-    left = sum(seconds[r.stem] for r in pending) / max(1, min(jobs, len(pending)))
+    now, started = time.time() if now is None else now, started or {}
+    left = sum(max(0.0, seconds[r.stem] - (now - started.get(r.stem, now))) for r in pending) \
+        / max(1, min(jobs, len(pending)))
     timed = {r.notebook for r in todo if took.get(r.stem)}
     guessed = sum(r.notebook not in timed for r in pending)
     return f"about {left / 60:.0f} min left" + (
@@ -279,7 +283,7 @@ def run_graph(todo: list, ups: dict, task, jobs: int, expected: dict, log, sched
                 _collect(run, futures[run.stem], records, failed, log, took, halted, started)
                 if run.stem not in failed and run.stem not in halted:
                     print(f"[{len(records)}/{len(todo)}] {run.stem} done in {took[run.stem]:.0f} s; "
-                          f"{time_left(todo, done, took, jobs)}", flush=True)
+                          f"{time_left(todo, done, took, jobs, started)}", flush=True)
             running = [f for stem, f in futures.items() if stem not in done]
             if not finished and running:
                 with contextlib.suppress(TimeoutError):  # wakes at the first run to end
