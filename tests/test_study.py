@@ -669,6 +669,52 @@ def test_a_run_stopped_in_its_training_is_estimated_and_planned_from_its_checkpo
     assert est.expected[run.stem] == pytest.approx(whole) and not est.resumes
 
 
+def test_the_plan_says_what_requalifying_takes_on_each_path_and_which_datasets_a_fresh_machine_collects(
+        tmp_path, monkeypatch):
+    """The committed cpu records as though each changed in code alone: the outlook counts every
+    run once, on the compute paths it replays on, at its record's last requalification's seconds
+    (a record never requalified is said to be), names the path this machine computes and, on a
+    CPU with native bfloat16, the float32/AVX2 path it computes with MBOLD_FLOAT32_AVX2=1; on an
+    empty cache each task's dataset is named once, at the first replay that reads it, and a
+    dataset the cache holds is not."""
+    from mbold.data import dataset
+    from mbold.study import budget, requalify
+
+    monkeypatch.setenv("MBOLD_CACHE", str(tmp_path / "cache"))
+    study = Study(ROOT)
+    every = study.plan("cpu")
+    runs = [r for r in every if r.task is not None]
+    bf16 = {"cpu": "AMD EPYC", "device": "cpu", "aten_capability": "AVX512", "auto_precision": "bfloat16",
+            "torch_threads": 2, "native_bfloat16": True}
+    monkeypatch.setattr(requalify, "machine", lambda: bf16)
+    lines = requalify.outlook(study, runs, every)
+    rows = [re.fullmatch(r"  on (.+): (\d+) runs, (\d+) min( \(\d+ not replayed before\))?", s) for s in lines[1:4]]
+    assert all(rows) and sum(int(m[2]) for m in rows) == len(runs), lines
+    replays = [(study.records.record(r)["requalified"][-1]["seconds"]) for r in runs]
+    assert abs(sum(int(m[3]) for m in rows) - sum(replays) / 60) <= 0.5 * len(rows), lines
+    assert any(m[1] == "cpu, AVX512, bfloat16, 1 thread (this machine's)" for m in rows), lines
+    assert any(m[1] == "cpu, AVX2, float32, 1 thread (this machine's with MBOLD_FLOAT32_AVX2=1)" for m in rows), lines
+    firsts = {}
+    for r in runs:
+        if budget.read_data(r) is not None:
+            firsts.setdefault(r.task, r.stem)
+    assert [s.split(":")[0].strip() for s in lines[-3:]] == list(firsts.values()), lines
+    assert lines[-4].startswith("the replays read 3 dataset(s) this machine's cache")
+    folder = dataset.dataset_folder(budget.read_data(runs[0]))  # reaching's collected here
+    folder.mkdir(parents=True)
+    (folder / "meta.json").write_text("{}")
+    monkeypatch.setattr(requalify, "machine", lambda: {**bf16, "aten_capability": "AVX2", "auto_precision": "float32",
+                                                       "native_bfloat16": False})
+    no_reach = requalify.outlook(study, runs, every)
+    assert "cpu, AVX2, float32, 1 thread (this machine's)" in "\n".join(no_reach)
+    assert [s.split(":")[0].strip() for s in no_reach[-2:]] == [s.split(":")[0].strip() for s in lines[-2:]]
+    assert no_reach[-3].startswith("the replays read 2 dataset(s)")
+    first = runs[0]
+    monkeypatch.setattr(study.records, "record", lambda run, _r=study.records.record: {
+        k: v for k, v in _r(run).items() if k != "requalified" or run.stem != first.stem})
+    assert "(1 not replayed before)" in "\n".join(requalify.outlook(study, runs, every))
+
+
 def test_a_model_another_seeds_record_kept_is_trained_again_by_this_seed_unless_the_seeds_share_it(root):
     """A run told from another seed's record (a fresh seed's) trains its own distance: the model
     that record kept is that seed's; its own record's kept model is read, as is a video model,

@@ -189,18 +189,27 @@ def _longest_chain(todo: list, expected: dict) -> float:
 
 
 def fresh_collections(study, todo: list, jobs: int) -> list[str]:
-    """What a machine with an empty cache would collect for the runs ``todo``: each
-    dataset once, at the first run that reads it (plan order), its episodes, its bytes
-    at their peak and its time at the task's recorded rate per worker with the workers
-    such a run has (``cores // jobs``, this machine's cores; a3's own ``workers``)."""
-    cores, seen, out = os.cpu_count() or 1, set(), []
+    """What a machine with an empty cache would collect for the runs ``todo`` (``collections``)
+    with the workers such a run has: ``cores // jobs``, this machine's cores; a3's own ``workers``."""
+    cores = os.cpu_count() or 1
+    return collections(study, todo, lambda run: max(1, cores // jobs))
+
+
+def collections(study, todo: list, workers_of, missing_only: bool = False) -> list[str]:
+    """Each dataset the runs ``todo`` read, once, at the first run that reads it (plan order):
+    its episodes, its bytes at their peak and its time at the task's recorded rate per worker
+    with the workers that run collects with (a3's own ``workers``, else ``workers_of(run)``).
+    ``missing_only``: the datasets alone that this machine's cache lacks."""
+    seen, out = set(), []
     for run in todo:
         cfg = read_data(run)
         if cfg is None or dataset.dataset_folder(cfg) in seen:
             continue
         seen.add(dataset.dataset_folder(cfg))
+        if missing_only and (dataset.dataset_folder(cfg) / "meta.json").exists():
+            continue
         workers = (run.params.get("evaluation", {}).get("workers") if run.notebook == "a3_environments"
-                   else None) or max(1, cores // jobs)
+                   else None) or workers_of(run)
         rate = _collect_rate(study, replace(run, notebook="a3_environments"))
         took = (f"about {cfg.episodes * (dataset.EPISODE_STEPS + 1) / (rate * workers) / 60:.0f} min on {workers} "
                 f"worker{'s' * (workers != 1)}" if rate else "its time not known yet")

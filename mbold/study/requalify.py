@@ -40,7 +40,7 @@ from pathlib import Path
 
 from mbold.core import cache
 from mbold.learning import store
-from mbold.study import provenance
+from mbold.study import budget, provenance
 from mbold.study.machine import label, machine, path_of
 from mbold.study.presets import Run, StudyError, ref
 from mbold.study.records import read_json
@@ -141,17 +141,68 @@ def requalify(study, preset: str, goals: int = GOALS, rows: int = ROWS, notebook
     return said
 
 
+def needs(run: Run, rec: dict, made: dict, goals: int) -> tuple[dict, set, dict]:
+    """Where a replay of ``run`` (its record ``rec``; ``made``: ``owners``) compares: each of its
+    evaluations' first ``goals`` goals -> the compute path it was played on; the paths its
+    learners' first rows may have been trained on (the record's, or one its goals were played
+    on: the records do not say); and the models it made (SHA-256 -> path)."""
+    need = {f"{e.evaluation} goal {r['goal']}": path_of(r.get("machine", ""))
+            for e in evaluations(run, rec, None, goals, "") for r in e.recorded}
+    mine = {m["sha256"]: m["path"] for m in rec.get("models") or [] if made.get(m["sha256"]) == run.stem}
+    trained_on = {path_of(label(rec["machine"])) if rec.get("machine") else "", *need.values()} - {""}
+    return need, trained_on, mine
+
+
+def starts_on(need: dict, trained_on: set, mine: dict) -> list[str]:
+    """The compute paths a replay of the run (``needs``) can start on: its goals' paths, or, where it
+    made models, the paths they may have been trained on."""
+    return sorted(set(need.values()) if not mine else trained_on) or ["a path not named"]
+
+
+def outlook(study, runs: list[Run], every: list[Run], goals: int = GOALS) -> list[str]:
+    """What requalifying ``runs`` (of ``every``, their preset's plan) takes, in lines for ``plan``:
+    per compute path their replays start on, the runs and their seconds one after the other at
+    each record's last requalification, and the datasets this machine's cache lacks that the
+    replays read, collected first by the first replay that reads each (``budget.collections``,
+    with the threads its record names as workers)."""
+    made, here, rows = owners(study, every), machine(), {}
+    for run in runs:
+        rec = study.records.record(run) or {}
+        where = "; ".join(starts_on(*needs(run, rec, made, goals)))
+        seconds = (rec.get("requalified") or [{}])[-1].get("seconds")
+        row = rows.setdefault(where, {"runs": 0, "s": 0.0, "unknown": 0})
+        row["runs"] += 1
+        if isinstance(seconds, (int, float)):
+            row["s"] += seconds
+        else:
+            row["unknown"] += 1
+    native = path_of(label({**here, "torch_threads": 1})).split(", ")[1:3]  # this machine's kernels and precision
+
+    def named(path: str) -> str:
+        kind = path.split(", ")[1:3]
+        return path + (" (this machine's)" if kind == native else " (this machine's with MBOLD_FLOAT32_AVX2=1)"
+                       if kind == ["AVX2", "float32"] and here.get("native_bfloat16") else "")
+
+    lines = ["requalifying them replays, one after the other, at each record's last requalification:"]
+    for where, row in sorted(rows.items()):
+        paths = where.split("; ")
+        lines.append(f"  on {named(paths[0]) if len(paths) == 1 else 'each of ' + ' and '.join(map(named, paths))}: "
+                     f"{row['runs']} runs, {row['s'] / 60:.0f} min"
+                     + (f" ({row['unknown']} not replayed before)" if row["unknown"] else ""))
+    missing = budget.collections(study, runs, lambda run: threads(study.records.record(run) or {}), missing_only=True)
+    if missing:
+        lines += [f"the replays read {len(missing)} dataset(s) this machine's cache ({cache.root()}) lacks, each "
+                  f"collected by the first replay that reads it:", *missing]
+    return lines
+
+
 def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, out) -> str:
     rec = study.records.record(run)
     fingerprint, here = run.fingerprint(), path_of(label({**machine(), "torch_threads": threads(rec)}))
     ledger = Ledger(study.results, run, fingerprint)
-    need = {f"{e.evaluation} goal {r['goal']}": path_of(r.get("machine", ""))
-            for e in evaluations(run, rec, None, goals, here) for r in e.recorded}
-    mine = {m["sha256"]: m["path"] for m in rec.get("models") or [] if made.get(m["sha256"]) == run.stem}
-    # where its learners' first rows may have been trained: the record's path, or one its goals were played on
-    trained_on = {path_of(label(rec["machine"])) if rec.get("machine") else "", *need.values()} - {""}
+    need, trained_on, mine = needs(run, rec, made, goals)
     if here not in (set(need.values()) if not mine else trained_on):
-        paths = sorted(set(need.values()) if not mine else trained_on) or ["a path not named"]
+        paths = starts_on(need, trained_on, mine)
         out(f"wait  {run.stem}: its goals and models were made on {'; '.join(paths)}, not here ({here})")
         return f"needs {'; '.join(paths)}"
     t0 = time.time()

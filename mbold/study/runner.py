@@ -289,6 +289,7 @@ def plan(study: Study, preset: str) -> int:
     if waiting:
         print(f"{len(waiting)} runs changed in code alone: python -m mbold requalify --preset {preset} replays them "
               f"instead of running them again")
+        print(*requalify.outlook(study, [r for r in runs if r.stem in waiting], runs), sep="\n")
     if todo:
         print(est.line() + " (one run at a time)", *est.per_notebook(), sep="\n")
         if est.collections:
