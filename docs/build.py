@@ -170,10 +170,13 @@ def requalify_cost(results: Path) -> str:
         lines.append(f"| {notebook} | {len(entries)} | {mean(seconds):.0f}{spread} | {what or 'its first rows'} |")
     machines = sorted({e["machine"].rsplit(",", 1)[0] + ")" for es in rows.values() for e in es})
     total = sum(e["seconds"] for es in rows.values() for e in es)
+    collected = [e["collected_seconds"] for es in rows.values() for e in es if e.get("collected_seconds")]
+    first = (f" {len(collected)} of the replays collected their dataset first, in {sum(collected):,.0f} s more, "
+             f"counted apart (`collected_seconds`)." if collected else "")
     return ("\n".join(lines) + f"\n\n{sum(map(len, rows.values()))} records, {total:,.0f} s of the replays that "
             f"sealed them, on {'; '.join(machines)} (the `requalified` entries of `results/{results.name}/records/`), "
             f"against {ran / 60:,.0f} min of their runs' own wall time (their `wall_seconds`: "
-            f"{total / max(ran, 1.0):.0%} of it).")
+            f"{total / max(ran, 1.0):.0%} of it).{first}")
 
 
 def video_l1(results: Path) -> str:

@@ -198,6 +198,9 @@ def test_the_requalification_cost_on_the_reliability_page_is_the_records(tmp_pat
     path.write_text(json.dumps(rec))
     after = build.requalify_cost(tmp_path / "cpu")
     assert after != before and "99999" in after
+    rec["requalified"][-1]["collected_seconds"] = 420.0  # a replay that collected its dataset first
+    path.write_text(json.dumps(rec))
+    assert "1 of the replays collected their dataset first, in 420 s more" in build.requalify_cost(tmp_path / "cpu")
 
 
 def test_every_figure_a_page_names_from_an_artifact_is_there_and_an_edited_one_changes_the_page(tmp_path):

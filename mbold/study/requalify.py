@@ -205,7 +205,7 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
         paths = starts_on(need, trained_on, mine)
         out(f"wait  {run.stem}: its goals and models were made on {'; '.join(paths)}, not here ({here})")
         return f"needs {'; '.join(paths)}"
-    t0 = time.time()
+    fresh, t0 = budget.missing_datasets([run]), time.time()  # a dataset the replay collects first
     played, entries, ended = played_again(study, run, rec, list(mine), goals, rows)
     for e in evaluations(run, rec, played, goals, here):
         for recorded, now in zip(e.recorded, e.played):
@@ -227,7 +227,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
                    "")
     ledger.save(refused)
     left = sorted(k for k in required if not (ledger.items.get(k) or {}).get("ok"))
-    took = time.time() - t0
+    collected = sum(float((read_json(f / "meta.json") or {}).get("collect_seconds") or 0.0) for f in fresh.values())
+    took = time.time() - t0 - collected
     if refused:
         out(f"DIFF  {run.stem}: {refused} ({took:.0f} s)")
         return f"refused: {refused}"
@@ -238,15 +239,18 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
             f"for {'; '.join(paths)} ({took:.0f} s)")
         return f"needs {'; '.join(paths)}"
     _seal(study, run, rec, every, ledger, goals, rows, required,
-          {"seconds": round(took, 1), "machine": label({**machine(), "torch_threads": threads(rec)})})
-    out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s)")
+          {"seconds": round(took, 1), "machine": label({**machine(), "torch_threads": threads(rec)}),
+           **({"collected_seconds": round(collected, 1)} if collected else {})})
+    out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s"
+        + (f", after {collected:.0f} s collecting its dataset" if collected else "") + ")")
     return "requalified"
 
 
 def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items,
           cost: dict) -> None:
     """The record of ``run`` sealed again with today's code, its models named as today's code names them;
-    ``cost``: the replay's seconds and the machine it ran on, kept in the ``requalified`` entry."""
+    ``cost``: the replay's seconds and the machine it ran on, kept in the ``requalified`` entry (the
+    seconds of a dataset the replay collected first apart, as ``collected_seconds``)."""
     base = study.results / run.preset
     models = rec.get("models") or []
     for m in models:  # the files the record lists are the models it lists
