@@ -688,7 +688,8 @@ def test_the_plan_says_what_requalifying_takes_on_each_path_and_which_datasets_a
             "torch_threads": 2, "native_bfloat16": True}
     monkeypatch.setattr(requalify, "machine", lambda: bf16)
     lines = requalify.outlook(study, runs, every)
-    rows = [re.fullmatch(r"  on (.+): (\d+) runs, (\d+) min( \(\d+ not replayed before\))?", s) for s in lines[1:4]]
+    end = next(i for i, s in enumerate(lines) if s.startswith("the replays read"))
+    rows = [re.fullmatch(r"  on (.+): (\d+) runs, (\d+) min( \(\d+ not replayed before\))?", s) for s in lines[1:end]]
     assert all(rows) and sum(int(m[2]) for m in rows) == len(runs), lines
     replays = [(study.records.record(r)["requalified"][-1]["seconds"]) for r in runs]
     assert abs(sum(int(m[3]) for m in rows) - sum(replays) / 60) <= 0.5 * len(rows), lines
@@ -699,7 +700,7 @@ def test_the_plan_says_what_requalifying_takes_on_each_path_and_which_datasets_a
         if budget.read_data(r) is not None:
             firsts.setdefault(r.task, r.stem)
     assert [s.split(":")[0].strip() for s in lines[-3:]] == list(firsts.values()), lines
-    assert lines[-4].startswith("the replays read 3 dataset(s) this machine's cache")
+    assert lines[end] == lines[-4] and lines[end].startswith("the replays read 3 dataset(s) this machine's cache")
     folder = dataset.dataset_folder(budget.read_data(runs[0]))  # reaching's collected here
     folder.mkdir(parents=True)
     (folder / "meta.json").write_text("{}")
