@@ -716,6 +716,33 @@ def test_the_plan_says_what_requalifying_takes_on_each_path_and_which_datasets_a
     assert "(1 not replayed before)" in "\n".join(requalify.outlook(study, runs, every))
 
 
+def test_a_model_kept_along_a_replayed_training_is_checked_by_its_first_rows(tmp_path):
+    """A model kept at an earlier update of a learner the replay trained again (its sidecar
+    names the same learner) is compared by its kept log's first rows with the rows played
+    again: equal, its item has no difference; a changed loss is named with its update; a
+    model of another learner, or one the replay read itself, is left to its own replay."""
+    from mbold.study import requalify
+
+    def sidecar(name, learner, bellman):
+        path = tmp_path / "models" / f"{name}.json"
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(json.dumps({"learner": learner, "log": {
+            "columns": ["update", "seconds", "critic/bellman"], "values": [[50, 100, 150], [1.0, 2.0, 3.0], bellman]}}))
+        return f"models/{name}.safetensors"
+
+    played = [{"update": 50, "critic/bellman": 0.5}, {"update": 100, "critic/bellman": 0.25}]
+    entries = [{"learner": "Q-distance push s0", "sha256": "final", "today": "models/q-final.safetensors",
+                "played": played, "kept": played}]
+    mine = {"final": sidecar("q-final", "Q-distance push s0", [0.5, 0.25, 0.2]),
+            "at8k": sidecar("q-at8k", "Q-distance push s0", [0.5, 0.25, 0.1]),
+            "other": sidecar("q-other", "Q-distance push s1", [9.0, 9.0, 9.0])}
+    rec = {"models": [{"sha256": k, "path": v} for k, v in mine.items()]}
+    assert requalify.along_training(tmp_path, mine, entries, rec) == [("learner models/q-at8k.safetensors", "")]
+    mine["at8k"] = sidecar("q-at8k", "Q-distance push s0", [0.5, 0.3, 0.1])
+    [(item, said)] = requalify.along_training(tmp_path, mine, entries, rec)
+    assert item == "learner models/q-at8k.safetensors" and said == "update 100: critic/bellman 0.3 kept, 0.25 now"
+
+
 def test_a_model_another_seeds_record_kept_is_trained_again_by_this_seed_unless_the_seeds_share_it(root):
     """A run told from another seed's record (a fresh seed's) trains its own distance: the model
     that record kept is that seed's; its own record's kept model is read, as is a video model,

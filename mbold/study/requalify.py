@@ -10,7 +10,8 @@ For each, in execution order, its notebook is executed again with today's code i
 replay (``mbold.study.replay``): every evaluation plays its first ``goals`` goals alone,
 and every learner whose model the run made (the first run in execution order whose
 record lists its SHA-256), or that keeps no model (Dreamer), is trained again from its
-seed for its first ``rows`` rows of training log. Then
+seed for its first ``rows`` rows of training log (a model the run kept along such a learner's
+training, ``keep_at``, is checked by its kept log's first rows against the same rows). Then
 
 - each evaluation's rows (the ``outcomes`` of its notebook's manifest) are compared
   with the record's first ``goals``, on this machine's compute path only, exactly or
@@ -219,6 +220,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
         if "played" in e:
             item, said = learner_difference(e, rec)
             ledger.note(item, not said, here, said)
+    for item, said in along_training(study.results / run.preset, mine, entries, rec):
+        ledger.note(item, not said, here, said)
     if ended:
         ledger.items["ended"] = {"ok": True, "path": here, "said": "a learner that is not kept"}
     required = {f"learner {m}" for m in mine.values()} | {k for k in ledger.items if k.startswith("learner ")} | (
@@ -244,6 +247,27 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
     out(f"ok    {run.stem}: {len(required)} items replayed equal; sealed again with today's code ({took:.0f} s"
         + (f", after {collected:.0f} s collecting its dataset" if collected else "") + ")")
     return "requalified"
+
+
+def along_training(base: Path, mine: dict, entries: list, rec: dict) -> list[tuple[str, str]]:
+    """Each model the run made that its replay did not read, kept along the training of a
+    learner it replayed (``keep_at``: the same learner, by its sidecar, at an earlier update):
+    (its item, "" or its first difference), its kept log's first rows against that learner's
+    rows played again (``learner_difference``), the rows that training began with."""
+    replayed = {e["learner"]: e for e in entries if "played" in e and e.get("sha256")}
+    read = {e.get("sha256") for e in entries}
+    out = []
+    for sha, path in mine.items():
+        side = read_json((base / path).with_suffix(".json")) or {}
+        e = replayed.get(side.get("learner"))
+        log = side.get("log") or {}
+        if sha in read or e is None or not log.get("columns"):
+            continue
+        n = len(e["played"])
+        kept = [{c: col[i] for c, col in zip(log["columns"], log["values"]) if c != "seconds"}
+                for i in range(min(n, len(log["values"][0])))]
+        out.append(learner_difference({**e, "sha256": sha, "kept": kept}, rec))
+    return out
 
 
 def _seal(study, run: Run, rec: dict, every: list[Run], ledger: Ledger, goals: int, rows: int, items,
