@@ -202,8 +202,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
     fingerprint, here = run.fingerprint(), path_of(label({**machine(), "torch_threads": threads(rec)}))
     ledger = Ledger(study.results, run, fingerprint)
     need, trained_on, mine = needs(run, rec, made, goals)
-    if here not in (set(need.values()) if not mine else trained_on):
-        paths = starts_on(need, trained_on, mine)
+    paths = starts_on(need, trained_on, mine)
+    if here not in paths:
         out(f"wait  {run.stem}: its goals and models were made on {'; '.join(paths)}, not here ({here})")
         return f"needs {'; '.join(paths)}"
     fresh, t0 = budget.missing_datasets([run]), time.time()  # a dataset the replay collects first
@@ -252,8 +252,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
 def along_training(base: Path, mine: dict, entries: list, rec: dict) -> list[tuple[str, str]]:
     """Each model the run made that its replay did not read, kept along the training of a
     learner it replayed (``keep_at``: the same learner, by its sidecar, at an earlier update):
-    (its item, "" or its first difference), its kept log's first rows against that learner's
-    rows played again (``learner_difference``), the rows that training began with."""
+    (its item, "" or its first difference): its kept log's first rows against that learner's
+    rows played again (``learner_difference``)."""
     replayed = {e["learner"]: e for e in entries if "played" in e and e.get("sha256")}
     read = {e.get("sha256") for e in entries}
     out = []
