@@ -738,6 +738,11 @@ def test_a_model_kept_along_a_replayed_training_is_checked_by_its_first_rows(tmp
             "other": sidecar("q-other", "Q-distance push s1", [9.0, 9.0, 9.0])}
     rec = {"models": [{"sha256": k, "path": v} for k, v in mine.items()]}
     assert requalify.along_training(tmp_path, mine, entries, rec) == [("learner models/q-at8k.safetensors", "")]
+    # a loss kept to 16 digits, played again as the replay writes its rows (pandas' JSON, 10 decimals)
+    entries[0]["played"] = [{"update": 50, "critic/bellman": 5.7853e-05}, {"update": 100, "critic/bellman": 0.25}]
+    mine["at8k"] = sidecar("q-at8k", "Q-distance push s0", [5.785298533737659e-05, 0.25, 0.1])
+    assert requalify.along_training(tmp_path, mine, entries, rec) == [("learner models/q-at8k.safetensors", "")]
+    entries[0]["played"] = played
     mine["at8k"] = sidecar("q-at8k", "Q-distance push s0", [0.5, 0.3, 0.1])
     [(item, said)] = requalify.along_training(tmp_path, mine, entries, rec)
     assert item == "learner models/q-at8k.safetensors" and said == "update 100: critic/bellman 0.3 kept, 0.25 now"

@@ -36,8 +36,11 @@ its learners alone. The tables are not requalified: they are cheap to make again
 """
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
+
+import pandas as pd
 
 from mbold.core import cache
 from mbold.learning import store
@@ -263,9 +266,8 @@ def along_training(base: Path, mine: dict, entries: list, rec: dict) -> list[tup
         log = side.get("log") or {}
         if sha in read or e is None or not log.get("columns"):
             continue
-        n = len(e["played"])
-        kept = [{c: col[i] for c, col in zip(log["columns"], log["values"]) if c != "seconds"}
-                for i in range(min(n, len(log["values"][0])))]
+        rows = pd.DataFrame(dict(zip(log["columns"], log["values"]))).head(len(e["played"]))
+        kept = json.loads(rows.drop(columns="seconds").to_json(orient="records"))  # as the replay writes its rows
         out.append(learner_difference({**e, "sha256": sha, "kept": kept}, rec))
     return out
 
