@@ -233,7 +233,10 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
                    "")
     ledger.save(refused)
     left = sorted(k for k in required if not (ledger.items.get(k) or {}).get("ok"))
-    collected = sum(float((read_json(f / "meta.json") or {}).get("collect_seconds") or 0.0) for f in fresh.values())
+    # the collection's wall time here: from the replay's start to the dataset's completion (its shards may have
+    # been begun by an earlier, interrupted process, which its meta's ``collect_seconds`` would count)
+    collected = max([(f / "meta.json").stat().st_mtime - t0 for f in fresh.values() if (f / "meta.json").exists()]
+                    + [0.0])
     took = time.time() - t0 - collected
     if refused:
         out(f"DIFF  {run.stem}: {refused} ({took:.0f} s)")
