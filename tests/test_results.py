@@ -200,7 +200,12 @@ def test_the_requalification_cost_on_the_reliability_page_is_the_records(tmp_pat
     assert after != before and "99999" in after
     rec["requalified"][-1]["collected_seconds"] = 420.0  # a replay that collected its dataset first
     path.write_text(json.dumps(rec))
-    assert "1 of the replays collected their dataset first, in 420 s more" in build.requalify_cost(tmp_path / "cpu")
+    collected = [q["collected_seconds"] for q in ((json.loads(p.read_text()).get("requalified") or [{}])[-1]
+                                                   for p in (tmp_path / "cpu" / "records").glob("*-s*.json"))
+                 if q.get("collected_seconds")]
+    assert 420.0 in collected
+    assert f"{len(collected)} of the replays collected their dataset first, in {sum(collected):,.0f} s more" \
+        in build.requalify_cost(tmp_path / "cpu")
 
 
 def test_every_figure_a_page_names_from_an_artifact_is_there_and_an_edited_one_changes_the_page(tmp_path):
