@@ -170,8 +170,9 @@ def outlook(study, runs: list[Run], every: list[Run], goals: int = GOALS) -> lis
     replays read, collected first by the first replay that reads each (``budget.collections``,
     with the threads its record names as workers)."""
     made, here, rows = owners(study, every), machine(), {}
+    recs = {run.stem: study.records.record(run) or {} for run in runs}
     for run in runs:
-        rec = study.records.record(run) or {}
+        rec = recs[run.stem]
         where = "; ".join(starts_on(*needs(run, rec, made, goals)))
         seconds = (rec.get("requalified") or [{}])[-1].get("seconds")
         row = rows.setdefault(where, {"runs": 0, "s": 0.0, "unknown": 0})
@@ -193,7 +194,7 @@ def outlook(study, runs: list[Run], every: list[Run], goals: int = GOALS) -> lis
         lines.append(f"  on {named(paths[0]) if len(paths) == 1 else 'each of ' + ' and '.join(map(named, paths))}: "
                      f"{row['runs']} runs, {row['s'] / 60:.0f} min"
                      + (f" ({row['unknown']} not replayed before)" if row["unknown"] else ""))
-    missing = budget.collections(study, runs, lambda run: threads(study.records.record(run) or {}), missing_only=True)
+    missing = budget.collections(study, runs, lambda run: threads(recs[run.stem]), missing_only=True)
     if missing:
         lines += [f"the replays read {len(missing)} dataset(s) this machine's cache ({cache.root()}) lacks, each "
                   f"collected by the first replay that reads it:", *missing]
@@ -235,8 +236,8 @@ def _one(study, run: Run, every: list[Run], made: dict, goals: int, rows: int, o
     left = sorted(k for k in required if not (ledger.items.get(k) or {}).get("ok"))
     # the collection's wall time here: from the replay's start to the dataset's completion (its shards may have
     # been begun by an earlier, interrupted process, which its meta's ``collect_seconds`` would count)
-    collected = max([(f / "meta.json").stat().st_mtime - t0 for f in fresh.values() if (f / "meta.json").exists()]
-                    + [0.0])
+    collected = max(((f / "meta.json").stat().st_mtime - t0 for f in fresh.values() if (f / "meta.json").exists()),
+                    default=0.0)
     took = time.time() - t0 - collected
     if refused:
         out(f"DIFF  {run.stem}: {refused} ({took:.0f} s)")
