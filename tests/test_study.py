@@ -628,6 +628,27 @@ def test_a_runs_time_is_its_earlier_records_scaled_to_its_preset_falling_back_to
     assert expected(study, cpu_b5) is None
 
 
+def test_a_run_finished_over_several_invocations_is_estimated_at_its_whole_time(root):
+    """A record whose run its bound stopped twice before the invocation that finished it keeps
+    that last part as its wall time: the estimate of the next seed adds the stopped parts since
+    the run's previous finish (the runner's log), not those before it nor another run's."""
+    from mbold.study import budget
+
+    study = Study(root)
+    runs = {r.seed: r for r in study.plan("cpu", ["b5_visual_foresight"], tasks=["reach"])}
+    folder = root / "results" / "cpu"
+    (folder / "records").mkdir(parents=True)
+    (folder / "records" / "b5_visual_foresight-reach-s0.json").write_text(json.dumps(
+        {"notebook": "b5_visual_foresight", "task": "reach", "seed": 0, "preset": "cpu", "wall_seconds": 50.0}))
+    stem, other = "b5_visual_foresight-reach-s0", "b5_visual_foresight-reach-s1"
+    log = [{"runs": {stem: 1000.0}}, {"runs": {}, "stopped": {stem: 300.0, other: 7.0}}, {"runs": {}},
+           {"runs": {}, "stopped": {stem: 200.0}}, {"runs": {stem: 50.0}}]
+    (folder / "runner.json").write_text(json.dumps({"invocations": [{"seconds": 1.0, **i} for i in log]}))
+    assert budget.earlier_parts([root / "nowhere", folder], stem) == 500.0
+    assert budget.earlier_parts([folder], other) == 0.0  # stopped, never finished
+    assert budget.expected_seconds(study, runs[1], {}, set()) == pytest.approx(550.0)
+
+
 def test_a_run_stopped_in_its_training_is_estimated_and_planned_from_its_checkpoints_updates(root, capsys):
     """A run whose bound stopped its learner at update 6,000 (its stopped notebook says so,
     its checkpoint in the results) costs the updates left at the rate its seed 0's record

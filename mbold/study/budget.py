@@ -41,7 +41,7 @@ from mbold.data import dataset
 from mbold.study import presets
 from mbold.study.manifest import NOTEBOOK
 from mbold.study.presets import StudyError
-from mbold.study.records import kept_goals, progress_dir, read_json
+from mbold.study.records import kept_goals, of, progress_dir, read_json
 
 MAX_HOURS = 48.0  # past this the runner asks for --yes
 KNN_BYTES_PER_FRAME = 16 * 8 * 2 + 7 * 4  # goals.KnnIndex: the neighbour table twice, the queries once
@@ -279,18 +279,39 @@ def peak_bytes(study, run) -> int:
     return 0
 
 
+def earlier_parts(folders: list, stem: str) -> float:
+    """The seconds run ``stem`` ran before the invocation that last finished its record, which
+    its record's wall time leaves out: by the runner's log (``runner.json``) of the first of
+    ``folders`` where it finished, the invocations whose bound stopped it since its previous
+    finish (the parts ``mbold.report.tables.run_times`` counts); 0 where no log says."""
+    for folder in folders:
+        log = read_json(Path(folder) / "runner.json")
+        parts, before, finished = 0.0, 0.0, False
+        for inv in log.get("invocations", []) if isinstance(log, dict) else []:
+            parts += float((inv.get("stopped") or {}).get(stem, 0.0))
+            if stem in (inv.get("runs") or {}):
+                before, parts, finished = parts, 0.0, True
+        if finished:
+            return before
+    return 0.0
+
+
 def expected_seconds(study, run, scales: dict, shared_by_seeds: set, measured: dict | None = None,
                      costs: dict | None = None) -> float | None:
     """The run's time from its first record found of this preset (``records.earlier``:
     its own, else another seed's), scaled to the run's sizes (``Scale``: the preset's
     goals may have changed since); a learner shared by the
-    seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record
-    without what scaling reads gives its wall time as it was; None without a record.
+    seeds of a task counts once per (notebook, task) in ``shared_by_seeds``. A record's wall
+    time counts its earlier parts (``earlier_parts``: a run resumed across invocations). A record
+    without what scaling reads gives that time as it was; None without a record.
     ``measured`` gets the CPU and the threads of the record used, by the run's stem,
     ``costs`` its ``Cost`` (``trained``: the seconds of the learners it trains, shared ones included)."""
     for rec in measured_records(study, run):
         if not isinstance(rec.get("wall_seconds"), (int, float)):
             continue
+        preset = rec.get("preset", run.preset)
+        earlier = earlier_parts([study.records.results / preset, study.root / "results" / preset], of(rec))
+        rec = {**rec, "wall_seconds": rec["wall_seconds"] + earlier}  # a resumed run: its parts before the last
         if measured is not None:
             where = rec.get("machine") or {}
             measured[run.stem] = (where.get("cpu", "an unknown CPU"), int(where.get("torch_threads") or 1))
@@ -401,7 +422,7 @@ class Scale:
         the results) are read, not trained, and cost nothing."""
         learners, per_run, per_task = self.learners(r, kept)
         trained = sum(m["seconds"] for m in r["resources"]["learners"] if m["trained_here"])
-        whole = max(r["wall_seconds"], trained + evaluation_seconds(r))  # a resumed run's record keeps its last part
+        whole = max(r["wall_seconds"], trained + evaluation_seconds(r))  # a part no log entry counts (an invocation cut off)
         return Cost(per_run + self.rest(r, max(whole - trained, 0.0)), per_task, learners, trained=per_run)
 
     def own(self, r: dict) -> dict:
