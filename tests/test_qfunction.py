@@ -433,3 +433,25 @@ def test_a_distance_kept_in_the_results_is_read_on_a_fresh_machine_with_no_datas
     assert not (tmp_path / "machine-2" / "datasets").exists()
     kept, read = q1.weights(), q2.weights()
     assert log2.equals(log1) and kept.keys() == read.keys() and all(torch.equal(kept[k], read[k]) for k in kept)
+
+
+def test_each_release_choice_changes_its_field_alone_and_one_that_trains_the_same_is_refused():
+    """``Choices.configs``: each variant is the base config with its change and nothing else;
+    a variant that trains on the task as the base does (reaching has no k-NN negatives, a base
+    already without CQL) stops with its name before anything is trained."""
+    from dataclasses import asdict
+
+    from mbold.distances.choices import CHOICES, Choices
+
+    base = asdict(QConfig(iterations=10, clip_target=True))
+    made = Choices(variants=tuple(CHOICES)).configs(base, "push")
+    for name, cfg in made.items():
+        changed = {k: v for k, v in asdict(cfg).items() if base[k] != v}
+        assert changed == CHOICES[name], name
+    with pytest.raises(ValueError, match="'no_knn_negatives'.*trains as the base distance does on reach"):
+        Choices(variants=("density_gap", "no_knn_negatives")).configs(base, "reach")
+    with pytest.raises(ValueError, match="'no_cql'"):
+        Choices(variants=("no_cql",)).configs({**base, "cql": False}, "door")
+    for wrong in (("no_such",), (), ("rewards_0_1", "rewards_0_1")):
+        with pytest.raises(ValueError, match="Choices.variants must be distinct names among"):
+            Choices(variants=wrong)

@@ -2,9 +2,10 @@
 a copy of the session's smoke study (``tests/smoke_study.py``): its a1 trains reaching's
 distance for twice the smoke updates, kept at the smoke count, and a1_scale plans with it on
 the smoke test goals with the smoke preset's planner and video model, read from the smoke
-results. The derived preset runs once for this file (``scaled``); each test reads it, and the
-one that stales a base record does so on a copy. This file comes last in a test session
-(``tests/conftest.py``)."""
+results; a1_choices trains the smoke distance with two of the release's choices turned and
+plans with each on the smoke ladder's goals. The derived preset runs once for this file
+(``scaled``); each test reads it, and the one that stales a base record does so on a copy.
+This file comes last in a test session (``tests/conftest.py``)."""
 import json
 import shutil
 from dataclasses import dataclass
@@ -13,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from mbold.distances.choices import CHOICES
 from mbold.report import tables
 from mbold.study import provenance
 from mbold.study.presets import StudyError
@@ -50,7 +52,8 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sc
     to the base runs it read, and the goals along the ceiling's path are ones the ceiling
     reaches."""
     got, a2 = scaled.records, scaled.a2()
-    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "tables-sNone"}
+    assert set(got) == {"a1_distance-s0", "a1_distance-s1", "a1_scale-s0", "a1_scale-s1", "a1_choices-s0",
+                        "tables-sNone"}
     assert got["a1_distance-s0"]["iterations"] == 12 and got["a1_distance-s0"]["dataset"]["episodes"] == 40
     [video] = [m for m in a2["models"] if m["path"].startswith("models/video/")]
     for seed in (0, 1):
@@ -72,6 +75,29 @@ def test_a_derived_preset_plans_its_own_distance_with_the_base_presets_models(sc
     assert s1["base_planned_here"] == ["simulator_true_cost", "simulator_learned_distance"]
     assert set(s0["along_training"]) == {"6"} and s1["along_training"] == {}
     assert _models(scaled.results) == scaled.base_models
+
+
+def test_the_release_choices_train_at_the_base_scale_and_plan_on_the_base_ladders_goals(scaled):
+    """a1_choices, on the seed the smoke ladder ran: each variant is the smoke a1 config with
+    its change alone, trained on the smoke data into this preset's models (the smoke results
+    gain nothing: the first test), checked with A.1's diagnostics and planned with the true
+    simulator and the ladder's planner on the ladder's goals, beside the ladder's own rows of
+    rungs (i) and (ii)."""
+    rec, a2 = scaled.records["a1_choices-s0"], scaled.a2()
+    base = json.loads((scaled.results / "smoke" / "records" / "a1_distance-reach-s0.json").read_text())
+    n = rec["n_goals"]
+    assert list(rec["runs"]) == ["density_gap", "rewards_0_1"] and rec["planner"] == a2["planner"]
+    assert n == len(a2["ladder"]["simulator_learned_distance"]["per_goal"]) > 0
+    for k in ("simulator_true_cost", "simulator_learned_distance"):
+        assert rec["base_rungs"][k] == a2["ladder"][k]["per_goal"][:n]
+    for name, run in rec["runs"].items():
+        assert run["change"] == CHOICES[name] and len(run["per_goal"]) == n
+        assert all(g["machine"] for g in run["per_goal"])
+        assert 0 <= run["diagnostics"]["auc_future_vs_negative"] <= 1
+    trained = [m for m in rec["models"] if m.get("trained_here")]
+    assert len(trained) == 2 and not any(m["path"].startswith("..") for m in trained)
+    assert rec["upstream"].keys() == {"smoke/a1_distance-reach-s0", "smoke/a2_mpc-reach-s0"}
+    assert rec["base_distance"]["iterations"] == base["iterations"]
 
 
 def test_the_derived_presets_tables_give_each_rung_at_both_scales(scaled):
@@ -102,6 +128,7 @@ def test_a_base_record_no_longer_current_stales_the_run_that_read_it(scaled, tmp
     state = study.status(study.plan("smoke-scale"))
     assert state["a1_scale-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
     assert state["a1_scale-reach-s1"] == "depends on smoke/a2_mpc-reach-s1, not up to date"
+    assert state["a1_choices-reach-s0"] == "depends on smoke/a2_mpc-reach-s0, not up to date"
     assert state["a1_distance-reach-s0"] == state["a1_distance-reach-s1"] == ""
     with pytest.raises(StudyError, match=r"a1_scale-reach-s0 reads smoke/a2_mpc-reach-s0, which is not up to date "
                                          r"\(parameters or notebook changed\)"):

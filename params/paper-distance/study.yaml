@@ -5,7 +5,7 @@
 # own video model and planner on the same test goals, so that the two scales differ by the
 # distance alone (issue: is the gap to the paper the preset's cut or the method?).
 base: cpu
-notebooks: [a1_distance, a1_scale, tables]
+notebooks: [a1_distance, a1_scale, a1_choices, tables]
 tasks: [push, door]
 seeds: [0, 1, 2]
 dataset: {episodes: 10000}  # A.3
