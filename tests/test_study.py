@@ -40,7 +40,7 @@ def test_every_preset_plans_every_notebook_it_runs():
     for preset in study.presets():
         for name in study.parameters.notebooks(preset):
             assert study.plan(preset, [name]), (preset, name)
-    assert {n for n in NOTEBOOKS if n not in study.parameters.notebooks("cpu")} == {"a1_scale"}
+    assert {n for n in NOTEBOOKS if n not in study.parameters.notebooks("cpu")} == {"a1_scale", "a1_choices"}
 
 
 def test_unknown_preset(root):
@@ -78,16 +78,18 @@ def test_a_derived_preset_is_its_base_with_its_own_files_laid_over():
 
 
 def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_sizes(root):
-    """paper-distance (``base: cpu``, ``notebooks: [a1_distance, a1_scale, tables]``): its runs are
-    a1's, a1_scale's and the tables', for its tasks and seeds, at the appendix's data and updates
-    with the cpu preset's other settings;
+    """paper-distance (``base: cpu``, ``notebooks: [a1_distance, a1_scale, a1_choices, tables]``): its
+    runs are a1_choices' (on the seed its file names; it reads no run of this preset, so it comes
+    first), a1's, a1_scale's and the tables', for its tasks and seeds, at the appendix's data and
+    updates with the cpu preset's other settings;
     a notebook it does not name is refused by name, as is a ``notebooks`` key naming none."""
     from mbold.study.presets import Presets
 
     p = Presets(ROOT)
     runs = p.plan("paper-distance")
-    assert [r.stem for r in runs] == [f"{nb}-{t}-s{s}" for nb in ("a1_distance", "a1_scale") for t in ("push", "door")
-                                      for s in (0, 1, 2)] + ["tables"]
+    assert [r.stem for r in runs] == ["a1_choices-push-s0", "a1_choices-door-s0"] + [
+        f"{nb}-{t}-s{s}" for nb in ("a1_distance", "a1_scale") for t in ("push", "door") for s in (0, 1, 2)] + ["tables"]
+    runs = runs[2:]
     cpu = p.load_params("cpu", "a1_distance")[1]["method"]
     assert runs[0].params["method"] == {**cpu, "iterations": 93750, "keep_at": [8000, 25000, 50000]}
     assert runs[0].params["study"]["dataset"] == {"episodes": 10000}
@@ -96,7 +98,8 @@ def test_a_derived_preset_runs_the_notebooks_its_study_file_names_at_its_own_siz
     with pytest.raises(StudyError, match="unknown notebook 'a2_mpc': preset 'paper-distance' runs"):
         p.plan("paper-distance", ["a2_mpc"])
     path = root / "params" / "paper-distance" / "study.yaml"
-    path.write_text(path.read_text().replace("notebooks: [a1_distance, a1_scale, tables]", "notebooks: [a1_distanse]"))
+    path.write_text(path.read_text().replace("notebooks: [a1_distance, a1_scale, a1_choices, tables]",
+                                                 "notebooks: [a1_distanse]"))
     with pytest.raises(StudyError, match=r"paper-distance/study.yaml: key 'notebooks' must be a non-empty list"):
         Study(root).plan("paper-distance")
 
