@@ -40,7 +40,6 @@ evaluation: dict | None = None  # validation pairs for A.1's diagnostics
 from dataclasses import asdict
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 from IPython.display import display
 

@@ -15,7 +15,8 @@ of a state the planner reaches and the data never hold:
   it within a standard deviation of 1 and 10 with the video model);
 
 and, for a reader's own runs, ``no_cql`` (A.1's ablation) and ``no_clip_target`` (the
-cpu preset clips the Bellman targets, which TD3 and the release do not).
+cpu preset clips the Bellman targets; TD3 does not, and neither A.1 nor the release notes
+name a clip).
 """
 from __future__ import annotations
 
