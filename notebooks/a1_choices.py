@@ -117,8 +117,8 @@ fig, ax = plt.subplots(figsize=(7, 3.2))
 bars = {"(i) true-state cost": base["simulator_true_cost"], "(ii) base distance": base["simulator_learned_distance"],
         **{f"(ii) {name}": r["per_goal"] for name, r in runs.items()}}
 for i, per_goal in enumerate(bars.values()):
-    r = stats.rate([compare.successes(per_goal)])
-    ax.bar(i, r["rate"], 0.6, yerr=[[r["rate"] - r["low"]], [r["high"] - r["rate"]]], capsize=3,
+    got = stats.rate([compare.successes(per_goal)])
+    ax.bar(i, got["rate"], 0.6, yerr=[[got["rate"] - got["low"]], [got["high"] - got["rate"]]], capsize=3,
            color="C7" if i == 0 else "C0" if i == 1 else "C1")
 labels = list(bars)
 ax.set_xticks(range(len(labels)), labels, fontsize=7, rotation=15)
